@@ -1,0 +1,50 @@
+"""Plots people look at instead of tables (matplotlib, no screen needed)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from solver.analysis import MotionAnalysis  # noqa: E402
+
+
+def plot_bone_angles(analysis: MotionAnalysis, path: str | Path) -> Path:
+    """One panel per limb: each bone's angle over the motion cycle.
+
+    Args:
+        analysis: The analysis to plot.
+        path: PNG file to write (its folder is created).
+
+    Returns:
+        The written path.
+    """
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    cyc = analysis.cycle
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
+    for ax, chain in zip(axes.ravel(), analysis.chains):
+        for bone, colour in zip(chain.bones, ("tab:blue", "tab:orange")):
+            t = np.arange(bone.angles.size) * analysis.frame_time
+            label = f"{bone.name} ({bone.joint}): {bone.range_deg:.0f} deg"
+            style = "--" if bone.fixed else "-"
+            ax.plot(t, np.degrees(bone.angles), style, color=colour, label=label + (" fixed" if bone.fixed else ""))
+        ax.set_title(f"{chain.name}: {chain.plane} plane, Mp {chain.mp:.1f}")
+        ax.set_ylabel("angle to parent (deg)")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8, loc="best")
+    for ax in axes[1]:
+        ax.set_xlabel("time in cycle (s)")
+    name = Path(analysis.clip).name
+    fig.suptitle(
+        f"{name}: cycle frames {cyc.start}-{cyc.end} ({cyc.period_s:.3f} s, {cyc.source}), "
+        f"closure {cyc.closure_deg:.1f} deg, clip Mp {analysis.mp:.1f}"
+    )
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out

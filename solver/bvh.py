@@ -1,0 +1,421 @@
+"""BVH reading and vectorised forward kinematics.
+
+The reader accepts any channel order and count per joint, End Sites, tabs,
+CRLF line ends, any frame time and any joint names. Every problem in the file
+raises :class:`~solver.errors.BVHError` naming the file and the line.
+
+Conventions (those of the Biovision format and of every common exporter):
+
+* A joint's local transform is ``T(t) @ R`` where ``t`` is its offset with
+  each component that has a position channel replaced by that channel and ``R`` is the product of its
+  rotation channels *in the order they are listed* (so ``Zrotation Yrotation
+  Xrotation`` gives ``R = Rz @ Ry @ Rx``), angles in degrees.
+* End Sites become joints of their own (no channels) named
+  ``<parent>/EndSite``, so that the tip of the last bone has a position.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from solver.errors import BVHError
+
+CHANNEL_NAMES = (
+    "Xposition",
+    "Yposition",
+    "Zposition",
+    "Xrotation",
+    "Yrotation",
+    "Zrotation",
+)
+_CHANNEL_LOOKUP = {c.lower(): c for c in CHANNEL_NAMES}
+
+
+@dataclass(frozen=True)
+class Joint:
+    """A joint of the skeleton (or an End Site).
+
+    Attributes:
+        name: Joint name as in the file (End Sites: ``<parent>/EndSite``).
+        parent: Index of the parent joint, -1 for the root.
+        offset: Offset from the parent in the parent's frame, file units.
+        channels: Channel names in file order (empty for End Sites).
+        first_channel: Column of the first channel in the motion table.
+        is_end_site: True for End Sites.
+        line: Line of the joint's declaration in the file.
+    """
+
+    name: str
+    parent: int
+    offset: tuple[float, float, float]
+    channels: tuple[str, ...]
+    first_channel: int
+    is_end_site: bool
+    line: int
+
+
+@dataclass(frozen=True, eq=False)
+class Clip:
+    """A parsed BVH clip.
+
+    Attributes:
+        path: The file it came from (or ``<string>``).
+        joints: Joints in file order; a parent always precedes its children.
+        frame_time: Seconds per frame.
+        motion: Channel values, shape ``(frames, channels)``, degrees and
+            file units.
+        motion_line: File line of frame 0 (frame ``k`` is on line
+            ``motion_line + k`` when the file has no blank lines in between).
+        frames_line: File line of the ``Frames:`` header.
+    """
+
+    path: str
+    joints: tuple[Joint, ...]
+    frame_time: float
+    motion: np.ndarray
+    motion_line: int
+    frames_line: int = 0
+
+    @property
+    def n_frames(self) -> int:
+        """Number of frames in the motion table."""
+        return int(self.motion.shape[0])
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Joint names, End Sites included, in file order."""
+        return tuple(j.name for j in self.joints)
+
+    def index(self, name: str) -> int:
+        """Index of the joint called ``name``.
+
+        Raises:
+            KeyError: If there is no such joint.
+        """
+        for i, j in enumerate(self.joints):
+            if j.name == name:
+                return i
+        raise KeyError(name)
+
+    def children(self, i: int) -> list[int]:
+        """Indices of the direct children of joint ``i``."""
+        return [k for k, j in enumerate(self.joints) if j.parent == i]
+
+
+@dataclass(frozen=True, eq=False)
+class Pose:
+    """World transforms of every joint at every frame.
+
+    Attributes:
+        positions: Shape ``(frames, joints, 3)``, file units.
+        rotations: Shape ``(frames, joints, 3, 3)``; column ``k`` is the joint
+            frame's local axis ``k`` in world coordinates.
+    """
+
+    positions: np.ndarray
+    rotations: np.ndarray
+
+
+def read_bvh(path: str | Path) -> Clip:
+    """Read a BVH file.
+
+    Args:
+        path: The file.
+
+    Returns:
+        The parsed clip.
+
+    Raises:
+        BVHError: The file is missing, unreadable or malformed; the message
+            names the file and line.
+    """
+    p = Path(path)
+    try:
+        raw = p.read_bytes()
+    except OSError as exc:
+        raise BVHError(f"cannot read file ({exc.strerror or exc})", file=p) from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        text = raw.decode("latin-1")
+    return parse_bvh(text, str(p))
+
+
+def parse_bvh(text: str, path: str = "<string>") -> Clip:
+    """Parse BVH text.
+
+    Args:
+        text: The whole file's text.
+        path: Name used in error messages.
+
+    Returns:
+        The parsed clip.
+
+    Raises:
+        BVHError: On any syntax or data problem, naming ``path`` and the line.
+    """
+    lines = text.splitlines()  # handles CRLF, CR and LF alike
+    n_lines = len(lines)
+
+    # Hierarchy: tokens with their line numbers, up to the MOTION line.
+    tokens: list[tuple[str, int]] = []
+    motion_at = None
+    for ln, line in enumerate(lines, start=1):
+        stripped = line.strip()
+        if stripped.upper() == "MOTION":
+            motion_at = ln
+            break
+        tokens.extend((tok, ln) for tok in stripped.replace("{", " { ").replace("}", " } ").split())
+    if not tokens:
+        raise BVHError("file is empty", file=path, line=1)
+    if tokens[0][0].upper() != "HIERARCHY":
+        raise BVHError(f"expected HIERARCHY, found {tokens[0][0]!r}", file=path, line=tokens[0][1])
+
+    joints: list[Joint] = []
+    pos = 1
+    n_channels = 0
+
+    def expect_more(what: str) -> tuple[str, int]:
+        if pos >= len(tokens):
+            last = tokens[-1][1] if tokens else 1
+            where = motion_at if motion_at is not None else max(n_lines, last)
+            raise BVHError(f"file ends inside the hierarchy, expected {what}", file=path, line=where)
+        return tokens[pos]
+
+    def number(what: str) -> float:
+        nonlocal pos
+        tok, ln = expect_more(what)
+        try:
+            val = float(tok)
+        except ValueError:
+            raise BVHError(f"expected a number for {what}, found {tok!r}", file=path, line=ln) from None
+        if not math.isfinite(val):
+            raise BVHError(f"{what} is not finite ({tok})", file=path, line=ln)
+        pos += 1
+        return val
+
+    def keyword(word: str) -> int:
+        nonlocal pos
+        tok, ln = expect_more(word)
+        if tok.upper() != word.upper():
+            raise BVHError(f"expected {word}, found {tok!r}", file=path, line=ln)
+        pos += 1
+        return ln
+
+    def parse_joint(parent: int, end_site: bool, name: str, decl_line: int) -> None:
+        nonlocal pos, n_channels
+        keyword("{")
+        keyword("OFFSET")
+        offset = (number("OFFSET x"), number("OFFSET y"), number("OFFSET z"))
+        channels: tuple[str, ...] = ()
+        first = n_channels
+        if not end_site:
+            tok, ln = expect_more("CHANNELS")
+            if tok.upper() == "CHANNELS":
+                pos += 1
+                tok, ln = expect_more("channel count")
+                try:
+                    count = int(tok)
+                except ValueError:
+                    raise BVHError(f"expected a channel count, found {tok!r}", file=path, line=ln) from None
+                if count < 0 or count > 6:
+                    raise BVHError(f"channel count {count} is not 0..6", file=path, line=ln)
+                pos += 1
+                chans = []
+                for _ in range(count):
+                    ctok, cln = expect_more("a channel name")
+                    canon = _CHANNEL_LOOKUP.get(ctok.lower())
+                    if canon is None:
+                        raise BVHError(
+                            f"unknown channel {ctok!r} (expected one of {', '.join(CHANNEL_NAMES)})",
+                            file=path,
+                            line=cln,
+                        )
+                    if canon in chans:
+                        raise BVHError(f"channel {canon} listed twice", file=path, line=cln)
+                    chans.append(canon)
+                    pos += 1
+                channels = tuple(chans)
+                n_channels += count
+        idx = len(joints)
+        joints.append(Joint(name, parent, offset, channels, first, end_site, decl_line))
+        while True:
+            tok, ln = expect_more("}")
+            up = tok.upper()
+            if up == "}":
+                pos += 1
+                return
+            if end_site:
+                raise BVHError(f"unexpected {tok!r} inside End Site", file=path, line=ln)
+            if up == "JOINT":
+                pos += 1
+                ntok, nln = expect_more("a joint name")
+                pos += 1
+                parse_joint(idx, False, ntok, nln)
+            elif up == "END":
+                pos += 1
+                stok, sln = expect_more("Site")
+                if stok.upper() != "SITE":
+                    raise BVHError(f"expected 'End Site', found 'End {stok}'", file=path, line=sln)
+                pos += 1
+                parse_joint(idx, True, f"{name}/EndSite", ln)
+            else:
+                raise BVHError(f"expected JOINT, End Site or }}, found {tok!r}", file=path, line=ln)
+
+    tok, ln = expect_more("ROOT")
+    if tok.upper() != "ROOT":
+        raise BVHError(f"expected ROOT, found {tok!r}", file=path, line=ln)
+    pos += 1
+    name_tok, name_ln = expect_more("the root's name")
+    pos += 1
+    parse_joint(-1, False, name_tok, name_ln)
+    if pos < len(tokens):
+        tok, ln = tokens[pos]
+        raise BVHError(f"unexpected {tok!r} after the hierarchy (a second ROOT is not supported)", file=path, line=ln)
+    if motion_at is None:
+        raise BVHError("no MOTION section", file=path, line=n_lines or 1)
+    seen: set[str] = set()
+    for j in joints:
+        if j.name in seen:
+            raise BVHError(f"joint name {j.name!r} used twice", file=path, line=j.line)
+        seen.add(j.name)
+
+    # MOTION header.
+    def header(idx: int, key: str) -> str:
+        if idx >= n_lines:
+            raise BVHError(f"file ends before the '{key}' line", file=path, line=n_lines)
+        line = lines[idx].strip()
+        if not line.lower().startswith(key.lower()):
+            raise BVHError(f"expected '{key} ...', found {line[:40]!r}", file=path, line=idx + 1)
+        return line[len(key):].strip()
+
+    i = motion_at  # 0-based index of the line after MOTION
+    while i < n_lines and not lines[i].strip():
+        i += 1
+    frames_line = i + 1
+    frames_txt = header(i, "Frames:")
+    try:
+        n_frames = int(frames_txt)
+    except ValueError:
+        raise BVHError(f"frame count {frames_txt!r} is not a whole number", file=path, line=i + 1) from None
+    if n_frames <= 0:
+        raise BVHError(f"clip has {n_frames} frames", file=path, line=i + 1)
+    i += 1
+    ft_txt = header(i, "Frame Time:")
+    try:
+        frame_time = float(ft_txt)
+    except ValueError:
+        raise BVHError(f"frame time {ft_txt!r} is not a number", file=path, line=i + 1) from None
+    if not (math.isfinite(frame_time) and frame_time > 0):
+        raise BVHError(f"frame time {ft_txt} must be a positive number", file=path, line=i + 1)
+    i += 1
+
+    # Frame lines: the count per line is checked first, the numbers all at once.
+    first_line = i + 1
+    rows: list[str] = []
+    row_lines: list[int] = []
+    for k in range(i, n_lines):
+        line = lines[k]
+        if not line.strip():
+            continue
+        if len(rows) == n_frames:
+            raise BVHError(
+                f"more frame lines than 'Frames: {n_frames}' announces", file=path, line=k + 1
+            )
+        rows.append(line)
+        row_lines.append(k + 1)
+    if len(rows) < n_frames:
+        raise BVHError(
+            f"file is truncated: 'Frames: {n_frames}' but only {len(rows)} frame lines",
+            file=path,
+            line=n_lines,
+        )
+    if n_channels == 0:
+        motion = np.zeros((n_frames, 0))
+    else:
+        split = [r.split() for r in rows]
+        for toks, ln in zip(split, row_lines):
+            if len(toks) != n_channels:
+                raise BVHError(
+                    f"frame has {len(toks)} numbers, the hierarchy declares {n_channels} channels",
+                    file=path,
+                    line=ln,
+                )
+        try:
+            motion = np.array(split, dtype=float)
+        except ValueError:
+            for toks, ln in zip(split, row_lines):
+                for t in toks:
+                    try:
+                        float(t)
+                    except ValueError:
+                        raise BVHError(f"value {t[:20]!r} is not a number", file=path, line=ln) from None
+            raise  # pragma: no cover - numpy refused something float() accepts
+        bad = ~np.isfinite(motion)
+        if bad.any():
+            r, c = np.argwhere(bad)[0]
+            raise BVHError(
+                f"value {split[r][c]!r} in channel {c + 1} is not finite", file=path, line=row_lines[r]
+            )
+    return Clip(path, tuple(joints), frame_time, motion, first_line, frames_line)
+
+
+def _axis_rotations(axis: str, deg: np.ndarray) -> np.ndarray:
+    """Rotation matrices about a principal axis, shape ``(n, 3, 3)``."""
+    a = np.radians(deg)
+    c, s = np.cos(a), np.sin(a)
+    m = np.zeros((a.shape[0], 3, 3))
+    i, j, k = {"X": (0, 1, 2), "Y": (1, 2, 0), "Z": (2, 0, 1)}[axis]
+    m[:, i, i] = 1.0
+    m[:, j, j] = c
+    m[:, k, k] = c
+    m[:, j, k] = -s
+    m[:, k, j] = s
+    return m
+
+
+def forward_kinematics(clip: Clip, frames: slice | np.ndarray | None = None) -> Pose:
+    """World position and rotation of every joint at every frame.
+
+    Vectorised over frames: one pass over the joints, each a batched matrix
+    product.
+
+    Args:
+        clip: The clip.
+        frames: Which frames (default: all).
+
+    Returns:
+        The pose of every joint (End Sites included) at each selected frame.
+    """
+    motion = clip.motion if frames is None else clip.motion[frames]
+    n = motion.shape[0]
+    nj = len(clip.joints)
+    positions = np.empty((n, nj, 3))
+    rotations = np.empty((n, nj, 3, 3))
+    eye = np.broadcast_to(np.eye(3), (n, 3, 3))
+    for ji, joint in enumerate(clip.joints):
+        trans = np.broadcast_to(np.asarray(joint.offset, dtype=float), (n, 3)).copy()
+        rot = None
+        for ci, ch in enumerate(joint.channels):
+            col = motion[:, joint.first_channel + ci]
+            if ch.endswith("position"):
+                # A position channel replaces that component of the offset
+                # (Blender's and bvhio's reading of the format).
+                trans[:, "XYZ".index(ch[0])] = col
+            else:
+                r = _axis_rotations(ch[0], col)
+                rot = r if rot is None else rot @ r
+        if rot is None:
+            rot = eye
+        if joint.parent < 0:
+            positions[:, ji] = trans
+            rotations[:, ji] = rot
+        else:
+            prot = rotations[:, joint.parent]
+            positions[:, ji] = positions[:, joint.parent] + np.einsum("nij,nj->ni", prot, trans)
+            rotations[:, ji] = prot @ rot
+    return Pose(positions, rotations)

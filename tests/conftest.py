@@ -1,0 +1,97 @@
+"""Shared fixtures: the shipped CMU clips and synthetic BVH text."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+CLIPS = ROOT / "examples" / "clips"
+CLIP_NAMES = ("07_01", "002_01", "09_01", "23_15", "005_03")
+
+
+@pytest.fixture(scope="session")
+def clips_dir() -> Path:
+    return CLIPS
+
+
+def clip_path(name: str) -> Path:
+    return CLIPS / f"{name}.bvh"
+
+
+def synthetic_walker(
+    period_s: float = 1.0,
+    fps: float = 60.0,
+    cycles: float = 3.0,
+    thigh_amp_deg: float = 30.0,
+    knee_amp_deg: float = 25.0,
+    arm_amp_deg: float = 20.0,
+    tpose_frame: bool = True,
+    names: dict[str, str] | None = None,
+) -> str:
+    """A Y-up stick figure walking in place, with known sinusoidal joint angles.
+
+    Legs and arms swing about the X axis (left = +X, forward = +Z, so the
+    sagittal plane is Y-Z). The thigh swings ``thigh_amp_deg * sin``, the knee
+    bends ``knee_amp_deg * (1 - cos)``, the shoulders swing opposite to the
+    thighs with ``arm_amp_deg``, the elbows stay fixed. Frame 0 is a T-pose
+    when ``tpose_frame``.
+    """
+    n = {k: k for k in ("Hips", "LeftUpLeg", "LeftLeg", "LeftFoot", "RightUpLeg", "RightLeg", "RightFoot",
+                        "Spine", "Neck", "LeftArm", "LeftForeArm", "LeftHand", "RightArm", "RightForeArm",
+                        "RightHand")}
+    n.update(names or {})
+
+    def j(name: str, off: str, body: str, indent: str) -> str:
+        return (f"{indent}JOINT {n[name]}\n{indent}{{\n{indent}\tOFFSET {off}\n"
+                f"{indent}\tCHANNELS 3 Zrotation Xrotation Yrotation\n{body}{indent}}}\n")
+
+    def end(off: str, indent: str) -> str:
+        return f"{indent}End Site\n{indent}{{\n{indent}\tOFFSET {off}\n{indent}}}\n"
+
+    def leg(side: str, x: float) -> str:
+        return j(f"{side}UpLeg", f"{x} -1 0",
+                 j(f"{side}Leg", "0 -4 0", j(f"{side}Foot", "0 -4 0", end("0 -0.5 1.5", "\t\t\t\t"), "\t\t\t"),
+                   "\t\t"), "\t")
+
+    def arm(side: str, x: float) -> str:
+        return j(f"{side}Arm", f"{x} 0 0",
+                 j(f"{side}ForeArm", "0 -3 0", j(f"{side}Hand", "0 -3 0", end("0 -1 0", "\t\t\t\t\t"), "\t\t\t\t"),
+                   "\t\t\t"), "\t\t")
+
+    spine = j("Spine", "0 1 0", j("Neck", "0 5 0", end("0 1.5 0", "\t\t\t") + arm("Left", 1.8) + arm("Right", -1.8),
+                                  "\t\t"), "\t")
+    hier = ("HIERARCHY\nROOT " + n["Hips"] + "\n{\n\tOFFSET 0 0 0\n"
+            "\tCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n"
+            + leg("Left", 1.0) + leg("Right", -1.0) + spine + "}\n")
+    order = ["Hips", "LeftUpLeg", "LeftLeg", "LeftFoot", "RightUpLeg", "RightLeg", "RightFoot", "Spine", "Neck",
+             "LeftArm", "LeftForeArm", "LeftHand", "RightArm", "RightForeArm", "RightHand"]
+    n_frames = int(round(cycles * period_s * fps)) + 1
+    t = np.arange(n_frames) / fps
+    w = 2 * np.pi * t / period_s
+    rows = []
+    for k in range(n_frames):
+        ang = dict.fromkeys(order, 0.0)
+        # Positive X rotation swings a hanging bone (-Y) towards -Z (backward).
+        ang["LeftUpLeg"] = thigh_amp_deg * np.sin(w[k])
+        ang["RightUpLeg"] = -thigh_amp_deg * np.sin(w[k])
+        ang["LeftLeg"] = -knee_amp_deg * (1 - np.cos(w[k]))
+        ang["RightLeg"] = -knee_amp_deg * (1 + np.cos(w[k]))
+        ang["LeftArm"] = -arm_amp_deg * np.sin(w[k])
+        ang["RightArm"] = arm_amp_deg * np.sin(w[k])
+        vals = [0.0, 9.0, 0.3 * k / fps]  # root position: walks slowly forward
+        for name in order:
+            vals += [0.0, ang[name], 0.0]
+            if name == "Hips":
+                vals = vals[:3] + [0.0, 0.0, 0.0]
+        rows.append(vals)
+    if tpose_frame:
+        tp = [0.0, 9.0, 0.0] + [0.0] * (3 * len(order))
+        # Arms out sideways: rotate the upper arms 90 deg about Z.
+        for side, sign in (("LeftArm", 1), ("RightArm", -1)):
+            tp[3 + 3 * order.index(side)] = sign * 90.0
+        rows[0] = tp
+    motion = "\n".join(" ".join(f"{v:.6f}" for v in r) for r in rows)
+    return hier + f"MOTION\nFrames: {n_frames}\nFrame Time: {1.0 / fps:.8f}\n{motion}\n"
