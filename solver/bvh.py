@@ -337,52 +337,68 @@ def parse_bvh(text: str, path: str = "<string>") -> Clip:
     if n_channels == 0:
         motion = np.zeros((n_frames, 0))
     else:
-        split = [r.split() for r in rows]
-        for toks, ln in zip(split, row_lines):
-            if len(toks) != n_channels:
-                raise BVHError(
-                    f"frame has {len(toks)} numbers, the hierarchy declares {n_channels} channels",
-                    file=path,
-                    line=ln,
-                )
-        try:
-            motion = np.array(split, dtype=float)
-        except ValueError:
-            for toks, ln in zip(split, row_lines):
-                for t in toks:
-                    try:
-                        float(t)
-                    except ValueError:
-                        raise BVHError(f"value {t[:20]!r} is not a number", file=path, line=ln) from None
-            raise  # pragma: no cover - numpy refused something float() accepts
+        motion = _numbers(rows, row_lines, n_channels, path)
         bad = ~np.isfinite(motion)
         if bad.any():
             r, c = np.argwhere(bad)[0]
             raise BVHError(
-                f"value {split[r][c]!r} in channel {c + 1} is not finite", file=path, line=row_lines[r]
+                f"value {rows[r].split()[c]!r} in channel {c + 1} is not finite", file=path, line=row_lines[r]
             )
     return Clip(path, tuple(joints), frame_time, motion, first_line, frames_line)
 
 
-def _axis_rotations(axis: str, deg: np.ndarray) -> np.ndarray:
-    """Rotation matrices about a principal axis, shape ``(n, 3, 3)``."""
-    a = np.radians(deg)
+def _numbers(rows: list[str], row_lines: list[int], n_channels: int, path: str) -> np.ndarray:
+    """The frame table as floats, shape ``(frames, n_channels)``.
+
+    numpy's C reader does the work; only when it refuses the table is it read
+    again line by line, to name the line with the wrong count or a bad token.
+    """
+    try:
+        table = np.loadtxt(rows, dtype=float, ndmin=2, comments=None)
+        if table.shape == (len(rows), n_channels):
+            return table
+    except ValueError:
+        pass
+    for row, ln in zip(rows, row_lines):
+        toks = row.split()
+        if len(toks) != n_channels:
+            raise BVHError(
+                f"frame has {len(toks)} numbers, the hierarchy declares {n_channels} channels", file=path, line=ln
+            )
+        for t in toks:
+            try:
+                float(t)
+            except ValueError:
+                raise BVHError(f"value {t[:20]!r} is not a number", file=path, line=ln) from None
+    # float() accepted every token but numpy did not: read row by row.
+    return np.array([[float(t) for t in r.split()] for r in rows])
+
+
+_AXES = {"X": (1, 2), "Y": (2, 0), "Z": (0, 1)}
+
+
+def _rotate_columns(m: np.ndarray, axis: str, deg: np.ndarray) -> None:
+    """``m <- m @ R_axis(deg)`` in place, for ``m`` of shape ``(n, 3, 3)``.
+
+    Right-multiplying by a rotation about a principal axis mixes just two
+    columns; doing that directly is several times faster than a batched
+    3x3 product (``np.matmul`` loops over the tiny matrices one by one).
+    """
+    j, k = _AXES[axis]
+    a = np.radians(deg)[:, None]
     c, s = np.cos(a), np.sin(a)
-    m = np.zeros((a.shape[0], 3, 3))
-    i, j, k = {"X": (0, 1, 2), "Y": (1, 2, 0), "Z": (2, 0, 1)}[axis]
-    m[:, i, i] = 1.0
-    m[:, j, j] = c
-    m[:, k, k] = c
-    m[:, j, k] = -s
-    m[:, k, j] = s
-    return m
+    mj = m[:, :, j].copy()
+    mk = m[:, :, k]
+    m[:, :, j] = mj * c + mk * s
+    m[:, :, k] = mk * c - mj * s
 
 
 def forward_kinematics(clip: Clip, frames: slice | np.ndarray | None = None) -> Pose:
     """World position and rotation of every joint at every frame.
 
-    Vectorised over frames: one pass over the joints, each a batched matrix
-    product.
+    Vectorised over frames: one pass over the joints, each a few batched
+    3x3 products, written into joint-major arrays (returned as frame-major
+    views, so ``positions[:, j]`` is contiguous).
 
     Args:
         clip: The clip.
@@ -394,28 +410,34 @@ def forward_kinematics(clip: Clip, frames: slice | np.ndarray | None = None) -> 
     motion = clip.motion if frames is None else clip.motion[frames]
     n = motion.shape[0]
     nj = len(clip.joints)
-    positions = np.empty((n, nj, 3))
-    rotations = np.empty((n, nj, 3, 3))
-    eye = np.broadcast_to(np.eye(3), (n, 3, 3))
+    pos = np.empty((nj, n, 3))
+    rots = np.empty((nj, n, 3, 3))
     for ji, joint in enumerate(clip.joints):
-        trans = np.broadcast_to(np.asarray(joint.offset, dtype=float), (n, 3)).copy()
-        rot = None
+        offset = np.asarray(joint.offset, dtype=float)
+        trans = None
+        rotations: list[tuple[str, np.ndarray]] = []
         for ci, ch in enumerate(joint.channels):
             col = motion[:, joint.first_channel + ci]
             if ch.endswith("position"):
                 # A position channel replaces that component of the offset
                 # (Blender's and bvhio's reading of the format).
+                if trans is None:
+                    trans = np.tile(offset, (n, 1))
                 trans[:, "XYZ".index(ch[0])] = col
             else:
-                r = _axis_rotations(ch[0], col)
-                rot = r if rot is None else rot @ r
-        if rot is None:
-            rot = eye
+                rotations.append((ch[0], col))
         if joint.parent < 0:
-            positions[:, ji] = trans
-            rotations[:, ji] = rot
+            pos[ji] = offset if trans is None else trans
+            rots[ji] = np.eye(3)
         else:
-            prot = rotations[:, joint.parent]
-            positions[:, ji] = positions[:, joint.parent] + np.einsum("nij,nj->ni", prot, trans)
-            rotations[:, ji] = prot @ rot
-    return Pose(positions, rotations)
+            prot = rots[joint.parent]
+            if trans is None:
+                step = prot @ offset  # (n, 3): the offset is the same in every frame
+            else:
+                step = np.einsum("nij,nj->ni", prot, trans)
+            pos[ji] = pos[joint.parent] + step
+            rots[ji] = prot
+        # World rotation = parent's @ R1 @ R2 @ R3, channel order, applied in place.
+        for axis, col in rotations:
+            _rotate_columns(rots[ji], axis, col)
+    return Pose(pos.transpose(1, 0, 2), rots.transpose(1, 0, 2, 3))

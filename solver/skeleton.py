@@ -206,11 +206,14 @@ def _shape(clip: Clip, i: int, memo: dict[int, str]) -> str:
 
 
 def _straight_chain(pos: np.ndarray, path: list[int]) -> tuple[int, int, int] | None:
-    """Pick J1, J2, J3 on ``path`` maximising the two bones' length, each straight.
+    """Pick J1, J2, J3 on ``path`` (root of a limb branch to its tip).
 
-    A candidate bone from path[a] to path[b] is straight when, at every frame,
-    its chord is at least 99.5% of the sum of the segments in between: inline
-    twist joints are skipped, a bend (clavicle to upper arm) is not.
+    The two bones are straight (at every frame, a bone's chord is at least
+    99.5% of the segments in between: inline twist joints are skipped, a
+    bend such as clavicle to upper arm is not), and maximise the two bones'
+    length minus what is left of the path beyond J3: the limb ends where
+    only the short hand or foot remains, so the clavicle is not taken for
+    the upper arm even where it is longer than the forearm.
     """
     n = len(path)
     p = pos[:, path]  # (F, n, 3)
@@ -224,7 +227,7 @@ def _straight_chain(pos: np.ndarray, path: list[int]) -> tuple[int, int, int] | 
             return -1.0
         return float(np.mean(c))
 
-    best, best_len = None, 0.0
+    best, best_len = None, -np.inf
     for b in range(1, n - 1):
         for a in range(b):
             la = chord(a, b)
@@ -234,8 +237,9 @@ def _straight_chain(pos: np.ndarray, path: list[int]) -> tuple[int, int, int] | 
                 lc = chord(b, c)
                 if lc <= 0:
                     continue
-                if la + lc > best_len:
-                    best, best_len = (path[a], path[b], path[c]), la + lc
+                rest = float(np.mean(cum[:, -1] - cum[:, c]))
+                if la + lc - rest > best_len:
+                    best, best_len = (path[a], path[b], path[c]), la + lc - rest
     return best
 
 

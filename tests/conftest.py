@@ -36,8 +36,9 @@ def synthetic_walker(
     Legs and arms swing about the X axis (left = +X, forward = +Z, so the
     sagittal plane is Y-Z). The thigh swings ``thigh_amp_deg * sin``, the knee
     bends ``knee_amp_deg * (1 - cos)``, the shoulders swing opposite to the
-    thighs with ``arm_amp_deg``, the elbows stay fixed. Frame 0 is a T-pose
-    when ``tpose_frame``.
+    thighs with ``arm_amp_deg``, the elbows stay bent by a constant 15 degrees (fixed bones). Frame 0 is a T-pose
+    when ``tpose_frame``. The hands bend a little at the wrist: a hand in line
+    with the forearm at every frame cannot be told from a longer forearm.
     """
     n = {k: k for k in ("Hips", "LeftUpLeg", "LeftLeg", "LeftFoot", "RightUpLeg", "RightLeg", "RightFoot",
                         "Spine", "Neck", "LeftArm", "LeftForeArm", "LeftHand", "RightArm", "RightForeArm",
@@ -58,7 +59,7 @@ def synthetic_walker(
 
     def arm(side: str, x: float) -> str:
         return j(f"{side}Arm", f"{x} 0 0",
-                 j(f"{side}ForeArm", "0 -3 0", j(f"{side}Hand", "0 -3 0", end("0 -1 0", "\t\t\t\t\t"), "\t\t\t\t"),
+                 j(f"{side}ForeArm", "0 -3 0", j(f"{side}Hand", "0 -3 0", end("0 -1 0.3", "\t\t\t\t\t"), "\t\t\t\t"),
                    "\t\t\t"), "\t\t")
 
     spine = j("Spine", "0 1 0", j("Neck", "0 5 0", end("0 1.5 0", "\t\t\t") + arm("Left", 1.8) + arm("Right", -1.8),
@@ -81,6 +82,7 @@ def synthetic_walker(
         ang["RightLeg"] = -knee_amp_deg * (1 + np.cos(w[k]))
         ang["LeftArm"] = -arm_amp_deg * np.sin(w[k])
         ang["RightArm"] = arm_amp_deg * np.sin(w[k])
+        ang["LeftForeArm"] = ang["RightForeArm"] = -15.0  # a constant bend: fixed, but not in line
         vals = [0.0, 9.0, 0.3 * k / fps]  # root position: walks slowly forward
         for name in order:
             vals += [0.0, ang[name], 0.0]

@@ -1,0 +1,78 @@
+"""The cadgen command: help, the analyze table, --json and --plot."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+
+import pytest
+from conftest import CLIP_NAMES, clip_path
+
+from cadgen.cli import main
+
+
+def test_help_explains_itself(capsys):
+    assert main(["--help"]) == 0
+    out = capsys.readouterr().out
+    assert "analyze" in out and "BVH" in out
+    assert main(["analyze", "--help"]) == 0
+    out = capsys.readouterr().out
+    for word in ("--plot", "--json", "--frames", "--fixed-threshold", "planarity"):
+        assert word in out
+
+
+def test_no_command_is_a_usage_error(capsys):
+    assert main([]) == 2
+
+
+@pytest.mark.parametrize("name", CLIP_NAMES)
+def test_analyze_table(name, capsys):
+    assert main(["analyze", str(clip_path(name))]) == 0
+    out = capsys.readouterr().out
+    for chain in ("left_arm", "right_arm", "left_leg", "right_leg"):
+        assert chain in out
+    assert "cycle" in out and "Mp" in out
+
+
+def test_analyze_json_document(capsys):
+    assert main(["analyze", str(clip_path("07_01")), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    for key in ("clip", "frames", "frame_time", "cycle", "mp", "chains"):
+        assert key in doc
+    assert set(doc["cycle"]) >= {"start", "end", "period_s"}
+    assert doc["frames"] == 317
+    assert [c["name"] for c in doc["chains"]] == ["left_arm", "right_arm", "left_leg", "right_leg"]
+    for c in doc["chains"]:
+        assert c["plane"] in ("sagittal", "coronal", "transverse")
+        assert isinstance(c["mp"], float)
+        assert len(c["bones"]) == 2
+        for b in c["bones"]:
+            assert set(b) >= {"name", "range_deg", "fixed"}
+    assert 1.0 < doc["cycle"]["period_s"] < 1.15
+
+
+def test_analyze_plot(tmp_path, capsys):
+    png = tmp_path / "sub" / "angles.png"
+    assert main(["analyze", str(clip_path("09_01")), "--plot", str(png), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["plot"] == str(png)
+    data = png.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
+
+
+def test_frames_option_and_bad_value(capsys):
+    assert main(["analyze", str(clip_path("07_01")), "--frames", "20:150", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["cycle"]["start"] == 20 and doc["cycle"]["end"] == 150 and doc["cycle"]["source"] == "design"
+    assert main(["analyze", str(clip_path("07_01")), "--frames", "150:20"]) == 2
+    assert "motion.frames" in capsys.readouterr().err
+    assert main(["analyze", str(clip_path("07_01")), "--frames", "x"]) == 2
+
+
+def test_console_script_installed():
+    exe = shutil.which("cadgen") or str(__import__("pathlib").Path(sys.executable).with_name("cadgen"))
+    out = subprocess.run([exe, "analyze", str(clip_path("002_01"))], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert "CC_Base_L_Thigh" in out.stdout
