@@ -120,8 +120,150 @@ def format_analysis(result) -> str:  # noqa: ANN001 - MotionAnalysis, imported l
     return "\n".join(lines)
 
 
+def _add_solve(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "solve",
+        help="fit a chain of oscillation modules (four-bar, gears, belt) to every limb of a design",
+        description=(
+            "Read a design file, analyse its clip and fit, for every limb, the oscillation modules "
+            "(crank-rocker four-bars with gears and belts, whole crank turns per cycle) whose links best "
+            "replay the bone angles. Prints per bone the range, RMS and max error (degrees) and m_i, the "
+            "module's crank turns per cycle. Exit code 1 if a limb's optimiser did not converge."
+        ),
+        epilog="example: cadgen solve examples/walker/design.json --plot outputs/walker",
+    )
+    p.add_argument("design", type=Path, help="the design file (design.json)")
+    p.add_argument("--json", action="store_true", help="print one JSON document instead of the table")
+    p.add_argument("--plot", type=Path, metavar="DIR", help="write one PNG per limb (mocap vs mechanism angles)")
+    p.add_argument("--quiet", action="store_true", help="no progress messages on stderr")
+    p.set_defaults(func=_cmd_solve)
+
+
+def _cmd_solve(args: argparse.Namespace) -> int:
+    import time
+
+    from cadgen.design import load_design
+    from solver.analysis import analyze
+    from solver.bvh import read_bvh
+    from solver.motion import fit_motion
+
+    def progress(msg: str) -> None:
+        if not args.quiet:
+            print(f"cadgen: {msg}", file=sys.stderr, flush=True)
+
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+    design = load_design(args.design)
+    clip = read_bvh(design.bvh)
+    timings["read_s"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    analysis = analyze(clip, design.analysis)
+    timings["analysis_s"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    try:
+        fit = fit_motion(analysis, design.fit, progress)
+    except CadgenError as exc:
+        raise type(exc)(f"{exc.message} in {design.bvh.name}", file=design.path, field="motion") from None
+    timings["fit_s"] = time.perf_counter() - t0
+    plots = []
+    if args.plot is not None:
+        from cadgen.plots import plot_chain_fit
+
+        t0 = time.perf_counter()
+        for chain in fit.chains:
+            plots.append(str(plot_chain_fit(chain, fit.period_s, args.plot / f"{design.name}_{chain.name}.png")))
+        timings["plot_s"] = time.perf_counter() - t0
+    doc = solve_document(design, analysis, fit, timings)
+    if plots:
+        doc["plots"] = plots
+    if args.json:
+        print(json.dumps(doc, indent=2, allow_nan=False))
+    else:
+        print(format_solve(doc))
+    return EXIT_OK if fit.ok else EXIT_FAILED
+
+
+def solve_document(design, analysis, fit, timings: dict[str, float]) -> dict:  # noqa: ANN001
+    """The ``cadgen solve --json`` document."""
+    import numpy as np
+
+    chains = []
+    rms = []
+    for ch in fit.chains:
+        bones = []
+        for b in ch.bones:
+            mod = b.module
+            bones.append({
+                "name": b.name,
+                "joint": b.joint,
+                "range_deg": b.range_deg,
+                "fixed": b.fixed,
+                "rms_deg": b.rms_deg,
+                "max_deg": b.max_deg,
+                "rms_continuous_deg": b.rms_continuous_deg,
+                "module": None if mod is None else {
+                    "b": mod.b, "c": mod.c, "g": mod.g, "h": mod.h, "branch": mod.branch,
+                    "theta0": mod.theta0, "phi0": mod.phi0, "beta": mod.beta,
+                    "turns": mod.turns, "turns_continuous": mod.turns_continuous,
+                    "speed_ratio": mod.speed_ratio, "min_transmission_deg": mod.min_transmission_deg,
+                },
+            })
+            if not b.fixed:
+                rms.append((b.rms_deg, f"{ch.name} {b.name}"))
+        chains.append({"name": ch.name, "plane": ch.plane, "status": ch.status.value, "message": ch.message,
+                       "time_s": ch.time_s, "bones": bones})
+    worst = max(rms) if rms else (float("nan"), "")
+    return {
+        "name": design.name,
+        "design": str(design.path),
+        "clip": str(design.bvh),
+        "status": "ok" if fit.ok else "not_converged",
+        "cycle": {"start": analysis.cycle.start, "end": analysis.cycle.end, "period_s": analysis.cycle.period_s,
+                  "source": analysis.cycle.source},
+        "chains": chains,
+        "summary": {
+            "modules": len(rms),
+            "median_rms_deg": float(np.median([r for r, _ in rms])) if rms else None,
+            "worst_rms_deg": worst[0] if rms else None,
+            "worst_bone": worst[1],
+        },
+        "timings": timings,
+    }
+
+
+def format_solve(doc: dict) -> str:
+    """The human-readable fidelity table of ``cadgen solve``."""
+    c = doc["cycle"]
+    lines = [f"design    {doc['design']}  (clip {doc['clip']})",
+             f"cycle     frames {c['start']}..{c['end']} ({c['period_s']:.3f} s = one hand-crank turn)", ""]
+    header = f"{'limb':<10} {'plane':<10} {'bone':<10} {'range':>7} {'RMS':>7} {'max':>7} {'m_i':>4} {'status':<14}"
+    lines += [header, "-" * len(header)]
+    for ch in doc["chains"]:
+        for k, b in enumerate(ch["bones"]):
+            left = f"{ch['name']:<10} {ch['plane']:<10}" if k == 0 else " " * 21
+            m = f"{b['module']['turns']:+d}" if b["module"] else "-"
+            status = ch["status"] if k == 0 else ""
+            rms = "fixed" if b["fixed"] else f"{b['rms_deg']:.2f}°"
+            mx = "" if b["fixed"] else f"{b['max_deg']:.1f}°"
+            lines.append(f"{left} {b['name']:<10} {b['range_deg']:>6.1f}° {rms:>7} {mx:>7} {m:>4} {status:<14}")
+        if ch["message"]:
+            lines.append(f"{'':<21} optimiser: {ch['message']}")
+    s = doc["summary"]
+    lines.append("")
+    if s["modules"]:
+        lines.append(f"{s['modules']} modules; bone RMS error median {s['median_rms_deg']:.2f}°, "
+                     f"worst {s['worst_rms_deg']:.2f}° ({s['worst_bone']})")
+    t = doc["timings"]
+    lines.append("time      " + ", ".join(f"{k[:-2]} {v:.2f} s" for k, v in t.items()))
+    lines.append("m_i: input-crank turns per cycle relative to the parent link (sign: sense of rotation); "
+                 "errors are mocap minus mechanism angle, relative to the parent bone, over one cycle.")
+    for p in doc.get("plots", []):
+        lines.append(f"plot written to {p}")
+    return "\n".join(lines)
+
+
 Command = tuple[str, Callable[[argparse._SubParsersAction], None]]
-COMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (_add_analyze,)
+COMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (_add_analyze, _add_solve)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -132,8 +274,9 @@ def build_parser() -> argparse.ArgumentParser:
         prog="cadgen",
         description=(
             "cadgen turns a motion-capture clip (BVH) into a mechanical automaton driven by one hand crank. "
-            "Available now: 'analyze' (limbs, planes, bone angles, motion cycle, planarity). "
-            "Motion fitting ('solve'), CAD output ('build') and the collision check ('check') are being built."
+            "Available now: 'analyze' (limbs, planes, bone angles, motion cycle, planarity) and 'solve' "
+            "(oscillation modules fitted to every limb). The layout, CAD output ('build') and the collision "
+            "check ('check') are being built."
         ),
     )
     parser.add_argument("--version", action="version", version=f"cadgen {__version__}")

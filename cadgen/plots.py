@@ -11,6 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from solver.analysis import MotionAnalysis  # noqa: E402
+from solver.motion import ChainFit  # noqa: E402
 
 
 def plot_bone_angles(analysis: MotionAnalysis, path: str | Path) -> Path:
@@ -44,6 +45,41 @@ def plot_bone_angles(analysis: MotionAnalysis, path: str | Path) -> Path:
         f"{name}: cycle frames {cyc.start}-{cyc.end} ({cyc.period_s:.3f} s, {cyc.source}), "
         f"closure {cyc.closure_deg:.1f} deg, clip Mp {analysis.mp:.1f}"
     )
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def plot_chain_fit(chain: ChainFit, period_s: float, path: str | Path) -> Path:
+    """Mocap against mechanism angle for each bone of one limb, with the error.
+
+    Args:
+        chain: The limb's fit.
+        period_s: Cycle duration (the x axis is seconds in the cycle).
+        path: PNG file to write.
+
+    Returns:
+        The written path.
+    """
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig, axes = plt.subplots(len(chain.bones), 1, figsize=(8, 3.2 * len(chain.bones)), sharex=True, squeeze=False)
+    for ax, bone in zip(axes[:, 0], chain.bones):
+        n = bone.target.size
+        t = np.linspace(0, period_s, n)
+        mocap = np.degrees(bone.target)
+        mech = np.degrees(bone.fitted)
+        ax.plot(t, mocap, color="black", lw=2, label="mocap")
+        ax.plot(t, mech, color="tab:red", lw=1.5, label="mechanism" if bone.module else "fixed (no module)")
+        ax.fill_between(t, mocap, mech, color="tab:red", alpha=0.15, label="error")
+        turns = f", m = {bone.module.turns:+d}" if bone.module else ""
+        ax.set_title(f"{chain.name} {bone.name} ({bone.joint}): range {bone.range_deg:.0f} deg, "
+                     f"RMS {bone.rms_deg:.1f} deg, max {bone.max_deg:.1f} deg{turns}", fontsize=10)
+        ax.set_ylabel("angle to parent (deg)")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8, loc="best")
+    axes[-1, 0].set_xlabel("time in cycle (s); one cycle = one hand-crank turn")
     fig.tight_layout()
     fig.savefig(out, dpi=110)
     plt.close(fig)

@@ -477,12 +477,15 @@ def analyze(clip: Clip, options: AnalysisOptions | None = None, pose: Pose | Non
 
     if opt.frames is not None:
         start, end = opt.frames
-        if not (0 <= start < end < clip.n_frames):
-            raise CycleError(
-                f"frames [{start}, {end}] must satisfy 0 <= start < end <= {clip.n_frames - 1}",
-                file=opt.source,
-                field="motion.frames",
-            )
+        problem = None
+        if end >= clip.n_frames:
+            problem = f"end {end} is beyond the clip's last frame {clip.n_frames - 1}"
+        elif start < 0 or end <= start:
+            problem = f"frames [{start}, {end}] must satisfy 0 <= start < end"
+        elif end - start < 8:
+            problem = f"a cycle of {end - start} frames is too short (8 at least)"
+        if problem:
+            raise CycleError(problem, file=opt.source, field="motion.frames")
         seg = np.arange(start, end + 1)
         chans = []
         for c in CHAIN_NAMES:

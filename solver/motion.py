@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -508,7 +509,8 @@ def fit_chain(chain: ChainAnalysis, settings: FitSettings | None = None) -> Chai
     if not conv:
         messages.append(f"final: {msg}")
     ok &= conv
-    out = _simulate(final, t)
+    # Express each mechanism angle on the mocap's branch of 2 pi, for tables and plots.
+    out = [tg - _wrap(tg - o) for tg, o in zip(targets, _simulate(final, t))]
 
     bones = []
     it = iter(zip(final, out, continuous, free_speeds))
@@ -546,14 +548,33 @@ def _fixed_max(a: np.ndarray) -> float:
     return float(np.degrees(np.max(np.abs(a - np.mean(a[:-1])))))
 
 
-def fit_motion(analysis: MotionAnalysis, settings: FitSettings | None = None) -> MotionFit:
+def fit_motion(
+    analysis: MotionAnalysis,
+    settings: FitSettings | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> MotionFit:
     """Fit every limb of an analysed clip.
 
+    Args:
+        analysis: The analysis (one cycle of bone angles per limb).
+        settings: Fit settings.
+        progress: Called with a short message as each limb starts and ends.
+
     Raises:
-        AnalysisError: The analysis has no usable cycle (fewer than 8 samples).
+        AnalysisError: The cycle is too short (fewer than 8 samples), or no
+            bone of any limb moves.
     """
     n = analysis.cycle.period_frames
     if n < 8:
         raise AnalysisError(f"the cycle has only {n} frames; at least 8 are needed to fit a mechanism")
-    chains = tuple(fit_chain(c, settings) for c in analysis.chains)
-    return MotionFit(chains, analysis.cycle.period_s, n)
+    if all(b.fixed for c in analysis.chains for b in c.bones):
+        raise AnalysisError("no bone moves more than the fixed threshold: there is no motion to build")
+    chains = []
+    for c in analysis.chains:
+        if progress:
+            progress(f"fitting {c.name} ...")
+        fit = fit_chain(c, settings)
+        if progress:
+            progress(f"fitted {c.name} in {fit.time_s:.2f} s ({fit.status.value})")
+        chains.append(fit)
+    return MotionFit(tuple(chains), analysis.cycle.period_s, n)

@@ -1,0 +1,135 @@
+"""The design file (design.json): reading, validation and defaults.
+
+The schema is ``cadgen/schemas/design.schema.json``. Every problem raises
+:class:`~solver.errors.DesignError` naming the file, the line (where it can
+be found) and the field path, e.g. ``design.json:4: motion.frames: end 40 is
+before start 80``.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass
+from functools import lru_cache
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import jsonschema
+
+from solver.analysis import DEFAULT_FIXED_THRESHOLD_RAD, AnalysisOptions
+from solver.errors import DesignError
+from solver.motion import FitSettings
+
+
+@lru_cache(maxsize=1)
+def schema() -> dict[str, Any]:
+    """The design file's JSON Schema."""
+    return json.loads(resources.files("cadgen").joinpath("schemas/design.schema.json").read_text())
+
+
+@dataclass(frozen=True)
+class Design:
+    """A validated design.
+
+    Attributes:
+        path: The design file.
+        name: The automaton's name.
+        bvh: The clip, resolved against the design file's folder.
+        analysis: Settings of the analysis stage.
+        fit: Settings of the motion fit.
+        raw: The document as read.
+    """
+
+    path: Path
+    name: str
+    bvh: Path
+    analysis: AnalysisOptions
+    fit: FitSettings
+    raw: dict[str, Any]
+
+
+def _line_of(text: str, path: list[str | int]) -> int | None:
+    """Best-effort line of a field: follow each key's next occurrence in the text."""
+    pos = 0
+    found = None
+    for part in path:
+        if isinstance(part, int):
+            continue
+        m = re.compile(r'"' + re.escape(str(part)) + r'"\s*:').search(text, pos)
+        if not m:
+            break
+        pos = m.end()
+        found = text.count("\n", 0, m.start()) + 1
+    return found
+
+
+def _field(path: list[str | int]) -> str:
+    out = ""
+    for p in path:
+        out += f"[{p}]" if isinstance(p, int) else (f".{p}" if out else str(p))
+    return out or "(top level)"
+
+
+def load_design(path: str | Path) -> Design:
+    """Read and validate a design file.
+
+    Args:
+        path: The design file.
+
+    Returns:
+        The design with defaults filled in.
+
+    Raises:
+        DesignError: Not JSON, not matching the schema, or inconsistent
+            (frames reversed, clip missing).
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise DesignError(f"cannot read design file ({exc.strerror or exc})", file=p) from None
+    except UnicodeDecodeError:
+        raise DesignError("design file is not UTF-8 text", file=p) from None
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise DesignError(f"not valid JSON: {exc.msg} (column {exc.colno})", file=p, line=exc.lineno) from None
+    validator = jsonschema.Draft202012Validator(schema())
+    errors = sorted(validator.iter_errors(doc), key=lambda e: (len(e.absolute_path), list(map(str, e.absolute_path))))
+    if errors:
+        err = errors[0]
+        where = list(err.absolute_path)
+        message = err.message
+        if err.validator == "additionalProperties" and isinstance(err.instance, dict):
+            allowed = set(err.schema.get("properties", {}))
+            extra = sorted(set(err.instance) - allowed)
+            if extra:
+                where = where + [extra[0]]
+                message = f"unknown key {extra[0]!r}; allowed: {', '.join(sorted(allowed))}"
+        elif err.validator == "required":
+            missing = re.findall(r"'([^']+)' is a required property", err.message)
+            if missing:
+                message = f"missing required key {missing[0]!r}"
+        raise DesignError(message, file=p, line=_line_of(text, where), field=_field(where))
+    motion = doc["motion"]
+    frames = motion.get("frames")
+    if frames is not None and frames[1] <= frames[0]:
+        raise DesignError(
+            f"end {frames[1]} is before start {frames[0]}" if frames[1] < frames[0] else f"start and end are both {frames[0]}",
+            file=p, line=_line_of(text, ["motion", "frames"]), field="motion.frames",
+        )
+    bvh = (p.parent / motion["bvh"]).resolve()
+    if not bvh.is_file():
+        raise DesignError(f"clip not found: {bvh}", file=p, line=_line_of(text, ["motion", "bvh"]), field="motion.bvh")
+    analysis = AnalysisOptions(
+        frames=tuple(frames) if frames is not None else None,
+        limbs={k: tuple(v) for k, v in motion.get("limbs", {}).items()} or None,
+        planes=dict(motion.get("planes", {})) or None,
+        fixed_threshold_rad=float(motion.get("fixed_threshold_rad", DEFAULT_FIXED_THRESHOLD_RAD)),
+        skip_reference=bool(motion.get("skip_reference", True)),
+        source=str(p),
+    )
+    fit = FitSettings(**doc.get("fit", {}))
+    return Design(p, doc["name"], bvh, analysis, fit, doc)
