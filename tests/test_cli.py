@@ -76,3 +76,28 @@ def test_console_script_installed():
     out = subprocess.run([exe, "analyze", str(clip_path("002_01"))], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     assert "CC_Base_L_Thigh" in out.stdout
+
+
+def test_solve_json_and_plots(tmp_path, capsys):
+    design = clip_path("09_01").parent.parent / "runner" / "design.json"
+    assert main(["solve", str(design), "--json", "--plot", str(tmp_path), "--quiet"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["name"] == "runner" and doc["status"] == "ok"
+    assert [c["name"] for c in doc["chains"]] == ["left_arm", "right_arm", "left_leg", "right_leg"]
+    for c in doc["chains"]:
+        for b in c["bones"]:
+            assert set(b) >= {"name", "range_deg", "rms_deg", "max_deg", "fixed"}
+            assert b["fixed"] or b["module"]["turns"] in (-3, -2, -1, 1, 2, 3)
+    assert set(doc["timings"]) >= {"read_s", "analysis_s", "fit_s", "plot_s"}
+    assert len(doc["plots"]) == 4
+    for p in doc["plots"]:
+        data = open(p, "rb").read()
+        assert data[:4] == b"\x89PNG" and len(data) > 20_000
+
+
+def test_solve_table_and_progress(capsys):
+    design = clip_path("07_01").parent.parent / "walker" / "design.json"
+    assert main(["solve", str(design)]) == 0
+    cap = capsys.readouterr()
+    assert "RMS" in cap.out and "m_i" in cap.out and "left_leg" in cap.out and "median" in cap.out
+    assert "fitting left_arm" in cap.err
