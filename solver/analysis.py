@@ -131,6 +131,9 @@ class ChainAnalysis:
             the joints, in bone lengths (what the snapping throws away).
         mp: The chain's planarity score (see :func:`planarity_score`).
         bones: The two bones.
+        root_position: Mean position of J1 over the cycle in body axes
+            (forward, left, up), file units, from the midpoint of the hip
+            joints: where the limb hangs on the body.
     """
 
     name: ChainName
@@ -144,6 +147,7 @@ class ChainAnalysis:
     out_of_plane: float
     mp: float
     bones: tuple[BoneAngles, BoneAngles]
+    root_position: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
 
 @dataclass(frozen=True)
@@ -238,6 +242,7 @@ class MotionAnalysis:
                     "residual": c.residual,
                     "out_of_plane": c.out_of_plane,
                     "mp": c.mp,
+                    "root_position": [float(v) for v in c.root_position],
                     "bones": [
                         {
                             "name": b.name,
@@ -526,6 +531,8 @@ def analyze(clip: Clip, options: AnalysisOptions | None = None, pose: Pose | Non
             warnings.append(f"cycle closes with {cycle.closure_deg:.1f} deg RMS error; the motion is not very periodic")
 
     seg = np.arange(cycle.start, cycle.end + 1)
+    rot = body.matrices()[seg]
+    hips = 0.5 * (pose.positions[seg, limbs["left_leg"].joints[0]] + pose.positions[seg, limbs["right_leg"].joints[0]])
     chains = []
     for cname in CHAIN_NAMES:
         limb = limbs[cname]
@@ -550,9 +557,10 @@ def analyze(clip: Clip, options: AnalysisOptions | None = None, pose: Pose | Non
                     rng < opt.fixed_threshold_rad, harm, freq,
                 )
             )
+        root = np.mean(np.einsum("fij,fj->fi", rot, pose.positions[seg, limb.joints[0]] - hips), axis=0)
         chains.append(
             ChainAnalysis(cname, limb.joint_names, limb.source, plane, plane_source, normal, snap_deg,
-                          residual, out_of_plane, mp, (bones[0], bones[1]))
+                          residual, out_of_plane, mp, (bones[0], bones[1]), root)
         )
         if snap_deg > 30:
             warnings.append(f"{cname}: its best plane is {snap_deg:.0f} deg from the {plane} plane")
