@@ -135,6 +135,8 @@ def _add_solve(sub: argparse._SubParsersAction) -> None:
     p.add_argument("design", type=Path, help="the design file (design.json)")
     p.add_argument("--json", action="store_true", help="print one JSON document instead of the table")
     p.add_argument("--plot", type=Path, metavar="DIR", help="write one PNG per limb (mocap vs mechanism angles)")
+    p.add_argument("--out", type=Path, metavar="DIR", help="where mechanism.json goes (default outputs/<name>/)")
+    p.add_argument("--no-layout", action="store_true", help="stop after the motion fit (no layout, no mechanism.json)")
     p.add_argument("--quiet", action="store_true", help="no progress messages on stderr")
     p.set_defaults(func=_cmd_solve)
 
@@ -165,6 +167,27 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     except CadgenError as exc:
         raise type(exc)(f"{exc.message} in {design.bvh.name}", file=design.path, field="motion") from None
     timings["fit_s"] = time.perf_counter() - t0
+    layout = mech = final = None
+    mech_path = None
+    if not args.no_layout:
+        from solver.layout import solve_layout
+        from solver.mechanism import build_mechanism, dumps, final_fidelity
+
+        progress("solving the layout ...")
+        t0 = time.perf_counter()
+        try:
+            layout = solve_layout(analysis, fit, design.layout)
+        except CadgenError as exc:
+            raise type(exc)(exc.message, file=design.path, field=exc.field or "layout") from None
+        timings["layout_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        mech = build_mechanism(design.name, analysis, fit, layout, design.layout)
+        final = final_fidelity(mech, fit)
+        out_dir = args.out if args.out is not None else Path("outputs") / design.name
+        out_dir.mkdir(parents=True, exist_ok=True)
+        mech_path = out_dir / "mechanism.json"
+        mech_path.write_text(dumps(mech))
+        timings["mechanism_s"] = time.perf_counter() - t0
     plots = []
     if args.plot is not None:
         from cadgen.plots import plot_chain_fit
@@ -174,6 +197,12 @@ def _cmd_solve(args: argparse.Namespace) -> int:
             plots.append(str(plot_chain_fit(chain, fit.period_s, args.plot / f"{design.name}_{chain.name}.png")))
         timings["plot_s"] = time.perf_counter() - t0
     doc = solve_document(design, analysis, fit, timings)
+    if layout is not None:
+        doc["layout"] = layout_document(layout, mech, final)
+        doc["mechanism"] = str(mech_path)
+        for ch in doc["chains"]:
+            for b in ch["bones"]:
+                b["rms_final_deg"] = final[ch["name"]][b["name"]]
     if plots:
         doc["plots"] = plots
     if args.json:
@@ -231,12 +260,85 @@ def solve_document(design, analysis, fit, timings: dict[str, float]) -> dict:  #
     }
 
 
+def layout_document(layout, mech, final) -> dict:  # noqa: ANN001
+    """The ``"layout"`` part of ``cadgen solve --json``."""
+    gears, bars, pulleys, belts = [], [], [], []
+    for p in mech["parts"]:
+        kind = p["kind"]
+        if kind == "spur_gear":
+            gears.append({"id": p["id"], "teeth": p["teeth"], "module_mm": p["module_mm"]})
+        elif kind in ("crank_bar", "rocker_bar", "coupler_bar"):
+            bars.append({"id": p["id"], "kind": kind, "length_mm": p["length_mm"]})
+        elif kind == "pulley":
+            pulleys.append({"id": p["id"], "catalog_id": p["catalog_id"], "teeth": p["teeth"]})
+        elif kind == "belt":
+            belts.append({"id": p["id"], "catalog_id": p["catalog_id"], "slack_teeth": p["slack_teeth"],
+                          "center_mm": p["center_mm"]})
+    for j in mech["joints"]:
+        if j["kind"] == "fourbar":
+            ground = next(b for b in bars if b["id"] == j["parent"])
+            bars.append({"id": j["parent"].rsplit("/", 1)[0] + "/ground", "kind": "ground_bar",
+                         "length_mm": j["bars_mm"][2]})
+            del ground
+    limbs = []
+    for lb in layout.limbs:
+        limbs.append({"name": lb.name, "plane": lb.plane, "link_mm": list(lb.link_mm), "bone_mm": list(lb.bone_mm),
+                      "joint_mm": list(lb.joint_mm), "bevel": lb.bevel, "shoulder_plate": lb.shoulder_plate,
+                      "root_direction_deg": lb.root_direction_deg,
+                      "modules": [{"bone": m.bone, "teeth": m.teeth, "scale_mm": m.scale_mm,
+                                   "bars_mm": list(m.bars_mm), "turns": m.turns} for m in lb.modules]})
+    return {
+        "status": layout.status.value, "scale_mm": layout.scale_mm, "crank_mm": list(layout.crank_mm),
+        "energy": layout.energy, "variables": layout.variables, "binaries": layout.binaries,
+        "constraints": layout.constraints, "time_s": layout.time_s,
+        "gears": gears, "bars": bars, "pulleys": pulleys, "belts": belts, "limbs": limbs,
+        "fidelity_final": {limb: {bone: {"rms_deg": v} for bone, v in bones.items()} for limb, bones in final.items()},
+    }
+
+
+def format_layout(lay: dict) -> list[str]:
+    """The layout table lines."""
+    lines = ["", f"layout    scale {lay['scale_mm']:.2f} mm per mocap unit; MIP {lay['variables']} variables "
+                 f"({lay['binaries']} binary), {lay['constraints']} constraints, {lay['time_s']:.2f} s, "
+                 f"{lay['status']}"]
+    e = lay["energy"]
+    lines.append(f"energy    proportions {e['proportions_mm']:.2f} mm, symmetry {e['symmetry_mm']:.2f} mm, "
+                 f"belt slack {e['belt_slack_teeth']:.2f} teeth, size {e['size_cm']:.1f} cm")
+    belts = {b["id"]: b for b in lay["belts"]}
+    pulleys = {p["id"]: p for p in lay["pulleys"]}
+    header = f"{'limb':<10} {'bone':<10} {'teeth':>5} {'crank':>6} {'rocker':>6} {'ground':>6} {'coupler':>7} {'link':>6}"
+    lines += ["", header + "   (mm)", "-" * (len(header) + 7)]
+    for lb in lay["limbs"]:
+        for k, m in enumerate(lb["modules"]):
+            b = m["bars_mm"]
+            idx = 0 if m["bone"] in ("upper_arm", "thigh") else 1
+            lines.append(f"{lb['name'] if k == 0 else '':<10} {m['bone']:<10} {m['teeth']:>5} {b[0]:>6.1f} {b[1]:>6.1f} "
+                         f"{b[2]:>6.1f} {b[3]:>7.1f} {lb['link_mm'][idx]:>6.1f}")
+        extra = []
+        if lb["bevel"]:
+            extra.append(f"bevel {lb['bevel']}")
+        if lb["shoulder_plate"]:
+            extra.append("shoulder plate")
+        for key, label in ((f"{lb['name']}/m1/Q", "belt Q1"), (f"{lb['name']}/drive/belt", "drive")):
+            if key in belts:
+                bt = belts[key]
+                pa = [p for p in pulleys.values() if p["id"].startswith(key.rsplit("/", 1)[0] + "/")]
+                teeth = ":".join(str(p["teeth"]) for p in sorted(pa, key=lambda p: p["id"]))
+                extra.append(f"{label} {bt['catalog_id']} (pulleys {teeth}, span {bt['center_mm']:.1f} mm, "
+                             f"slack {bt['slack_teeth']:.2f} teeth)")
+        for x in extra:
+            lines.append(f"{'':<10} {x}")
+    return lines
+
+
 def format_solve(doc: dict) -> str:
     """The human-readable fidelity table of ``cadgen solve``."""
     c = doc["cycle"]
     lines = [f"design    {doc['design']}  (clip {doc['clip']})",
              f"cycle     frames {c['start']}..{c['end']} ({c['period_s']:.3f} s = one hand-crank turn)", ""]
-    header = f"{'limb':<10} {'plane':<10} {'bone':<10} {'range':>7} {'RMS':>7} {'max':>7} {'m_i':>4} {'status':<14}"
+    final = "layout" in doc
+    header = (f"{'limb':<10} {'plane':<10} {'bone':<10} {'range':>7} {'RMS':>7} {'max':>7} {'m_i':>4} "
+              + (f"{'final':>7} " if final else "") + f"{'status':<14}")
     lines += [header, "-" * len(header)]
     for ch in doc["chains"]:
         for k, b in enumerate(ch["bones"]):
@@ -245,7 +347,8 @@ def format_solve(doc: dict) -> str:
             status = ch["status"] if k == 0 else ""
             rms = "fixed" if b["fixed"] else f"{b['rms_deg']:.2f}°"
             mx = "" if b["fixed"] else f"{b['max_deg']:.1f}°"
-            lines.append(f"{left} {b['name']:<10} {b['range_deg']:>6.1f}° {rms:>7} {mx:>7} {m:>4} {status:<14}")
+            fin = ("" if not final else (f"{'':>7} " if b["fixed"] else f"{b['rms_final_deg']:>6.2f}° "))
+            lines.append(f"{left} {b['name']:<10} {b['range_deg']:>6.1f}° {rms:>7} {mx:>7} {m:>4} {fin}{status:<14}")
         if ch["message"]:
             lines.append(f"{'':<21} optimiser: {ch['message']}")
     s = doc["summary"]
@@ -253,10 +356,15 @@ def format_solve(doc: dict) -> str:
     if s["modules"]:
         lines.append(f"{s['modules']} modules; bone RMS error median {s['median_rms_deg']:.2f}°, "
                      f"worst {s['worst_rms_deg']:.2f}° ({s['worst_bone']})")
+    if final:
+        lines += format_layout(doc["layout"])
+        lines.append("")
+        lines.append(f"mechanism written to {doc['mechanism']}")
     t = doc["timings"]
     lines.append("time      " + ", ".join(f"{k[:-2]} {v:.2f} s" for k, v in t.items()))
     lines.append("m_i: input-crank turns per cycle relative to the parent link (sign: sense of rotation); "
-                 "errors are mocap minus mechanism angle, relative to the parent bone, over one cycle.")
+                 "errors are mocap minus mechanism angle, relative to the parent bone, over one cycle; "
+                 "final: the built mechanism (whole teeth, stock pulleys, bars cut to 0.01 mm).")
     for p in doc.get("plots", []):
         lines.append(f"plot written to {p}")
     return "\n".join(lines)

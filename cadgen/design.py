@@ -20,6 +20,7 @@ import jsonschema
 
 from solver.analysis import DEFAULT_FIXED_THRESHOLD_RAD, AnalysisOptions
 from solver.errors import DesignError
+from solver.layout import LayoutSettings
 from solver.motion import FitSettings
 
 
@@ -39,6 +40,7 @@ class Design:
         bvh: The clip, resolved against the design file's folder.
         analysis: Settings of the analysis stage.
         fit: Settings of the motion fit.
+        layout: Settings of the layout.
         raw: The document as read.
     """
 
@@ -47,6 +49,7 @@ class Design:
     bvh: Path
     analysis: AnalysisOptions
     fit: FitSettings
+    layout: LayoutSettings
     raw: dict[str, Any]
 
 
@@ -132,4 +135,19 @@ def load_design(path: str | Path) -> Design:
         source=str(p),
     )
     fit = FitSettings(**doc.get("fit", {}))
-    return Design(p, doc["name"], bvh, analysis, fit, doc)
+    lay = dict(doc.get("layout", {}))
+    if "weights" in lay:
+        w = lay.pop("weights")
+        lay["weights"] = (w.get("proportions", 5.0), w.get("symmetry", 5.0), w.get("belt_slack", 1.0),
+                          w.get("size", 1.0))
+    if "catalog" in lay:
+        cat = (p.parent / lay["catalog"]).resolve()
+        if not cat.is_dir():
+            raise DesignError(f"catalogue folder not found: {cat}", file=p, line=_line_of(text, ["layout", "catalog"]),
+                              field="layout.catalog")
+        lay["catalog"] = str(cat)
+    if lay.get("min_teeth", 14) > lay.get("max_teeth", 80):
+        raise DesignError("min_teeth is above max_teeth", file=p, line=_line_of(text, ["layout", "min_teeth"]),
+                          field="layout.min_teeth")
+    layout = LayoutSettings(**lay)
+    return Design(p, doc["name"], bvh, analysis, fit, layout, doc)

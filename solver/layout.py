@@ -594,38 +594,6 @@ def _diagnose(analysis: MotionAnalysis, fit: MotionFit, s: LayoutSettings, statu
     return f"no layout exists (CBC: {status}), even with each bound relaxed in turn"
 
 
-def discretised_fidelity(fit: MotionFit, layout: Layout, round_mm: float = 0.1) -> dict[str, dict[str, float]]:
-    """Bone RMS error (deg) of the final mechanism: real bar lengths rounded to ``round_mm``.
-
-    The speeds are whole by construction and the pulley ratios exact, so the
-    only change from the continuous fit is the bar lengths being cut to the
-    nearest ``round_mm``.
-    """
-    out: dict[str, dict[str, float]] = {}
-    for cf in fit.chains:
-        lay = layout.limb(cf.name)
-        by_bone = {ml.bone: ml for ml in lay.modules}
-        n = fit.samples
-        t = np.arange(n + 1) / n
-        parent = np.zeros_like(t)
-        res: dict[str, float] = {}
-        for bone in cf.bones:
-            if bone.module is None:
-                res[bone.name] = bone.rms_deg
-                continue
-            ml = by_bone[bone.name]
-            b, c, g, h = (round(x / round_mm) * round_mm for x in ml.bars_mm)
-            mod = bone.module
-            theta = mod.theta0 + 2 * np.pi * mod.turns * t + parent
-            phi = output_angle(theta, b / g, c / g, 1.0, h / g, mod.branch)
-            model = phi + mod.beta
-            err = np.angle(np.exp(1j * (bone.target - model)))[:-1]
-            res[bone.name] = float(np.degrees(np.sqrt(np.mean(err**2))))
-            parent = phi - phi[0]
-        out[cf.name] = res
-    return out
-
-
 __all__ = [
     "BeltChoice",
     "Layout",
@@ -636,6 +604,5 @@ __all__ = [
     "PLANE_NAMES",
     "belt_length",
     "center_for_length",
-    "discretised_fidelity",
     "solve_layout",
 ]

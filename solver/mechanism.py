@@ -1,0 +1,338 @@
+"""The mechanism document: every part, axle and joint of the automaton (``mechanism.json``).
+
+This is the only thing the CAD layer reads. It is a plain, versioned,
+JSON-ready dict built from the analysis, the motion fit and the layout:
+
+* ``parts``: each with ``id``, ``kind``, ``limb``, ``module``, ``source``
+  (``laser`` or ``catalog``), ``catalog_id`` or dimensions, ``carrier`` (the
+  link its axle is fixed in), ``axle`` (the axle id it sits on, if any),
+  ``position_mm`` (axle position in the carrier's frame, 2D in the limb's
+  plane), ``angle0_rad`` (its angle relative to the carrier at crank angle
+  0, default 0) and ``z_mm`` (its extent along the plane normal, from the
+  limb's plane, positive away from the body's midline);
+* ``links``: the rigid bodies (``body``, and per limb ``l1``, ``l2``) with
+  their plane and, for the body, its placement;
+* ``joints``: the edges of the kinematic graph, propagated from the crank
+  by :mod:`solver.kinematics`: ``drive`` (crank to a pulley), ``belt``,
+  ``mesh``, ``fixed`` (two parts rigidly joined), ``fourbar`` (input crank to
+  rocker), ``mount`` (a link fixed to a rocker at an angle), ``rigid`` (a
+  fixed bone's link fixed to its parent link);
+* ``crank``, ``limbs`` (plane basis and origin in body axes), ``fit`` (the
+  fitted parameters) and ``layout`` figures.
+
+Same input, same bytes: numbers are rounded to 1e-9 and keys sorted.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Any
+
+import numpy as np
+
+from parts_catalog import Catalog, load_catalog
+from solver.analysis import MotionAnalysis, _PLANE_BASIS
+from solver.layout import Layout, LayoutSettings
+from solver.motion import MotionFit
+
+SCHEMA_VERSION = 1
+
+
+def _r(x: float) -> float:
+    return float(round(float(x), 9)) + 0.0
+
+
+def build_mechanism(
+    name: str,
+    analysis: MotionAnalysis,
+    fit: MotionFit,
+    layout: Layout,
+    settings: LayoutSettings | None = None,
+    sheet_thickness_mm: float | None = None,
+) -> dict[str, Any]:
+    """Assemble the mechanism document.
+
+    Args:
+        name: The design's name.
+        analysis: The motion analysis.
+        fit: The motion fit.
+        layout: The layout.
+        settings: The layout settings used (catalogue, gear module).
+        sheet_thickness_mm: Thickness of the laser sheet (default: the
+            catalogue's first sheet).
+
+    Returns:
+        The document (plain dicts, lists, numbers and strings).
+    """
+    s = settings or LayoutSettings()
+    catalog: Catalog = load_catalog(s.catalog)
+    sheet = catalog.sheet()
+    T = sheet_thickness_mm or sheet.thickness_mm
+    parts: list[dict[str, Any]] = []
+    joints: list[dict[str, Any]] = []
+    links: list[dict[str, Any]] = [{"id": "body", "kind": "body", "plane": None}]
+
+    # The crank's sense: most limbs take their drive straight; the others get a reverser gear pair.
+    senses = []
+    for cf in fit.chains:
+        mods = [b.module for b in cf.bones if b.module is not None]
+        if mods and layout.limb(cf.name).plane == "sagittal":
+            senses.append(-int(math.copysign(1, mods[0].turns)))
+    crank_sense = 1 if senses.count(1) >= senses.count(-1) else -1
+    crank = {"id": "crank", "axis": [0.0, 1.0, 0.0], "position_mm": [_r(v) for v in layout.crank_mm],
+             "sense": crank_sense, "turns_per_cycle": 1}
+    parts.append({"id": "crank/shaft", "kind": "axle", "source": "catalog",
+                  "catalog_id": _axle_id(catalog, 5.0), "diameter_mm": 5.0, "limb": None, "module": None,
+                  "carrier": "body", "axle": "crank/shaft"})
+    parts.append({"id": "crank/handle", "kind": "crank_handle", "source": "laser", "limb": None, "module": None,
+                  "carrier": "body", "axle": "crank/shaft", "length_mm": 40.0, "width_mm": 12.0})
+
+    limbs_doc = []
+    for cf in fit.chains:
+        lay = layout.limb(cf.name)
+        ca = analysis.chain(cf.name)
+        n, e1, e2 = (np.asarray(v, dtype=float) for v in _PLANE_BASIS[lay.plane])
+        side = 1.0 if cf.name.startswith("left") else -1.0
+        # Plane normal pointing away from the body's midline for this limb.
+        out_normal = n * (side if lay.plane == "sagittal" else 1.0)
+        limb = {"name": cf.name, "plane": lay.plane, "origin_mm": [_r(v) for v in lay.joint_mm],
+                "e1": [_r(v) for v in e1], "e2": [_r(v) for v in e2], "normal": [_r(v) for v in out_normal],
+                "links": {"l1": _r(lay.link_mm[0]), "l2": _r(lay.link_mm[1])},
+                "bones_mm": [_r(v) for v in lay.bone_mm], "root_direction_deg": _r(lay.root_direction_deg),
+                "bevel": lay.bevel, "shoulder_plate": lay.shoulder_plate}
+        limbs_doc.append(limb)
+        pid = lambda *k: "/".join((cf.name,) + k)  # noqa: E731
+        modules = {ml.bone: ml for ml in lay.modules}
+        bone_fits = list(cf.bones)
+        moving_idx = [k for k, b in enumerate(bone_fits) if b.module is not None]
+        # Links l1, l2 (laser plates from joint to joint, or to the end of the limb).
+        for k, lname in enumerate(("l1", "l2")):
+            bone = bone_fits[k]
+            links.append({"id": pid(lname), "kind": "link", "limb": cf.name, "bone": bone.name,
+                          "length_mm": _r(lay.link_mm[k]), "driven": bone.module is not None})
+            if bone.module is None:
+                # A fixed bone: its link is rigidly fixed to its parent at the bone's mean angle.
+                joints.append({"kind": "rigid", "parent": "body" if k == 0 else pid("l1"), "child": pid(lname),
+                               "offset_rad": _r(float(np.mean(bone.target[:-1])))})
+        psi = math.radians(lay.root_direction_deg)
+        z = 0.0  # running layer offset along out_normal
+        for j, k in enumerate(moving_idx):
+            bone = bone_fits[k]
+            mod = bone.module
+            ml = modules[bone.name]
+            carrier = "body" if k == 0 else pid("l1")
+            mname = f"m{k + 1}"
+            r_gear = ml.gear_center_mm / 2
+            if k == 0:
+                # On the body: J_1 at the origin, A and D along the root direction.
+                ground_dir = psi + math.pi
+                pos_j = (0.0, 0.0)
+                pos_a = (ml.ground_mm * math.cos(psi), ml.ground_mm * math.sin(psi))
+                pos_d = ((ml.ground_mm + ml.gear_center_mm) * math.cos(psi),
+                         (ml.ground_mm + ml.gear_center_mm) * math.sin(psi))
+            else:
+                # On link 1 (frame: origin J_1, x along the link): D at J_1, A, then J_2.
+                ground_dir = 0.0
+                pos_d = (0.0, 0.0)
+                pos_a = (ml.gear_center_mm, 0.0)
+                pos_j = (ml.gear_center_mm + ml.ground_mm, 0.0)
+            base = z
+            gear_z = [base + T, base + 2 * T]
+            bar_z = [base + 2 * T, base + 3 * T]
+            coupler_z = [base + 3 * T, base + 4 * T]
+            link_z = [base + 4 * T, base + 5 * T]
+            ax_d, ax_a, ax_j = pid(mname, "axle_D"), pid(mname, "axle_A"), pid(mname, "pivot_J")
+            axle_d = _axle_for(catalog, [lay.chain_belt if (k == 0 and len(moving_idx) == 2) else None,
+                                         lay.drive if j == 0 else None])
+            for axle_id, pos, dia in ((ax_d, pos_d, axle_d), (ax_a, pos_a, 5.0), (ax_j, pos_j, 5.0)):
+                parts.append({"id": axle_id, "kind": "axle", "source": "catalog", "catalog_id": _axle_id(catalog, dia),
+                              "diameter_mm": dia, "limb": cf.name, "module": mname, "carrier": carrier,
+                              "axle": axle_id, "position_mm": [_r(pos[0]), _r(pos[1])],
+                              "z_mm": [_r(base - 40.0), _r(link_z[1] + 6.0)]})
+            gear = {"kind": "spur_gear", "source": "laser", "teeth": ml.teeth, "module_mm": s.gear_module_mm,
+                    "pitch_radius_mm": _r(r_gear), "thickness_mm": T, "limb": cf.name, "module": mname,
+                    "carrier": carrier, "z_mm": [_r(gear_z[0]), _r(gear_z[1])]}
+            parts.append({**gear, "id": pid(mname, "D"), "axle": ax_d, "position_mm": [_r(pos_d[0]), _r(pos_d[1])],
+                          "fixed_to_axle": True})
+            parts.append({**gear, "id": pid(mname, "A"), "axle": ax_a, "position_mm": [_r(pos_a[0]), _r(pos_a[1])],
+                          "fixed_to_axle": True, "angle0_rad": _r(ground_dir + mod.theta0)})
+            bar = {"source": "laser", "thickness_mm": T, "width_mm": 8.0, "limb": cf.name, "module": mname,
+                   "carrier": carrier}
+            parts.append({**bar, "id": pid(mname, "B"), "kind": "crank_bar", "length_mm": round(ml.crank_mm, 2), "axle": ax_a,
+                          "position_mm": [_r(pos_a[0]), _r(pos_a[1])], "z_mm": [_r(bar_z[0]), _r(bar_z[1])],
+                          "angle0_rad": _r(ground_dir + mod.theta0)})
+            parts.append({**bar, "id": pid(mname, "C"), "kind": "rocker_bar", "length_mm": round(ml.rocker_mm, 2), "axle": ax_j,
+                          "position_mm": [_r(pos_j[0]), _r(pos_j[1])], "z_mm": [_r(bar_z[0]), _r(bar_z[1])]})
+            parts.append({**bar, "id": pid(mname, "H"), "kind": "coupler_bar", "length_mm": round(ml.coupler_mm, 2),
+                          "axle": None, "z_mm": [_r(coupler_z[0]), _r(coupler_z[1])]})
+            lname = "l1" if k == 0 else "l2"
+            parts.append({**bar, "id": pid(lname, "plate"), "kind": "link_plate", "link": pid(lname),
+                          "length_mm": _r(lay.link_mm[k]), "width_mm": 14.0, "axle": ax_j, "carrier": pid(lname),
+                          "position_mm": [0.0, 0.0], "z_mm": [_r(link_z[0]), _r(link_z[1])]})
+            gear_ratio = 1.0
+            # Kinematic edges of this module.
+            joints.append({"kind": "mesh", "parent": pid(mname, "D"), "child": pid(mname, "A"), "carrier": carrier,
+                           "ratio": -gear_ratio})
+            joints.append({"kind": "fixed", "parent": pid(mname, "A"), "child": pid(mname, "B"), "offset_rad": 0.0})
+            joints.append({"kind": "fourbar", "parent": pid(mname, "B"), "child": pid(mname, "C"),
+                           "coupler": pid(mname, "H"), "carrier": carrier,
+                           "ground_dir_rad": _r(ground_dir),
+                           # Bars as cut: hole centres to 0.01 mm.
+                           "bars_mm": [round(v, 2) for v in ml.bars_mm],
+                           "branch": mod.branch})
+            joints.append({"kind": "mount", "parent": pid(mname, "C"), "child": pid(lname),
+                           "offset_rad": _r(mod.beta - ground_dir)})
+            joints.append({"kind": "fixed", "parent": pid(lname), "child": pid(lname, "plate"), "offset_rad": 0.0})
+            if j == 0:
+                # The drive: crank -> (reverser) -> crank pulley -> belt -> drive pulley on D's axle.
+                d = lay.drive
+                reverse = lay.plane == "sagittal" and crank_sense != -int(math.copysign(1, mod.turns))
+                drive_z = [_r(base - 2 * 16.0 - 2.0), _r(base - 16.0 - 2.0)]
+                parts.append({"id": pid("drive", "crank_pulley"), "kind": "pulley", "source": "catalog",
+                              "catalog_id": d.driver, "teeth": d.driver_teeth, "limb": cf.name, "module": None,
+                              "carrier": "body", "axle": "crank/shaft", "z_mm": drive_z})
+                parts.append({"id": pid("drive", "pulley"), "kind": "pulley", "source": "catalog",
+                              "catalog_id": d.driven, "teeth": d.driven_teeth, "limb": cf.name, "module": mname,
+                              "carrier": carrier, "axle": ax_d, "position_mm": [_r(pos_d[0]), _r(pos_d[1])],
+                              "z_mm": drive_z})
+                parts.append({"id": pid("drive", "belt"), "kind": "belt", "source": "catalog", "catalog_id": d.belt,
+                              "limb": cf.name, "module": None, "carrier": "body", "center_mm": _r(d.center_mm),
+                              "slack_teeth": _r(d.slack_teeth), "pulleys": [pid("drive", "crank_pulley"),
+                                                                            pid("drive", "pulley")],
+                              "z_mm": drive_z})
+                if lay.bevel:
+                    parts.append({"id": pid("drive", "bevel_pair"), "kind": "bevel_pair", "source": "catalog",
+                                  "catalog_id": lay.bevel, "quantity": 2, "limb": cf.name, "module": None,
+                                  "carrier": "body", "axle": "crank/shaft"})
+                if reverse:
+                    parts.append({"id": pid("drive", "reverser"), "kind": "spur_gear_pair", "source": "laser",
+                                  "teeth": 20, "module_mm": s.gear_module_mm, "limb": cf.name, "module": None,
+                                  "carrier": "body", "axle": "crank/shaft", "thickness_mm": T})
+                # In plane coordinates the crank pulley turns crank_sense * c (sagittal limbs; a reverser
+                # flips it); a bevel pair is mounted on the side that gives the sense the module needs.
+                sign = crank_sense * (-1.0 if reverse else 1.0) if lay.plane == "sagittal" else \
+                    -math.copysign(1.0, mod.turns)
+                joints.append({"kind": "drive", "parent": "crank", "child": pid("drive", "crank_pulley"),
+                               "ratio": sign, "bevel": bool(lay.bevel), "reverser": reverse})
+                joints.append({"kind": "belt", "parent": pid("drive", "crank_pulley"), "child": pid("drive", "pulley"),
+                               "belt": pid("drive", "belt"), "ratio": _r(d.driver_teeth / d.driven_teeth)})
+                joints.append({"kind": "fixed", "parent": pid("drive", "pulley"), "child": pid(mname, "D"),
+                               "offset_rad": 0.0})
+            if k == 0 and len(moving_idx) == 2:
+                # Belt Q_1 on the body: P_1 on D_1's axle to R_1 on J_1, R_1 fixed to D_2.
+                q = lay.chain_belt
+                pulley_z = [_r(base - 16.0), _r(base)]
+                parts.append({"id": pid(mname, "P"), "kind": "pulley", "source": "catalog", "catalog_id": q.driver,
+                              "teeth": q.driver_teeth, "limb": cf.name, "module": mname, "carrier": carrier,
+                              "axle": ax_d, "position_mm": [_r(pos_d[0]), _r(pos_d[1])], "z_mm": pulley_z})
+                parts.append({"id": pid(mname, "R"), "kind": "pulley", "source": "catalog", "catalog_id": q.driven,
+                              "teeth": q.driven_teeth, "limb": cf.name, "module": mname, "carrier": carrier,
+                              "axle": ax_j, "position_mm": [_r(pos_j[0]), _r(pos_j[1])], "z_mm": pulley_z,
+                              "fixed_to_axle": False})
+                parts.append({"id": pid(mname, "Q"), "kind": "belt", "source": "catalog", "catalog_id": q.belt,
+                              "limb": cf.name, "module": mname, "carrier": carrier, "center_mm": _r(q.center_mm),
+                              "slack_teeth": _r(q.slack_teeth), "pulleys": [pid(mname, "P"), pid(mname, "R")],
+                              "z_mm": pulley_z})
+                joints.append({"kind": "fixed", "parent": pid(mname, "D"), "child": pid(mname, "P"), "offset_rad": 0.0})
+                joints.append({"kind": "belt", "parent": pid(mname, "P"), "child": pid(mname, "R"),
+                               "belt": pid(mname, "Q"), "ratio": _r(q.driver_teeth / q.driven_teeth)})
+                joints.append({"kind": "fixed", "parent": pid(mname, "R"), "child": pid(f"m{moving_idx[1] + 1}", "D"),
+                               "offset_rad": 0.0})
+            z = link_z[1]
+        for k, lname in enumerate(("l1", "l2")):
+            if not any(p["id"] == pid(lname, "plate") for p in parts):
+                parts.append({"id": pid(lname, "plate"), "kind": "link_plate", "link": pid(lname), "source": "laser",
+                              "thickness_mm": T, "width_mm": 14.0, "length_mm": _r(lay.link_mm[k]),
+                              "limb": cf.name, "module": None, "carrier": pid(lname), "axle": None,
+                              "position_mm": [0.0, 0.0], "z_mm": [_r(z), _r(z + T)]})
+                joints.append({"kind": "fixed", "parent": pid(lname), "child": pid(lname, "plate"),
+                               "offset_rad": 0.0})
+                z += T
+        limb["modules"] = [f"m{k + 1}" for k in moving_idx]
+        limb["fit"] = {b.name: (None if b.module is None else {
+            "b": _r(b.module.b), "c": _r(b.module.c), "g": _r(b.module.g), "h": _r(b.module.h),
+            "branch": b.module.branch, "theta0": _r(b.module.theta0), "beta": _r(b.module.beta),
+            "turns": b.module.turns}) for b in bone_fits}
+    doc = {
+        "schema": "cadgen.mechanism",
+        "version": SCHEMA_VERSION,
+        "name": name,
+        "units": {"length": "mm", "angle": "rad"},
+        "sheet": {"catalog_id": sheet.id, "thickness_mm": T, "material": sheet.material},
+        "gear_module_mm": s.gear_module_mm,
+        "cycle": {"period_s": _r(fit.period_s), "samples": fit.samples, "crank_turns": 1},
+        "crank": crank,
+        "limbs": limbs_doc,
+        "links": links,
+        "parts": parts,
+        "joints": joints,
+        "layout": {"scale_mm": _r(layout.scale_mm), "status": layout.status.value,
+                   "energy": {k: _r(v) for k, v in layout.energy.items()},
+                   "variables": layout.variables, "binaries": layout.binaries, "constraints": layout.constraints},
+    }
+    return _canonical(doc)
+
+
+def _axle_for(catalog: Catalog, belts: list) -> float:
+    """Axle diameter for an axle carrying the given belts' pulleys (their bore), else 5 mm."""
+    bores = [5.0]
+    for b in belts:
+        if b is None:
+            continue
+        for pid in (b.driver, b.driven):
+            bores.append(catalog.get(pid).bore_mm)
+    return max(bores)
+
+
+def _axle_id(catalog: Catalog, diameter: float) -> str | None:
+    for a in catalog.axles:
+        if abs(a.diameter_mm - diameter) < 1e-9:
+            return a.id
+    return None
+
+
+def _canonical(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {k: _canonical(x[k]) for k in sorted(x)}
+    if isinstance(x, (list, tuple)):
+        return [_canonical(v) for v in x]
+    if isinstance(x, float):
+        return _r(x)
+    if isinstance(x, (np.floating,)):
+        return _r(float(x))
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    return x
+
+
+def dumps(doc: dict[str, Any]) -> str:
+    """The document as canonical JSON text (same input, same bytes)."""
+    return json.dumps(doc, indent=1, sort_keys=True, allow_nan=False) + "\n"
+
+
+def final_fidelity(mech: dict[str, Any], fit: MotionFit) -> dict[str, dict[str, float]]:
+    """Bone RMS error (deg) of the final mechanism, simulated from the document.
+
+    The document holds what will be built: whole tooth counts, stock pulley
+    ratios, bars cut to 0.01 mm. Its links, propagated from the crank by
+    :func:`solver.kinematics.simulate`, are compared with the mocap angles.
+    """
+    from solver.kinematics import simulate
+
+    n = fit.samples
+    crank = 2 * np.pi * np.arange(n + 1) / n
+    poses = simulate(mech, crank)
+    out: dict[str, dict[str, float]] = {}
+    for cf in fit.chains:
+        l1 = poses.link_angle[f"{cf.name}/l1"]
+        l2 = poses.link_angle[f"{cf.name}/l2"]
+        res = {}
+        for bone, model in zip(cf.bones, (l1, l2 - l1)):
+            if bone.module is None:
+                res[bone.name] = bone.rms_deg
+                continue
+            err = np.angle(np.exp(1j * (bone.target - model)))[:-1]
+            res[bone.name] = float(np.degrees(np.sqrt(np.mean(err**2))))
+        out[cf.name] = res
+    return out
