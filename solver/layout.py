@@ -41,6 +41,7 @@ import math
 import time
 from dataclasses import dataclass, field
 from enum import Enum
+from typing import Literal
 from functools import lru_cache
 
 import numpy as np
@@ -48,7 +49,7 @@ import pulp
 
 from parts_catalog import GT2_PITCH_MM, Belt, Catalog, Pulley, load_catalog
 from solver.analysis import PLANE_NAMES, MotionAnalysis, _PLANE_BASIS
-from solver.errors import InfeasibleDesignError
+from solver.errors import CadgenError, InfeasibleDesignError
 from solver.fourbar import output_angle
 from solver.motion import FitStatus, MotionFit
 
@@ -71,7 +72,8 @@ class LayoutSettings:
         belt_window_mm: Belts Q_1 offered span up to this much more than the
             smallest root module.
         catalog: Catalogue folder (None: the shipped one).
-        time_limit_s: CBC time limit.
+        time_limit_s: Solver time limit.
+        solver: ``cbc`` (PuLP's bundled CBC) or ``highs`` (needs highspy).
     """
 
     gear_module_mm: float = 1.0
@@ -86,6 +88,7 @@ class LayoutSettings:
     belt_window_mm: float = 40.0
     catalog: str | None = None
     time_limit_s: float = 20.0
+    solver: Literal["cbc", "highs"] = "cbc"
 
 
 class LayoutStatus(str, Enum):
@@ -386,7 +389,7 @@ def solve_layout(analysis: MotionAnalysis, fit: MotionFit, settings: LayoutSetti
                     f"{_closest_ratio(catalog, ratio)}")
 
     prob = pulp.LpProblem("cadgen_layout", pulp.LpMinimize)
-    lam = pulp.LpVariable("scale_mm", lowBound=1e-3)
+    lam = prob.add_variable("scale_mm", lowBound=1e-3)
     m = s.gear_module_mm
     w_prop, w_sym, w_belt, w_size = s.weights
     obj_prop, obj_sym, obj_belt = [], [], []
@@ -397,9 +400,13 @@ def solve_layout(analysis: MotionAnalysis, fit: MotionFit, settings: LayoutSetti
         keep[cf.name] = rec
         for j, (k_bone, bone) in enumerate(moving):
             mod = bone.module
-            k = pulp.LpVariable(f"{cf.name}_k{k_bone + 1}", s.min_teeth, s.max_teeth, cat="Integer")
+            k = prob.add_variable(f"{cf.name}_k{k_bone + 1}", s.min_teeth, s.max_teeth, cat="Integer")
             wmin = s.min_bar_mm / min(mod.b, mod.c, mod.h, mod.g)
-            w = pulp.LpVariable(f"{cf.name}_w{k_bone + 1}", wmin, s.max_scale_mm)
+            if wmin > s.max_scale_mm:
+                raise InfeasibleDesignError(
+                    f"{cf.name} {bone.name}: bars of at least {s.min_bar_mm:g} mm need a linkage scale of "
+                    f"{wmin:.0f} mm per ground length, above the largest linkage scale ({s.max_scale_mm:g} mm)")
+            w = prob.add_variable(f"{cf.name}_w{k_bone + 1}", wmin, s.max_scale_mm)
             rec["k"].append(k)
             rec["w"].append(w)
         if not moving:
@@ -409,7 +416,7 @@ def solve_layout(analysis: MotionAnalysis, fit: MotionFit, settings: LayoutSetti
             k2, w2 = rec["k"][-1], rec["w"][-1]
             s1 = m * k2 + w2 * moving[-1][1].module.g
             rec["s1"] = s1
-            e = pulp.LpVariable(f"{cf.name}_prop", 0)
+            e = prob.add_variable(f"{cf.name}_prop", 0)
             prob += e >= s1 - ca.bones[0].length * lam
             prob += e >= ca.bones[0].length * lam - s1
             obj_prop.append(e)
@@ -448,7 +455,7 @@ def solve_layout(analysis: MotionAnalysis, fit: MotionFit, settings: LayoutSetti
             n_bin += nb
     for a, b in (("left_leg", "right_leg"), ("left_arm", "right_arm")):
         if "s1" in keep.get(a, {}) and "s1" in keep.get(b, {}):
-            e = pulp.LpVariable(f"sym_{a}", 0)
+            e = prob.add_variable(f"sym_{a}", 0)
             prob += e >= keep[a]["s1"] - keep[b]["s1"]
             prob += e >= keep[b]["s1"] - keep[a]["s1"]
             obj_sym.append(e)
@@ -456,13 +463,15 @@ def solve_layout(analysis: MotionAnalysis, fit: MotionFit, settings: LayoutSetti
     size = lam * height / 10.0 + pulp.lpSum(
         (m * k + w) / 10.0 for rec in keep.values() for k, w in zip(rec["k"], rec["w"]))
     prob += w_prop * pulp.lpSum(obj_prop) + w_sym * pulp.lpSum(obj_sym) + w_belt * pulp.lpSum(obj_belt) + w_size * size
-    solver = pulp.PULP_CBC_CMD(msg=False, timeLimit=s.time_limit_s)
-    prob.solve(solver)
-    status = pulp.LpStatus[prob.status]
+    try:
+        prob.solve(_solver(s))
+        status = pulp.LpStatus[prob.status]
+    except pulp.PulpSolverError as exc:
+        status = f"solver error: {exc}"
     if status not in ("Optimal",) or lam.value() is None:
         raise InfeasibleDesignError(_diagnose(analysis, fit, s, status))
-    n_vars = len(prob.variables())
-    n_cons = len(prob.constraints)
+    n_vars = prob.numVariables()
+    n_cons = prob.numConstraints()
     lam_v = float(lam.value())
 
     # --- read the solution back -----------------------------------------------------------------
@@ -506,6 +515,13 @@ def solve_layout(analysis: MotionAnalysis, fit: MotionFit, settings: LayoutSetti
                   float(pulp.value(prob.objective)), energy, n_vars, n_bin, n_cons, time.perf_counter() - t_start)
 
 
+def _solver(s: LayoutSettings) -> pulp.LpSolver:
+    """HiGHS when ``highspy`` is installed and asked for, else PuLP's bundled CBC."""
+    if s.solver == "highs":
+        return pulp.HiGHS(msg=False, timeLimit=s.time_limit_s)
+    return pulp.PULP_CBC_CMD(msg=False, timeLimit=s.time_limit_s)
+
+
 def _disjunction(prob: pulp.LpProblem, name: str, combos: list[_Combo], s: LayoutSettings):
     """One-hot choice of a belt combination; returns (centre, slack teeth + pulley size, [(combo, y, u)], binaries).
 
@@ -514,8 +530,8 @@ def _disjunction(prob: pulp.LpProblem, name: str, combos: list[_Combo], s: Layou
     """
     ys, us = [], []
     for i, c in enumerate(combos):
-        y = pulp.LpVariable(f"{name}_y{i}", cat="Binary")
-        u = pulp.LpVariable(f"{name}_u{i}", 0)
+        y = prob.add_variable(f"{name}_y{i}", cat="Binary")
+        u = prob.add_variable(f"{name}_u{i}", 0)
         prob += u <= (c.hi - c.lo) * y
         ys.append(y)
         us.append(u)
@@ -588,7 +604,7 @@ def _diagnose(analysis: MotionAnalysis, fit: MotionFit, s: LayoutSettings, statu
     for what, relaxed in trials:
         try:
             solve_layout(analysis, fit, relaxed)
-        except InfeasibleDesignError:
+        except CadgenError:
             continue
         return f"no layout exists (CBC: {status}); relaxing {what} makes one, so that bound is what blocks it"
     return f"no layout exists (CBC: {status}), even with each bound relaxed in turn"

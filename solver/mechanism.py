@@ -124,19 +124,23 @@ def build_mechanism(
             carrier = "body" if k == 0 else pid("l1")
             mname = f"m{k + 1}"
             r_gear = ml.gear_center_mm / 2
+            # Bars as cut: hole centres to 0.01 mm; every position below uses the cut values.
+            bars = tuple(round(v, 2) for v in ml.bars_mm)
+            crank_l, rocker_l, ground_l, coupler_l = bars
             if k == 0:
                 # On the body: J_1 at the origin, A and D along the root direction.
                 ground_dir = psi + math.pi
                 pos_j = (0.0, 0.0)
-                pos_a = (ml.ground_mm * math.cos(psi), ml.ground_mm * math.sin(psi))
-                pos_d = ((ml.ground_mm + ml.gear_center_mm) * math.cos(psi),
-                         (ml.ground_mm + ml.gear_center_mm) * math.sin(psi))
+                pos_a = (ground_l * math.cos(psi), ground_l * math.sin(psi))
+                pos_d = ((ground_l + ml.gear_center_mm) * math.cos(psi),
+                         (ground_l + ml.gear_center_mm) * math.sin(psi))
             else:
                 # On link 1 (frame: origin J_1, x along the link): D at J_1, A, then J_2.
                 ground_dir = 0.0
                 pos_d = (0.0, 0.0)
                 pos_a = (ml.gear_center_mm, 0.0)
-                pos_j = (ml.gear_center_mm + ml.ground_mm, 0.0)
+                pos_j = (ml.gear_center_mm + ground_l, 0.0)
+                limb["links"]["l1"] = _r(pos_j[0])
             base = z
             gear_z = [base + T, base + 2 * T]
             bar_z = [base + 2 * T, base + 3 * T]
@@ -159,16 +163,16 @@ def build_mechanism(
                           "fixed_to_axle": True, "angle0_rad": _r(ground_dir + mod.theta0)})
             bar = {"source": "laser", "thickness_mm": T, "width_mm": 8.0, "limb": cf.name, "module": mname,
                    "carrier": carrier}
-            parts.append({**bar, "id": pid(mname, "B"), "kind": "crank_bar", "length_mm": round(ml.crank_mm, 2), "axle": ax_a,
+            parts.append({**bar, "id": pid(mname, "B"), "kind": "crank_bar", "length_mm": crank_l, "axle": ax_a,
                           "position_mm": [_r(pos_a[0]), _r(pos_a[1])], "z_mm": [_r(bar_z[0]), _r(bar_z[1])],
                           "angle0_rad": _r(ground_dir + mod.theta0)})
-            parts.append({**bar, "id": pid(mname, "C"), "kind": "rocker_bar", "length_mm": round(ml.rocker_mm, 2), "axle": ax_j,
+            parts.append({**bar, "id": pid(mname, "C"), "kind": "rocker_bar", "length_mm": rocker_l, "axle": ax_j,
                           "position_mm": [_r(pos_j[0]), _r(pos_j[1])], "z_mm": [_r(bar_z[0]), _r(bar_z[1])]})
-            parts.append({**bar, "id": pid(mname, "H"), "kind": "coupler_bar", "length_mm": round(ml.coupler_mm, 2),
+            parts.append({**bar, "id": pid(mname, "H"), "kind": "coupler_bar", "length_mm": coupler_l,
                           "axle": None, "z_mm": [_r(coupler_z[0]), _r(coupler_z[1])]})
             lname = "l1" if k == 0 else "l2"
             parts.append({**bar, "id": pid(lname, "plate"), "kind": "link_plate", "link": pid(lname),
-                          "length_mm": _r(lay.link_mm[k]), "width_mm": 14.0, "axle": ax_j, "carrier": pid(lname),
+                          "length_mm": limb["links"][lname], "width_mm": 14.0, "axle": ax_j, "carrier": pid(lname),
                           "position_mm": [0.0, 0.0], "z_mm": [_r(link_z[0]), _r(link_z[1])]})
             gear_ratio = 1.0
             # Kinematic edges of this module.
@@ -177,16 +181,14 @@ def build_mechanism(
             joints.append({"kind": "fixed", "parent": pid(mname, "A"), "child": pid(mname, "B"), "offset_rad": 0.0})
             joints.append({"kind": "fourbar", "parent": pid(mname, "B"), "child": pid(mname, "C"),
                            "coupler": pid(mname, "H"), "carrier": carrier,
-                           "ground_dir_rad": _r(ground_dir),
-                           # Bars as cut: hole centres to 0.01 mm.
-                           "bars_mm": [round(v, 2) for v in ml.bars_mm],
+                           "ground_dir_rad": _r(ground_dir), "bars_mm": list(bars),
                            "branch": mod.branch})
             joints.append({"kind": "mount", "parent": pid(mname, "C"), "child": pid(lname),
                            "offset_rad": _r(mod.beta - ground_dir)})
             joints.append({"kind": "fixed", "parent": pid(lname), "child": pid(lname, "plate"), "offset_rad": 0.0})
             if j == 0:
                 # The drive: crank -> (reverser) -> crank pulley -> belt -> drive pulley on D's axle.
-                d = lay.drive
+                d = _as_built(catalog, lay.drive, _drive_span(lay, pos_d, layout.crank_mm, e1, e2))
                 reverse = lay.plane == "sagittal" and crank_sense != -int(math.copysign(1, mod.turns))
                 drive_z = [_r(base - 2 * 16.0 - 2.0), _r(base - 16.0 - 2.0)]
                 parts.append({"id": pid("drive", "crank_pulley"), "kind": "pulley", "source": "catalog",
@@ -221,7 +223,7 @@ def build_mechanism(
                                "offset_rad": 0.0})
             if k == 0 and len(moving_idx) == 2:
                 # Belt Q_1 on the body: P_1 on D_1's axle to R_1 on J_1, R_1 fixed to D_2.
-                q = lay.chain_belt
+                q = _as_built(catalog, lay.chain_belt, ml.gear_center_mm + ground_l)
                 pulley_z = [_r(base - 16.0), _r(base)]
                 parts.append({"id": pid(mname, "P"), "kind": "pulley", "source": "catalog", "catalog_id": q.driver,
                               "teeth": q.driver_teeth, "limb": cf.name, "module": mname, "carrier": carrier,
@@ -272,6 +274,33 @@ def build_mechanism(
                    "variables": layout.variables, "binaries": layout.binaries, "constraints": layout.constraints},
     }
     return _canonical(doc)
+
+
+def _drive_span(lay, pos_d, crank_mm, e1: np.ndarray, e2: np.ndarray) -> float:  # noqa: ANN001
+    """Distance from the crank's trace in the limb's plane to the root gear's axle, mm."""
+    joint = np.asarray(lay.joint_mm, dtype=float)
+    crank = np.asarray(crank_mm, dtype=float)
+    if lay.plane == "sagittal":
+        trace = np.array([crank[0], joint[1], crank[2]])
+    elif lay.plane == "coronal":
+        trace = np.array([joint[0], joint[1], crank[2]])
+    else:
+        trace = np.array([crank[0], joint[1], joint[2]])
+    axle = joint + pos_d[0] * e1 + pos_d[1] * e2
+    return float(np.linalg.norm(axle - trace))
+
+
+def _as_built(catalog: Catalog, choice, span: float):  # noqa: ANN001
+    """A belt choice with its span and slack recomputed for the positions as cut."""
+    from dataclasses import replace
+
+    from parts_catalog import GT2_PITCH_MM
+    from solver.layout import belt_length
+
+    r1 = catalog.get(choice.driver).pitch_radius_mm
+    r2 = catalog.get(choice.driven).pitch_radius_mm
+    length = catalog.get(choice.belt).pitch_length_mm
+    return replace(choice, center_mm=span, slack_teeth=(length - belt_length(span, r1, r2)) / GT2_PITCH_MM)
 
 
 def _axle_for(catalog: Catalog, belts: list) -> float:

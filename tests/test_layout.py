@@ -1,0 +1,150 @@
+"""Layout MIP and mechanism: bounds, stock parts, belts, determinism, infeasibility messages."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+
+import numpy as np
+import pytest
+from conftest import clip_path
+
+from parts_catalog import DEFAULT_DIR, load_catalog
+from solver.analysis import analyze
+from solver.bvh import read_bvh
+from solver.errors import InfeasibleDesignError
+from solver.kinematics import to_body
+from solver.layout import LayoutSettings, LayoutStatus, belt_length, center_for_length, solve_layout
+from solver.mechanism import build_mechanism, dumps, final_fidelity
+from solver.motion import fit_motion
+
+CAT = load_catalog()
+
+
+@pytest.fixture(scope="module")
+def walker():
+    a = analyze(read_bvh(clip_path("07_01")))
+    fit = fit_motion(a)
+    lay = solve_layout(a, fit)
+    return a, fit, lay, build_mechanism("walker", a, fit, lay)
+
+
+@pytest.fixture(scope="module")
+def walker_cc():
+    a = analyze(read_bvh(clip_path("002_01")))
+    return a, fit_motion(a)
+
+
+def test_belt_length_formula():
+    # Equal pulleys: two straight spans and one full circumference.
+    assert belt_length(50.0, 5.0, 5.0) == pytest.approx(100 + 2 * math.pi * 5)
+    for r1, r2, length in ((5.0, 10.0, 200.0), (15.28, 5.09, 122.0), (9.5, 9.5, 100.0)):
+        c = center_for_length(length, r1, r2)
+        assert belt_length(c, r1, r2) == pytest.approx(length, abs=1e-9)
+    assert center_for_length(10.0, 10.0, 10.0) is None  # shorter than the pulleys themselves
+
+
+def test_layout_respects_every_bound(walker):
+    a, fit, lay, mech = walker
+    s = LayoutSettings()
+    assert lay.status is LayoutStatus.OPTIMAL
+    assert lay.variables > 0 and lay.binaries > 0 and lay.constraints > 0
+    for limb in lay.limbs:
+        cf = fit.chain(limb.name)
+        for m in limb.modules:
+            assert s.min_teeth <= m.teeth <= s.max_teeth
+            assert min(m.bars_mm) >= s.min_bar_mm - 1e-6
+            assert m.gear_center_mm == pytest.approx(m.teeth * s.gear_module_mm)
+            # The four-bar keeps the fitted ratios.
+            mod = next(b.module for b in cf.bones if b.name == m.bone)
+            assert m.crank_mm / m.ground_mm == pytest.approx(mod.b / mod.g)
+            assert m.coupler_mm / m.ground_mm == pytest.approx(mod.h / mod.g)
+        if len(limb.modules) == 2:
+            # D, A and J collinear along link 1.
+            m2 = limb.modules[1]
+            assert limb.link_mm[0] == pytest.approx(m2.gear_center_mm + m2.ground_mm, abs=1e-6)
+            q = limb.chain_belt
+            assert q is not None and 0 <= q.slack_teeth <= s.max_slack_teeth + 1e-9
+            ratio = abs(limb.modules[1].turns / limb.modules[0].turns)
+            assert q.driver_teeth / q.driven_teeth == pytest.approx(ratio)
+            m1 = limb.modules[0]
+            assert q.center_mm == pytest.approx(m1.gear_center_mm + m1.ground_mm, abs=1e-6)
+        d = limb.drive
+        assert d is not None and 0 <= d.slack_teeth <= s.max_slack_teeth + 1e-9
+        assert d.driver_teeth / d.driven_teeth == pytest.approx(abs(limb.modules[0].turns))
+
+
+def test_every_part_is_stock_or_laser_cut(walker):
+    *_, mech = walker
+    ids = {p.id for t in (CAT.pulleys, CAT.belts, CAT.bevel_gears, CAT.axles) for p in t}
+    assert mech["parts"]
+    for p in mech["parts"]:
+        assert p["source"] in ("laser", "catalog"), p["id"]
+        if p["source"] == "catalog":
+            assert p["catalog_id"] in ids, p
+        if p["kind"] in ("crank_bar", "rocker_bar", "coupler_bar"):
+            assert p["length_mm"] >= 8.0 - 0.01
+        if p["kind"] == "spur_gear":
+            assert 14 <= p["teeth"] <= 80
+        if p["kind"] == "belt":
+            # As cut (bars to 0.01 mm) a belt may be a hundredth of a tooth tight, never slack beyond a tooth.
+            assert -0.01 <= p["slack_teeth"] <= 1.0 + 1e-9, p
+
+
+def test_pulleys_fit_their_axles(walker):
+    *_, mech = walker
+    parts = {p["id"]: p for p in mech["parts"]}
+    for p in mech["parts"]:
+        if p["kind"] == "pulley" and p.get("axle") in parts:
+            assert CAT.get(p["catalog_id"]).bore_mm == parts[p["axle"]]["diameter_mm"]
+
+
+def test_drive_belt_span_is_the_crank_distance(walker):
+    *_, mech = walker
+    crank = np.array(mech["crank"]["position_mm"])
+    parts = {p["id"]: p for p in mech["parts"]}
+    for limb in mech["limbs"]:
+        pulley = parts[f"{limb['name']}/drive/pulley"]
+        belt = parts[f"{limb['name']}/drive/belt"]
+        pos = to_body(mech, limb["name"], np.array(pulley["position_mm"]))
+        trace = np.array([crank[0], limb["origin_mm"][1], crank[2]])  # sagittal limbs
+        assert np.linalg.norm(pos - trace) == pytest.approx(belt["center_mm"], abs=1e-6)
+
+
+def test_mechanism_is_deterministic_json(walker):
+    a, fit, lay, mech = walker
+    again = build_mechanism("walker", a, fit, solve_layout(a, fit))
+    assert dumps(mech) == dumps(again)
+    doc = json.loads(dumps(mech))
+    assert doc["schema"] == "cadgen.mechanism" and doc["version"] == 1
+
+
+def test_final_fidelity_is_within_a_degree_of_the_fit(walker):
+    a, fit, lay, mech = walker
+    final = final_fidelity(json.loads(dumps(mech)), fit)
+    for cf in fit.chains:
+        for b in cf.bones:
+            assert abs(final[cf.name][b.name] - b.rms_deg) < 1.0
+
+
+def test_missing_pulley_ratio_names_the_ratio_and_the_closest(walker_cc, tmp_path):
+    a, fit = walker_cc
+    turns = [(c.name, [b.module.turns for b in c.bones if b.module]) for c in fit.chains]
+    assert any(len(t) == 2 and abs(t[1] / t[0]) == 2 for _, t in turns), turns  # the CC walk's shins need 2:1
+    folder = tmp_path / "cat"
+    shutil.copytree(DEFAULT_DIR, folder, ignore=shutil.ignore_patterns("*.py", "__pycache__"))
+    rows = (folder / "pulleys_gt2.csv").read_text().splitlines()
+    keep = [rows[0]] + [r for r in rows[1:] if r.split(",")[1] in ("16", "20", "24")]
+    (folder / "pulleys_gt2.csv").write_text("\n".join(keep) + "\n")
+    with pytest.raises(InfeasibleDesignError) as info:
+        solve_layout(a, fit, LayoutSettings(catalog=str(folder)))
+    msg = str(info.value)
+    assert "pulley ratio 2:1" in msg and "closest is 24:16 = 1.500" in msg
+
+
+def test_impossible_bound_is_named(walker):
+    a, fit, *_ = walker
+    with pytest.raises(InfeasibleDesignError) as info:
+        solve_layout(a, fit, LayoutSettings(max_scale_mm=1.0))
+    assert "largest linkage scale" in str(info.value)
