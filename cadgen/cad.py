@@ -1,0 +1,386 @@
+"""Solids of every part and the placed assembly (build123d on the shared OCP).
+
+Reads only the mechanism document. Laser parts come from 2D profiles
+(:mod:`cadgen.profiles`, gears from :mod:`cadgen.gears`) extruded by the
+sheet thickness; stock parts are modelled from their catalogue dimensions,
+accurately enough for collision checks, not for manufacture. Every part is
+placed by the kinematic model (:func:`solver.kinematics.simulate`) at a crank
+angle, in its limb's plane, at its layer along the plane normal.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import build123d as bd
+import numpy as np
+
+from cadgen.gears import GearSpec, gear_outline, gear_solid
+from cadgen.profiles import Hole, Profile, bar, contour_points, hull_plate
+from parts_catalog import load_catalog
+from solver.errors import DesignError
+from solver.kinematics import Poses, simulate
+
+
+@dataclass(frozen=True)
+class Fabrication:
+    """Settings for making the parts.
+
+    Attributes:
+        pressure_angle_deg: Gear pressure angle.
+        backlash_mm: Backlash of each gear pair.
+        clearance_mm: Added to free holes' diameters (axles and pins turn in them).
+        kerf_mm: Width the laser removes; outer contours grow and holes shrink by half.
+        bar_width_mm: Width of four-bar bars.
+        plate_margin_mm: Material round the holes of link and body plates.
+        pin_diameter_mm: Pins joining coupler to cranks.
+        catalog: Catalogue folder (None: shipped).
+        sheet: Catalogue id of the sheet (None: the catalogue's first).
+    """
+
+    pressure_angle_deg: float = 20.0
+    backlash_mm: float = 0.1
+    clearance_mm: float = 0.2
+    kerf_mm: float = 0.15
+    bar_width_mm: float = 8.0
+    plate_margin_mm: float = 9.0
+    pin_diameter_mm: float = 3.0
+    catalog: str | None = None
+    sheet: str | None = None
+
+    def check(self, mech: dict[str, Any], source: str | None = None) -> None:
+        """Refuse settings that cannot make these parts (e.g. a kerf wider than a bar)."""
+        if self.kerf_mm >= self.bar_width_mm / 2:
+            raise DesignError(f"kerf {self.kerf_mm} mm is too large for {self.bar_width_mm} mm bars",
+                              file=source, field="fabrication.kerf_mm")
+        if self.pin_diameter_mm + 2 >= self.bar_width_mm:
+            raise DesignError(f"pins of {self.pin_diameter_mm} mm do not fit {self.bar_width_mm} mm bars",
+                              file=source, field="fabrication.pin_diameter_mm")
+        for p in mech["parts"]:
+            if p["kind"] == "spur_gear" and self.backlash_mm >= 0.5 * p["module_mm"]:
+                raise DesignError(f"backlash {self.backlash_mm} mm is too large for module {p['module_mm']} gears",
+                                  file=source, field="fabrication.backlash_mm")
+
+
+COLORS = {
+    "spur_gear": "orange", "crank_bar": "royalblue", "rocker_bar": "royalblue", "coupler_bar": "deepskyblue",
+    "link_plate": "burlywood", "body_plate": "tan", "pulley": "silver", "belt": "black", "axle": "gray",
+    "bevel_pair": "gold", "crank_handle": "sienna", "shoulder_plate": "wheat",
+}
+
+
+def _limb(mech: dict[str, Any], name: str) -> dict[str, Any]:
+    return next(lb for lb in mech["limbs"] if lb["name"] == name)
+
+
+def _plane_coords(limb: dict[str, Any], point: np.ndarray) -> tuple[float, float]:
+    o, e1, e2 = (np.asarray(limb[k], dtype=float) for k in ("origin_mm", "e1", "e2"))
+    d = np.asarray(point, dtype=float) - o
+    return float(d @ e1), float(d @ e2)
+
+
+def crank_trace(mech: dict[str, Any], limb: dict[str, Any]) -> tuple[float, float]:
+    """In-plane position of the crank's drive for a limb (see the layout)."""
+    o = np.asarray(limb["origin_mm"], dtype=float)
+    c = np.asarray(mech["crank"]["position_mm"], dtype=float)
+    if limb["plane"] == "sagittal":
+        p = np.array([c[0], o[1], c[2]])
+    elif limb["plane"] == "coronal":
+        p = np.array([o[0], o[1], c[2]])
+    else:
+        p = np.array([c[0], o[1], o[2]])
+    return _plane_coords(limb, p)
+
+
+def laser_profiles(mech: dict[str, Any], fab: Fabrication) -> dict[str, Profile]:
+    """2D profiles of every laser-cut part, by part id."""
+    parts = {p["id"]: p for p in mech["parts"]}
+    out: dict[str, Profile] = {}
+    pin = fab.pin_diameter_mm
+    w = fab.bar_width_mm
+    for p in mech["parts"]:
+        if p.get("source") != "laser":
+            continue
+        kind = p["kind"]
+        pid = p["id"]
+        axle = parts.get(p.get("axle") or "", {})
+        axle_d = float(axle.get("diameter_mm", 5.0))
+        if kind == "spur_gear":
+            spec = GearSpec(p["teeth"], p["module_mm"], p["thickness_mm"], fab.pressure_angle_deg, fab.backlash_mm)
+            pts = gear_outline(spec)
+            out[pid] = Profile(pid, [(float(x), float(y), 0.0) for x, y in pts],
+                               (Hole(0.0, 0.0, axle_d, keyed=bool(p.get("fixed_to_axle"))),), "gear", True,
+                               f"{pid} z{p['teeth']}")
+        elif kind in ("crank_bar", "rocker_bar"):
+            L = float(p["length_mm"])
+            out[pid] = bar(pid, L, w, [Hole(0.0, 0.0, axle_d, keyed=True), Hole(L, 0.0, pin)])
+        elif kind == "coupler_bar":
+            L = float(p["length_mm"])
+            out[pid] = bar(pid, L, w, [Hole(0.0, 0.0, pin), Hole(L, 0.0, pin)])
+        elif kind == "crank_handle":
+            L = float(p["length_mm"])
+            out[pid] = bar(pid, L, float(p["width_mm"]), [Hole(0.0, 0.0, 5.0, keyed=True), Hole(L, 0.0, 5.0)])
+        elif kind == "link_plate":
+            out[pid] = _link_plate(mech, p, fab)
+    for limb in mech["limbs"]:
+        out[f"{limb['name']}/body_plate"] = _body_plate(mech, limb, fab)
+    return out
+
+
+def _link_plate(mech: dict[str, Any], p: dict[str, Any], fab: Fabrication) -> Profile:
+    """A link plate along +x from its joint: holes for every axle fixed in it."""
+    parts = mech["parts"]
+    link = p["link"]
+    L = float(p["length_mm"])
+    holes = []
+    xs = [0.0, L]
+    own = next((q for q in parts if q["id"] == p.get("axle")), None)
+    holes.append(Hole(0.0, 0.0, float(own["diameter_mm"]) if own else 5.0, keyed=own is not None))
+    for q in parts:
+        if q["kind"] == "axle" and q.get("carrier") == link:
+            x, y = q["position_mm"]
+            if math.hypot(x, y) < 1e-6:
+                continue  # the link's own joint (already a hole)
+            holes.append(Hole(float(x), float(y), float(q["diameter_mm"])))
+            xs.append(float(x))
+    return bar(p["id"], max(xs), max(fab.bar_width_mm, 2 * fab.plate_margin_mm), holes, kind="plate")
+
+
+def _body_plate(mech: dict[str, Any], limb: dict[str, Any], fab: Fabrication) -> Profile:
+    """The plate on the body carrying a limb's root module, its joint and the crank's drive."""
+    centers = [(0.0, 0.0)]
+    holes = []
+    for q in mech["parts"]:
+        if q["kind"] == "axle" and q.get("carrier") == "body" and q.get("limb") == limb["name"]:
+            x, y = (float(v) for v in q["position_mm"])
+            centers.append((x, y))
+            holes.append(Hole(x, y, float(q["diameter_mm"])))
+    tx, ty = crank_trace(mech, limb)
+    centers.append((tx, ty))
+    holes.append(Hole(tx, ty, 5.0))
+    if not any(math.hypot(h.x, h.y) < 1e-6 for h in holes):
+        holes.append(Hole(0.0, 0.0, 5.0))
+    return hull_plate(f"{limb['name']}/body_plate", centers, fab.plate_margin_mm, holes)
+
+
+def profile_solid(profile: Profile, thickness: float, kerf: float = 0.0, clearance: float = 0.0) -> bd.Part:
+    """Extrude a profile (contours as lines and arcs) by ``thickness`` along +z."""
+    wires = []
+    for c in profile.contours(kerf, clearance):
+        edges = []
+        n = len(c)
+        for i in range(n):
+            x0, y0, b = c[i]
+            x1, y1, _ = c[(i + 1) % n]
+            if math.hypot(x1 - x0, y1 - y0) < 1e-9:
+                continue
+            if b == 0:
+                edges.append(bd.Edge.make_line((x0, y0), (x1, y1)))
+            else:
+                mid = _arc_mid(x0, y0, x1, y1, b)
+                edges.append(bd.Edge.make_three_point_arc((x0, y0), mid, (x1, y1)))
+        wires.append(bd.Wire(edges))
+    face = bd.Face(wires[0], wires[1:])
+    return bd.extrude(face, thickness)
+
+
+def gear_part(spec: GearSpec, hole: Hole, clearance: float) -> bd.Part:
+    """A gear solid with its bore (round, or D-shaped when keyed)."""
+    solid = copy.deepcopy(gear_solid(spec))
+    bore = Profile("bore", [(0, 0, 0)], (hole,), "hole").contours(0.0, clearance)[1]
+    cutter = profile_solid(Profile("bore", [(x, y, -b) for x, y, b in reversed(_rev(bore))]), spec.thickness_mm + 2)
+    cutter = cutter.moved(bd.Location((0, 0, -1)))
+    return solid - cutter
+
+
+def _rev(c: list) -> list:
+    # Reverse a contour's direction, moving each bulge to the segment's new start.
+    n = len(c)
+    return [(c[(i + 1) % n][0], c[(i + 1) % n][1], c[i][2]) for i in range(n)]
+
+
+def _arc_mid(x0: float, y0: float, x1: float, y1: float, b: float) -> tuple[float, float]:
+    mx, my = (x0 + x1) / 2, (y0 + y1) / 2
+    dx, dy = x1 - x0, y1 - y0
+    # Sagitta = bulge * chord / 2; a counter-clockwise arc (positive bulge) lies right of its chord.
+    L = math.hypot(dx, dy)
+    s = b * L / 2
+    return (mx + s * dy / L, my - s * dx / L)
+
+
+def _pulley_solid(cat_part) -> bd.Part:  # noqa: ANN001
+    """A GT2 pulley: flange, toothed body (as its outer cylinder), flange, hub; z from 0."""
+    fl = 1.0
+    body_w = cat_part.belt_width_mm + 1.0
+    od, fd = cat_part.outer_diameter_mm, cat_part.flange_diameter_mm
+    s = bd.Cylinder(fd / 2, fl, align=(bd.Align.CENTER, bd.Align.CENTER, bd.Align.MIN))
+    s += bd.Pos(0, 0, fl) * bd.Cylinder(od / 2, body_w, align=(bd.Align.CENTER, bd.Align.CENTER, bd.Align.MIN))
+    s += bd.Pos(0, 0, fl + body_w) * bd.Cylinder(fd / 2, fl, align=(bd.Align.CENTER, bd.Align.CENTER, bd.Align.MIN))
+    hub_len = max(cat_part.width_mm - body_w - 2 * fl, 1.0)
+    s += bd.Pos(0, 0, 2 * fl + body_w) * bd.Cylinder(cat_part.hub_diameter_mm / 2, hub_len,
+                                                     align=(bd.Align.CENTER, bd.Align.CENTER, bd.Align.MIN))
+    s -= bd.Cylinder(cat_part.bore_mm / 2, 100)
+    return s
+
+
+def _belt_solid(c1: tuple[float, float], r1: float, c2: tuple[float, float], r2: float, width: float) -> bd.Part:
+    """A closed belt round two pulleys: the ring between two tangent hulls, in plane coordinates."""
+    def hull(d: float) -> bd.Face:
+        pts = []
+        for (cx, cy), r in ((c1, r1 + d), (c2, r2 + d)):
+            for a in np.linspace(0, 2 * np.pi, 48, endpoint=False):
+                pts.append((cx + r * math.cos(a), cy + r * math.sin(a)))
+        from cadgen.profiles import _convex_hull
+
+        h = _convex_hull(np.array(pts))
+        return bd.Face(bd.Wire.make_polygon([bd.Vector(x, y, 0) for x, y in h], close=True))
+
+    ring = hull(0.63) - hull(-0.75)  # GT2: belt back 0.63 mm outside the pitch line, teeth 0.75 inside
+    return bd.extrude(ring, width)
+
+
+def _bevel_solid(g) -> bd.Part:  # noqa: ANN001
+    """A mitre pair as two 45-degree cones meeting at right angles (catalogue sizes)."""
+    r = g.pitch_diameter_mm / 2
+    fw = g.face_width_mm
+    cone = bd.Cone(r, max(r - fw * math.sin(math.radians(45)), 0.5), fw, align=(bd.Align.CENTER, bd.Align.CENTER,
+                                                                                 bd.Align.MIN))
+    a = cone
+    b = bd.Rot(0, 90, 0) * cone.moved(bd.Location((0, 0, 0)))
+    b = b.moved(bd.Location((-r, 0, r)))
+    return a + b
+
+
+@dataclass
+class Placed:
+    """A solid placed in the assembly."""
+
+    id: str
+    limb: str | None
+    group: str
+    kind: str
+    solid: Any
+
+
+def build_parts(mech: dict[str, Any], fab: Fabrication, angle_deg: float = 0.0,
+                poses: Poses | None = None) -> list[Placed]:
+    """Every part as a solid, placed at crank angle ``angle_deg``."""
+    cat = load_catalog(fab.catalog)
+    T = float(mech["sheet"]["thickness_mm"])
+    profiles = laser_profiles(mech, fab)
+    if poses is None:
+        poses = simulate(mech, np.array([math.radians(angle_deg)]))
+    parts = {p["id"]: p for p in mech["parts"]}
+    placed: list[Placed] = []
+    solid_cache: dict[Any, Any] = {}
+
+    def place(limb: dict[str, Any] | None, solid: Any, uv: tuple[float, float], ang: float, z: float) -> Any:
+        if limb is None:
+            return solid
+        o, e1, e2, n = (np.asarray(limb[k], dtype=float) for k in ("origin_mm", "e1", "e2", "normal"))
+        x_dir = math.cos(ang) * e1 + math.sin(ang) * e2
+        origin = o + uv[0] * e1 + uv[1] * e2 + z * n
+        plane = bd.Plane(origin=tuple(origin), x_dir=tuple(x_dir), z_dir=tuple(n))
+        return copy.deepcopy(solid).moved(bd.Location(plane))
+
+    def hand(limb: dict[str, Any]) -> float:
+        e1, e2, n = (np.asarray(limb[k], dtype=float) for k in ("e1", "e2", "normal"))
+        return float(np.sign(np.cross(e1, e2) @ n))
+
+    for p in mech["parts"]:
+        pid, kind = p["id"], p["kind"]
+        limb = _limb(mech, p["limb"]) if p.get("limb") else None
+        group = p.get("module") or ("drive" if "/drive/" in pid else "links")
+        z0 = float(p["z_mm"][0]) if "z_mm" in p else 0.0
+        if pid in profiles and limb is not None:
+            prof = profiles[pid]
+            key = ("laser", pid)
+            if kind == "spur_gear":
+                spec = GearSpec(p["teeth"], p["module_mm"], T, fab.pressure_angle_deg, fab.backlash_mm)
+                key = ("gear", spec, prof.holes[0])
+                if key not in solid_cache:
+                    solid_cache[key] = gear_part(spec, prof.holes[0], fab.clearance_mm)
+            elif key not in solid_cache:
+                solid_cache[key] = profile_solid(prof, T, 0.0, fab.clearance_mm)
+            if kind == "link_plate":
+                link = p["link"]
+                uv = tuple(poses.link_origin[link][0])
+                ang = float(poses.link_angle[link][0])
+            else:
+                uv = tuple(poses.part_center[pid][0])
+                ang = float(poses.part_angle[pid][0])
+            placed.append(Placed(pid, p["limb"], group, kind, place(limb, solid_cache[key], uv, ang * hand(limb) * hand(limb), z0)))
+        elif kind == "pulley" and limb is not None:
+            cp = cat.get(p["catalog_id"])
+            key = ("pulley", cp.id)
+            if key not in solid_cache:
+                solid_cache[key] = _pulley_solid(cp)
+            if pid in poses.part_center:
+                uv = tuple(poses.part_center[pid][0])
+            else:  # a crank pulley: on the crank's trace in the limb's plane
+                uv = crank_trace(mech, limb)
+            placed.append(Placed(pid, p["limb"], group, kind, place(limb, solid_cache[key], uv, 0.0, z0)))
+        elif kind == "belt" and limb is not None:
+            a, b = (parts[q] for q in p["pulleys"])
+            ca = tuple(poses.part_center[a["id"]][0]) if a["id"] in poses.part_center else crank_trace(mech, limb)
+            cb = tuple(poses.part_center[b["id"]][0]) if b["id"] in poses.part_center else crank_trace(mech, limb)
+            ra, rb = cat.get(a["catalog_id"]).pitch_radius_mm, cat.get(b["catalog_id"]).pitch_radius_mm
+            h = hand(limb)
+            belt = _belt_solid((ca[0], h * ca[1]), ra, (cb[0], h * cb[1]), rb, cat.get(p["catalog_id"]).width_mm)
+            placed.append(Placed(pid, p["limb"], group, kind, place(limb, belt, (0.0, 0.0), 0.0, z0 + 2.0)))
+        elif kind == "axle" and limb is not None:
+            zlo, zhi = (float(v) for v in p["z_mm"])
+            key = ("axle", p["diameter_mm"], zhi - zlo)
+            if key not in solid_cache:
+                solid_cache[key] = bd.Cylinder(p["diameter_mm"] / 2, zhi - zlo,
+                                               align=(bd.Align.CENTER, bd.Align.CENTER, bd.Align.MIN))
+            uv = tuple(poses.part_center[pid][0])
+            placed.append(Placed(pid, p["limb"], group, kind, place(limb, solid_cache[key], uv, 0.0, zlo)))
+        elif kind == "bevel_pair" and limb is not None:
+            g = cat.get(p["catalog_id"])
+            uv = crank_trace(mech, limb)
+            placed.append(Placed(pid, p["limb"], group, kind, place(limb, _bevel_solid(g), uv, 0.0, -60.0)))
+    # Body plates, one per limb, fixed.
+    for limb in mech["limbs"]:
+        pid = f"{limb['name']}/body_plate"
+        solid = profile_solid(profiles[pid], T, 0.0, fab.clearance_mm)
+        placed.append(Placed(pid, limb["name"], "body", "body_plate", place(limb, solid, (0.0, 0.0), 0.0, 0.0)))
+    # The crank shaft along the body's left axis through every sagittal limb's crank pulley, and its handle.
+    crank = np.asarray(mech["crank"]["position_mm"], dtype=float)
+    ys = [float(lb["origin_mm"][1]) + float(lb["normal"][1]) * z for lb in mech["limbs"] for z in (-40.0, 10.0)]
+    y0, y1 = min(ys) - 10, max(ys) + 10
+    shaft = bd.Cylinder(2.5, y1 - y0, align=(bd.Align.CENTER, bd.Align.CENTER, bd.Align.MIN))
+    shaft = shaft.moved(bd.Location(bd.Plane(origin=(crank[0], y0, crank[2]), x_dir=(1, 0, 0), z_dir=(0, 1, 0))))
+    placed.append(Placed("crank/shaft", None, "crank", "axle", shaft))
+    handle = profile_solid(profiles["crank/handle"], T, 0.0, fab.clearance_mm)
+    c = math.radians(angle_deg) * mech["crank"]["sense"]
+    handle = handle.moved(bd.Location(bd.Plane(origin=(crank[0], y1, crank[2]),
+                                               x_dir=(math.cos(c), 0, -math.sin(c)), z_dir=(0, 1, 0))))
+    placed.append(Placed("crank/handle", None, "crank", "crank_handle", handle))
+    return placed
+
+
+def assembly_compound(name: str, placed: list[Placed]) -> bd.Compound:
+    """A tree automaton > limb > module > part of named, coloured solids (each a deep copy)."""
+    tree: dict[str, dict[str, list]] = {}
+    for pl in placed:
+        solid = copy.deepcopy(pl.solid)
+        solid.label = pl.id.replace("/", "_")
+        solid.color = bd.Color(COLORS.get(pl.kind, "gray"))
+        tree.setdefault(pl.limb or "body", {}).setdefault(pl.group, []).append(solid)
+    limbs = []
+    for limb, groups in tree.items():
+        mods = []
+        for gname, solids in groups.items():
+            mod = bd.Compound(children=solids)
+            mod.label = f"{limb}_{gname}"
+            mods.append(mod)
+        lc = bd.Compound(children=mods)
+        lc.label = limb
+        limbs.append(lc)
+    top = bd.Compound(children=limbs)
+    top.label = name
+    return top

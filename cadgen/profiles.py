@@ -1,0 +1,228 @@
+"""2D profiles of laser-cut parts: closed contours of lines and arcs (bulges).
+
+One representation serves both outputs: the DXF (closed LWPOLYLINE, arcs as
+bulges, mm) and the 3D solid (the profile extruded by the sheet thickness).
+Kerf compensation is exact for the primitives (a bar's outline grows by half
+the kerf, its holes shrink by half) and by vertex offset for polygons such as
+gear outlines, whose vertices are dense.
+
+A contour is a list of ``(x, y, bulge)``: the bulge of a vertex describes the
+segment to the next vertex (0: straight; ``tan(angle / 4)``, positive counter-
+clockwise: an arc). Outer contours run counter-clockwise, holes clockwise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+Contour = list[tuple[float, float, float]]
+
+
+def circle(cx: float, cy: float, r: float, ccw: bool = True) -> Contour:
+    """A circle as two half-circle bulges."""
+    b = 1.0 if ccw else -1.0
+    return [(cx + r, cy, b), (cx - r, cy, b)]
+
+
+def d_hole(cx: float, cy: float, r: float, flat: float, angle: float = 0.0) -> Contour:
+    """A D-shaped hole (round with one flat at distance ``flat`` from the centre), clockwise.
+
+    Keys a part to an axle with a filed flat: the part turns with the axle.
+    """
+    half = math.acos(min(max(flat / r, -1.0), 1.0))
+    a0, a1 = angle + half, angle - half + 2 * math.pi  # the arc runs from a0 round to a1 (CCW)
+    sweep = a1 - a0
+    p0 = (cx + r * math.cos(a0), cy + r * math.sin(a0))
+    p1 = (cx + r * math.cos(a1), cy + r * math.sin(a1))
+    # Clockwise: from p0 down the flat to p1, then clockwise round the far side back to p0.
+    return [(p0[0], p0[1], 0.0), (p1[0], p1[1], -math.tan(sweep / 4))]
+
+
+def contour_area(c: Contour) -> float:
+    """Signed area (counter-clockwise positive), arcs included."""
+    area = 0.0
+    n = len(c)
+    for i in range(n):
+        x0, y0, b = c[i]
+        x1, y1, _ = c[(i + 1) % n]
+        area += 0.5 * (x0 * y1 - x1 * y0)
+        if b:
+            theta = 4 * math.atan(b)
+            chord = math.hypot(x1 - x0, y1 - y0)
+            if chord > 0:
+                r = chord / (2 * math.sin(abs(theta) / 2))
+                seg = 0.5 * r * r * (abs(theta) - math.sin(abs(theta)))
+                area += math.copysign(seg, theta)
+    return area
+
+
+def contour_points(c: Contour, seg_deg: float = 10.0) -> np.ndarray:
+    """The contour as points, arcs sampled every ``seg_deg`` degrees."""
+    out = []
+    n = len(c)
+    for i in range(n):
+        x0, y0, b = c[i]
+        x1, y1, _ = c[(i + 1) % n]
+        out.append((x0, y0))
+        if b:
+            theta = 4 * math.atan(b)
+            chord = math.hypot(x1 - x0, y1 - y0)
+            if chord == 0:
+                continue
+            r = chord / (2 * math.sin(abs(theta) / 2))
+            mx, my = (x0 + x1) / 2, (y0 + y1) / 2
+            d = r * math.cos(abs(theta) / 2)
+            nx, ny = -(y1 - y0) / chord, (x1 - x0) / chord
+            sgn = 1.0 if (theta > 0) == (abs(theta) < math.pi) else -1.0
+            cx, cy = mx + sgn * d * nx, my + sgn * d * ny
+            a0 = math.atan2(y0 - cy, x0 - cx)
+            k = max(2, int(abs(math.degrees(theta)) / seg_deg))
+            for j in range(1, k):
+                a = a0 + theta * j / k
+                out.append((cx + r * math.cos(a), cy + r * math.sin(a)))
+    return np.array(out)
+
+
+def offset_polygon(points: np.ndarray, d: float) -> np.ndarray:
+    """Offset a counter-clockwise polygon outward by ``d`` (negative: inward), vertex normals."""
+    p = np.asarray(points, dtype=float)
+    prev = np.roll(p, 1, axis=0)
+    nxt = np.roll(p, -1, axis=0)
+    t1 = p - prev
+    t2 = nxt - p
+    n1 = np.stack([t1[:, 1], -t1[:, 0]], axis=1)
+    n2 = np.stack([t2[:, 1], -t2[:, 0]], axis=1)
+    n1 /= np.maximum(np.linalg.norm(n1, axis=1, keepdims=True), 1e-12)
+    n2 /= np.maximum(np.linalg.norm(n2, axis=1, keepdims=True), 1e-12)
+    nrm = n1 + n2
+    nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-12)
+    cos_half = np.clip(np.sum(nrm * n1, axis=1), 0.3, 1.0)
+    return p + nrm * (d / cos_half)[:, None]
+
+
+@dataclass(frozen=True)
+class Hole:
+    """A hole: round (free) or D-shaped (keyed), at (x, y), for an axle or pin of diameter ``d``."""
+
+    x: float
+    y: float
+    d: float
+    keyed: bool = False
+
+
+@dataclass(frozen=True)
+class Profile:
+    """A laser-cut part's outline and holes, in mm, in the part's own frame.
+
+    Attributes:
+        name: Part id (also the DXF file name and the label).
+        outer: Outer contour without kerf, counter-clockwise.
+        holes: The holes.
+        kind: ``bar``, ``plate``, ``gear`` ...
+        polygon: True when ``outer`` is a dense polygon (offset by vertex normals).
+        label: Text engraved on the part.
+    """
+
+    name: str
+    outer: Contour
+    holes: tuple[Hole, ...] = ()
+    kind: str = "plate"
+    polygon: bool = False
+    label: str = ""
+    bar_radius: float | None = field(default=None)
+
+    def contours(self, kerf: float = 0.0, clearance: float = 0.0) -> list[Contour]:
+        """Cut contours with kerf compensation: the outer one out, holes in, by half the kerf.
+
+        Args:
+            kerf: Width the beam removes, mm.
+            clearance: Added to every free hole's diameter (keyed holes get half of it).
+        """
+        half = kerf / 2
+        out = []
+        if half == 0:
+            out.append(list(self.outer))
+        elif self.polygon:
+            pts = offset_polygon(np.array([(x, y) for x, y, _ in self.outer]), half)
+            out.append([(float(x), float(y), 0.0) for x, y in pts])
+        else:
+            out.append(_offset_primitive(self.outer, half))
+        for h in self.holes:
+            d = h.d + (clearance / 2 if h.keyed else clearance) - kerf
+            r = d / 2
+            if h.keyed:
+                out.append(d_hole(h.x, h.y, r, 0.8 * r))
+            else:
+                out.append(circle(h.x, h.y, r, ccw=False))
+        return out
+
+    def area(self, kerf: float = 0.0, clearance: float = 0.0) -> float:
+        """Net area of the cut part (outer minus holes), mm^2."""
+        cs = self.contours(kerf, clearance)
+        return abs(contour_area(cs[0])) - sum(abs(contour_area(c)) for c in cs[1:])
+
+
+def _offset_primitive(c: Contour, d: float) -> Contour:
+    """Offset a contour of lines and arcs made by :func:`stadium` / :func:`rounded_polygon`."""
+    pts = np.array([(x, y) for x, y, _ in c])
+    # Every vertex of our primitives sits where a line meets an arc tangentially: move it along the
+    # outward normal of its adjacent straight segment.
+    out: Contour = []
+    n = len(c)
+    for i in range(n):
+        x, y, b = c[i]
+        if b == 0:  # line from i to i+1: normal of that line
+            x1, y1 = pts[(i + 1) % n]
+            tx, ty = x1 - x, y1 - y
+        else:  # arc from i: the incoming line (i-1 -> i)
+            x0, y0 = pts[i - 1]
+            tx, ty = x - x0, y - y0
+        L = math.hypot(tx, ty) or 1.0
+        out.append((x + d * ty / L, y - d * tx / L, b))
+    return out
+
+
+def stadium(length: float, width: float) -> Contour:
+    """A bar from (0, 0) to (length, 0) with round ends, counter-clockwise."""
+    r = width / 2
+    return [(0.0, -r, 0.0), (length, -r, 1.0), (length, r, 0.0), (0.0, r, 1.0)]
+
+
+def bar(name: str, length: float, width: float, holes: list[Hole], kind: str = "bar", label: str = "") -> Profile:
+    """A bar with holes along it."""
+    return Profile(name, stadium(length, width), tuple(holes), kind, False, label or name)
+
+
+def hull_plate(name: str, centers: list[tuple[float, float]], margin: float, holes: list[Hole], label: str = "") -> Profile:
+    """A plate: the convex hull of circles of radius ``margin`` round the given centres."""
+    pts = []
+    for cx, cy in centers:
+        for a in np.linspace(0, 2 * np.pi, 24, endpoint=False):
+            pts.append((cx + margin * math.cos(a), cy + margin * math.sin(a)))
+    hull = _convex_hull(np.array(pts))
+    return Profile(name, [(float(x), float(y), 0.0) for x, y in hull], tuple(holes), "plate", True, label or name)
+
+
+def _convex_hull(p: np.ndarray) -> np.ndarray:
+    """Counter-clockwise convex hull (monotone chain)."""
+    pts = sorted(map(tuple, p))
+    if len(pts) <= 2:
+        return np.array(pts)
+
+    def cross(o, a, b):  # noqa: ANN001
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower: list = []
+    for q in pts:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], q) <= 0:
+            lower.pop()
+        lower.append(q)
+    upper: list = []
+    for q in reversed(pts):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], q) <= 0:
+            upper.pop()
+        upper.append(q)
+    return np.array(lower[:-1] + upper[:-1])
