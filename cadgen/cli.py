@@ -141,21 +141,16 @@ def _add_solve(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_cmd_solve)
 
 
-def _cmd_solve(args: argparse.Namespace) -> int:
+def run_solve(design, progress, layout_too: bool = True) -> dict:  # noqa: ANN001
+    """Analysis, fit and (optionally) layout of a design; returns the pieces and timings."""
     import time
 
-    from cadgen.design import load_design
     from solver.analysis import analyze
     from solver.bvh import read_bvh
     from solver.motion import fit_motion
 
-    def progress(msg: str) -> None:
-        if not args.quiet:
-            print(f"cadgen: {msg}", file=sys.stderr, flush=True)
-
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
-    design = load_design(args.design)
     clip = read_bvh(design.bvh)
     timings["read_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
@@ -167,11 +162,10 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     except CadgenError as exc:
         raise type(exc)(f"{exc.message} in {design.bvh.name}", file=design.path, field="motion") from None
     timings["fit_s"] = time.perf_counter() - t0
-    layout = mech = final = None
-    mech_path = None
-    if not args.no_layout:
+    out = {"analysis": analysis, "fit": fit, "layout": None, "mechanism": None, "final": None, "timings": timings}
+    if layout_too:
         from solver.layout import solve_layout
-        from solver.mechanism import build_mechanism, dumps, final_fidelity
+        from solver.mechanism import attach_fidelity, build_mechanism, final_fidelity
 
         progress("solving the layout ...")
         t0 = time.perf_counter()
@@ -183,13 +177,41 @@ def _cmd_solve(args: argparse.Namespace) -> int:
         t0 = time.perf_counter()
         mech = build_mechanism(design.name, analysis, fit, layout, design.layout)
         final = final_fidelity(mech, fit)
+        attach_fidelity(mech, fit, final)
+        timings["mechanism_s"] = time.perf_counter() - t0
+        out.update(layout=layout, mechanism=mech, final=final)
+    return out
+
+
+def _progress(args: argparse.Namespace) -> Callable[[str], None]:
+    def progress(msg: str) -> None:
+        if not getattr(args, "quiet", False):
+            print(f"cadgen: {msg}", file=sys.stderr, flush=True)
+
+    return progress
+
+
+def _cmd_solve(args: argparse.Namespace) -> int:
+    from cadgen.design import load_design
+    from solver.mechanism import dumps
+
+    progress = _progress(args)
+    design = load_design(args.design)
+    res = run_solve(design, progress, not args.no_layout)
+    analysis, fit, layout, mech, final, timings = (res[k] for k in ("analysis", "fit", "layout", "mechanism",
+                                                                     "final", "timings"))
+    mech_path = None
+    if mech is not None:
         out_dir = args.out if args.out is not None else Path("outputs") / design.name
         out_dir.mkdir(parents=True, exist_ok=True)
         mech_path = out_dir / "mechanism.json"
-        mech_path.write_text(dumps(mech))
-        timings["mechanism_s"] = time.perf_counter() - t0
+        tmp = mech_path.with_suffix(".json.tmp")
+        tmp.write_text(dumps(mech))
+        tmp.replace(mech_path)
     plots = []
     if args.plot is not None:
+        import time
+
         from cadgen.plots import plot_chain_fit
 
         t0 = time.perf_counter()
@@ -210,6 +232,78 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     else:
         print(format_solve(doc))
     return EXIT_OK if fit.ok else EXIT_FAILED
+
+
+def _add_build(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "build",
+        help="make everything a maker needs: STEP assembly, laser DXF (parts and sheets), bill of parts, report",
+        description=(
+            "From a design file (analysed, fitted and laid out first) or a solved mechanism.json, write "
+            "assembly.step, parts/*.dxf, sheets/*.dxf (+ PNG), bom.csv, mechanism.json and report.md into "
+            "outputs/<name>/ (or --out DIR). Files are swapped in only when all succeeded."
+        ),
+        epilog="example: cadgen build examples/walker/design.json",
+    )
+    p.add_argument("input", type=Path, help="design.json, or a mechanism.json from 'cadgen solve'")
+    p.add_argument("--out", type=Path, metavar="DIR", help="output folder (default outputs/<name>/)")
+    p.add_argument("--angle", type=float, default=0.0, metavar="DEG", help="crank angle of the STEP assembly (default 0)")
+    p.add_argument("--json", action="store_true", help="print the figures as JSON")
+    p.add_argument("--quiet", action="store_true", help="no progress messages on stderr")
+    p.set_defaults(func=_cmd_build)
+
+
+def _cmd_build(args: argparse.Namespace) -> int:
+    import math
+    import time
+
+    from cadgen.build import build_outputs, load_mechanism
+    from cadgen.cad import Fabrication
+    from cadgen.design import load_design
+
+    progress = _progress(args)
+    if not math.isfinite(args.angle):
+        raise CadgenError(f"--angle must be a number of degrees, got {args.angle}")
+    t_start = time.perf_counter()
+    summary: dict = {}
+    timings: dict[str, float] = {}
+    text = args.input.read_text() if args.input.is_file() else ""
+    if '"cadgen.mechanism"' in text[:20000]:
+        mech = load_mechanism(args.input)
+        fab = Fabrication()
+        name = mech["name"]
+    else:
+        design = load_design(args.input)
+        res = run_solve(design, progress)
+        mech, fab, name = res["mechanism"], design.fabrication, design.name
+        summary = solve_document(design, res["analysis"], res["fit"], res["timings"])
+        for ch in summary["chains"]:
+            for b in ch["bones"]:
+                b["rms_final_deg"] = res["final"][ch["name"]][b["name"]]
+        timings.update(res["timings"])
+    fab.check(mech, str(args.input))
+    out_dir = args.out if args.out is not None else Path("outputs") / name
+    fig = build_outputs(mech, fab, out_dir, args.angle, summary, progress)
+    timings.update(fig["timings"])
+    timings["total_s"] = time.perf_counter() - t_start
+    fig["timings"] = timings
+    if args.json:
+        print(json.dumps({k: v for k, v in fig.items()}, indent=2, default=str))
+        return EXIT_OK
+    out = Path(fig["out_dir"])
+    print(f"built {name} in {timings['total_s']:.1f} s -> {out}/")
+    print(f"  assembly.step      {fig['parts']} solids (open in FreeCAD)")
+    print(f"  parts/*.dxf        {fig['laser_parts']} laser parts; sheets/*.dxf: {fig['sheets']} sheet(s), PNG beside each")
+    print(f"  bom.csv            {fig['stock_items']} stock items + {fig['laser_parts']} laser parts")
+    print("  report.md          fidelity, layout, gear pairs, BOM, sheets")
+    if summary.get("summary", {}).get("modules"):
+        s = summary["summary"]
+        print(f"  fidelity           {s['modules']} modules; bone RMS median {s['median_rms_deg']:.2f} deg, "
+              f"worst {s['worst_rms_deg']:.2f} deg ({s['worst_bone']})")
+    worst_cr = min(g["contact_ratio"] for g in fig["gear_pairs"]) if fig["gear_pairs"] else float("nan")
+    print(f"  gears              {len(fig['gear_pairs'])} pairs, smallest contact ratio {worst_cr:.2f}")
+    print("  not checked yet    collisions between parts over a crank turn")
+    return EXIT_OK
 
 
 def solve_document(design, analysis, fit, timings: dict[str, float]) -> dict:  # noqa: ANN001
@@ -371,7 +465,7 @@ def format_solve(doc: dict) -> str:
 
 
 Command = tuple[str, Callable[[argparse._SubParsersAction], None]]
-COMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (_add_analyze, _add_solve)
+COMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (_add_analyze, _add_solve, _add_build)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -382,9 +476,9 @@ def build_parser() -> argparse.ArgumentParser:
         prog="cadgen",
         description=(
             "cadgen turns a motion-capture clip (BVH) into a mechanical automaton driven by one hand crank. "
-            "Available now: 'analyze' (limbs, planes, bone angles, motion cycle, planarity) and 'solve' "
-            "(oscillation modules fitted to every limb). The layout, CAD output ('build') and the collision "
-            "check ('check') are being built."
+            "Commands: 'analyze' (limbs, planes, bone angles, motion cycle, planarity), 'solve' (oscillation "
+            "modules fitted to every limb, layout, mechanism.json) and 'build' (STEP, laser DXF, bill of parts, "
+            "report). The collision check ('check') is being built."
         ),
     )
     parser.add_argument("--version", action="version", version=f"cadgen {__version__}")

@@ -41,6 +41,7 @@ class Design:
         analysis: Settings of the analysis stage.
         fit: Settings of the motion fit.
         layout: Settings of the layout.
+        fabrication: Settings for making the parts.
         raw: The document as read.
     """
 
@@ -50,6 +51,7 @@ class Design:
     analysis: AnalysisOptions
     fit: FitSettings
     layout: LayoutSettings
+    fabrication: Any
     raw: dict[str, Any]
 
 
@@ -149,5 +151,28 @@ def load_design(path: str | Path) -> Design:
     if lay.get("min_teeth", 14) > lay.get("max_teeth", 80):
         raise DesignError("min_teeth is above max_teeth", file=p, line=_line_of(text, ["layout", "min_teeth"]),
                           field="layout.min_teeth")
+    fab = dict(doc.get("fabrication", {}))
+    if "gear_module_mm" in fab:
+        lay["gear_module_mm"] = fab.pop("gear_module_mm")
+    if "catalog" in fab:
+        cat = (p.parent / fab["catalog"]).resolve()
+        if not cat.is_dir():
+            raise DesignError(f"catalogue folder not found: {cat}", file=p,
+                              line=_line_of(text, ["fabrication", "catalog"]), field="fabrication.catalog")
+        fab["catalog"] = lay["catalog"] = str(cat)
     layout = LayoutSettings(**lay)
-    return Design(p, doc["name"], bvh, analysis, fit, layout, doc)
+    from cadgen.cad import Fabrication
+
+    fabrication = Fabrication(**fab)
+    if fabrication.kerf_mm >= fabrication.bar_width_mm / 2:
+        raise DesignError(f"kerf {fabrication.kerf_mm} mm is larger than half a {fabrication.bar_width_mm} mm bar",
+                          file=p, line=_line_of(text, ["fabrication", "kerf_mm"]), field="fabrication.kerf_mm")
+    if fabrication.sheet is not None:
+        from parts_catalog import load_catalog
+
+        try:
+            load_catalog(fabrication.catalog).sheet(fabrication.sheet)
+        except (KeyError, Exception) as exc:  # noqa: BLE001 - reported as a design error
+            raise DesignError(f"sheet {fabrication.sheet!r}: {exc}", file=p,
+                              line=_line_of(text, ["fabrication", "sheet"]), field="fabrication.sheet") from None
+    return Design(p, doc["name"], bvh, analysis, fit, layout, fabrication, doc)

@@ -340,6 +340,15 @@ def dumps(doc: dict[str, Any]) -> str:
     return json.dumps(doc, indent=1, sort_keys=True, allow_nan=False) + "\n"
 
 
+def attach_fidelity(mech: dict[str, Any], fit: MotionFit, final: dict[str, dict[str, float]]) -> None:
+    """Record each bone's fidelity (fit and as built) in the document's limbs."""
+    for limb in mech["limbs"]:
+        cf = fit.chain(limb["name"])
+        limb["fidelity"] = {b.name: {"range_deg": _r(b.range_deg), "fixed": b.fixed, "rms_deg": _r(b.rms_deg),
+                                     "max_deg": _r(b.max_deg), "rms_final_deg": _r(final[cf.name][b.name])}
+                            for b in cf.bones}
+
+
 def final_fidelity(mech: dict[str, Any], fit: MotionFit) -> dict[str, dict[str, float]]:
     """Bone RMS error (deg) of the final mechanism, simulated from the document.
 

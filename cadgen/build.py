@@ -1,0 +1,223 @@
+"""``cadgen build``: from a mechanism to everything a maker needs, written atomically.
+
+Outputs in the folder: ``assembly.step``, ``parts/*.dxf``, ``sheets/*.dxf``
+(+ ``.png``), ``bom.csv``, ``mechanism.json``, ``report.md``. The files are
+written into a temporary folder beside the target and swapped in only when
+everything succeeded, so a failed run leaves the previous outputs untouched.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import shutil
+import tempfile
+import time
+from collections import Counter
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from cadgen.cad import Fabrication, assembly_compound, build_parts, laser_profiles
+from cadgen.dxf import nest, render_sheet, write_part, write_sheet
+from cadgen.gears import GearSpec, center_distance, contact_ratio
+from parts_catalog import load_catalog
+from solver.errors import InfeasibleDesignError
+from solver.mechanism import dumps
+
+
+def _file_name(pid: str) -> str:
+    return pid.replace("/", "_")
+
+
+def bill_of_materials(mech: dict[str, Any], profiles: dict, fab: Fabrication) -> list[dict[str, Any]]:
+    """Stock parts by catalogue id with quantities, laser parts by material, thickness and count."""
+    cat = load_catalog(fab.catalog)
+    sheet = mech["sheet"]
+    stock: Counter = Counter()
+    for p in mech["parts"]:
+        if p.get("source") == "catalog" and p.get("catalog_id"):
+            stock[(p["kind"], p["catalog_id"])] += int(p.get("quantity", 1))
+    rows = []
+    for (kind, cid), qty in sorted(stock.items()):
+        rows.append({"item": cid, "kind": kind, "source": "catalog", "catalog_id": cid, "material": "",
+                     "thickness_mm": "", "quantity": qty, "note": _describe(cat.get(cid))})
+    for pid, prof in sorted(profiles.items()):
+        rows.append({"item": pid, "kind": prof.kind, "source": "laser", "catalog_id": sheet["catalog_id"],
+                     "material": sheet["material"], "thickness_mm": sheet["thickness_mm"], "quantity": 1,
+                     "note": f"parts/{_file_name(pid)}.dxf"})
+    return rows
+
+
+def _describe(rec: Any) -> str:
+    name = type(rec).__name__
+    if name == "Pulley":
+        return f"GT2 pulley {rec.teeth} teeth, bore {rec.bore_mm:g} mm"
+    if name == "Belt":
+        return f"GT2 closed belt {rec.pitch_length_mm:g} mm ({rec.teeth} teeth), {rec.width_mm:g} mm wide"
+    if name == "Axle":
+        return f"steel rod {rec.diameter_mm:g} mm, cut to length"
+    if name == "BevelGear":
+        return f"mitre gear m{rec.module_mm:g} {rec.teeth} teeth (quantity counts gears)"
+    return ""
+
+
+def gear_pairs(mech: dict[str, Any], fab: Fabrication) -> list[dict[str, Any]]:
+    """Every meshing pair: centre distance error and contact ratio."""
+    parts = {p["id"]: p for p in mech["parts"]}
+    out = []
+    for j in mech["joints"]:
+        if j["kind"] != "mesh":
+            continue
+        a, b = parts[j["parent"]], parts[j["child"]]
+        sa = GearSpec(a["teeth"], a["module_mm"], a["thickness_mm"], fab.pressure_angle_deg, fab.backlash_mm)
+        sb = GearSpec(b["teeth"], b["module_mm"], b["thickness_mm"], fab.pressure_angle_deg, fab.backlash_mm)
+        pa, pb = parts[a["axle"]]["position_mm"], parts[b["axle"]]["position_mm"]
+        actual = ((pa[0] - pb[0]) ** 2 + (pa[1] - pb[1]) ** 2) ** 0.5
+        out.append({"pair": f"{a['id']} / {b['id']}", "teeth": [a["teeth"], b["teeth"]],
+                    "center_mm": actual, "center_error_mm": actual - center_distance(sa, sb),
+                    "contact_ratio": contact_ratio(sa, sb)})
+    return out
+
+
+def build_outputs(
+    mech: dict[str, Any],
+    fab: Fabrication,
+    out_dir: Path,
+    angle_deg: float = 0.0,
+    summary: dict[str, Any] | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
+    """Write every output file for ``mech`` into ``out_dir`` (atomically).
+
+    Returns:
+        Figures for the caller: counts, sheets, gear pairs, timings, paths.
+    """
+    say = progress or (lambda _m: None)
+    timings: dict[str, float] = {}
+    out_dir = Path(out_dir)
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
+    try:
+        cat = load_catalog(fab.catalog)
+        sheet = cat.sheet(fab.sheet)
+        t0 = time.perf_counter()
+        say("laser profiles and gears ...")
+        profiles = laser_profiles(mech, fab)
+        pairs = gear_pairs(mech, fab)
+        bad = [p for p in pairs if p["contact_ratio"] <= 1.2]
+        if bad:
+            raise InfeasibleDesignError(f"gear pair {bad[0]['pair']} has contact ratio {bad[0]['contact_ratio']:.2f}"
+                                        " (at most 1.2)")
+        timings["profiles_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        say(f"solids and assembly at crank angle {angle_deg:g} deg ...")
+        placed = build_parts(mech, fab, angle_deg)
+        invalid = [p.id for p in placed if not p.solid.is_valid]
+        if invalid:
+            raise InfeasibleDesignError(f"invalid solids: {', '.join(invalid[:5])}")
+        timings["solids_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        say("STEP ...")
+        import build123d as bd
+
+        bd.export_step(assembly_compound(mech["name"], placed), tmp / "assembly.step")
+        timings["step_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        say("DXF parts and sheets ...")
+        (tmp / "parts").mkdir()
+        (tmp / "sheets").mkdir()
+        for pid, prof in profiles.items():
+            write_part(prof, tmp / "parts" / f"{_file_name(pid)}.dxf", fab.kerf_mm, fab.clearance_mm)
+        sheets = nest(list(profiles.values()), sheet.width_mm, sheet.height_mm, 3.0, fab.kerf_mm, fab.clearance_mm)
+        for sh in sheets:
+            p = tmp / "sheets" / f"sheet_{sh.index + 1}.dxf"
+            write_sheet(sh, profiles, p, fab.kerf_mm, fab.clearance_mm)
+            render_sheet(p, p.with_suffix(".png"), sh.width, sh.height)
+        timings["dxf_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        rows = bill_of_materials(mech, profiles, fab)
+        with open(tmp / "bom.csv", "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+        (tmp / "mechanism.json").write_text(dumps(mech))
+        figures = {
+            "parts": len(placed), "laser_parts": len(profiles), "sheets": len(sheets),
+            "stock_items": sum(r["quantity"] for r in rows if r["source"] == "catalog"),
+            "gear_pairs": pairs, "timings": timings,
+        }
+        (tmp / "report.md").write_text(_report(mech, figures, rows, sheets, summary or {}))
+        timings["report_s"] = time.perf_counter() - t0
+        # Swap in atomically: the old folder is kept until the new one is in place.
+        backup = None
+        if out_dir.exists():
+            backup = out_dir.with_name(f".{out_dir.name}.old-{os.getpid()}")
+            os.replace(out_dir, backup)
+        os.replace(tmp, out_dir)
+        if backup is not None:
+            shutil.rmtree(backup, ignore_errors=True)
+        figures["out_dir"] = str(out_dir)
+        return figures
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def _report(mech: dict[str, Any], fig: dict[str, Any], bom: list[dict[str, Any]], sheets, summary: dict) -> str:  # noqa: ANN001
+    lines = [f"# {mech['name']}: build report", ""]
+    if summary.get("chains"):
+        lines += ["## Fidelity (mocap vs mechanism, degrees, over one cycle)", "",
+                  "| limb | bone | range | RMS (fit) | max | RMS (built) | m |", "|---|---|---|---|---|---|---|"]
+        for ch in summary["chains"]:
+            for b in ch["bones"]:
+                if b["fixed"]:
+                    lines.append(f"| {ch['name']} | {b['name']} | {b['range_deg']:.1f} | fixed | | | |")
+                else:
+                    lines.append(f"| {ch['name']} | {b['name']} | {b['range_deg']:.1f} | {b['rms_deg']:.2f} | "
+                                 f"{b['max_deg']:.1f} | {b.get('rms_final_deg', float('nan')):.2f} | "
+                                 f"{b['module']['turns']:+d} |")
+        lines.append("")
+    lines += ["## Layout", "", f"Scale {mech['layout']['scale_mm']:.2f} mm per mocap unit; sheet "
+              f"{mech['sheet']['catalog_id']} ({mech['sheet']['material']}, {mech['sheet']['thickness_mm']:g} mm).", "",
+              "| part | kind | size |", "|---|---|---|"]
+    for p in mech["parts"]:
+        if p["kind"] == "spur_gear":
+            lines.append(f"| {p['id']} | gear | {p['teeth']} teeth, module {p['module_mm']:g} |")
+        elif p["kind"] in ("crank_bar", "rocker_bar", "coupler_bar", "link_plate"):
+            lines.append(f"| {p['id']} | {p['kind']} | {p['length_mm']:.2f} mm |")
+        elif p["kind"] == "belt":
+            lines.append(f"| {p['id']} | belt | {p['catalog_id']}, span {p['center_mm']:.1f} mm, "
+                         f"slack {p['slack_teeth']:.2f} teeth |")
+    lines += ["", "## Gear pairs", "", "| pair | teeth | centre mm | centre error mm | contact ratio |",
+              "|---|---|---|---|---|"]
+    for g in fig["gear_pairs"]:
+        lines.append(f"| {g['pair']} | {g['teeth'][0]}/{g['teeth'][1]} | {g['center_mm']:.3f} | "
+                     f"{g['center_error_mm']:.2e} | {g['contact_ratio']:.3f} |")
+    lines += ["", "## Bill of materials", "", "| item | kind | source | quantity | note |", "|---|---|---|---|---|"]
+    for r in bom:
+        lines.append(f"| {r['item']} | {r['kind']} | {r['source']} | {r['quantity']} | {r['note']} |")
+    lines += ["", f"## Sheets ({len(sheets)})", ""]
+    for sh in sheets:
+        lines.append(f"![sheet {sh.index + 1}](sheets/sheet_{sh.index + 1}.png)")
+    lines += ["", "## Timings", ""] + [f"- {k}: {v:.2f} s" for k, v in fig["timings"].items()]
+    lines += ["", "Not yet in this report: the collision check (parts are stacked in a fixed layer order "
+              "per module; whether they clear each other over a turn is not checked yet)."]
+    return "\n".join(lines) + "\n"
+
+
+def load_mechanism(path: Path) -> dict[str, Any]:
+    """Read a mechanism.json written by ``cadgen solve``."""
+    from solver.errors import InputError
+
+    try:
+        doc = json.loads(Path(path).read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise InputError(f"cannot read mechanism ({exc})", file=path) from None
+    if not isinstance(doc, dict) or doc.get("schema") != "cadgen.mechanism":
+        raise InputError("not a cadgen mechanism.json (no 'schema': 'cadgen.mechanism')", file=path)
+    if doc.get("version") != 1:
+        raise InputError(f"mechanism version {doc.get('version')} is not supported (1)", file=path,
+                         field="version")
+    return doc
