@@ -53,8 +53,8 @@ class Fabrication:
 
     def check(self, mech: dict[str, Any], source: str | None = None) -> None:
         """Refuse settings that cannot make these parts (e.g. a kerf wider than a bar)."""
-        if self.kerf_mm >= self.bar_width_mm / 2:
-            raise DesignError(f"kerf {self.kerf_mm} mm is too large for {self.bar_width_mm} mm bars",
+        if self.kerf_mm >= (self.bar_width_mm - self.pin_diameter_mm) / 2:
+            raise DesignError(f"kerf {self.kerf_mm} mm would cut through the walls of {self.bar_width_mm} mm bars",
                               file=source, field="fabrication.kerf_mm")
         if self.pin_diameter_mm + 2 >= self.bar_width_mm:
             raise DesignError(f"pins of {self.pin_diameter_mm} mm do not fit {self.bar_width_mm} mm bars",

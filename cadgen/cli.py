@@ -267,8 +267,13 @@ def _cmd_build(args: argparse.Namespace) -> int:
     t_start = time.perf_counter()
     summary: dict = {}
     timings: dict[str, float] = {}
-    text = args.input.read_text() if args.input.is_file() else ""
-    if '"cadgen.mechanism"' in text[:20000]:
+    is_mechanism = False
+    if args.input.is_file() and args.input.name != "design.json":
+        try:
+            is_mechanism = json.loads(args.input.read_text()).get("schema") == "cadgen.mechanism"
+        except (ValueError, AttributeError, UnicodeDecodeError):
+            is_mechanism = False  # load_design reports what is wrong with it
+    if is_mechanism:
         mech = load_mechanism(args.input)
         fab = Fabrication()
         name = mech["name"]

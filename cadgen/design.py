@@ -164,8 +164,10 @@ def load_design(path: str | Path) -> Design:
     from cadgen.cad import Fabrication
 
     fabrication = Fabrication(**fab)
-    if fabrication.kerf_mm >= fabrication.bar_width_mm / 2:
-        raise DesignError(f"kerf {fabrication.kerf_mm} mm is larger than half a {fabrication.bar_width_mm} mm bar",
+    wall = (fabrication.bar_width_mm - fabrication.pin_diameter_mm) / 2
+    if fabrication.kerf_mm >= wall:
+        raise DesignError(f"kerf {fabrication.kerf_mm} mm would cut through the {wall:g} mm wall round a "
+                          f"{fabrication.pin_diameter_mm:g} mm pin in a {fabrication.bar_width_mm:g} mm bar",
                           file=p, line=_line_of(text, ["fabrication", "kerf_mm"]), field="fabrication.kerf_mm")
     if fabrication.sheet is not None:
         from parts_catalog import load_catalog

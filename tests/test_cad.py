@@ -1,0 +1,261 @@
+"""CAD outputs: gears against the involute, meshing without overlap, STEP read back, DXF for the laser."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import ezdxf
+import numpy as np
+import pytest
+from conftest import ROOT
+
+from cadgen.build import build_outputs, gear_pairs
+from cadgen.cad import Fabrication, laser_profiles, profile_solid
+from cadgen.cli import main
+from cadgen.design import load_design
+from cadgen.gears import GearSpec, center_distance, contact_ratio, gear_outline, gear_solid, involute_deviation
+
+WALKER = ROOT / "examples" / "walker" / "design.json"
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    from cadgen.cli import run_solve
+
+    out = tmp_path_factory.mktemp("walker")
+    design = load_design(WALKER)
+    res = run_solve(design, lambda m: None)
+    mech = json.loads(json.dumps(res["mechanism"]))
+    fig = build_outputs(mech, Fabrication(), out / "walker")
+    return mech, fig, out / "walker"
+
+
+@pytest.mark.parametrize("z", [14, 16, 20, 40, 80])
+def test_flanks_follow_the_involute(z):
+    spec = GearSpec(z)
+    assert involute_deviation(gear_outline(spec), spec) < 0.005
+
+
+def test_the_involute_check_can_fail():
+    spec = GearSpec(20)
+    pts = gear_outline(spec).copy()
+    r = np.hypot(pts[:, 0], pts[:, 1])
+    pts[r > spec.pitch_radius] *= 1.01  # push the upper flanks out by about 0.1 mm
+    assert involute_deviation(pts, spec) > 0.005
+
+
+def test_gear_solid_is_light_and_right_size():
+    spec = GearSpec(80, thickness_mm=3.0)
+    solid = gear_solid(spec)
+    assert solid.is_valid and len(solid.faces()) < 400  # a few faces per tooth, not facets
+    bb = solid.bounding_box()
+    assert bb.size.Z == pytest.approx(3.0, abs=1e-6)
+    assert bb.size.X == pytest.approx(2 * spec.tip_radius, abs=0.05)
+
+
+def test_centre_distance_and_contact_ratio_of_every_pair(built):
+    mech, fig, _ = built
+    assert fig["gear_pairs"]
+    for g in fig["gear_pairs"]:
+        assert abs(g["center_error_mm"]) < 1e-6
+        assert g["contact_ratio"] > 1.2
+    assert center_distance(GearSpec(14), GearSpec(30)) == 22.0
+
+
+def _manifold(solid):
+    import manifold3d
+
+    verts, tris = solid.tessellate(0.01, 0.2)
+    mesh = manifold3d.Mesh(vert_properties=np.array([(v.X, v.Y, v.Z) for v in verts], dtype=np.float32),
+                           tri_verts=np.array(tris, dtype=np.uint32))
+    mesh.merge()
+    m = manifold3d.Manifold(mesh)
+    assert m.status() == manifold3d.Error.NoError
+    return m
+
+
+@pytest.mark.parametrize("z", [14, 23])
+def test_a_meshing_pair_never_overlaps_over_one_pitch(z):
+    spec = GearSpec(z, thickness_mm=1.0)
+    g = _manifold(gear_solid(spec))
+    c = center_distance(spec, spec)
+    worst = 0.0
+    for a in np.linspace(0, 2 * np.pi / z, 7):
+        g1 = g.rotate((0, 0, math.degrees(a)))
+        g2 = g.rotate((0, 0, math.degrees(math.pi + math.pi / z - a))).translate((c, 0, 0))
+        worst = max(worst, (g1 ^ g2).volume())
+    assert worst < 1e-3
+    # The check sees an overlap once the pair is pushed together by more than the backlash allows
+    # (0.1 mm backlash is 0.14 mm of centre distance at 20 degrees).
+    g2 = g.rotate((0, 0, math.degrees(math.pi + math.pi / z))).translate((c - 0.3, 0, 0))
+    assert (g ^ g2).volume() > 1e-2
+
+
+def test_step_reads_back_with_names_and_volumes(built):
+    from OCP.STEPCAFControl import STEPCAFControl_Reader
+    from OCP.TCollection import TCollection_ExtendedString
+    from OCP.TDataStd import TDataStd_Name
+    from OCP.TDF import TDF_Label, TDF_LabelSequence
+    from OCP.TDocStd import TDocStd_Document
+    from OCP.XCAFDoc import XCAFDoc_DocumentTool
+    import build123d as bd
+
+    mech, fig, out = built
+    doc = TDocStd_Document(TCollection_ExtendedString("doc"))
+    reader = STEPCAFControl_Reader()
+    reader.SetNameMode(True)
+    assert reader.ReadFile(str(out / "assembly.step")) == 1
+    reader.Transfer(doc)
+    tool = XCAFDoc_DocumentTool.ShapeTool_s(doc.Main())
+    leaves: dict[str, object] = {}
+    tops = TDF_LabelSequence()
+    tool.GetFreeShapes(tops)
+
+    def name(label):
+        n = TDataStd_Name()
+        return n.Get().ToExtString() if label.FindAttribute(TDataStd_Name.GetID_s(), n) else ""
+
+    def walk(label, depth, path):
+        if tool.IsReference_s(label):
+            ref = TDF_Label()
+            tool.GetReferredShape_s(label, ref)
+            label = ref
+        kids = TDF_LabelSequence()
+        tool.GetComponents_s(label, kids)
+        if kids.Length() == 0:
+            leaves[name(label)] = (tool.GetShape_s(label), path)
+        for i in range(1, kids.Length() + 1):
+            walk(kids.Value(i), depth + 1, path + [name(label)])
+
+    for i in range(1, tops.Length() + 1):
+        walk(tops.Value(i), 0, [])
+    assert len(leaves) == fig["parts"]
+    assert "left_leg_m1_D" in leaves and leaves["left_leg_m1_D"][1][:2] == ["walker", "left_leg"]
+    profiles = laser_profiles(mech, Fabrication())
+    T = mech["sheet"]["thickness_mm"]
+    for pid in ("left_leg/m1/B", "left_leg/l1/plate", "right_arm/m2/H"):
+        shape, _ = leaves[pid.replace("/", "_")]
+        vol = bd.Solid(shape).volume if not isinstance(shape, bd.Shape) else shape.volume
+        assert vol == pytest.approx(profiles[pid].area(0.0, 0.2) * T, rel=1e-3)
+
+
+def test_dxf_files_are_clean_closed_polylines(built):
+    mech, fig, out = built
+    files = sorted((out / "parts").glob("*.dxf")) + sorted((out / "sheets").glob("*.dxf"))
+    assert len(files) == fig["laser_parts"] + fig["sheets"]
+    for f in files:
+        doc = ezdxf.readfile(f)
+        auditor = doc.audit()
+        assert not auditor.has_errors, (f, auditor.errors)
+        assert doc.header["$INSUNITS"] == 4
+        kinds = {e.dxftype() for e in doc.modelspace()}
+        assert kinds == {"LWPOLYLINE"}, (f, kinds)
+        for e in doc.modelspace():
+            assert e.closed and e.dxf.layer in ("CUT", "ENGRAVE")
+            assert e.dxf.color == (1 if e.dxf.layer == "CUT" else 5)
+
+
+def _dxf_area(path: Path) -> float:
+    doc = ezdxf.readfile(path)
+    areas = []
+    for e in doc.modelspace().query('LWPOLYLINE[layer=="CUT"]'):
+        pts = np.array([(v.x, v.y) for v in ezdxf.path.make_path(e).flattening(0.001)])
+        areas.append(abs(0.5 * np.sum(pts[:, 0] * np.roll(pts[:, 1], -1) - np.roll(pts[:, 0], -1) * pts[:, 1])))
+    areas.sort(reverse=True)
+    return areas[0] - sum(areas[1:])
+
+
+def test_dxf_area_matches_the_solid(built, tmp_path):
+    from cadgen.dxf import write_part
+
+    mech, _, _ = built
+    fab = Fabrication()
+    T = mech["sheet"]["thickness_mm"]
+    for pid, prof in laser_profiles(mech, fab).items():
+        if prof.kind == "gear":
+            continue
+        p = tmp_path / "p.dxf"
+        write_part(prof, p, 0.0, fab.clearance_mm)
+        solid = profile_solid(prof, T, 0.0, fab.clearance_mm)
+        assert _dxf_area(p) == pytest.approx(solid.volume / T, rel=2e-3), pid
+        # Kerf compensation: the outline grows and holes shrink by half the kerf.
+        write_part(prof, p, 0.2, fab.clearance_mm)
+        assert _dxf_area(p) > solid.volume / T
+
+
+def test_sheets_hold_every_part_without_overlap(built):
+    mech, fig, out = built
+    png = out / "sheets" / "sheet_1.png"
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    doc = ezdxf.readfile(out / "sheets" / "sheet_1.dxf")
+    boxes = []
+    for e in doc.modelspace().query('LWPOLYLINE[layer=="CUT"]'):
+        pts = np.array([(v.x, v.y) for v in ezdxf.path.make_path(e).flattening(0.05)])
+        boxes.append((pts[:, 0].min(), pts[:, 1].min(), pts[:, 0].max(), pts[:, 1].max()))
+    sheet = mech["sheet"]
+    assert all(b[0] >= 0 and b[1] >= 0 and b[2] <= 600 and b[3] <= 400 for b in boxes)
+    rows = (out / "bom.csv").read_text().splitlines()
+    assert rows[0].startswith("item,kind,source,catalog_id")
+    assert sum(1 for r in rows[1:] if ",laser," in r) == fig["laser_parts"]
+    assert sheet["thickness_mm"] == 3
+
+
+def test_freecad_opens_the_step(built):
+    exe = shutil.which("freecadcmd")
+    if exe is None:
+        if os.environ.get("CADGEN_REQUIRE_FREECAD"):
+            pytest.fail("freecadcmd is not installed but CI requires the FreeCAD import test")
+        pytest.skip("freecadcmd not installed (CI installs Debian's freecad-python3)")
+    mech, fig, out = built
+    env = dict(os.environ, CADGEN_STEP=str(out / "assembly.step"))
+    run = subprocess.run([exe, str(ROOT / "cadgen" / "tools" / "freecad_import.py")], capture_output=True, text=True,
+                         env=env, timeout=600, cwd=out)
+    line = next((ln for ln in run.stdout.splitlines() if ln.startswith("CADGEN_RESULT ")), None)
+    assert line is not None, run.stdout[-2000:] + run.stderr[-2000:]
+    res = json.loads(line.split(" ", 1)[1])
+    assert res["solids"] == fig["parts"]
+    assert {"walker", "left_leg", "right_arm"} <= set(res["groups"])
+
+
+def test_build_is_atomic(tmp_path, monkeypatch, built):
+    mech, _, _ = built
+    out = tmp_path / "keep"
+    out.mkdir()
+    (out / "old.txt").write_text("previous outputs")
+    import cadgen.build as b
+
+    def boom(*a, **k):
+        raise RuntimeError("disk full")
+
+    monkeypatch.setattr(b, "write_sheet", boom)
+    with pytest.raises(RuntimeError):
+        build_outputs(mech, Fabrication(), out)
+    assert (out / "old.txt").read_text() == "previous outputs"
+    assert not any(p.name.startswith(".keep.") for p in tmp_path.iterdir())
+
+
+def test_bad_fabrication_values(tmp_path, capsys):
+    d = tmp_path / "design.json"
+    d.write_text(json.dumps({"name": "w", "motion": {"bvh": str(ROOT / "examples" / "clips" / "07_01.bvh")},
+                             "fabrication": {"kerf_mm": 1.5, "bar_width_mm": 6}}))
+    assert main(["build", str(d), "--quiet", "--out", str(tmp_path / "o")]) == 2
+    assert "fabrication.kerf_mm" in capsys.readouterr().err
+    d.write_text(json.dumps({"name": "w", "motion": {"bvh": str(ROOT / "examples" / "clips" / "07_01.bvh")},
+                             "fabrication": {"sheet": "NOPE"}}))
+    assert main(["build", str(d), "--quiet", "--out", str(tmp_path / "o")]) == 2
+    assert "fabrication.sheet" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_build_from_mechanism_json(built, tmp_path, capsys):
+    mech, _, out = built
+    assert main(["build", str(out / "mechanism.json"), "--out", str(tmp_path / "again"), "--quiet"]) == 0
+    assert (tmp_path / "again" / "assembly.step").stat().st_size > 100_000
+    assert "built walker" in capsys.readouterr().out
+    assert gear_pairs(mech, Fabrication())
+    assert contact_ratio(GearSpec(14), GearSpec(14)) > 1.2
