@@ -202,8 +202,8 @@ def _report(mech: dict[str, Any], fig: dict[str, Any], bom: list[dict[str, Any]]
     for sh in sheets:
         lines.append(f"![sheet {sh.index + 1}](sheets/sheet_{sh.index + 1}.png)")
     lines += ["", "## Timings", ""] + [f"- {k}: {v:.2f} s" for k, v in fig["timings"].items()]
-    lines += ["", "Not yet in this report: the collision check (parts are stacked in a fixed layer order "
-              "per module; whether they clear each other over a turn is not checked yet)."]
+    lines += ["", "Collisions are not checked by `cadgen build`: run `cadgen check` on this folder "
+              "(it writes collision.md here)."]
     return "\n".join(lines) + "\n"
 
 

@@ -265,102 +265,165 @@ class Placed:
     solid: Any
 
 
-def build_parts(mech: dict[str, Any], fab: Fabrication, angle_deg: float = 0.0,
-                poses: Poses | None = None) -> list[Placed]:
-    """Every part as a solid, placed at crank angle ``angle_deg``."""
+@dataclass
+class Instance:
+    """A part's solid in its own frame and its placement at each sampled crank angle.
+
+    Attributes:
+        id: Part id.
+        limb: Its limb (None for the crank).
+        group: Its module (``m1``...), ``drive``, ``links``, ``body`` or ``crank``.
+        kind: Part kind.
+        solid: The solid in the part's own frame.
+        matrices: ``(n, 4, 4)`` placements in body axes, one per crank angle.
+        z_range: Extent along its limb's plane normal (None for the crank's parts).
+        axle: The axle it sits on, if any.
+    """
+
+    id: str
+    limb: str | None
+    group: str
+    kind: str
+    solid: Any
+    matrices: np.ndarray
+    z_range: tuple[float, float] | None
+    axle: str | None
+
+
+def _frames(limb: dict[str, Any], uv: np.ndarray, ang: np.ndarray, z: float) -> np.ndarray:
+    """(n, 4, 4) placements: in-plane positions ``uv`` (n, 2), angles (n,), layer height z."""
+    o, e1, e2, nrm = (np.asarray(limb[k], dtype=float) for k in ("origin_mm", "e1", "e2", "normal"))
+    n = ang.shape[0]
+    x = np.cos(ang)[:, None] * e1 + np.sin(ang)[:, None] * e2
+    zc = np.broadcast_to(nrm, (n, 3))
+    y = np.cross(zc, x)
+    origin = o + uv[:, :1] * e1 + uv[:, 1:2] * e2 + z * nrm
+    m = np.zeros((n, 4, 4))
+    m[:, :3, 0], m[:, :3, 1], m[:, :3, 2], m[:, :3, 3] = x, y, zc, origin
+    m[:, 3, 3] = 1.0
+    return m
+
+
+def part_instances(mech: dict[str, Any], fab: Fabrication, poses: Poses) -> list[Instance]:
+    """Every part as one solid in its own frame, with its placement at each crank angle of ``poses``."""
     cat = load_catalog(fab.catalog)
     T = float(mech["sheet"]["thickness_mm"])
     profiles = laser_profiles(mech, fab)
-    if poses is None:
-        poses = simulate(mech, np.array([math.radians(angle_deg)]))
     parts = {p["id"]: p for p in mech["parts"]}
-    placed: list[Placed] = []
-    solid_cache: dict[Any, Any] = {}
-
-    def place(limb: dict[str, Any] | None, solid: Any, uv: tuple[float, float], ang: float, z: float) -> Any:
-        if limb is None:
-            return solid
-        o, e1, e2, n = (np.asarray(limb[k], dtype=float) for k in ("origin_mm", "e1", "e2", "normal"))
-        x_dir = math.cos(ang) * e1 + math.sin(ang) * e2
-        origin = o + uv[0] * e1 + uv[1] * e2 + z * n
-        plane = bd.Plane(origin=tuple(origin), x_dir=tuple(x_dir), z_dir=tuple(n))
-        return copy.deepcopy(solid).moved(bd.Location(plane))
+    n = poses.crank.shape[0]
+    out: list[Instance] = []
+    cache: dict[Any, Any] = {}
+    zero = np.zeros(n)
 
     def hand(limb: dict[str, Any]) -> float:
-        e1, e2, n = (np.asarray(limb[k], dtype=float) for k in ("e1", "e2", "normal"))
-        return float(np.sign(np.cross(e1, e2) @ n))
+        e1, e2, nrm = (np.asarray(limb[k], dtype=float) for k in ("e1", "e2", "normal"))
+        return float(np.sign(np.cross(e1, e2) @ nrm))
+
+    def fixed_uv(uv: tuple[float, float]) -> np.ndarray:
+        return np.broadcast_to(np.asarray(uv, dtype=float), (n, 2))
 
     for p in mech["parts"]:
         pid, kind = p["id"], p["kind"]
         limb = _limb(mech, p["limb"]) if p.get("limb") else None
+        if limb is None:
+            continue
         group = p.get("module") or ("drive" if "/drive/" in pid else "links")
         z0 = float(p["z_mm"][0]) if "z_mm" in p else 0.0
-        if pid in profiles and limb is not None:
+        zr = (float(p["z_mm"][0]), float(p["z_mm"][1])) if "z_mm" in p else None
+        solid = None
+        uv = ang = None
+        if pid in profiles:
             prof = profiles[pid]
-            key = ("laser", pid)
             if kind == "spur_gear":
                 spec = GearSpec(p["teeth"], p["module_mm"], T, fab.pressure_angle_deg, fab.backlash_mm)
                 key = ("gear", spec, prof.holes[0])
-                if key not in solid_cache:
-                    solid_cache[key] = gear_part(spec, prof.holes[0], fab.clearance_mm)
-            elif key not in solid_cache:
-                solid_cache[key] = profile_solid(prof, T, 0.0, fab.clearance_mm)
-            if kind == "link_plate":
-                link = p["link"]
-                uv = tuple(poses.link_origin[link][0])
-                ang = float(poses.link_angle[link][0])
+                if key not in cache:
+                    cache[key] = gear_part(spec, prof.holes[0], fab.clearance_mm)
             else:
-                uv = tuple(poses.part_center[pid][0])
-                ang = float(poses.part_angle[pid][0])
-            placed.append(Placed(pid, p["limb"], group, kind, place(limb, solid_cache[key], uv, ang * hand(limb) * hand(limb), z0)))
-        elif kind == "pulley" and limb is not None:
+                key = ("laser", pid)
+                if key not in cache:
+                    cache[key] = profile_solid(prof, T, 0.0, fab.clearance_mm)
+            solid = cache[key]
+            if kind == "link_plate":
+                uv, ang = poses.link_origin[p["link"]], poses.link_angle[p["link"]]
+            else:
+                uv, ang = poses.part_center[pid], poses.part_angle[pid]
+        elif kind == "pulley":
             cp = cat.get(p["catalog_id"])
             key = ("pulley", cp.id)
-            if key not in solid_cache:
-                solid_cache[key] = _pulley_solid(cp)
-            if pid in poses.part_center:
-                uv = tuple(poses.part_center[pid][0])
-            else:  # a crank pulley: on the crank's trace in the limb's plane
-                uv = crank_trace(mech, limb)
-            placed.append(Placed(pid, p["limb"], group, kind, place(limb, solid_cache[key], uv, 0.0, z0)))
-        elif kind == "belt" and limb is not None:
+            if key not in cache:
+                cache[key] = _pulley_solid(cp)
+            solid = cache[key]
+            uv = poses.part_center[pid] if pid in poses.part_center else fixed_uv(crank_trace(mech, limb))
+            ang = poses.part_angle.get(pid, zero)
+        elif kind == "belt":
             a, b = (parts[q] for q in p["pulleys"])
             ca = tuple(poses.part_center[a["id"]][0]) if a["id"] in poses.part_center else crank_trace(mech, limb)
             cb = tuple(poses.part_center[b["id"]][0]) if b["id"] in poses.part_center else crank_trace(mech, limb)
             ra, rb = cat.get(a["catalog_id"]).pitch_radius_mm, cat.get(b["catalog_id"]).pitch_radius_mm
             h = hand(limb)
-            belt = _belt_solid((ca[0], h * ca[1]), ra, (cb[0], h * cb[1]), rb, cat.get(p["catalog_id"]).width_mm)
-            placed.append(Placed(pid, p["limb"], group, kind, place(limb, belt, (0.0, 0.0), 0.0, z0 + 2.0)))
-        elif kind == "axle" and limb is not None:
+            solid = _belt_solid((ca[0], h * ca[1]), ra, (cb[0], h * cb[1]), rb, cat.get(p["catalog_id"]).width_mm)
+            # A belt's pulleys sit on axles fixed in one carrier: the loop moves with that carrier.
+            carrier = p.get("carrier") or "body"
+            uv = poses.link_origin.get(carrier, np.zeros((n, 2)))
+            ang = poses.link_angle.get(carrier, zero)
+            z0 += 2.0
+            zr = (z0, z0 + cat.get(p["catalog_id"]).width_mm)
+        elif kind == "axle":
             zlo, zhi = (float(v) for v in p["z_mm"])
             key = ("axle", p["diameter_mm"], zhi - zlo)
-            if key not in solid_cache:
-                solid_cache[key] = bd.Cylinder(p["diameter_mm"] / 2, zhi - zlo,
-                                               align=(bd.Align.CENTER, bd.Align.CENTER, bd.Align.MIN))
-            uv = tuple(poses.part_center[pid][0])
-            placed.append(Placed(pid, p["limb"], group, kind, place(limb, solid_cache[key], uv, 0.0, zlo)))
-        elif kind == "bevel_pair" and limb is not None:
-            g = cat.get(p["catalog_id"])
-            uv = crank_trace(mech, limb)
-            placed.append(Placed(pid, p["limb"], group, kind, place(limb, _bevel_solid(g), uv, 0.0, -60.0)))
-    # Body plates, one per limb, fixed.
+            if key not in cache:
+                cache[key] = bd.Cylinder(p["diameter_mm"] / 2, zhi - zlo,
+                                         align=(bd.Align.CENTER, bd.Align.CENTER, bd.Align.MIN))
+            solid = cache[key]
+            uv, ang, z0 = poses.part_center[pid], zero, zlo
+        elif kind == "bevel_pair":
+            solid = _bevel_solid(cat.get(p["catalog_id"]))
+            uv, ang, z0 = fixed_uv(crank_trace(mech, limb)), zero, -60.0
+            zr = (z0 - 20.0, z0 + 20.0)
+        if solid is None:
+            continue
+        out.append(Instance(pid, p["limb"], group, kind, solid, _frames(limb, np.asarray(uv), np.asarray(ang), z0),
+                            zr, p.get("axle")))
     for limb in mech["limbs"]:
         pid = f"{limb['name']}/body_plate"
         solid = profile_solid(profiles[pid], T, 0.0, fab.clearance_mm)
-        placed.append(Placed(pid, limb["name"], "body", "body_plate", place(limb, solid, (0.0, 0.0), 0.0, 0.0)))
-    # The crank shaft along the body's left axis through every sagittal limb's crank pulley, and its handle.
+        out.append(Instance(pid, limb["name"], "body", "body_plate", solid, _frames(limb, np.zeros((n, 2)), zero, 0.0),
+                            (0.0, T), None))
+    # The crank shaft along the body's left axis, and its handle turning with the crank.
     crank = np.asarray(mech["crank"]["position_mm"], dtype=float)
     ys = [float(lb["origin_mm"][1]) + float(lb["normal"][1]) * z for lb in mech["limbs"] for z in (-40.0, 10.0)]
     y0, y1 = min(ys) - 10, max(ys) + 10
     shaft = bd.Cylinder(2.5, y1 - y0, align=(bd.Align.CENTER, bd.Align.CENTER, bd.Align.MIN))
-    shaft = shaft.moved(bd.Location(bd.Plane(origin=(crank[0], y0, crank[2]), x_dir=(1, 0, 0), z_dir=(0, 1, 0))))
-    placed.append(Placed("crank/shaft", None, "crank", "axle", shaft))
+    m = np.zeros((n, 4, 4))
+    m[:, :3, 0], m[:, :3, 1], m[:, :3, 2] = (1, 0, 0), (0, 0, -1), (0, 1, 0)
+    m[:, :3, 3] = (crank[0], y0, crank[2])
+    m[:, 3, 3] = 1
+    out.append(Instance("crank/shaft", None, "crank", "axle", shaft, m, None, "crank/shaft"))
     handle = profile_solid(profiles["crank/handle"], T, 0.0, fab.clearance_mm)
-    c = math.radians(angle_deg) * mech["crank"]["sense"]
-    handle = handle.moved(bd.Location(bd.Plane(origin=(crank[0], y1, crank[2]),
-                                               x_dir=(math.cos(c), 0, -math.sin(c)), z_dir=(0, 1, 0))))
-    placed.append(Placed("crank/handle", None, "crank", "crank_handle", handle))
-    return placed
+    c = poses.crank * mech["crank"]["sense"]
+    mh = np.zeros((n, 4, 4))
+    mh[:, 0, 0], mh[:, 2, 0] = np.cos(c), -np.sin(c)
+    mh[:, 0, 1], mh[:, 2, 1] = -np.sin(c), -np.cos(c)  # y = z x x: a proper rotation
+    mh[:, 1, 2] = 1.0
+    mh[:, :3, 3] = (crank[0], y1, crank[2])
+    mh[:, 3, 3] = 1
+    out.append(Instance("crank/handle", None, "crank", "crank_handle", handle, mh, None, "crank/shaft"))
+    return out
+
+
+def _location(m: np.ndarray) -> bd.Location:
+    x, z, o = m[:3, 0], m[:3, 2], m[:3, 3]
+    return bd.Location(bd.Plane(origin=tuple(o), x_dir=tuple(x), z_dir=tuple(z)))
+
+
+def build_parts(mech: dict[str, Any], fab: Fabrication, angle_deg: float = 0.0,
+                poses: Poses | None = None) -> list[Placed]:
+    """Every part as a solid, placed at crank angle ``angle_deg`` (deep copies)."""
+    if poses is None:
+        poses = simulate(mech, np.array([math.radians(angle_deg)]))
+    return [Placed(i.id, i.limb, i.group, i.kind, copy.deepcopy(i.solid).moved(_location(i.matrices[0])))
+            for i in part_instances(mech, fab, poses)]
 
 
 def assembly_compound(name: str, placed: list[Placed]) -> bd.Compound:

@@ -234,6 +234,64 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     return EXIT_OK if fit.ok else EXIT_FAILED
 
 
+def _add_check(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "check",
+        help="check that no two parts collide over a crank turn (manifold3d)",
+        description=(
+            "Move every part of a built mechanism through one crank turn and test every pair that is not meant "
+            "to touch. Writes collision.json, collision.md and collision.png next to the mechanism. Exit code 0 "
+            "when clear, 1 when anything collides, 2 on bad input."
+        ),
+        epilog="example: cadgen check outputs/walker",
+    )
+    p.add_argument("input", type=Path, help="design.json, mechanism.json, or an output folder holding one")
+    p.add_argument("--samples", type=int, default=360, help="crank angles over one turn (default 360)")
+    p.add_argument("--clearance", type=float, default=0.5, metavar="MM", help="near-miss distance (default 0.5)")
+    p.add_argument("--json", action="store_true", help="print collision.json")
+    p.add_argument("--quiet", action="store_true", help="no progress messages on stderr")
+    p.set_defaults(func=_cmd_check)
+
+
+def _cmd_check(args: argparse.Namespace) -> int:
+    from cadgen.build import load_mechanism
+    from cadgen.cad import Fabrication
+    from cadgen.collide import check_collisions, write_report
+    from cadgen.design import load_design
+
+    progress = _progress(args)
+    if args.samples < 1:
+        raise CadgenError(f"--samples must be at least 1, got {args.samples}")
+    path = args.input
+    fab = Fabrication()
+    if path.is_dir():
+        path = path / "mechanism.json"
+    if path.is_file() and path.name == "mechanism.json":
+        mech = load_mechanism(path)
+        out_dir = path.parent
+    else:
+        design = load_design(path)
+        res = run_solve(design, progress)
+        mech, fab = res["mechanism"], design.fabrication
+        out_dir = Path("outputs") / design.name
+    progress(f"checking {args.samples} crank angles ...")
+    report = check_collisions(mech, fab, args.samples, args.clearance)
+    files = write_report(report, out_dir)
+    if args.json:
+        print(json.dumps(report.to_dict(), indent=1, default=float))
+    else:
+        state = "clear" if report.ok else f"{len(report.collisions)} colliding pairs"
+        print(f"{mech['name']}: {state} at {report.samples} crank angles ({report.pairs_checked} pairs, "
+              f"{report.pairs_after_broad_phase} after the broad phase, {report.time_s:.1f} s); "
+              f"smallest clearance {report.min_clearance_mm:.2f} mm")
+        for c in report.collisions[:10]:
+            print(f"  {c.a} x {c.b}: {len(c.angles_deg)} angles, depth {c.max_depth_mm:.2f} mm")
+        if len(report.collisions) > 10:
+            print(f"  ... {len(report.collisions) - 10} more in {files[1]}")
+        print(f"report: {files[1]}")
+    return EXIT_OK if report.ok else EXIT_FAILED
+
+
 def _add_build(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "build",
@@ -307,7 +365,7 @@ def _cmd_build(args: argparse.Namespace) -> int:
               f"worst {s['worst_rms_deg']:.2f} deg ({s['worst_bone']})")
     worst_cr = min(g["contact_ratio"] for g in fig["gear_pairs"]) if fig["gear_pairs"] else float("nan")
     print(f"  gears              {len(fig['gear_pairs'])} pairs, smallest contact ratio {worst_cr:.2f}")
-    print("  not checked yet    collisions between parts over a crank turn")
+    print(f"  collisions         not checked by build; run: cadgen check {out}")
     return EXIT_OK
 
 
@@ -470,7 +528,7 @@ def format_solve(doc: dict) -> str:
 
 
 Command = tuple[str, Callable[[argparse._SubParsersAction], None]]
-COMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (_add_analyze, _add_solve, _add_build)
+COMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (_add_analyze, _add_solve, _add_build, _add_check)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -483,7 +541,7 @@ def build_parser() -> argparse.ArgumentParser:
             "cadgen turns a motion-capture clip (BVH) into a mechanical automaton driven by one hand crank. "
             "Commands: 'analyze' (limbs, planes, bone angles, motion cycle, planarity), 'solve' (oscillation "
             "modules fitted to every limb, layout, mechanism.json) and 'build' (STEP, laser DXF, bill of parts, "
-            "report). The collision check ('check') is being built."
+            "report) and 'check' (collisions over a crank turn)."
         ),
     )
     parser.add_argument("--version", action="version", version=f"cadgen {__version__}")

@@ -71,6 +71,8 @@ class LayoutSettings:
             has no use for metre-long belts; fewer choices keep the MIP small).
         belt_window_mm: Belts Q_1 offered span up to this much more than the
             smallest root module.
+        bar_width_mm: Width of the bars (the crank's tip must clear the pivot).
+        axle_radius_mm: Radius of the axles the gears and bars turn on.
         catalog: Catalogue folder (None: the shipped one).
         time_limit_s: Solver time limit.
         solver: ``cbc`` (PuLP's bundled CBC) or ``highs`` (needs highspy).
@@ -86,6 +88,8 @@ class LayoutSettings:
     max_scale_mm: float = 400.0
     max_belt_center_mm: float = 250.0
     belt_window_mm: float = 40.0
+    bar_width_mm: float = 8.0
+    axle_radius_mm: float = 2.5
     catalog: str | None = None
     time_limit_s: float = 20.0
     solver: Literal["cbc", "highs"] = "cbc"
@@ -406,7 +410,15 @@ def solve_layout(analysis: MotionAnalysis, fit: MotionFit, settings: LayoutSetti
                 raise InfeasibleDesignError(
                     f"{cf.name} {bone.name}: bars of at least {s.min_bar_mm:g} mm need a linkage scale of "
                     f"{wmin:.0f} mm per ground length, above the largest linkage scale ({s.max_scale_mm:g} mm)")
+            # The crank B's tip (a bar of width bar_width) must pass the pivot J's axle: w (g - b) clear.
+            wmin = max(wmin, (s.bar_width_mm / 2 + s.axle_radius_mm + 0.5) / (mod.g - mod.b))
+            if wmin > s.max_scale_mm:
+                raise InfeasibleDesignError(
+                    f"{cf.name} {bone.name}: the crank needs a linkage scale of {wmin:.0f} mm to clear its "
+                    f"pivot, above the largest linkage scale ({s.max_scale_mm:g} mm)")
             w = prob.add_variable(f"{cf.name}_w{k_bone + 1}", wmin, s.max_scale_mm)
+            # The pivot J must sit outside gear A: ground >= pitch radius + tip + axle + 1 mm.
+            prob += w * mod.g >= 0.5 * m * k + m + s.axle_radius_mm + 1.0
             rec["k"].append(k)
             rec["w"].append(w)
         if not moving:

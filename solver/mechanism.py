@@ -142,10 +142,13 @@ def build_mechanism(
                 pos_j = (ml.gear_center_mm + ground_l, 0.0)
                 limb["links"]["l1"] = _r(pos_j[0])
             base = z
+            # Layers: carrier plate, gears D and A, crank B, coupler H, rocker C, then the link plate fixed
+            # to C. Crank and rocker sweep across each other, so they never share a layer.
             gear_z = [base + T, base + 2 * T]
             bar_z = [base + 2 * T, base + 3 * T]
             coupler_z = [base + 3 * T, base + 4 * T]
-            link_z = [base + 4 * T, base + 5 * T]
+            rocker_z = [base + 4 * T, base + 5 * T]
+            link_z = [base + 5 * T, base + 6 * T]
             ax_d, ax_a, ax_j = pid(mname, "axle_D"), pid(mname, "axle_A"), pid(mname, "pivot_J")
             axle_d = _axle_for(catalog, [lay.chain_belt if (k == 0 and len(moving_idx) == 2) else None,
                                          lay.drive if j == 0 else None])
@@ -167,7 +170,7 @@ def build_mechanism(
                           "position_mm": [_r(pos_a[0]), _r(pos_a[1])], "z_mm": [_r(bar_z[0]), _r(bar_z[1])],
                           "angle0_rad": _r(ground_dir + mod.theta0)})
             parts.append({**bar, "id": pid(mname, "C"), "kind": "rocker_bar", "length_mm": rocker_l, "axle": ax_j,
-                          "position_mm": [_r(pos_j[0]), _r(pos_j[1])], "z_mm": [_r(bar_z[0]), _r(bar_z[1])]})
+                          "position_mm": [_r(pos_j[0]), _r(pos_j[1])], "z_mm": [_r(rocker_z[0]), _r(rocker_z[1])]})
             parts.append({**bar, "id": pid(mname, "H"), "kind": "coupler_bar", "length_mm": coupler_l,
                           "axle": None, "z_mm": [_r(coupler_z[0]), _r(coupler_z[1])]})
             lname = "l1" if k == 0 else "l2"
@@ -256,6 +259,15 @@ def build_mechanism(
             "b": _r(b.module.b), "c": _r(b.module.c), "g": _r(b.module.g), "h": _r(b.module.h),
             "branch": b.module.branch, "theta0": _r(b.module.theta0), "beta": _r(b.module.beta),
             "turns": b.module.turns}) for b in bone_fits}
+    # Each axle spans just the layers of the parts on it and of the plate that carries it (ends flush).
+    plate_z = {p["link"]: p["z_mm"] for p in parts if p["kind"] == "link_plate"}
+    for ax in parts:
+        if ax["kind"] != "axle" or not ax.get("limb"):
+            continue
+        spans = [q["z_mm"] for q in parts if q.get("axle") == ax["id"] and q is not ax and "z_mm" in q]
+        carrier = ax.get("carrier")
+        spans.append(plate_z.get(carrier, [0.0, T]) if carrier != "body" else [0.0, T])
+        ax["z_mm"] = [_r(min(z[0] for z in spans)), _r(max(z[1] for z in spans))]
     doc = {
         "schema": "cadgen.mechanism",
         "version": SCHEMA_VERSION,

@@ -1,0 +1,300 @@
+"""Collision check of the assembly over a crank turn (manifold3d).
+
+Every part becomes one manifold3d ``Manifold`` in its own frame (OCC
+tessellation, vertices merged so the mesh is closed); at each sampled crank
+angle it is moved by its pose from the kinematic model. Pairs that are meant
+to touch are skipped: parts on one axle, a gear mesh, a belt and its
+pulleys, the pins of a four-bar (crank, coupler, rocker), a link plate and
+the rocker it is fixed to, a part and the plate it rests on (adjacent
+layers of one limb). For the rest: a broad phase on axis-aligned boxes (and,
+for two parts of one limb, on their layers along the plane normal: parallel
+layers that do not overlap cannot meet), then the intersection volume.
+Pairs in one layer closer than the minimum clearance are near misses.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from cadgen.cad import Fabrication, Instance, part_instances
+from solver.kinematics import simulate
+
+VOLUME_EPS_MM3 = 1e-3
+
+
+@dataclass(frozen=True)
+class Collision:
+    """Two parts that intersect at some crank angles."""
+
+    a: str
+    b: str
+    angles_deg: tuple[float, ...]
+    max_depth_mm: float
+    max_volume_mm3: float
+
+
+@dataclass(frozen=True)
+class CollisionReport:
+    """Result of :func:`check_collisions`."""
+
+    samples: int
+    parts: int
+    pairs_checked: int
+    pairs_after_broad_phase: int
+    collisions: tuple[Collision, ...]
+    near_misses: tuple[dict[str, Any], ...]
+    min_clearance_mm: float
+    clearance_by_angle: tuple[float, ...] = field(repr=False)
+    time_s: float = 0.0
+
+    @property
+    def ok(self) -> bool:
+        """True when nothing collides."""
+        return not self.collisions
+
+    def to_dict(self) -> dict[str, Any]:
+        """The collision.json document."""
+        return {
+            "samples": self.samples, "parts": self.parts, "pairs_checked": self.pairs_checked,
+            "pairs_after_broad_phase": self.pairs_after_broad_phase,
+            "collisions": [{"a": c.a, "b": c.b, "angles_deg": list(c.angles_deg), "max_depth_mm": c.max_depth_mm,
+                            "max_volume_mm3": c.max_volume_mm3} for c in self.collisions],
+            "near_misses": list(self.near_misses), "min_clearance_mm": self.min_clearance_mm,
+            "time_s": self.time_s, "ok": self.ok,
+        }
+
+
+def _manifold(solid: Any):  # noqa: ANN202
+    import manifold3d
+
+    verts, tris = solid.tessellate(0.02, 0.3)
+    mesh = manifold3d.Mesh(vert_properties=np.array([(v.X, v.Y, v.Z) for v in verts], dtype=np.float32),
+                           tri_verts=np.array(tris, dtype=np.uint32))
+    mesh.merge()
+    m = manifold3d.Manifold(mesh)
+    if m.status() != manifold3d.Error.NoError:
+        raise ValueError(f"not a closed mesh ({m.status()})")
+    return m
+
+
+def intended_contacts(mech: dict[str, Any], inst: list[Instance]) -> set[frozenset[str]]:
+    """Pairs meant to touch: same axle, gear mesh, belt on pulley, four-bar pins, plate on rocker, stacked layers."""
+    ids = {i.id for i in inst}
+    pairs: set[frozenset[str]] = set()
+    by_axle: dict[str, list[str]] = {}
+    for i in inst:
+        if i.axle:
+            by_axle.setdefault(i.axle, []).append(i.id)
+            if i.axle in ids:
+                pairs.add(frozenset((i.id, i.axle)))
+    for group in by_axle.values():
+        for a in group:
+            for b in group:
+                if a != b:
+                    pairs.add(frozenset((a, b)))
+    parts = {p["id"]: p for p in mech["parts"]}
+    for j in mech["joints"]:
+        if j["kind"] == "mesh":
+            pairs.add(frozenset((j["parent"], j["child"])))
+        if j["kind"] == "fourbar":
+            b, c, h = j["parent"], j["child"], j["coupler"]
+            pairs |= {frozenset((b, h)), frozenset((c, h))}
+        if j["kind"] == "mount":
+            plate = f"{j['child']}/plate"
+            pairs.add(frozenset((j["parent"], plate)))
+    for p in parts.values():
+        if p["kind"] == "belt":
+            for q in p["pulleys"]:
+                pairs.add(frozenset((p["id"], q)))
+    # Coaxial axles (gear D_2 turns on the joint J_1's axis): they and their parts share one axis.
+    axles = [p for p in parts.values() if p["kind"] == "axle" and p.get("limb")]
+    for a in axles:
+        for b in axles:
+            if a["id"] < b["id"] and a["limb"] == b["limb"] and _coaxial(mech, a, b):
+                on_a = [a["id"]] + by_axle.get(a["id"], [])
+                on_b = [b["id"]] + by_axle.get(b["id"], [])
+                pairs |= {frozenset((x, y)) for x in on_a for y in on_b if x != y}
+    # Stacked layers of one limb rest on each other (faces touch, no volume): not a collision.
+    for a in inst:
+        for b in inst:
+            if a.id < b.id and a.limb and a.limb == b.limb and a.z_range and b.z_range:
+                if abs(a.z_range[1] - b.z_range[0]) < 1e-6 or abs(b.z_range[1] - a.z_range[0]) < 1e-6:
+                    pairs.add(frozenset((a.id, b.id)))
+    # Axles pass through the plates that carry them.
+    for i in inst:
+        if i.kind in ("body_plate", "link_plate"):
+            carrier = i.id.rsplit("/", 1)[0] if i.kind == "link_plate" else "body"
+            for p in parts.values():
+                if p["kind"] == "axle" and p.get("limb") == i.limb and (
+                        p.get("carrier") == carrier or (carrier == "body" and p.get("carrier") == "body")):
+                    pairs.add(frozenset((i.id, p["id"])))
+            if i.kind == "link_plate":
+                # A link plate carries the axles of the module mounted on it.
+                link = i.id.rsplit("/", 1)[0]
+                for p in parts.values():
+                    if p["kind"] == "axle" and p.get("carrier") == link:
+                        pairs.add(frozenset((i.id, p["id"])))
+    return pairs
+
+
+def _coaxial(mech: dict[str, Any], a: dict[str, Any], b: dict[str, Any]) -> bool:
+    """Two axles on one axis at crank angle 0 (and so always: coaxial axles are joined at a joint)."""
+    from solver.kinematics import simulate
+
+    poses = simulate(mech, np.array([0.0, 1.0, 2.0]))
+    pa, pb = poses.part_center.get(a["id"]), poses.part_center.get(b["id"])
+    return pa is not None and pb is not None and bool(np.all(np.linalg.norm(pa - pb, axis=1) < 1e-6))
+
+
+def _boxes(inst: Instance, local_box: np.ndarray) -> np.ndarray:
+    """World AABBs (n, 2, 3) of a part at every angle from its local box corners."""
+    lo, hi = local_box
+    corners = np.array([[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    w = np.einsum("nij,kj->nki", inst.matrices, corners)[:, :, :3]
+    return np.stack([w.min(axis=1), w.max(axis=1)], axis=1)
+
+
+def check_collisions(mech: dict[str, Any], fab: Fabrication | None = None, samples: int = 360,
+                     min_clearance_mm: float = 0.5) -> CollisionReport:
+    """Check every pair of parts that may not touch, at ``samples`` crank angles over one turn."""
+    t0 = time.perf_counter()
+    fab = fab or Fabrication()
+    angles = 2 * math.pi * np.arange(samples) / samples
+    poses = simulate(mech, angles)
+    inst = part_instances(mech, fab, poses)
+    mans = [_manifold(i.solid) for i in inst]
+    local = [np.array(m.bounding_box()).reshape(2, 3) for m in mans]
+    boxes = [_boxes(i, b) for i, b in zip(inst, local)]
+    skip = intended_contacts(mech, inst)
+    pairs_checked = 0
+    candidates: list[tuple[int, int, np.ndarray]] = []
+    margin = min_clearance_mm
+    for a in range(len(inst)):
+        for b in range(a + 1, len(inst)):
+            ia, ib = inst[a], inst[b]
+            if frozenset((ia.id, ib.id)) in skip:
+                continue
+            pairs_checked += 1
+            if ia.limb and ia.limb == ib.limb and ia.z_range and ib.z_range:
+                if ia.z_range[1] <= ib.z_range[0] + 1e-9 or ib.z_range[1] <= ia.z_range[0] + 1e-9:
+                    continue  # parallel layers that do not overlap
+            ba, bb = boxes[a], boxes[b]
+            hit = np.all((ba[:, 0] <= bb[:, 1] + margin) & (bb[:, 0] <= ba[:, 1] + margin), axis=1)
+            if hit.any():
+                candidates.append((a, b, np.nonzero(hit)[0]))
+    collisions = []
+    near = []
+    clearance_by_angle = np.full(samples, np.inf)
+    by_angle: dict[int, list[int]] = {}
+    for ci, (a, b, idx) in enumerate(candidates):
+        for k in idx:
+            by_angle.setdefault(int(k), []).append(ci)
+    hits: dict[int, list[float]] = {}
+    depth: dict[int, float] = {}
+    vmax: dict[int, float] = {}
+    for k, cis in sorted(by_angle.items()):
+        moved: dict[int, Any] = {}
+
+        def at(i: int) -> Any:  # each part is moved once per angle, whatever the number of pairs
+            if i not in moved:
+                moved[i] = mans[i].transform(inst[i].matrices[k][:3, :])
+            return moved[i]
+
+        for ci in cis:
+            a, b, _ = candidates[ci]
+            ma, mb = at(a), at(b)
+            inter = ma ^ mb
+            v = inter.volume()
+            if v > VOLUME_EPS_MM3:
+                bbx = np.array(inter.bounding_box()).reshape(2, 3)
+                d = float(np.min(bbx[1] - bbx[0]))
+                hits.setdefault(ci, []).append(float(np.degrees(angles[k])))
+                depth[ci] = max(depth.get(ci, 0.0), d)
+                vmax[ci] = max(vmax.get(ci, 0.0), v)
+                clearance_by_angle[k] = min(clearance_by_angle[k], -d)
+            else:
+                gap = ma.min_gap(mb, margin * 4)
+                clearance_by_angle[k] = min(clearance_by_angle[k], gap)
+                same_layer = (inst[a].limb == inst[b].limb and inst[a].z_range and inst[b].z_range)
+                if gap < margin and same_layer:
+                    near.append((inst[a].id, inst[b].id, float(np.degrees(angles[k])), float(gap)))
+    for ci, hh in hits.items():
+        a, b, _ = candidates[ci]
+        collisions.append(Collision(inst[a].id, inst[b].id, tuple(hh), depth[ci], vmax[ci]))
+    collisions.sort(key=lambda c: -c.max_volume_mm3)
+    near_by_pair: dict[tuple[str, str], dict[str, Any]] = {}
+    for a, b, ang, gap in near:
+        d = near_by_pair.setdefault((a, b), {"a": a, "b": b, "angles_deg": [], "min_gap_mm": gap})
+        d["angles_deg"].append(ang)
+        d["min_gap_mm"] = min(d["min_gap_mm"], gap)
+    finite = clearance_by_angle[np.isfinite(clearance_by_angle)]
+    return CollisionReport(samples, len(inst), pairs_checked, len(candidates), tuple(collisions),
+                           tuple(near_by_pair.values()), float(finite.min()) if finite.size else float("inf"),
+                           tuple(float(x) for x in clearance_by_angle), time.perf_counter() - t0)
+
+
+def write_report(report: CollisionReport, out_dir: Path) -> list[Path]:
+    """collision.json, collision.md and collision.png (smallest clearance over the crank angle)."""
+    import json
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    js = out_dir / "collision.json"
+    js.write_text(json.dumps(report.to_dict(), indent=1, allow_nan=False, default=float) + "\n")
+    png = out_dir / "collision.png"
+    ang = 360.0 * np.arange(report.samples) / report.samples
+    clr = np.array(report.clearance_by_angle)
+    fig, ax = plt.subplots(figsize=(9, 3.5))
+    shown = np.where(np.isfinite(clr), clr, np.nan)
+    ax.plot(ang, shown, color="tab:blue")
+    ax.axhline(0, color="red", lw=1)
+    ax.set_xlabel("crank angle (deg)")
+    ax.set_ylabel("smallest clearance (mm)\n(negative: overlap depth)")
+    ax.set_title(f"{len(report.collisions)} colliding pairs, {len(report.near_misses)} near misses, "
+                 f"{report.samples} angles")
+    ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(png, dpi=100)
+    plt.close(fig)
+    md = out_dir / "collision.md"
+    lines = ["# Collision check", "",
+             f"{report.samples} crank angles, {report.parts} parts, {report.pairs_checked} pairs checked, "
+             f"{report.pairs_after_broad_phase} after the broad phase, {report.time_s:.1f} s.", "",
+             f"**{'clear' if report.ok else f'{len(report.collisions)} colliding pairs'}**; smallest clearance "
+             f"{report.min_clearance_mm:.2f} mm.", "", "![clearance](collision.png)", ""]
+    if report.collisions:
+        lines += ["| part A | part B | angles (deg) | max depth mm | max volume mm^3 |", "|---|---|---|---|---|"]
+        for c in report.collisions:
+            lines.append(f"| {c.a} | {c.b} | {_ranges(c.angles_deg, 360.0 / report.samples)} | "
+                         f"{c.max_depth_mm:.2f} | {c.max_volume_mm3:.1f} |")
+    if report.near_misses:
+        lines += ["", "Near misses (same layer, closer than the minimum clearance):", ""]
+        for nm in report.near_misses:
+            lines.append(f"- {nm['a']} / {nm['b']}: {nm['min_gap_mm']:.2f} mm")
+    md.write_text("\n".join(lines) + "\n")
+    return [js, md, png]
+
+
+def _ranges(angles: tuple[float, ...], step: float) -> str:
+    """Angle list as ranges: 0-35, 90-120."""
+    if not angles:
+        return ""
+    out = []
+    start = prev = angles[0]
+    for a in angles[1:]:
+        if a - prev > step * 1.5:
+            out.append(f"{start:.0f}-{prev:.0f}" if prev != start else f"{start:.0f}")
+            start = a
+        prev = a
+    out.append(f"{start:.0f}-{prev:.0f}" if prev != start else f"{start:.0f}")
+    return ", ".join(out)

@@ -1,0 +1,81 @@
+"""Collision check: a forced collision is caught with the right pair, intended contacts are not reported."""
+
+from __future__ import annotations
+
+import copy
+import json
+
+import build123d as bd
+import pytest
+from conftest import ROOT
+
+from cadgen.cad import Fabrication
+from cadgen.cli import main
+from cadgen.collide import _manifold, check_collisions, write_report
+from cadgen.design import load_design
+
+SAMPLES = 24
+
+
+@pytest.fixture(scope="module")
+def mech():
+    from cadgen.cli import run_solve
+
+    res = run_solve(load_design(ROOT / "examples" / "walker" / "design.json"), lambda m: None)
+    return json.loads(json.dumps(res["mechanism"]))
+
+
+@pytest.fixture(scope="module")
+def report(mech):
+    return check_collisions(mech, Fabrication(), SAMPLES)
+
+
+def test_a_known_clearance_is_measured():
+    a = _manifold(bd.Box(10, 10, 3))
+    b = _manifold(bd.Box(10, 10, 3).moved(bd.Location((12.0, 0, 0))))
+    assert a.min_gap(b, 5.0) == pytest.approx(2.0, abs=1e-4)
+    assert (a ^ b).volume() == pytest.approx(0.0, abs=1e-9)
+
+
+def test_no_part_collides_with_another_of_its_own_limb(report):
+    assert report.pairs_checked > 1000 and report.pairs_after_broad_phase < report.pairs_checked
+    same = [(c.a, c.b) for c in report.collisions if c.a.split("/")[0] == c.b.split("/")[0]]
+    assert same == []
+
+
+def test_intended_contacts_are_not_reported(report):
+    pairs = {frozenset((c.a, c.b)) for c in report.collisions}
+    for limb in ("left_leg", "right_arm"):
+        for a, b in (("m1/D", "m1/A"), ("m1/B", "m1/H"), ("m1/C", "m1/H"), ("m1/P", "m1/Q"), ("m1/A", "m1/axle_A")):
+            assert frozenset((f"{limb}/{a}", f"{limb}/{b}")) not in pairs
+
+
+def test_a_forced_collision_is_caught(mech):
+    # Put every module's rocker C into its crank B's layer: where the two sweep across each other
+    # the check must name exactly that pair, at some angles only.
+    bad = copy.deepcopy(mech)
+    parts = {p["id"]: p for p in bad["parts"]}
+    modules = [pid[:-2] for pid in parts if pid.endswith("/C")]
+    for m in modules:
+        parts[f"{m}/C"]["z_mm"] = list(parts[f"{m}/B"]["z_mm"])
+    rep = check_collisions(bad, Fabrication(), SAMPLES)
+    hit = [c for c in rep.collisions if c.a.split("/")[:2] == c.b.split("/")[:2]
+           and {c.a.rsplit("/", 1)[1], c.b.rsplit("/", 1)[1]} == {"B", "C"}]
+    assert hit, "no crank/rocker pair was caught"
+    assert any(0 < len(c.angles_deg) < SAMPLES for c in hit)
+    assert all(c.max_depth_mm > 0 for c in hit)
+    # Every new collision within a limb involves a rocker that was moved.
+    same = [c for c in rep.collisions if c.a.split("/")[0] == c.b.split("/")[0]]
+    assert all(c.a.endswith("/C") or c.b.endswith("/C") for c in same)
+
+
+def test_report_files_and_cli(report, mech, tmp_path, capsys):
+    files = write_report(report, tmp_path)
+    doc = json.loads(files[0].read_text())
+    assert set(doc) >= {"samples", "pairs_checked", "collisions", "near_misses", "min_clearance_mm", "time_s"}
+    assert doc["samples"] == SAMPLES and files[2].read_bytes()[:4] == b"\x89PNG"
+    (tmp_path / "mechanism.json").write_text(json.dumps(mech))
+    code = main(["check", str(tmp_path), "--samples", "6", "--quiet"])
+    assert code == (0 if report.ok else 1)
+    assert main(["check", str(tmp_path / "nope.json"), "--quiet"]) == 2
+    assert main(["check", str(tmp_path), "--samples", "0", "--quiet"]) == 2
