@@ -19,7 +19,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from cadgen.cad import Fabrication, assembly_compound, build_parts, laser_profiles
+from cadgen.cad import Fabrication, assembly_compound, laser_profiles
 from cadgen.dxf import nest, render_sheet, write_part, write_sheet
 from cadgen.gears import GearSpec, center_distance, contact_ratio
 from parts_catalog import load_catalog
@@ -88,6 +88,7 @@ def build_outputs(
     angle_deg: float = 0.0,
     summary: dict[str, Any] | None = None,
     progress: Callable[[str], None] | None = None,
+    check_samples: int = 90,
 ) -> dict[str, Any]:
     """Write every output file for ``mech`` into ``out_dir`` (atomically).
 
@@ -113,7 +114,21 @@ def build_outputs(
         timings["profiles_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         say(f"solids and assembly at crank angle {angle_deg:g} deg ...")
-        placed = build_parts(mech, fab, angle_deg)
+        # One set of solids serves the STEP (first angle) and the collision check (the others).
+        import math
+
+        import numpy as np
+
+        from cadgen.cad import Instance, Placed, _location, part_instances
+        from solver.kinematics import simulate
+
+        check_angles = 2 * math.pi * np.arange(check_samples) / max(check_samples, 1)
+        poses = simulate(mech, np.concatenate([[math.radians(angle_deg)], check_angles]))
+        instances = part_instances(mech, fab, poses)
+        import copy
+
+        placed = [Placed(i.id, i.limb, i.group, i.kind, copy.deepcopy(i.solid).moved(_location(i.matrices[0])))
+                  for i in instances]
         invalid = [p.id for p in placed if not p.solid.is_valid]
         if invalid:
             raise InfeasibleDesignError(f"invalid solids: {', '.join(invalid[:5])}")
@@ -143,10 +158,26 @@ def build_outputs(
             w.writeheader()
             w.writerows(rows)
         (tmp / "mechanism.json").write_text(dumps(mech))
+        collision = None
+        if check_samples > 0:
+            from cadgen.collide import check_collisions, write_report
+
+            t1 = time.perf_counter()
+            say(f"collision check at {check_samples} crank angles ...")
+            sampled = [Instance(i.id, i.limb, i.group, i.kind, i.solid, i.matrices[1:], i.z_range, i.axle)
+                       for i in instances]
+            collision = check_collisions(mech, fab, check_samples, instances=sampled)
+            write_report(collision, tmp)
+            timings["check_s"] = time.perf_counter() - t1
+        t0 = time.perf_counter()
         figures = {
             "parts": len(placed), "laser_parts": len(profiles), "sheets": len(sheets),
             "stock_items": sum(r["quantity"] for r in rows if r["source"] == "catalog"),
             "gear_pairs": pairs, "timings": timings,
+            "collision": None if collision is None else {
+                "samples": collision.samples, "collisions": len(collision.collisions),
+                "near_misses": len(collision.near_misses), "min_clearance_mm": collision.min_clearance_mm,
+                "pairs": [(c.a, c.b) for c in collision.collisions[:20]]},
         }
         (tmp / "report.md").write_text(_report(mech, figures, rows, sheets, summary or {}))
         timings["report_s"] = time.perf_counter() - t0
@@ -202,8 +233,16 @@ def _report(mech: dict[str, Any], fig: dict[str, Any], bom: list[dict[str, Any]]
     for sh in sheets:
         lines.append(f"![sheet {sh.index + 1}](sheets/sheet_{sh.index + 1}.png)")
     lines += ["", "## Timings", ""] + [f"- {k}: {v:.2f} s" for k, v in fig["timings"].items()]
-    lines += ["", "Collisions are not checked by `cadgen build`: run `cadgen check` on this folder "
-              "(it writes collision.md here)."]
+    col = fig.get("collision")
+    lines += ["", "## Collisions", ""]
+    if col is None:
+        lines.append("Not checked in this build (run `cadgen check` on this folder).")
+    else:
+        state = "none" if col["collisions"] == 0 else f"**{col['collisions']} colliding pairs**"
+        lines += [f"At {col['samples']} crank angles: {state}; {col['near_misses']} near misses; smallest clearance "
+                  f"{col['min_clearance_mm']:.2f} mm. Details: [collision.md](collision.md).", "",
+                  "![clearance over the crank angle](collision.png)"]
+        lines += [f"- {a} x {b}" for a, b in col["pairs"]]
     return "\n".join(lines) + "\n"
 
 

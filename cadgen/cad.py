@@ -390,10 +390,12 @@ def part_instances(mech: dict[str, Any], fab: Fabrication, poses: Poses) -> list
         solid = profile_solid(profiles[pid], T, 0.0, fab.clearance_mm)
         out.append(Instance(pid, limb["name"], "body", "body_plate", solid, _frames(limb, np.zeros((n, 2)), zero, 0.0),
                             (0.0, T), None))
-    # The crank shaft along the body's left axis, and its handle turning with the crank.
+    # The crank shaft along the body's left axis through every limb's stack, and its handle outside them all.
     crank = np.asarray(mech["crank"]["position_mm"], dtype=float)
-    ys = [float(lb["origin_mm"][1]) + float(lb["normal"][1]) * z for lb in mech["limbs"] for z in (-40.0, 10.0)]
-    y0, y1 = min(ys) - 10, max(ys) + 10
+    ys = [float(lb["origin_mm"][1]) + float(lb["normal"][1]) * float(z)
+          for lb in mech["limbs"] for p in mech["parts"] if p.get("limb") == lb["name"] and "z_mm" in p
+          for z in p["z_mm"]]
+    y0, y1 = min(ys) - 4.0, max(ys) + 4.0
     shaft = bd.Cylinder(2.5, y1 - y0, align=(bd.Align.CENTER, bd.Align.CENTER, bd.Align.MIN))
     m = np.zeros((n, 4, 4))
     m[:, :3, 0], m[:, :3, 1], m[:, :3, 2] = (1, 0, 0), (0, 0, -1), (0, 1, 0)
@@ -406,7 +408,7 @@ def part_instances(mech: dict[str, Any], fab: Fabrication, poses: Poses) -> list
     mh[:, 0, 0], mh[:, 2, 0] = np.cos(c), -np.sin(c)
     mh[:, 0, 1], mh[:, 2, 1] = -np.sin(c), -np.cos(c)  # y = z x x: a proper rotation
     mh[:, 1, 2] = 1.0
-    mh[:, :3, 3] = (crank[0], y1, crank[2])
+    mh[:, :3, 3] = (crank[0], y1 - T, crank[2])
     mh[:, 3, 3] = 1
     out.append(Instance("crank/handle", None, "crank", "crank_handle", handle, mh, None, "crank/shaft"))
     return out

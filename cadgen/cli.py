@@ -306,6 +306,9 @@ def _add_build(sub: argparse._SubParsersAction) -> None:
     p.add_argument("input", type=Path, help="design.json, or a mechanism.json from 'cadgen solve'")
     p.add_argument("--out", type=Path, metavar="DIR", help="output folder (default outputs/<name>/)")
     p.add_argument("--angle", type=float, default=0.0, metavar="DEG", help="crank angle of the STEP assembly (default 0)")
+    p.add_argument("--check-samples", type=int, default=90, metavar="N",
+                   help="crank angles of the collision check run by build (default 90; 0 skips it; "
+                        "'cadgen check' uses 360)")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress messages on stderr")
     p.set_defaults(func=_cmd_build)
@@ -346,13 +349,15 @@ def _cmd_build(args: argparse.Namespace) -> int:
         timings.update(res["timings"])
     fab.check(mech, str(args.input))
     out_dir = args.out if args.out is not None else Path("outputs") / name
-    fig = build_outputs(mech, fab, out_dir, args.angle, summary, progress)
+    if args.check_samples < 0:
+        raise CadgenError(f"--check-samples must be 0 or more, got {args.check_samples}")
+    fig = build_outputs(mech, fab, out_dir, args.angle, summary, progress, args.check_samples)
     timings.update(fig["timings"])
     timings["total_s"] = time.perf_counter() - t_start
     fig["timings"] = timings
     if args.json:
         print(json.dumps({k: v for k, v in fig.items()}, indent=2, default=str))
-        return EXIT_OK
+        return EXIT_OK if not (fig["collision"] and fig["collision"]["collisions"]) else EXIT_FAILED
     out = Path(fig["out_dir"])
     print(f"built {name} in {timings['total_s']:.1f} s -> {out}/")
     print(f"  assembly.step      {fig['parts']} solids (open in FreeCAD)")
@@ -365,8 +370,14 @@ def _cmd_build(args: argparse.Namespace) -> int:
               f"worst {s['worst_rms_deg']:.2f} deg ({s['worst_bone']})")
     worst_cr = min(g["contact_ratio"] for g in fig["gear_pairs"]) if fig["gear_pairs"] else float("nan")
     print(f"  gears              {len(fig['gear_pairs'])} pairs, smallest contact ratio {worst_cr:.2f}")
-    print(f"  collisions         not checked by build; run: cadgen check {out}")
-    return EXIT_OK
+    col = fig["collision"]
+    if col is None:
+        print(f"  collisions         not checked (--check-samples 0); run: cadgen check {out}")
+        return EXIT_OK
+    state = "none" if col["collisions"] == 0 else f"{col['collisions']} colliding pairs (see collision.md)"
+    print(f"  collisions         {state} at {col['samples']} crank angles; smallest clearance "
+          f"{col['min_clearance_mm']:.2f} mm")
+    return EXIT_OK if col["collisions"] == 0 else EXIT_FAILED
 
 
 def solve_document(design, analysis, fit, timings: dict[str, float]) -> dict:  # noqa: ANN001

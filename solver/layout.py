@@ -28,8 +28,9 @@ Energy (weights 5, 5, 1, 1 by default): link lengths against the scaled
 bone lengths (L1, mm), left/right symmetry of those links (mm), belt slack
 (teeth), figure size (cm of height).
 
-The crank turns once per motion cycle, on the torso, with its axle along the
-body's left axis (so its plane is sagittal). Limbs in the sagittal plane take
+The crank turns once per motion cycle, behind the torso (out of every
+sagittal limb's reach) at its mid height, with its axle along the body's left
+axis (so its plane is sagittal). Limbs in the sagittal plane take
 their drive belt straight from it (parallel planes); limbs in the coronal or
 transverse plane get a 1:1 mitre bevel pair from the catalogue and, for arms,
 a shoulder plate to carry their modules (paper 3.4).
@@ -367,8 +368,12 @@ def solve_layout(analysis: MotionAnalysis, fit: MotionFit, settings: LayoutSetti
         bad = [c.name for c in fit.chains if c.status is FitStatus.NOT_CONVERGED]
         raise InfeasibleDesignError(f"the motion fit did not converge for {', '.join(bad)}; no layout attempted")
     chains = {c.name: c for c in analysis.chains}
+    # The crank sits behind the body, out of reach of every limb swinging in a sagittal plane, at the
+    # torso's mid height, so its shaft can pass through all the limb planes without meeting a moving part.
     crank = np.mean([c.root_position for c in analysis.chains], axis=0)
     crank[1] = 0.0
+    reach = min(c.root_position[0] - sum(b.length for b in c.bones) for c in analysis.chains)
+    crank[0] = reach - 0.15 * max(sum(b.length for b in c.bones) for c in analysis.chains)
     height = float(max(c.root_position[2] for c in analysis.chains) + max(
         sum(b.length for b in chains[n].bones) for n in ("left_leg", "right_leg")))
 

@@ -259,6 +259,10 @@ def build_mechanism(
             "b": _r(b.module.b), "c": _r(b.module.c), "g": _r(b.module.g), "h": _r(b.module.h),
             "branch": b.module.branch, "theta0": _r(b.module.theta0), "beta": _r(b.module.beta),
             "turns": b.module.turns}) for b in bone_fits}
+    # Spread the limb planes so that no two limbs' layer stacks overlap: legs just clear of the midline,
+    # each arm just clear of the leg on its side (mocap hips and shoulders are closer than the stacks are
+    # thick). Positions in a plane do not change, so the motion and the belts do not either.
+    _spread_planes(limbs_doc, parts, gap=2.0)
     # Each axle spans just the layers of the parts on it and of the plate that carries it (ends flush).
     plate_z = {p["link"]: p["z_mm"] for p in parts if p["kind"] == "link_plate"}
     for ax in parts:
@@ -286,6 +290,27 @@ def build_mechanism(
                    "variables": layout.variables, "binaries": layout.binaries, "constraints": layout.constraints},
     }
     return _canonical(doc)
+
+
+def _spread_planes(limbs: list[dict[str, Any]], parts: list[dict[str, Any]], gap: float) -> None:
+    """Move sagittal limb planes outward along their normals until their layer stacks clear."""
+    extent = {}
+    for lb in limbs:
+        zs = [z for p in parts if p.get("limb") == lb["name"] and "z_mm" in p for z in p["z_mm"]]
+        extent[lb["name"]] = (min(zs + [0.0]), max(zs + [0.0]))
+    for side in ("left", "right"):
+        inner_limit = gap / 2  # distance from the midline that the next stack must clear
+        for kind in ("leg", "arm"):
+            lb = next((x for x in limbs if x["name"] == f"{side}_{kind}"), None)
+            if lb is None or lb["plane"] != "sagittal":
+                continue
+            lo, hi = extent[lb["name"]]
+            dist = abs(lb["origin_mm"][1])  # the plane's distance from the midline
+            shift = max(0.0, inner_limit - (dist + lo))
+            sign = 1.0 if lb["origin_mm"][1] >= 0 else -1.0
+            lb["origin_mm"][1] = _r(lb["origin_mm"][1] + sign * shift)
+            lb["spread_mm"] = _r(shift)
+            inner_limit = abs(lb["origin_mm"][1]) + hi + gap
 
 
 def _drive_span(lay, pos_d, crank_mm, e1: np.ndarray, e2: np.ndarray) -> float:  # noqa: ANN001
