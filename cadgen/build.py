@@ -58,6 +58,8 @@ def _describe(rec: Any) -> str:
         return f"GT2 closed belt {rec.pitch_length_mm:g} mm ({rec.teeth} teeth), {rec.width_mm:g} mm wide"
     if name == "Axle":
         return f"steel rod {rec.diameter_mm:g} mm, cut to length"
+    if name == "Collar":
+        return f"shaft collar, bore {rec.bore_mm:g} mm, {rec.set_screw} set screw"
     if name == "BevelGear":
         return f"mitre gear m{rec.module_mm:g} {rec.teeth} teeth (quantity counts gears)"
     return ""

@@ -244,7 +244,10 @@ def build_mechanism(
                                "belt": pid(mname, "Q"), "ratio": _r(q.driver_teeth / q.driven_teeth)})
                 joints.append({"kind": "fixed", "parent": pid(mname, "R"), "child": pid(f"m{moving_idx[1] + 1}", "D"),
                                "offset_rad": 0.0})
-            z = link_z[1]
+            # The next module's carrier is this module's link plate: its layers start on that plate.
+            z = link_z[0]
+        if moving_idx:
+            z += T  # past the last link plate
         for k, lname in enumerate(("l1", "l2")):
             if not any(p["id"] == pid(lname, "plate") for p in parts):
                 parts.append({"id": pid(lname, "plate"), "kind": "link_plate", "link": pid(lname), "source": "laser",
@@ -263,6 +266,13 @@ def build_mechanism(
     # each arm just clear of the leg on its side (mocap hips and shoulders are closer than the stacks are
     # thick). Positions in a plane do not change, so the motion and the belts do not either.
     _spread_planes(limbs_doc, parts, gap=2.0)
+    # Two shaft collars per axle hold its stack of parts together (catalogue, by bore).
+    for ax in [p for p in parts if p["kind"] == "axle" and p.get("limb")]:
+        collar = next((c.id for c in catalog.collars if abs(c.bore_mm - ax["diameter_mm"]) < 1e-9), None)
+        if collar is not None:
+            parts.append({"id": ax["id"] + "/collars", "kind": "collar", "source": "catalog", "catalog_id": collar,
+                          "quantity": 2, "limb": ax["limb"], "module": ax.get("module"), "carrier": ax.get("carrier"),
+                          "axle": ax["id"]})
     # Each axle spans just the layers of the parts on it and of the plate that carries it (ends flush).
     plate_z = {p["link"]: p["z_mm"] for p in parts if p["kind"] == "link_plate"}
     for ax in parts:
