@@ -73,7 +73,7 @@ class CollisionReport:
 def _manifold(solid: Any):  # noqa: ANN202
     import manifold3d
 
-    verts, tris = solid.tessellate(0.02, 0.3)
+    verts, tris = solid.tessellate(0.05, 0.5)  # 0.05 mm chordal error: a tenth of the clearance asked
     mesh = manifold3d.Mesh(vert_properties=np.array([(v.X, v.Y, v.Z) for v in verts], dtype=np.float32),
                            tri_verts=np.array(tris, dtype=np.uint32))
     mesh.merge()

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import ezdxf
@@ -36,8 +37,9 @@ def _new_doc() -> ezdxf.document.Drawing:
     return doc
 
 
+@lru_cache(maxsize=512)
 def _label_polylines(text: str, height: float) -> list[np.ndarray]:
-    """The text's glyph outlines as closed point loops (DejaVu Sans, via ezdxf's text2path)."""
+    """The text's glyph outlines as closed point loops (DejaVu Sans, via ezdxf's text2path); cached."""
     from ezdxf.addons import text2path
     from ezdxf.fonts import fonts
 
