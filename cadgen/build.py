@@ -91,6 +91,7 @@ def build_outputs(
     summary: dict[str, Any] | None = None,
     progress: Callable[[str], None] | None = None,
     check_samples: int = 90,
+    fit: Any = None,
 ) -> dict[str, Any]:
     """Write every output file for ``mech`` into ``out_dir`` (atomically).
 
@@ -160,6 +161,20 @@ def build_outputs(
             w.writeheader()
             w.writerows(rows)
         (tmp / "mechanism.json").write_text(dumps(mech))
+        visuals: list[str] = []
+        if fit is not None:
+            from cadgen.plots import plot_chain_fit
+            from cadgen.preview import write_preview
+
+            t1 = time.perf_counter()
+            say("preview and fidelity plots ...")
+            targets = {c.name: (c.bones[0].target, c.bones[1].target) for c in fit.chains}
+            write_preview(mech, targets, tmp / "preview.gif", frames=18, fps=6)
+            visuals.append("preview.gif")
+            for c in fit.chains:
+                plot_chain_fit(c, fit.period_s, tmp / "fidelity" / f"{c.name}.png", dpi=80)
+                visuals.append(f"fidelity/{c.name}.png")
+            timings["preview_s"] = time.perf_counter() - t1
         collision = None
         if check_samples > 0:
             from cadgen.collide import check_collisions, write_report
@@ -175,7 +190,7 @@ def build_outputs(
         figures = {
             "parts": len(placed), "laser_parts": len(profiles), "sheets": len(sheets),
             "stock_items": sum(r["quantity"] for r in rows if r["source"] == "catalog"),
-            "gear_pairs": pairs, "timings": timings,
+            "gear_pairs": pairs, "timings": timings, "visuals": visuals,
             "collision": None if collision is None else {
                 "samples": collision.samples, "collisions": len(collision.collisions),
                 "near_misses": len(collision.near_misses), "min_clearance_mm": collision.min_clearance_mm,
@@ -200,6 +215,9 @@ def build_outputs(
 
 def _report(mech: dict[str, Any], fig: dict[str, Any], bom: list[dict[str, Any]], sheets, summary: dict) -> str:  # noqa: ANN001
     lines = [f"# {mech['name']}: build report", ""]
+    if "preview.gif" in fig.get("visuals", []):
+        lines += ["Mocap (grey) against the automaton (red), per limb in its plane, over one crank turn:", "",
+                  "![preview](preview.gif)", ""]
     if summary.get("chains"):
         lines += ["## Fidelity (mocap vs mechanism, degrees, over one cycle)", "",
                   "| limb | bone | range | RMS (fit) | max | RMS (built) | m |", "|---|---|---|---|---|---|---|"]
@@ -211,6 +229,10 @@ def _report(mech: dict[str, Any], fig: dict[str, Any], bom: list[dict[str, Any]]
                     lines.append(f"| {ch['name']} | {b['name']} | {b['range_deg']:.1f} | {b['rms_deg']:.2f} | "
                                  f"{b['max_deg']:.1f} | {b.get('rms_final_deg', float('nan')):.2f} | "
                                  f"{b['module']['turns']:+d} |")
+        lines.append("")
+        for v in fig.get("visuals", []):
+            if v.startswith("fidelity/"):
+                lines.append(f"![{v}]({v})")
         lines.append("")
     lines += ["## Layout", "", f"Scale {mech['layout']['scale_mm']:.2f} mm per mocap unit; sheet "
               f"{mech['sheet']['catalog_id']} ({mech['sheet']['material']}, {mech['sheet']['thickness_mm']:g} mm).", "",

@@ -328,6 +328,7 @@ def _cmd_build(args: argparse.Namespace) -> int:
     t_start = time.perf_counter()
     summary: dict = {}
     timings: dict[str, float] = {}
+    fit = None
     is_mechanism = False
     if args.input.is_file() and args.input.name != "design.json":
         try:
@@ -342,6 +343,7 @@ def _cmd_build(args: argparse.Namespace) -> int:
         design = load_design(args.input)
         res = run_solve(design, progress)
         mech, fab, name = res["mechanism"], design.fabrication, design.name
+        fit = res["fit"]
         summary = solve_document(design, res["analysis"], res["fit"], res["timings"])
         for ch in summary["chains"]:
             for b in ch["bones"]:
@@ -351,7 +353,7 @@ def _cmd_build(args: argparse.Namespace) -> int:
     out_dir = args.out if args.out is not None else Path("outputs") / name
     if args.check_samples < 0:
         raise CadgenError(f"--check-samples must be 0 or more, got {args.check_samples}")
-    fig = build_outputs(mech, fab, out_dir, args.angle, summary, progress, args.check_samples)
+    fig = build_outputs(mech, fab, out_dir, args.angle, summary, progress, args.check_samples, fit)
     timings.update(fig["timings"])
     timings["total_s"] = time.perf_counter() - t_start
     fig["timings"] = timings
@@ -363,7 +365,8 @@ def _cmd_build(args: argparse.Namespace) -> int:
     print(f"  assembly.step      {fig['parts']} solids (open in FreeCAD)")
     print(f"  parts/*.dxf        {fig['laser_parts']} laser parts; sheets/*.dxf: {fig['sheets']} sheet(s), PNG beside each")
     print(f"  bom.csv            {fig['stock_items']} stock items + {fig['laser_parts']} laser parts")
-    print("  report.md          fidelity, layout, gear pairs, BOM, sheets")
+    print("  report.md          fidelity, layout, gear pairs, BOM, sheets" +
+          (", preview.gif, fidelity/*.png" if fig.get("visuals") else ""))
     if summary.get("summary", {}).get("modules"):
         s = summary["summary"]
         print(f"  fidelity           {s['modules']} modules; bone RMS median {s['median_rms_deg']:.2f} deg, "
@@ -551,7 +554,7 @@ def build_parser() -> argparse.ArgumentParser:
         description=(
             "cadgen turns a motion-capture clip (BVH) into a mechanical automaton driven by one hand crank. "
             "Commands: 'analyze' (limbs, planes, bone angles, motion cycle, planarity), 'solve' (oscillation "
-            "modules fitted to every limb, layout, mechanism.json) and 'build' (STEP, laser DXF, bill of parts, "
+            "modules fitted to every limb, layout, mechanism.json), 'build' (STEP, laser DXF, bill of parts, "
             "report) and 'check' (collisions over a crank turn)."
         ),
     )

@@ -183,5 +183,5 @@ def render_sheet(path_dxf: Path, path_png: Path, width: float, height: float) ->
     ax.set_ylim(-5, height + 5)
     ax.set_title(f"{path_dxf.name}: {width:.0f} x {height:.0f} mm")
     fig.tight_layout()
-    fig.savefig(path_png, dpi=100)
+    fig.savefig(path_png, dpi=80)
     plt.close(fig)

@@ -51,7 +51,7 @@ def plot_bone_angles(analysis: MotionAnalysis, path: str | Path) -> Path:
     return out
 
 
-def plot_chain_fit(chain: ChainFit, period_s: float, path: str | Path) -> Path:
+def plot_chain_fit(chain: ChainFit, period_s: float, path: str | Path, dpi: int = 110) -> Path:
     """Mocap against mechanism angle for each bone of one limb, with the error.
 
     Args:
@@ -81,6 +81,6 @@ def plot_chain_fit(chain: ChainFit, period_s: float, path: str | Path) -> Path:
         ax.legend(fontsize=8, loc="best")
     axes[-1, 0].set_xlabel("time in cycle (s); one cycle = one hand-crank turn")
     fig.tight_layout()
-    fig.savefig(out, dpi=110)
+    fig.savefig(out, dpi=dpi)
     plt.close(fig)
     return out

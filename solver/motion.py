@@ -33,6 +33,7 @@ randomness; ``seed`` only orders ties.
 from __future__ import annotations
 
 import math
+import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -552,6 +553,7 @@ def fit_motion(
     analysis: MotionAnalysis,
     settings: FitSettings | None = None,
     progress: Callable[[str], None] | None = None,
+    workers: int | None = None,
 ) -> MotionFit:
     """Fit every limb of an analysed clip.
 
@@ -559,6 +561,7 @@ def fit_motion(
         analysis: The analysis (one cycle of bone angles per limb).
         settings: Fit settings.
         progress: Called with a short message as each limb starts and ends.
+        workers: Processes to fit limbs in parallel (default: the CPU count; 1 fits in this process).
 
     Raises:
         AnalysisError: The cycle is too short (fewer than 8 samples), or no
@@ -569,12 +572,29 @@ def fit_motion(
         raise AnalysisError(f"the cycle has only {n} frames; at least 8 are needed to fit a mechanism")
     if all(b.fixed for c in analysis.chains for b in c.bones):
         raise AnalysisError("no bone moves more than the fixed threshold: there is no motion to build")
-    chains = []
-    for c in analysis.chains:
-        if progress:
-            progress(f"fitting {c.name} ...")
-        fit = fit_chain(c, settings)
-        if progress:
-            progress(f"fitted {c.name} in {fit.time_s:.2f} s ({fit.status.value})")
-        chains.append(fit)
-    return MotionFit(tuple(chains), analysis.cycle.period_s, n)
+    workers = max(1, min(workers if workers is not None else (os.cpu_count() or 1), len(analysis.chains)))
+    if workers == 1:
+        chains = []
+        for c in analysis.chains:
+            if progress:
+                progress(f"fitting {c.name} ...")
+            fit = fit_chain(c, settings)
+            if progress:
+                progress(f"fitted {c.name} in {fit.time_s:.2f} s ({fit.status.value})")
+            chains.append(fit)
+        return MotionFit(tuple(chains), analysis.cycle.period_s, n)
+    # The limbs are independent: fit them in parallel processes (same results, the fit is deterministic).
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    if progress:
+        progress(f"fitting {len(analysis.chains)} limbs on {workers} processes ...")
+    results: dict[str, ChainFit] = {}
+    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+        futures = {pool.submit(fit_chain, c, settings): c.name for c in analysis.chains}
+        for fut in as_completed(futures):
+            fit = fut.result()
+            results[fit.name] = fit
+            if progress:
+                progress(f"fitted {fit.name} in {fit.time_s:.2f} s ({fit.status.value})")
+    return MotionFit(tuple(results[c.name] for c in analysis.chains), analysis.cycle.period_s, n)

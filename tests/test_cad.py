@@ -21,6 +21,7 @@ from cadgen.design import load_design
 from cadgen.gears import GearSpec, center_distance, contact_ratio, gear_outline, gear_solid, involute_deviation
 
 WALKER = ROOT / "examples" / "walker" / "design.json"
+_FIT: dict = {}
 
 
 @pytest.fixture(scope="module")
@@ -31,7 +32,8 @@ def built(tmp_path_factory):
     design = load_design(WALKER)
     res = run_solve(design, lambda m: None)
     mech = json.loads(json.dumps(res["mechanism"]))
-    fig = build_outputs(mech, Fabrication(), out / "walker")
+    fig = build_outputs(mech, Fabrication(), out / "walker", fit=res["fit"])
+    _FIT["walker"] = res["fit"]
     return mech, fig, out / "walker"
 
 
@@ -259,3 +261,30 @@ def test_build_from_mechanism_json(built, tmp_path, capsys):
     assert "built walker" in capsys.readouterr().out
     assert gear_pairs(mech, Fabrication())
     assert contact_ratio(GearSpec(14), GearSpec(14)) > 1.2
+
+
+def test_preview_and_fidelity_plots(built):
+    from PIL import Image
+
+    from cadgen.preview import preview_frames
+
+    mech, fig, out = built
+    assert "preview.gif" in fig["visuals"] and len(fig["visuals"]) == 5
+    im = Image.open(out / "preview.gif")
+    assert im.n_frames == 18
+    frames = []
+    for k in (0, 6):
+        im.seek(k)
+        frames.append(np.asarray(im.convert("RGB")))
+    assert np.abs(frames[0].astype(int) - frames[1].astype(int)).sum() > 0  # it moves
+    # The curves come from the same numbers as the fidelity table: mocap bones at phase 0 are the targets.
+    fit = _FIT["walker"]
+    targets = {c.name: (c.bones[0].target, c.bones[1].target) for c in fit.chains}
+    data = preview_frames(mech, targets, 18)
+    for c in fit.chains:
+        p = data[c.name]["mocap"][0]
+        a1 = np.arctan2(*(p[1] - p[0])[::-1])
+        assert np.angle(np.exp(1j * (a1 - c.bones[0].target[0]))) == pytest.approx(0.0, abs=1e-9)
+        for png in (out / "fidelity").glob("*.png"):
+            assert png.read_bytes()[:4] == b"\x89PNG"
+    assert "preview.gif" in (out / "report.md").read_text()
