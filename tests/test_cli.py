@@ -100,4 +100,4 @@ def test_solve_table_and_progress(capsys):
     assert main(["solve", str(design)]) == 0
     cap = capsys.readouterr()
     assert "RMS" in cap.out and "m_i" in cap.out and "left_leg" in cap.out and "median" in cap.out
-    assert "fitting left_arm" in cap.err
+    assert "fitted left_arm" in cap.err
