@@ -83,16 +83,11 @@ def _plane_coords(limb: dict[str, Any], point: np.ndarray) -> tuple[float, float
 
 
 def crank_trace(mech: dict[str, Any], limb: dict[str, Any]) -> tuple[float, float]:
-    """In-plane position of the crank's drive for a limb (see the layout)."""
+    """In-plane position of the crank's drive for a limb (:func:`solver.layout.crank_trace`)."""
+    from solver.layout import crank_trace as trace
+
     o = np.asarray(limb["origin_mm"], dtype=float)
-    c = np.asarray(mech["crank"]["position_mm"], dtype=float)
-    if limb["plane"] == "sagittal":
-        p = np.array([c[0], o[1], c[2]])
-    elif limb["plane"] == "coronal":
-        p = np.array([o[0], o[1], c[2]])
-    else:
-        p = np.array([c[0], o[1], o[2]])
-    return _plane_coords(limb, p)
+    return _plane_coords(limb, trace(limb["plane"], o, np.asarray(mech["crank"]["position_mm"], dtype=float)))
 
 
 def laser_profiles(mech: dict[str, Any], fab: Fabrication) -> dict[str, Profile]:

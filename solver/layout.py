@@ -344,8 +344,12 @@ def _closest_ratio(catalog: Catalog, ratio: float) -> str:
     return f"closest is {p.teeth}:{r.teeth} = {p.teeth / r.teeth:.3f} ({p.id} driving {r.id})"
 
 
-def _crank_trace(plane: str, joint: np.ndarray, crank: np.ndarray) -> np.ndarray:
-    """Where the crank's drive enters the limb's plane (body axes, any unit)."""
+def crank_trace(plane: str, joint: np.ndarray, crank: np.ndarray) -> np.ndarray:
+    """Where the crank's drive enters a limb's plane (body axes, any unit).
+
+    Sagittal limbs: the crank shaft itself pierces the plane. Coronal limbs: a mitre pair on the shaft
+    under the joint turns the drive to an axle along forward. Transverse limbs: to a vertical axle.
+    """
     if plane == "sagittal":
         return np.array([crank[0], joint[1], crank[2]])
     if plane == "coronal":  # a mitre pair on the crank shaft under the joint, output axle along forward
@@ -460,7 +464,7 @@ def solve_layout(analysis: MotionAnalysis, fit: MotionFit, settings: LayoutSetti
         # radius d_1 around J_1 (module 1's direction on the body is free), so any belt whose span lies
         # in [lam D - d_1, lam D + d_1] fits; it is chosen after the MIP. With bone 1 fixed the root
         # gear sits on J_1 and the span is lam D exactly: then the belt is part of the MIP.
-        trace = _crank_trace(ca.plane, ca.root_position, crank)
+        trace = crank_trace(ca.plane, ca.root_position, crank)
         rec["dist"] = float(np.linalg.norm(trace - ca.root_position))
         rec["drive_ratio"] = float(abs(moving[0][1].module.turns))
         if moving[0][0] == 1:
@@ -512,7 +516,7 @@ def solve_layout(analysis: MotionAnalysis, fit: MotionFit, settings: LayoutSetti
             d = mods[0].gear_center_mm + mods[0].ground_mm
             span = rec["dist"] * lam_v
             drive = _drive_belt(catalog, rec["drive_ratio"], s, span - d, span + d, cf.name)
-            trace = _crank_trace(ca.plane, ca.root_position, crank) * lam_v
+            trace = crank_trace(ca.plane, ca.root_position, crank) * lam_v
             direction = _root_direction(ca.plane, joint, trace, d, drive.center_mm)
         needs_bevel = ca.plane != "sagittal"
         bevel = catalog.bevel_gears[0].id if needs_bevel and catalog.bevel_gears else None

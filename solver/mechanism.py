@@ -325,14 +325,10 @@ def _spread_planes(limbs: list[dict[str, Any]], parts: list[dict[str, Any]], gap
 
 def _drive_span(lay, pos_d, crank_mm, e1: np.ndarray, e2: np.ndarray) -> float:  # noqa: ANN001
     """Distance from the crank's trace in the limb's plane to the root gear's axle, mm."""
+    from solver.layout import crank_trace
+
     joint = np.asarray(lay.joint_mm, dtype=float)
-    crank = np.asarray(crank_mm, dtype=float)
-    if lay.plane == "sagittal":
-        trace = np.array([crank[0], joint[1], crank[2]])
-    elif lay.plane == "coronal":
-        trace = np.array([joint[0], joint[1], crank[2]])
-    else:
-        trace = np.array([crank[0], joint[1], joint[2]])
+    trace = crank_trace(lay.plane, joint, np.asarray(crank_mm, dtype=float))
     axle = joint + pos_d[0] * e1 + pos_d[1] * e2
     return float(np.linalg.norm(axle - trace))
 
