@@ -186,15 +186,9 @@ def gear_part(spec: GearSpec, hole: Hole, clearance: float) -> bd.Part:
     """A gear solid with its bore (round, or D-shaped when keyed)."""
     solid = copy.deepcopy(gear_solid(spec))
     bore = Profile("bore", [(0, 0, 0)], (hole,), "hole").contours(0.0, clearance)[1]
-    cutter = profile_solid(Profile("bore", [(x, y, -b) for x, y, b in reversed(_rev(bore))]), spec.thickness_mm + 2)
-    cutter = cutter.moved(bd.Location((0, 0, -1)))
+    # The hole's contour extruded is the cutter (OCC orients a face from a wire either way).
+    cutter = profile_solid(Profile("bore", bore), spec.thickness_mm + 2).moved(bd.Location((0, 0, -1)))
     return solid - cutter
-
-
-def _rev(c: list) -> list:
-    # Reverse a contour's direction, moving each bulge to the segment's new start.
-    n = len(c)
-    return [(c[(i + 1) % n][0], c[(i + 1) % n][1], c[i][2]) for i in range(n)]
 
 
 def _arc_mid(x0: float, y0: float, x1: float, y1: float, b: float) -> tuple[float, float]:

@@ -541,7 +541,6 @@ def format_solve(doc: dict) -> str:
     return "\n".join(lines)
 
 
-Command = tuple[str, Callable[[argparse._SubParsersAction], None]]
 COMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (_add_analyze, _add_solve, _add_build, _add_check)
 
 

@@ -14,7 +14,7 @@ clockwise: an arc). Outer contours run counter-clockwise, holes clockwise.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -132,7 +132,6 @@ class Profile:
     kind: str = "plate"
     polygon: bool = False
     label: str = ""
-    bar_radius: float | None = field(default=None)
 
     def contours(self, kerf: float = 0.0, clearance: float = 0.0) -> list[Contour]:
         """Cut contours with kerf compensation: the outer one out, holes in, by half the kerf.

@@ -287,8 +287,8 @@ def reference_frames(clip: Clip, pose: Pose, limbs: Mapping[str, Limb]) -> tuple
     return tuple(skipped)
 
 
-def _bone_paths(pose: Pose, body: BodyFrame, limb: Limb, frames: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Bone vectors in body axes, shape ``(2, F, 3)``, unit-length-normalised, and lengths."""
+def _bone_paths(pose: Pose, body: BodyFrame, limb: Limb, frames: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Bone vectors in body axes, shape ``(2, F, 3)``, divided by their mean lengths, and those lengths."""
     rot = body.matrices()[frames]  # (F, 3, 3) world -> body
     a, b, c = (pose.positions[frames, k] for k in limb.joints)
     vecs = []
@@ -300,8 +300,7 @@ def _bone_paths(pose: Pose, body: BodyFrame, limb: Limb, frames: np.ndarray) -> 
             raise AnalysisError(f"bone of {limb.name} starting at {limb.joint_names[0]} has zero length")
         vecs.append(ub / length)
         lengths.append(length)
-    v = np.stack(vecs)
-    return v, np.array(lengths), v
+    return np.stack(vecs), np.array(lengths)
 
 
 def fit_plane(points: np.ndarray) -> tuple[np.ndarray, float]:
@@ -392,6 +391,15 @@ def _relative_angles(paths: np.ndarray, plane: PlaneName) -> np.ndarray:
     rel = absolute.copy()
     rel[1] = np.unwrap(absolute[1] - absolute[0])
     return rel
+
+
+def _snapped_angles(pose: Pose, body: BodyFrame, limbs: Mapping[str, Limb], frames: np.ndarray) -> np.ndarray:
+    """Every chain's bone angles in its snapped plane over ``frames``, stacked: ``(2 * chains, F)``."""
+    chans = []
+    for c in CHAIN_NAMES:
+        paths = _bone_paths(pose, body, limbs[c], frames)[0]
+        chans.append(_relative_angles(paths, snap_plane(paths)[0]))
+    return np.concatenate(chans)
 
 
 def find_cycle(angles: np.ndarray, frame_time: float, first_frame: int, min_period_s: float = 0.3) -> Cycle | None:
@@ -492,11 +500,7 @@ def analyze(clip: Clip, options: AnalysisOptions | None = None, pose: Pose | Non
         if problem:
             raise CycleError(problem, file=opt.source, field="motion.frames")
         seg = np.arange(start, end + 1)
-        chans = []
-        for c in CHAIN_NAMES:
-            paths = _bone_paths(pose, body, limbs[c], seg)[0]
-            chans.append(_relative_angles(paths, snap_plane(paths)[0]))
-        ang = np.concatenate(chans)
+        ang = _snapped_angles(pose, body, limbs, seg)
         closure = float(np.degrees(np.sqrt(np.mean((ang[:, -1] - ang[:, 0]) ** 2))))
         cycle = Cycle(start, end, end - start, (end - start) * clip.frame_time, closure, float("nan"), "design")
     else:
@@ -507,19 +511,14 @@ def analyze(clip: Clip, options: AnalysisOptions | None = None, pose: Pose | Non
                 file=clip.path,
                 line=clip.frames_line,
             )
-        chans = []
-        for c in CHAIN_NAMES:
-            paths = _bone_paths(pose, body, limbs[c], frames)[0]
-            plane = snap_plane(paths)[0]
-            chans.append(_relative_angles(paths, plane))
+        ang = _snapped_angles(pose, body, limbs, frames)
         try:
-            found = find_cycle(np.concatenate(chans), clip.frame_time, first)
+            found = find_cycle(ang, clip.frame_time, first)
         except CycleError as exc:
             raise CycleError(exc.message, file=clip.path, line=clip.frames_line) from None
         if found is None:
             # Not periodic: analyse the whole clip so the user still sees planes and Mp.
             end = clip.n_frames - 1
-            ang = np.concatenate(chans)
             closure = float(np.degrees(np.sqrt(np.mean((ang[:, -1] - ang[:, 0]) ** 2))))
             found = Cycle(first, end, end - first, (end - first) * clip.frame_time, closure, float("nan"), "whole")
             warnings.append(
@@ -536,7 +535,7 @@ def analyze(clip: Clip, options: AnalysisOptions | None = None, pose: Pose | Non
     chains = []
     for cname in CHAIN_NAMES:
         limb = limbs[cname]
-        paths, lengths, _ = _bone_paths(pose, body, limb, seg)
+        paths, lengths = _bone_paths(pose, body, limb, seg)
         mp, _, _ = planarity_score(paths, clip.frame_time)
         plane, snap_deg, normal = snap_plane(paths[:, :-1])
         plane_source: Literal["snapped", "design"] = "snapped"

@@ -242,7 +242,7 @@ def _simulate(mods: list[_Module], t: np.ndarray) -> list[np.ndarray]:
         theta = th0 + TWO_PI * m.speed * t + parent
         phi = output_angle(theta, b, c, 1.0, h, m.branch)
         out.append(phi + beta)
-        parent = phi - phi[0] if t[0] == 0 else phi - output_angle(th0, b, c, 1.0, h, m.branch)
+        parent = phi - output_angle(th0, b, c, 1.0, h, m.branch)  # the parent's turn since t = 0
     return out
 
 
