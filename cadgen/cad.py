@@ -154,8 +154,9 @@ def _body_plate(mech: dict[str, Any], limb: dict[str, Any], fab: Fabrication) ->
             centers.append((x, y))
             holes.append(Hole(x, y, float(q["diameter_mm"])))
     tx, ty = crank_trace(mech, limb)
-    centers.append((tx, ty))
-    holes.append(Hole(tx, ty, 5.0))
+    if not any(math.hypot(h.x - tx, h.y - ty) < 1e-6 for h in holes):  # a mitre pair's output axle is there
+        centers.append((tx, ty))
+        holes.append(Hole(tx, ty, 5.0))
     if not any(math.hypot(h.x, h.y) < 1e-6 for h in holes):
         holes.append(Hole(0.0, 0.0, 5.0))
     return hull_plate(f"{limb['name']}/body_plate", centers, fab.plate_margin_mm, holes)
@@ -232,15 +233,18 @@ def _belt_solid(c1: tuple[float, float], r1: float, c2: tuple[float, float], r2:
 
 
 def _bevel_solid(g) -> bd.Part:  # noqa: ANN001
-    """A mitre pair as two 45-degree cones meeting at right angles (catalogue sizes)."""
+    """A mitre pair as two 45-degree cones meeting at right angles (catalogue sizes).
+
+    Frame: origin at the common apex, on the crank shaft, which runs along local y; the output gear
+    on the local z axis (the plane normal), its back face a pitch radius out at z = r.
+    """
     r = g.pitch_diameter_mm / 2
     fw = g.face_width_mm
-    cone = bd.Cone(r, max(r - fw * math.sin(math.radians(45)), 0.5), fw, align=(bd.Align.CENTER, bd.Align.CENTER,
-                                                                                 bd.Align.MIN))
-    a = cone
-    b = bd.Rot(0, 90, 0) * cone.moved(bd.Location((0, 0, 0)))
-    b = b.moved(bd.Location((-r, 0, r)))
-    return a + b
+    top = max(r - fw * math.sin(math.radians(45)), 0.5)
+    cone = bd.Cone(top, r, fw, align=(bd.Align.CENTER, bd.Align.CENTER, bd.Align.MAX))  # base at z = 0
+    out = cone.moved(bd.Location((0, 0, r)))
+    shaft_gear = (bd.Rot(90, 0, 0) * cone).moved(bd.Location((0, -r, 0)))  # base at y = -r, apex side +y
+    return out + shaft_gear
 
 
 @dataclass
@@ -367,9 +371,10 @@ def part_instances(mech: dict[str, Any], fab: Fabrication, poses: Poses) -> list
             solid = cache[key]
             uv, ang, z0 = poses.part_center[pid], zero, zlo
         elif kind == "bevel_pair":
-            solid = _bevel_solid(cat.get(p["catalog_id"]))
-            uv, ang, z0 = fixed_uv(crank_trace(mech, limb)), zero, -60.0
-            zr = (z0 - 20.0, z0 + 20.0)
+            g = cat.get(p["catalog_id"])
+            solid = _bevel_solid(g)
+            uv, ang, z0 = poses.part_center[pid], zero, float(p["shaft_z_mm"])
+            zr = (z0 - g.outer_diameter_mm / 2, z0 + g.pitch_diameter_mm / 2)
         if solid is None:
             continue
         out.append(Instance(pid, p["limb"], group, kind, solid, _frames(limb, np.asarray(uv), np.asarray(ang), z0),
@@ -384,6 +389,10 @@ def part_instances(mech: dict[str, Any], fab: Fabrication, poses: Poses) -> list
     ys = [float(lb["origin_mm"][1]) + float(lb["normal"][1]) * float(z)
           for lb in mech["limbs"] for p in mech["parts"] if p.get("limb") == lb["name"] and "z_mm" in p
           for z in p["z_mm"]]
+    # A mitre pair's shaft gear sits on the shaft beside its limb's joint: the shaft reaches past it.
+    ys += [float(lb["origin_mm"][1]) + s * cat.get(p["catalog_id"]).outer_diameter_mm
+           for lb in mech["limbs"] for p in mech["parts"] if p.get("limb") == lb["name"] and p["kind"] == "bevel_pair"
+           for s in (-1.0, 1.0)]
     y0, y1 = min(ys) - 4.0, max(ys) + 4.0
     shaft = bd.Cylinder(2.5, y1 - y0, align=(bd.Align.CENTER, bd.Align.CENTER, bd.Align.MIN))
     m = np.zeros((n, 4, 4))

@@ -126,9 +126,10 @@ def intended_contacts(mech: dict[str, Any], inst: list[Instance]) -> set[frozens
             if a.id < b.id and a.limb and a.limb == b.limb and a.z_range and b.z_range:
                 if abs(a.z_range[1] - b.z_range[0]) < 1e-6 or abs(b.z_range[1] - a.z_range[0]) < 1e-6:
                     pairs.add(frozenset((a.id, b.id)))
-    # The crank shaft passes through every body plate (a hole at the crank's trace) and carries the handle.
+    # The crank shaft passes through every body plate (a hole at the crank's trace) and carries the handle
+    # and the mitre pairs' shaft gears.
     for i in inst:
-        if i.kind == "body_plate":
+        if i.kind in ("body_plate", "bevel_pair"):
             pairs.add(frozenset((i.id, "crank/shaft")))
     # Axles pass through the plates that carry them.
     for i in inst:
@@ -164,8 +165,14 @@ def _boxes(inst: Instance, local_box: np.ndarray) -> np.ndarray:
     return np.stack([w.min(axis=1), w.max(axis=1)], axis=1)
 
 
+def part_manifolds(inst: list[Instance]) -> list[Any]:
+    """Each part's closed mesh (``manifold3d.Manifold``) in its own frame, one per instance."""
+    return [_manifold(i.solid) for i in inst]
+
+
 def check_collisions(mech: dict[str, Any], fab: Fabrication | None = None, samples: int = 360,
-                     min_clearance_mm: float = 0.5, instances: list[Instance] | None = None) -> CollisionReport:
+                     min_clearance_mm: float = 0.5, instances: list[Instance] | None = None,
+                     manifolds: list[Any] | None = None) -> CollisionReport:
     """Check every pair of parts that may not touch, at ``samples`` crank angles over one turn.
 
     Args:
@@ -175,12 +182,13 @@ def check_collisions(mech: dict[str, Any], fab: Fabrication | None = None, sampl
         min_clearance_mm: Pairs in one layer closer than this are near misses.
         instances: Parts already placed at exactly those angles (from
             :func:`cadgen.cad.part_instances`), to avoid making the solids twice.
+        manifolds: Their meshes from :func:`part_manifolds`, to tessellate only once.
     """
     t0 = time.perf_counter()
     fab = fab or Fabrication()
     angles = 2 * math.pi * np.arange(samples) / samples
     inst = instances if instances is not None else part_instances(mech, fab, simulate(mech, angles))
-    mans = [_manifold(i.solid) for i in inst]
+    mans = manifolds if manifolds is not None else part_manifolds(inst)
     local = [np.array(m.bounding_box()).reshape(2, 3) for m in mans]
     boxes = [_boxes(i, b) for i, b in zip(inst, local)]
     skip = intended_contacts(mech, inst)

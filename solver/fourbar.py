@@ -136,6 +136,23 @@ def transmission_angle(theta: ArrayLike, b: float, c: float, g: float, h: float)
     return np.arccos(np.clip(cos_mu, -1, 1))
 
 
+def coupler_pivot_clearance(b: float, c: float, g: float, h: float, branch: int = 1, samples: int = 720) -> float:
+    """Smallest distance from the output pivot ``J`` to the coupler over a turn.
+
+    The coupler is a bar from the input crank's end to the output crank's
+    end; where the transmission angle is small it sweeps close past ``J``,
+    whose axle passes through the coupler's layer. Same unit as the bars.
+    """
+    theta = np.linspace(0.0, 2 * np.pi, samples, endpoint=False)
+    phi = output_angle(theta, b, c, g, h, branch)
+    p = np.stack([b * np.cos(theta), b * np.sin(theta)], axis=1)
+    q = np.stack([g + c * np.cos(phi), c * np.sin(phi)], axis=1)
+    j = np.array([g, 0.0])
+    d = q - p
+    t = np.clip(np.einsum("ij,ij->i", j - p, d) / np.einsum("ij,ij->i", d, d), 0.0, 1.0)
+    return float(np.min(np.linalg.norm(p + t[:, None] * d - j, axis=1)))
+
+
 def freudenstein(theta: np.ndarray, phi: np.ndarray, g: float = 1.0) -> FourBar | None:
     """Three-position synthesis: the four-bar through three (theta, phi) pairs.
 

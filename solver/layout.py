@@ -51,7 +51,7 @@ import pulp
 from parts_catalog import GT2_PITCH_MM, Belt, Catalog, Pulley, load_catalog
 from solver.analysis import PLANE_NAMES, MotionAnalysis, _PLANE_BASIS
 from solver.errors import CadgenError, InfeasibleDesignError
-from solver.fourbar import output_angle
+from solver.fourbar import coupler_pivot_clearance, output_angle
 from solver.motion import FitStatus, MotionFit
 
 
@@ -425,6 +425,14 @@ def solve_layout(analysis: MotionAnalysis, fit: MotionFit, settings: LayoutSetti
                 raise InfeasibleDesignError(
                     f"{cf.name} {bone.name}: the crank needs a linkage scale of {wmin:.0f} mm to clear its "
                     f"pivot, above the largest linkage scale ({s.max_scale_mm:g} mm)")
+            # The coupler (a bar of width bar_width) sweeps past the pivot J's axle: its closest pass clear.
+            near = coupler_pivot_clearance(mod.b, mod.c, mod.g, mod.h, mod.branch)
+            wmin = max(wmin, (s.bar_width_mm / 2 + s.axle_radius_mm + 0.5) / max(near, 1e-9))
+            if wmin > s.max_scale_mm:
+                raise InfeasibleDesignError(
+                    f"{cf.name} {bone.name}: the coupler passes {near:.3f} ground lengths from its pivot J; "
+                    f"clearing J's axle needs a linkage scale of {wmin:.0f} mm, above the largest "
+                    f"({s.max_scale_mm:g} mm)")
             w = prob.add_variable(f"{cf.name}_w{k_bone + 1}", wmin, s.max_scale_mm)
             # The pivot J must sit outside gear A: ground >= pitch radius + tip + axle + 1 mm.
             prob += w * mod.g >= 0.5 * m * k + m + s.axle_radius_mm + 1.0

@@ -207,9 +207,17 @@ def build_mechanism(
                                                                             pid("drive", "pulley")],
                               "z_mm": drive_z})
                 if lay.bevel:
+                    # The mitre pair sits on the crank shaft; its output axle runs along the plane normal
+                    # to the crank pulley in this plane. Both are placed once the planes are final.
+                    out_axle = pid("drive", "axle")
+                    bore = catalog.get(d.driver).bore_mm
+                    parts.append({"id": out_axle, "kind": "axle", "source": "catalog",
+                                  "catalog_id": _axle_id(catalog, bore), "diameter_mm": bore, "limb": cf.name,
+                                  "module": None, "carrier": "body", "axle": out_axle})
                     parts.append({"id": pid("drive", "bevel_pair"), "kind": "bevel_pair", "source": "catalog",
                                   "catalog_id": lay.bevel, "quantity": 2, "limb": cf.name, "module": None,
-                                  "carrier": "body", "axle": "crank/shaft"})
+                                  "carrier": "body", "axle": out_axle, "shaft": "crank/shaft"})
+                    next(p for p in parts if p["id"] == pid("drive", "crank_pulley"))["axle"] = out_axle
                 if reverse:
                     parts.append({"id": pid("drive", "reverser"), "kind": "spur_gear_pair", "source": "laser",
                                   "teeth": 20, "module_mm": s.gear_module_mm, "limb": cf.name, "module": None,
@@ -266,6 +274,7 @@ def build_mechanism(
     # each arm just clear of the leg on its side (mocap hips and shoulders are closer than the stacks are
     # thick). Positions in a plane do not change, so the motion and the belts do not either.
     _spread_planes(limbs_doc, parts, gap=2.0)
+    _place_bevel_limbs(limbs_doc, parts, joints, links, crank, catalog, gap=2.0)
     # Two shaft collars per axle hold its stack of parts together (catalogue, by bore).
     for ax in [p for p in parts if p["kind"] == "axle" and p.get("limb")]:
         collar = next((c.id for c in catalog.collars if abs(c.bore_mm - ax["diameter_mm"]) < 1e-9), None)
@@ -321,6 +330,99 @@ def _spread_planes(limbs: list[dict[str, Any]], parts: list[dict[str, Any]], gap
             lb["origin_mm"][1] = _r(lb["origin_mm"][1] + sign * shift)
             lb["spread_mm"] = _r(shift)
             inner_limit = abs(lb["origin_mm"][1]) + hi + gap
+
+
+def _sagittal_sweep(limbs: list[dict[str, Any]], parts: list[dict[str, Any]], joints: list[dict[str, Any]],
+                    links: list[dict[str, Any]], crank: dict[str, Any], catalog: Catalog) -> tuple[float, float]:
+    """How far forward (body x, mm) any sagittal limb's parts reach over a crank turn, and how far out (|y|).
+
+    Each part counts as a disc around its axle (gears to the tooth tip, pulleys to the flange, bars their
+    length from the pivot, plates along their link), so the bound is a little generous, never short.
+    """
+    from solver.kinematics import simulate
+
+    doc = {"limbs": limbs, "parts": parts, "joints": joints, "links": links, "crank": crank}
+    poses = simulate(doc, np.linspace(0.0, 2 * np.pi, 73))
+    reach, outer = -math.inf, 0.0
+    for lb in limbs:
+        if lb["plane"] != "sagittal":
+            continue
+        o, e1, e2, nrm = (np.asarray(lb[k], dtype=float) for k in ("origin_mm", "e1", "e2", "normal"))
+        pts = []  # (points (n, 2), radius)
+        for p in parts:
+            if p.get("limb") != lb["name"]:
+                continue
+            if "z_mm" in p:
+                outer = max(outer, *(abs(o[1] + nrm[1] * z) for z in p["z_mm"]))
+            c = poses.part_center.get(p["id"])
+            kind = p["kind"]
+            if kind == "link_plate":
+                link = p["link"]
+                a = poses.link_angle[link]
+                start = poses.link_origin[link]
+                end = start + float(p["length_mm"]) * np.stack([np.cos(a), np.sin(a)], axis=1)
+                pts += [(start, p["width_mm"] / 2), (end, p["width_mm"] / 2)]
+            elif kind == "coupler_bar":
+                ends = poses.coupler_ends[p["id"]]
+                pts += [(ends[:, 0], p["width_mm"] / 2), (ends[:, 1], p["width_mm"] / 2)]
+            elif c is None:
+                continue
+            elif kind == "spur_gear":
+                pts.append((c, p["pitch_radius_mm"] + p["module_mm"]))
+            elif kind == "pulley":
+                pts.append((c, catalog.get(p["catalog_id"]).pitch_radius_mm + 4.0))
+            elif kind in ("crank_bar", "rocker_bar"):
+                pts.append((c, p["length_mm"] + p["width_mm"] / 2))
+            else:
+                pts.append((c, p.get("diameter_mm", 10.0) / 2))
+        for uv, r in pts:
+            x = o[0] + uv[:, 0] * e1[0] + uv[:, 1] * e2[0]
+            reach = max(reach, float(np.max(x)) + r + 8.0)  # + the body plate's margin round its holes
+    return reach, outer
+
+
+def _place_bevel_limbs(limbs: list[dict[str, Any]], parts: list[dict[str, Any]], joints: list[dict[str, Any]],
+                       links: list[dict[str, Any]], crank: dict[str, Any], catalog: Catalog, gap: float) -> None:
+    """Place the coronal limbs (driven through a mitre pair) clear of the sagittal ones.
+
+    A coronal limb swings across the body's width, so its stack goes in front of everything the sagittal
+    limbs sweep; its joint moves out sideways until the output axle, which runs forward from the crank
+    shaft past the legs, and its mitre pair clear the sagittal stacks. Moving a plane (or a joint within
+    its plane) changes no motion and no belt: the crank's trace moves with the joint.
+    """
+    bevel_limbs = [lb for lb in limbs if lb["plane"] == "coronal" and lb["bevel"]]
+    if not bevel_limbs:
+        return
+    reach, outer = _sagittal_sweep(limbs, parts, joints, links, crank, catalog)
+    crank_mm = np.asarray(crank["position_mm"], dtype=float)
+    for lb in bevel_limbs:
+        mine = [p for p in parts if p.get("limb") == lb["name"]]
+        bevel = next(p for p in mine if p["kind"] == "bevel_pair")
+        g = catalog.get(bevel["catalog_id"])
+        r = g.pitch_diameter_mm / 2
+        lo = min(z for p in mine if "z_mm" in p for z in p["z_mm"])
+        o = lb["origin_mm"]
+        if reach + gap > o[0] + lo:
+            lb["spread_mm"] = _r(reach + gap - (o[0] + lo))
+            o[0] = _r(reach + gap - lo)
+        side = 1.0 if o[1] >= 0 else -1.0
+        need = outer + gap + g.outer_diameter_mm / 2 + g.face_width_mm
+        if abs(o[1]) < need:
+            lb["lateral_spread_mm"] = _r(need - abs(o[1]))
+            o[1] = _r(side * need)
+        # The mitre pair's output gear faces the plane; its partner on the shaft is a pitch radius behind.
+        from solver.layout import crank_trace
+
+        e1, e2 = (np.asarray(lb[k], dtype=float) for k in ("e1", "e2"))
+        joint = np.asarray(o, dtype=float)
+        d = crank_trace(lb["plane"], joint, crank_mm) - joint
+        uv = [_r(float(d @ e1)), _r(float(d @ e2))]
+        z_shaft = float(crank_mm[0] - o[0])
+        bevel["position_mm"] = uv
+        bevel["shaft_z_mm"] = _r(z_shaft)
+        bevel["z_mm"] = [_r(z_shaft + r - g.face_width_mm), _r(z_shaft + r)]  # the output gear on its axle
+        axle = next(p for p in mine if p["id"] == bevel["axle"])
+        axle["position_mm"] = uv
 
 
 def _drive_span(lay, pos_d, crank_mm, e1: np.ndarray, e2: np.ndarray) -> float:  # noqa: ANN001
