@@ -27,6 +27,71 @@ from solver.errors import InfeasibleDesignError
 from solver.mechanism import dumps
 
 
+class Background:
+    """Run ``fn()`` in a forked child process beside the caller; :meth:`result` waits and re-raises.
+
+    The child inherits everything already computed (no pickling of inputs) and writes its files into
+    the same folder; only its small result comes back through a pipe. Where ``fork`` is unavailable
+    (or ``CADGEN_SERIAL`` is set) ``fn`` simply runs here, first.
+    """
+
+    def __init__(self, fn: Callable[[], Any]) -> None:
+        import multiprocessing as mp
+
+        self._proc = None
+        self._value: Any = None
+        if "fork" not in mp.get_all_start_methods() or os.environ.get("CADGEN_SERIAL"):
+            self._value = fn()
+            return
+        ctx = mp.get_context("fork")
+        self._recv, send = ctx.Pipe(duplex=False)
+
+        def run() -> None:
+            import pickle
+            import traceback
+
+            try:
+                send.send(("ok", fn()))
+            except BaseException as e:  # noqa: BLE001 - everything goes back to the parent
+                try:
+                    pickle.dumps(e)
+                    send.send(("error", e))
+                except Exception:  # noqa: BLE001 - an exception that does not pickle goes back as text
+                    send.send(("text", "".join(traceback.format_exception(e))))
+
+        self._proc = ctx.Process(target=run, daemon=True)
+        self._proc.start()
+        send.close()
+
+    def result(self) -> Any:
+        """The value ``fn`` returned (re-raising what it raised)."""
+        if self._proc is None:
+            return self._value
+        try:
+            kind, value = self._recv.recv()
+        except EOFError:
+            self._proc.join()
+            raise RuntimeError(f"background step died (exit code {self._proc.exitcode})") from None
+        self._proc.join()
+        self._proc = None
+        if kind == "error":
+            raise value
+        if kind == "text":
+            raise RuntimeError(f"background step failed:\n{value}")
+        self._value = value
+        return value
+
+    def cancel(self) -> None:
+        """Stop the child if it is still running."""
+        if self._proc is not None:
+            self._proc.kill()
+            self._proc.join()
+            self._proc = None
+
+
+VIEWER_FRAMES = 36  # crank angles in the glTF animation (10 degrees apart; the viewer interpolates)
+
+
 def _file_name(pid: str) -> str:
     return pid.replace("/", "_")
 
@@ -103,6 +168,7 @@ def build_outputs(
     out_dir = Path(out_dir)
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
+    flat: Background | None = None
     try:
         cat = load_catalog(fab.catalog)
         sheet = cat.sheet(fab.sheet)
@@ -115,9 +181,50 @@ def build_outputs(
             raise InfeasibleDesignError(f"gear pair {bad[0]['pair']} has contact ratio {bad[0]['contact_ratio']:.2f}"
                                         " (at most 1.2)")
         timings["profiles_s"] = time.perf_counter() - t0
+        rows = bill_of_materials(mech, profiles, fab)
+        with open(tmp / "bom.csv", "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+        (tmp / "mechanism.json").write_text(dumps(mech))
+
+        def flat_outputs() -> dict[str, Any]:
+            """DXF, sheets and the motion pictures: no solids needed, so they run beside the CAD work."""
+            t = {}
+            t0 = time.perf_counter()
+            say("DXF parts and sheets ...")
+            (tmp / "parts").mkdir()
+            (tmp / "sheets").mkdir()
+            for pid, prof in profiles.items():
+                write_part(prof, tmp / "parts" / f"{_file_name(pid)}.dxf", fab.kerf_mm, fab.clearance_mm)
+            sheets = nest(list(profiles.values()), sheet.width_mm, sheet.height_mm, 3.0, fab.kerf_mm,
+                          fab.clearance_mm)
+            for sh in sheets:
+                p = tmp / "sheets" / f"sheet_{sh.index + 1}.dxf"
+                write_sheet(sh, profiles, p, fab.kerf_mm, fab.clearance_mm)
+                render_sheet(p, p.with_suffix(".png"), sh.width, sh.height)
+            t["dxf_s"] = time.perf_counter() - t0
+            visuals: list[str] = []
+            if fit is not None:
+                from cadgen.plots import plot_chain_fit
+                from cadgen.preview import write_preview
+
+                t0 = time.perf_counter()
+                say("preview and fidelity plots ...")
+                targets = {c.name: (c.bones[0].target, c.bones[1].target) for c in fit.chains}
+                write_preview(mech, targets, tmp / "preview.gif", frames=18, fps=6)
+                visuals.append("preview.gif")
+                for c in fit.chains:
+                    plot_chain_fit(c, fit.period_s, tmp / "fidelity" / f"{c.name}.png", dpi=80)
+                    visuals.append(f"fidelity/{c.name}.png")
+                t["preview_s"] = time.perf_counter() - t0
+            return {"sheets": sheets, "visuals": visuals, "timings": t}
+
+        flat = Background(flat_outputs)
         t0 = time.perf_counter()
         say(f"solids and assembly at crank angle {angle_deg:g} deg ...")
-        # One set of solids serves the STEP (first angle) and the collision check (the others).
+        # One set of solids serves the STEP (first angle), the picture and the collision check (the others).
+        import copy
         import math
 
         import numpy as np
@@ -126,10 +233,9 @@ def build_outputs(
         from solver.kinematics import simulate
 
         check_angles = 2 * math.pi * np.arange(check_samples) / max(check_samples, 1)
-        poses = simulate(mech, np.concatenate([[math.radians(angle_deg)], check_angles]))
+        view_angles = 2 * math.pi * np.arange(VIEWER_FRAMES) / VIEWER_FRAMES
+        poses = simulate(mech, np.concatenate([[math.radians(angle_deg)], check_angles, view_angles]))
         instances = part_instances(mech, fab, poses)
-        import copy
-
         placed = [Placed(i.id, i.limb, i.group, i.kind, copy.deepcopy(i.solid).moved(_location(i.matrices[0])))
                   for i in instances]
         invalid = [p.id for p in placed if not p.solid.is_valid]
@@ -142,50 +248,41 @@ def build_outputs(
 
         bd.export_step(assembly_compound(mech["name"], placed), tmp / "assembly.step")
         timings["step_s"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        say("DXF parts and sheets ...")
-        (tmp / "parts").mkdir()
-        (tmp / "sheets").mkdir()
-        for pid, prof in profiles.items():
-            write_part(prof, tmp / "parts" / f"{_file_name(pid)}.dxf", fab.kerf_mm, fab.clearance_mm)
-        sheets = nest(list(profiles.values()), sheet.width_mm, sheet.height_mm, 3.0, fab.kerf_mm, fab.clearance_mm)
-        for sh in sheets:
-            p = tmp / "sheets" / f"sheet_{sh.index + 1}.dxf"
-            write_sheet(sh, profiles, p, fab.kerf_mm, fab.clearance_mm)
-            render_sheet(p, p.with_suffix(".png"), sh.width, sh.height)
-        timings["dxf_s"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        rows = bill_of_materials(mech, profiles, fab)
-        with open(tmp / "bom.csv", "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=list(rows[0]))
-            w.writeheader()
-            w.writerows(rows)
-        (tmp / "mechanism.json").write_text(dumps(mech))
-        visuals: list[str] = []
-        if fit is not None:
-            from cadgen.plots import plot_chain_fit
-            from cadgen.preview import write_preview
+        from cadgen.collide import check_collisions, part_manifolds, write_report
+        from cadgen.render import assembly_meshes, render_png
 
-            t1 = time.perf_counter()
-            say("preview and fidelity plots ...")
-            targets = {c.name: (c.bones[0].target, c.bones[1].target) for c in fit.chains}
-            write_preview(mech, targets, tmp / "preview.gif", frames=18, fps=6)
-            visuals.append("preview.gif")
-            for c in fit.chains:
-                plot_chain_fit(c, fit.period_s, tmp / "fidelity" / f"{c.name}.png", dpi=80)
-                visuals.append(f"fidelity/{c.name}.png")
-            timings["preview_s"] = time.perf_counter() - t1
+        t0 = time.perf_counter()
+        say("meshes and assembly picture ...")
+        manifolds = part_manifolds(instances)
+        timings["tessellate_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        render_png(assembly_meshes(instances, manifolds, 0), tmp / "assembly.png",
+                   title=f"{mech['name']}: crank angle {angle_deg:g} deg, {len(placed)} parts")
+        timings["render_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        from cadgen.viewer import glb_bytes, write_viewer
+
+        frames = 1 + check_samples + np.arange(VIEWER_FRAMES)
+        glb = glb_bytes(mech["name"], instances, manifolds, frames)
+        (tmp / "assembly.glb").write_bytes(glb)
+        write_viewer(glb, tmp / "viewer.html", f"{mech['name']}: one crank turn")
+        timings["gltf_s"] = time.perf_counter() - t0
         collision = None
         if check_samples > 0:
-            from cadgen.collide import check_collisions, write_report
-
-            t1 = time.perf_counter()
+            t0 = time.perf_counter()
             say(f"collision check at {check_samples} crank angles ...")
-            sampled = [Instance(i.id, i.limb, i.group, i.kind, i.solid, i.matrices[1:], i.z_range, i.axle)
+            sampled = [Instance(i.id, i.limb, i.group, i.kind, i.solid, i.matrices[1:1 + check_samples], i.z_range,
+                                i.axle)
                        for i in instances]
-            collision = check_collisions(mech, fab, check_samples, instances=sampled)
+            collision = check_collisions(mech, fab, check_samples, instances=sampled, manifolds=manifolds)
             write_report(collision, tmp)
-            timings["check_s"] = time.perf_counter() - t1
+            timings["check_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        flat_done = flat.result()
+        timings["wait_flat_s"] = time.perf_counter() - t0
+        timings.update({k: v for k, v in flat_done["timings"].items()})
+        sheets = flat_done["sheets"]
+        visuals = ["assembly.png"] + flat_done["visuals"]
         t0 = time.perf_counter()
         figures = {
             "parts": len(placed), "laser_parts": len(profiles), "sheets": len(sheets),
@@ -209,12 +306,18 @@ def build_outputs(
         figures["out_dir"] = str(out_dir)
         return figures
     except BaseException:
+        if flat is not None:
+            flat.cancel()
         shutil.rmtree(tmp, ignore_errors=True)
         raise
 
 
 def _report(mech: dict[str, Any], fig: dict[str, Any], bom: list[dict[str, Any]], sheets, summary: dict) -> str:  # noqa: ANN001
     lines = [f"# {mech['name']}: build report", ""]
+    if "assembly.png" in fig.get("visuals", []):
+        lines += ["The assembly at crank angle 0. To see it move, open [viewer.html](viewer.html) in a browser "
+                  "(drag to turn, slider for the crank); `assembly.glb` opens in any glTF viewer, "
+                  "`assembly.step` in FreeCAD.", "", "![assembly](assembly.png)", ""]
     if "preview.gif" in fig.get("visuals", []):
         lines += ["Mocap (grey) against the automaton (red), per limb in its plane, over one crank turn:", "",
                   "![preview](preview.gif)", ""]

@@ -314,14 +314,25 @@ def _add_build(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_cmd_build)
 
 
+def _preload_cad() -> None:
+    """Import the CAD layer (build123d and OCP take seconds) while the motion fit runs in its workers."""
+    try:
+        import cadgen.build  # noqa: F401
+    except Exception:  # noqa: BLE001 - the main thread's own import reports any error properly
+        pass
+
+
 def _cmd_build(args: argparse.Namespace) -> int:
     import math
+    import threading
     import time
 
-    from cadgen.build import build_outputs, load_mechanism
-    from cadgen.cad import Fabrication
+    import solver.layout  # noqa: F401 - the solver's imports first, so the two threads import disjoint modules
+    import solver.motion  # noqa: F401
     from cadgen.design import load_design
 
+    preload = threading.Thread(target=_preload_cad, name="cadgen-preload", daemon=True)
+    preload.start()
     progress = _progress(args)
     if not math.isfinite(args.angle):
         raise CadgenError(f"--angle must be a number of degrees, got {args.angle}")
@@ -335,7 +346,13 @@ def _cmd_build(args: argparse.Namespace) -> int:
             is_mechanism = json.loads(args.input.read_text()).get("schema") == "cadgen.mechanism"
         except (ValueError, AttributeError, UnicodeDecodeError):
             is_mechanism = False  # load_design reports what is wrong with it
+    preload_joined = False
     if is_mechanism:
+        preload.join()
+        preload_joined = True
+        from cadgen.build import load_mechanism
+        from cadgen.fabrication import Fabrication
+
         mech = load_mechanism(args.input)
         fab = Fabrication()
         name = mech["name"]
@@ -349,6 +366,10 @@ def _cmd_build(args: argparse.Namespace) -> int:
             for b in ch["bones"]:
                 b["rms_final_deg"] = res["final"][ch["name"]][b["name"]]
         timings.update(res["timings"])
+    if not preload_joined:
+        preload.join()  # no thread may run when build_outputs forks its background job
+    from cadgen.build import build_outputs
+
     fab.check(mech, str(args.input))
     out_dir = args.out if args.out is not None else Path("outputs") / name
     if args.check_samples < 0:

@@ -15,6 +15,7 @@ Pairs in one layer closer than the minimum clearance are near misses.
 from __future__ import annotations
 
 import math
+import os
 import time
 from pathlib import Path
 from dataclasses import dataclass, field
@@ -70,12 +71,35 @@ class CollisionReport:
         }
 
 
-def _manifold(solid: Any):  # noqa: ANN202
-    import manifold3d
+_STL_RECORD = np.dtype([("normal", "<f4", 3), ("v", "<f4", (3, 3)), ("attr", "<u2")])
 
-    verts, tris = solid.tessellate(0.05, 0.5)  # 0.05 mm chordal error: a tenth of the clearance asked
-    mesh = manifold3d.Mesh(vert_properties=np.array([(v.X, v.Y, v.Z) for v in verts], dtype=np.float32),
-                           tri_verts=np.array(tris, dtype=np.uint32))
+
+def _manifold(solid: Any, folder: str | None = None):  # noqa: ANN202
+    """A solid's closed triangle mesh as a ``manifold3d.Manifold``.
+
+    OCC meshes the solid (0.05 mm chordal error: a tenth of the clearance asked, 0.5 rad angular) and
+    writes binary STL, read back with numpy: three times faster than walking the triangulation from
+    Python. Shared corners are made one vertex, then ``merge`` joins the seams between faces.
+    """
+    import tempfile
+
+    import manifold3d
+    from OCP.BRepMesh import BRepMesh_IncrementalMesh
+    from OCP.StlAPI import StlAPI_Writer
+
+    BRepMesh_IncrementalMesh(solid.wrapped, 0.05, False, 0.5, True)
+    writer = StlAPI_Writer()
+    writer.ASCIIMode = False
+    with tempfile.TemporaryDirectory(dir=folder) as d:
+        path = os.path.join(d, "part.stl")
+        if not writer.Write(solid.wrapped, path):
+            raise ValueError("OCC could not mesh the solid")
+        buf = Path(path).read_bytes()
+    n = int(np.frombuffer(buf, "<u4", 1, 80)[0])
+    tri = np.frombuffer(buf, _STL_RECORD, n, 84)["v"].reshape(-1, 3)
+    verts, index = np.unique(tri, axis=0, return_inverse=True)
+    mesh = manifold3d.Mesh(vert_properties=verts.astype(np.float32),
+                           tri_verts=index.reshape(-1, 3).astype(np.uint32))
     mesh.merge()
     m = manifold3d.Manifold(mesh)
     if m.status() != manifold3d.Error.NoError:
@@ -166,8 +190,15 @@ def _boxes(inst: Instance, local_box: np.ndarray) -> np.ndarray:
 
 
 def part_manifolds(inst: list[Instance]) -> list[Any]:
-    """Each part's closed mesh (``manifold3d.Manifold``) in its own frame, one per instance."""
-    return [_manifold(i.solid) for i in inst]
+    """Each part's closed mesh (``manifold3d.Manifold``) in its own frame, one per instance.
+
+    Instances that share one solid (parts of one size) share its mesh.
+    """
+    done: dict[int, Any] = {}
+    for i in inst:
+        if id(i.solid) not in done:
+            done[id(i.solid)] = _manifold(i.solid)
+    return [done[id(i.solid)] for i in inst]
 
 
 def check_collisions(mech: dict[str, Any], fab: Fabrication | None = None, samples: int = 360,

@@ -161,7 +161,7 @@ def load_design(path: str | Path) -> Design:
                               line=_line_of(text, ["fabrication", "catalog"]), field="fabrication.catalog")
         fab["catalog"] = lay["catalog"] = str(cat)
     layout = LayoutSettings(**lay)
-    from cadgen.cad import Fabrication
+    from cadgen.fabrication import Fabrication
 
     fabrication = Fabrication(**fab)
     wall = (fabrication.bar_width_mm - fabrication.pin_diameter_mm) / 2

@@ -172,12 +172,14 @@ def render_sheet(path_dxf: Path, path_png: Path, width: float, height: float) ->
     doc = ezdxf.readfile(path_dxf)
     fig, ax = plt.subplots(figsize=(10, 10 * height / width))
     ax.add_patch(plt.Rectangle((0, 0), width, height, fill=False, color="0.5", lw=1))
+    from matplotlib.collections import LineCollection
+
+    lines, colors = [], []
     for e in doc.modelspace().query("LWPOLYLINE"):
-        pts = []
-        for seg in ezdxf.path.make_path(e).flattening(0.1):
-            pts.append((seg.x, seg.y))
-        pts = np.array(pts + pts[:1])
-        ax.plot(pts[:, 0], pts[:, 1], color="red" if e.dxf.layer == CUT else "blue", lw=0.5)
+        pts = [(v.x, v.y) for v in ezdxf.path.make_path(e).flattening(0.1)]
+        lines.append(np.array(pts + pts[:1]))
+        colors.append("red" if e.dxf.layer == CUT else "blue")
+    ax.add_collection(LineCollection(lines, colors=colors, linewidths=0.5))  # one artist: fast to draw
     ax.set_aspect("equal")
     ax.set_xlim(-5, width + 5)
     ax.set_ylim(-5, height + 5)

@@ -78,7 +78,7 @@ def plot_chain_fit(chain: ChainFit, period_s: float, path: str | Path, dpi: int 
                      f"RMS {bone.rms_deg:.1f} deg, max {bone.max_deg:.1f} deg{turns}", fontsize=10)
         ax.set_ylabel("angle to parent (deg)")
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8, loc="best")
+        ax.legend(fontsize=8, loc="upper right")  # "best" searches the data: slow, and the build makes many
     axes[-1, 0].set_xlabel("time in cycle (s); one cycle = one hand-crank turn")
     fig.tight_layout()
     fig.savefig(out, dpi=dpi)

@@ -269,7 +269,7 @@ def test_preview_and_fidelity_plots(built):
     from cadgen.preview import preview_frames
 
     mech, fig, out = built
-    assert "preview.gif" in fig["visuals"] and len(fig["visuals"]) == 5
+    assert "preview.gif" in fig["visuals"] and len(fig["visuals"]) == 6
     im = Image.open(out / "preview.gif")
     assert im.n_frames == 18
     frames = []
@@ -288,3 +288,19 @@ def test_preview_and_fidelity_plots(built):
         for png in (out / "fidelity").glob("*.png"):
             assert png.read_bytes()[:4] == b"\x89PNG"
     assert "preview.gif" in (out / "report.md").read_text()
+
+
+def test_assembly_picture(built):
+    from PIL import Image
+
+    mech, fig, out = built
+    assert "assembly.png" in fig["visuals"] and "![assembly](assembly.png)" in (out / "report.md").read_text()
+    im = np.asarray(Image.open(out / "assembly.png").convert("RGB")).astype(int)
+    assert im.shape == (700, 1000, 3)
+    drawn = np.any(im < 245, axis=2)
+    assert 0.1 < drawn.mean() < 0.9  # the figure fills the frame, leaves a margin
+    # Gears (orange), bars (blue) and plates (tan) are all in sight.
+    def near(rgb, tol=60):
+        return (np.abs(im - np.array(rgb)).sum(axis=2) < tol).sum()
+    assert near((230, 150, 0), 120) > 500 and near((60, 100, 220), 120) > 500 and near((200, 170, 130), 90) > 2000
+    assert fig["timings"]["render_s"] > 0 and fig["timings"]["tessellate_s"] > 0

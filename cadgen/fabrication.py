@@ -1,0 +1,52 @@
+"""Fabrication settings (kerf, clearances, bar widths): plain data, no CAD import.
+
+Kept apart from :mod:`cadgen.cad` so that reading a design does not load
+build123d and OCP (seconds), which ``cadgen build`` imports beside the fit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from solver.errors import DesignError
+
+
+@dataclass(frozen=True)
+class Fabrication:
+    """Settings for making the parts.
+
+    Attributes:
+        pressure_angle_deg: Gear pressure angle.
+        backlash_mm: Backlash of each gear pair.
+        clearance_mm: Added to free holes' diameters (axles and pins turn in them).
+        kerf_mm: Width the laser removes; outer contours grow and holes shrink by half.
+        bar_width_mm: Width of four-bar bars.
+        plate_margin_mm: Material round the holes of link and body plates.
+        pin_diameter_mm: Pins joining coupler to cranks.
+        catalog: Catalogue folder (None: shipped).
+        sheet: Catalogue id of the sheet (None: the catalogue's first).
+    """
+
+    pressure_angle_deg: float = 20.0
+    backlash_mm: float = 0.1
+    clearance_mm: float = 0.2
+    kerf_mm: float = 0.15
+    bar_width_mm: float = 8.0
+    plate_margin_mm: float = 9.0
+    pin_diameter_mm: float = 3.0
+    catalog: str | None = None
+    sheet: str | None = None
+
+    def check(self, mech: dict[str, Any], source: str | None = None) -> None:
+        """Refuse settings that cannot make these parts (e.g. a kerf wider than a bar)."""
+        if self.kerf_mm >= (self.bar_width_mm - self.pin_diameter_mm) / 2:
+            raise DesignError(f"kerf {self.kerf_mm} mm would cut through the walls of {self.bar_width_mm} mm bars",
+                              file=source, field="fabrication.kerf_mm")
+        if self.pin_diameter_mm + 2 >= self.bar_width_mm:
+            raise DesignError(f"pins of {self.pin_diameter_mm} mm do not fit {self.bar_width_mm} mm bars",
+                              file=source, field="fabrication.pin_diameter_mm")
+        for p in mech["parts"]:
+            if p["kind"] == "spur_gear" and self.backlash_mm >= 0.5 * p["module_mm"]:
+                raise DesignError(f"backlash {self.backlash_mm} mm is too large for module {p['module_mm']} gears",
+                                  file=source, field="fabrication.backlash_mm")
