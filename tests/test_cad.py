@@ -140,7 +140,7 @@ def test_step_reads_back_with_names_and_volumes(built):
     assert "left_leg_m1_D" in leaves and leaves["left_leg_m1_D"][1][:2] == ["walker", "left_leg"]
     profiles = laser_profiles(mech, Fabrication())
     T = mech["sheet"]["thickness_mm"]
-    for pid in ("left_leg/m1/B", "left_leg/l1/plate", "right_arm/m2/H"):
+    for pid in ("left_leg/m1/B", "left_leg/l2/plate", "right_arm/m2/H"):
         shape, _ = leaves[pid.replace("/", "_")]
         vol = bd.Solid(shape).volume if not isinstance(shape, bd.Shape) else shape.volume
         assert vol == pytest.approx(profiles[pid].area(0.0, 0.2) * T, rel=1e-3)
@@ -304,3 +304,79 @@ def test_assembly_picture(built):
         return (np.abs(im - np.array(rgb)).sum(axis=2) < tol).sum()
     assert near((230, 150, 0), 120) > 500 and near((60, 100, 220), 120) > 500 and near((200, 170, 130), 90) > 2000
     assert fig["timings"]["render_s"] > 0 and fig["timings"]["tessellate_s"] > 0
+
+
+def test_gltf_holds_every_part_and_its_motion(built):
+    from cadgen.viewer import read_glb
+    from solver.kinematics import simulate, to_body
+
+    mech, fig, out = built
+    doc, blob = read_glb((out / "assembly.glb").read_bytes())
+    root = doc["nodes"][0]
+    names = [doc["nodes"][i]["name"] for i in root["children"]]
+    assert len(names) == fig["parts"] and len(set(names)) == len(names)
+    assert root["scale"] == [0.001] * 3  # mm to metres
+    sizes = {5126: 4, 5125: 4}
+    width = {"SCALAR": 1, "VEC3": 3, "VEC4": 4}
+    for acc in doc["accessors"]:
+        view = doc["bufferViews"][acc["bufferView"]]
+        assert view["byteLength"] == acc["count"] * width[acc["type"]] * sizes[acc["componentType"]]
+        assert view["byteOffset"] + view["byteLength"] <= len(blob)
+    for mesh in doc["meshes"]:
+        prim = mesh["primitives"][0]
+        n_vert = doc["accessors"][prim["attributes"]["POSITION"]]["count"]
+        view = doc["bufferViews"][doc["accessors"][prim["indices"]]["bufferView"]]
+        idx = np.frombuffer(blob, np.uint32, view["byteLength"] // 4, view["byteOffset"])
+        assert idx.size % 3 == 0 and idx.max() < n_vert
+    # The shin plate.s translation track is its frame origin (the knee) from the kinematic model, frame by frame.
+    anim = doc["animations"][0]
+    node = next(i for i in root["children"] if doc["nodes"][i]["name"] == "left_leg/l2/plate")
+    ch = next(c for c in anim["channels"] if c["target"] == {"node": node, "path": "translation"})
+    acc = doc["accessors"][anim["samplers"][ch["sampler"]]["output"]]
+    view = doc["bufferViews"][acc["bufferView"]]
+    track = np.frombuffer(blob, np.float32, acc["count"] * 3, view["byteOffset"]).reshape(-1, 3)
+    assert acc["count"] == 37  # 36 crank angles and the first again: the loop closes
+    angles = 2 * np.pi * np.arange(36) / 36
+    poses = simulate(mech, angles)
+    plate = next(p for p in mech["parts"] if p["id"] == "left_leg/l2/plate")
+    want = to_body(mech, "left_leg", poses.link_origin["left_leg/l2"], float(plate["z_mm"][0]))
+    assert np.abs(track[:36] - want).max() < 1e-3
+    assert np.abs(track[36] - track[0]).max() < 1e-6
+    assert np.ptp(track[:, 0]) > 1.0  # it swings
+
+
+def _chromium() -> str | None:
+    for exe in ("chromium", "chromium-browser", "google-chrome"):
+        if shutil.which(exe):
+            return shutil.which(exe)
+    return None
+
+
+def test_viewer_draws_in_headless_chromium(built, tmp_path):
+    from PIL import Image
+
+    exe = _chromium()
+    if exe is None:
+        if os.environ.get("CADGEN_REQUIRE_CHROMIUM"):
+            pytest.fail("chromium is not installed but CI requires the viewer test")
+        pytest.skip("chromium not installed (CI installs Debian's chromium)")
+    _, fig, out = built
+    page = (out / "viewer.html").as_uri()
+    flags = ["--headless=new", "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+             "--window-size=800,600", "--virtual-time-budget=4000", f"--user-data-dir={tmp_path / 'profile'}"]
+    dom = subprocess.run([exe, *flags, "--dump-dom", page + "#angle=0"], capture_output=True, text=True, timeout=120)
+    assert 'data-state="drawn"' in dom.stdout, dom.stdout[-1500:] + dom.stderr[-1500:]
+    assert f'data-parts="{fig["parts"]}"' in dom.stdout
+    shots = []
+    for angle in (0, 90):
+        png = tmp_path / f"shot{angle}.png"
+        subprocess.run([exe, *flags, f"--screenshot={png}", f"{page}#angle={angle}"], capture_output=True,
+                       timeout=120, check=True)
+        im = np.asarray(Image.open(png).convert("RGB")).astype(int)
+        assert im.shape[:2] == (600, 800)
+        body = im[80:]  # below the control bar
+        assert np.any(body < 235, axis=2).mean() > 0.03  # the figure is drawn
+        colours = {tuple(c) for c in (body[::7, ::7] // 40).reshape(-1, 3)}
+        assert len(colours) > 8  # gears, bars, plates, belts: not one flat colour
+        shots.append(body)
+    assert np.abs(shots[0] - shots[1]).sum(axis=2).astype(bool).mean() > 0.005  # the crank turned: it moved
