@@ -284,6 +284,9 @@ def _cmd_check(args: argparse.Namespace) -> int:
         print(f"{mech['name']}: {state} at {report.samples} crank angles ({report.pairs_checked} pairs, "
               f"{report.pairs_after_broad_phase} after the broad phase, {report.time_s:.1f} s); "
               f"smallest clearance {report.min_clearance_mm:.2f} mm")
+        if report.closest:
+            c = report.closest
+            print(f"  closest: {c['a']} / {c['b']} at crank angle {c['angle_deg']:.0f} deg")
         for c in report.collisions[:10]:
             print(f"  {c.a} x {c.b}: {len(c.angles_deg)} angles, depth {c.max_depth_mm:.2f} mm")
         if len(report.collisions) > 10:
@@ -386,8 +389,10 @@ def _cmd_build(args: argparse.Namespace) -> int:
     print(f"  assembly.step      {fig['parts']} solids (open in FreeCAD)")
     print(f"  parts/*.dxf        {fig['laser_parts']} laser parts; sheets/*.dxf: {fig['sheets']} sheet(s), PNG beside each")
     print(f"  bom.csv            {fig['stock_items']} stock items + {fig['laser_parts']} laser parts")
-    print("  report.md          fidelity, layout, gear pairs, BOM, sheets" +
-          (", preview.gif, fidelity/*.png" if fig.get("visuals") else ""))
+    print("  report.md          fidelity, layout, gear pairs, BOM, sheets, collisions, with the pictures:")
+    print("  pictures           " + ", ".join(v for v in fig.get("visuals", []) if not v.startswith("fidelity/")) +
+          (", fidelity/*.png" if any(v.startswith("fidelity/") for v in fig.get("visuals", [])) else ""))
+    print("  viewer.html        the assembly turning (open in a browser); assembly.glb for any glTF viewer")
     if summary.get("summary", {}).get("modules"):
         s = summary["summary"]
         print(f"  fidelity           {s['modules']} modules; bone RMS median {s['median_rms_deg']:.2f} deg, "

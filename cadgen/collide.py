@@ -53,6 +53,7 @@ class CollisionReport:
     min_clearance_mm: float
     clearance_by_angle: tuple[float, ...] = field(repr=False)
     time_s: float = 0.0
+    closest: dict[str, Any] | None = None  # the pair with the smallest clearance: a, b, angle_deg, clearance_mm
 
     @property
     def ok(self) -> bool:
@@ -67,7 +68,7 @@ class CollisionReport:
             "collisions": [{"a": c.a, "b": c.b, "angles_deg": list(c.angles_deg), "max_depth_mm": c.max_depth_mm,
                             "max_volume_mm3": c.max_volume_mm3} for c in self.collisions],
             "near_misses": list(self.near_misses), "min_clearance_mm": self.min_clearance_mm,
-            "time_s": self.time_s, "ok": self.ok,
+            "time_s": self.time_s, "ok": self.ok, "closest": self.closest,
         }
 
 
@@ -247,6 +248,7 @@ def check_collisions(mech: dict[str, Any], fab: Fabrication | None = None, sampl
         for k in idx:
             by_angle.setdefault(int(k), []).append(ci)
     hits: dict[int, list[float]] = {}
+    closest: tuple[str, str, float, float] = ("", "", 0.0, math.inf)
     depth: dict[int, float] = {}
     vmax: dict[int, float] = {}
     for k, cis in sorted(by_angle.items()):
@@ -269,9 +271,13 @@ def check_collisions(mech: dict[str, Any], fab: Fabrication | None = None, sampl
                 depth[ci] = max(depth.get(ci, 0.0), d)
                 vmax[ci] = max(vmax.get(ci, 0.0), v)
                 clearance_by_angle[k] = min(clearance_by_angle[k], -d)
+                if -d < closest[3]:
+                    closest = (inst[a].id, inst[b].id, float(np.degrees(angles[k])), -d)
             else:
                 gap = ma.min_gap(mb, margin * 4)
                 clearance_by_angle[k] = min(clearance_by_angle[k], gap)
+                if gap < closest[3]:
+                    closest = (inst[a].id, inst[b].id, float(np.degrees(angles[k])), float(gap))
                 same_layer = (inst[a].limb == inst[b].limb and inst[a].z_range and inst[b].z_range)
                 if gap < margin and same_layer:
                     near.append((inst[a].id, inst[b].id, float(np.degrees(angles[k])), float(gap)))
@@ -287,7 +293,9 @@ def check_collisions(mech: dict[str, Any], fab: Fabrication | None = None, sampl
     finite = clearance_by_angle[np.isfinite(clearance_by_angle)]
     return CollisionReport(samples, len(inst), pairs_checked, len(candidates), tuple(collisions),
                            tuple(near_by_pair.values()), float(finite.min()) if finite.size else float("inf"),
-                           tuple(float(x) for x in clearance_by_angle), time.perf_counter() - t0)
+                           tuple(float(x) for x in clearance_by_angle), time.perf_counter() - t0,
+                           None if not math.isfinite(closest[3]) else
+                           {"a": closest[0], "b": closest[1], "angle_deg": closest[2], "clearance_mm": closest[3]})
 
 
 def write_report(report: CollisionReport, out_dir: Path) -> list[Path]:
@@ -322,7 +330,7 @@ def write_report(report: CollisionReport, out_dir: Path) -> list[Path]:
              f"{report.samples} crank angles, {report.parts} parts, {report.pairs_checked} pairs checked, "
              f"{report.pairs_after_broad_phase} after the broad phase, {report.time_s:.1f} s.", "",
              f"**{'clear' if report.ok else f'{len(report.collisions)} colliding pairs'}**; smallest clearance "
-             f"{report.min_clearance_mm:.2f} mm.", "", "![clearance](collision.png)", ""]
+             f"{report.min_clearance_mm:.2f} mm{_closest(report)}.", "", "![clearance](collision.png)", ""]
     if report.collisions:
         lines += ["| part A | part B | angles (deg) | max depth mm | max volume mm^3 |", "|---|---|---|---|---|"]
         for c in report.collisions:
@@ -334,6 +342,12 @@ def write_report(report: CollisionReport, out_dir: Path) -> list[Path]:
             lines.append(f"- {nm['a']} / {nm['b']}: {nm['min_gap_mm']:.2f} mm")
     md.write_text("\n".join(lines) + "\n")
     return [js, md, png]
+
+
+def _closest(report: CollisionReport) -> str:
+    """`` (A / B at 40 deg)`` for the pair with the smallest clearance, or nothing."""
+    c = report.closest
+    return "" if c is None else f" ({c['a']} / {c['b']} at {c['angle_deg']:.0f} deg)"
 
 
 def _ranges(angles: tuple[float, ...], step: float) -> str:

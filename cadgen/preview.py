@@ -63,16 +63,19 @@ def write_preview(mech: dict[str, Any], targets: dict[str, tuple[np.ndarray, np.
     """Write ``preview.gif``: one panel per limb, mocap (grey) and mechanism (colour)."""
     data = preview_frames(mech, targets, frames)
     names = [lb["name"] for lb in mech["limbs"]]
-    fig, axes = plt.subplots(1, len(names), figsize=(2.4 * len(names), 2.6))
+    fig, axes = plt.subplots(1, len(names), figsize=(2.5 * len(names), 2.9))
     axes = np.atleast_1d(axes)
     artists = []
     for ax, name in zip(axes, names):
         d = data[name]
         # Plane axes: e1 points down (sagittal/coronal), so plot (e2, -e1): up is up.
         allp = np.concatenate([d["mocap"], d["mech"]]).reshape(-1, 2)
-        r = float(np.abs(allp).max()) * 1.1
-        ax.set_xlim(-r, r)
-        ax.set_ylim(-r, r * 0.3)
+        u, v = allp[:, 1], -allp[:, 0]
+        # A square window round everything the limb sweeps (arms may go overhead), joint included.
+        half = 0.55 * max(np.ptp(u), np.ptp(v), 1e-9)
+        cu, cv = (u.max() + u.min()) / 2, (v.max() + v.min()) / 2
+        ax.set_xlim(cu - half, cu + half)
+        ax.set_ylim(cv - half, cv + half)
         ax.set_aspect("equal")
         ax.set_title(name, fontsize=9)
         ax.set_xticks([])
@@ -96,6 +99,6 @@ def write_preview(mech: dict[str, Any], targets: dict[str, tuple[np.ndarray, np.
     fig.tight_layout()
     anim = FuncAnimation(fig, draw, frames=frames, blit=False)
     path.parent.mkdir(parents=True, exist_ok=True)
-    anim.save(path, writer=PillowWriter(fps=fps), dpi=70)
+    anim.save(path, writer=PillowWriter(fps=fps), dpi=80)
     plt.close(fig)
     return path

@@ -425,9 +425,10 @@ def solve_layout(analysis: MotionAnalysis, fit: MotionFit, settings: LayoutSetti
                 raise InfeasibleDesignError(
                     f"{cf.name} {bone.name}: the crank needs a linkage scale of {wmin:.0f} mm to clear its "
                     f"pivot, above the largest linkage scale ({s.max_scale_mm:g} mm)")
-            # The coupler (a bar of width bar_width) sweeps past the pivot J's axle: its closest pass clear.
+            # The coupler (a bar of width bar_width) sweeps past the pivot J's axle, in the axle's layer:
+            # its closest pass keeps 1 mm (twice the check's near-miss distance; laser parts are not exact).
             near = coupler_pivot_clearance(mod.b, mod.c, mod.g, mod.h, mod.branch)
-            wmin = max(wmin, (s.bar_width_mm / 2 + s.axle_radius_mm + 0.5) / max(near, 1e-9))
+            wmin = max(wmin, (s.bar_width_mm / 2 + s.axle_radius_mm + 1.0) / max(near, 1e-9))
             if wmin > s.max_scale_mm:
                 raise InfeasibleDesignError(
                     f"{cf.name} {bone.name}: the coupler passes {near:.3f} ground lengths from its pivot J; "
