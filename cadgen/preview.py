@@ -96,7 +96,7 @@ def write_preview(mech: dict[str, Any], targets: dict[str, tuple[np.ndarray, np.
         title.set_text(f"{mech['name']}: crank angle {360 * k / frames:5.1f} deg")
         return out
 
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.9))  # room for the title above the panels' names
     anim = FuncAnimation(fig, draw, frames=frames, blit=False)
     path.parent.mkdir(parents=True, exist_ok=True)
     anim.save(path, writer=PillowWriter(fps=fps), dpi=80)
