@@ -111,3 +111,21 @@ def test_transmission_extremes_bound_the_angle():
 def test_scaling_keeps_the_motion():
     fb = FourBar(0.3, 0.9, 1.0, 1.1, -1)
     np.testing.assert_allclose(fb.scaled(37.5).phi(THETA), fb.phi(THETA), atol=1e-12)
+
+
+def test_coupler_pivot_clearance_is_a_true_minimum():
+    from solver.fourbar import coupler_pivot_clearance, output_angle
+
+    b, c, g, h = 1.0, 2.2, 3.0, 2.8
+    near = coupler_pivot_clearance(b, c, g, h, 1)
+    # Brute force, independently: the distance from J to points along the coupler at many angles.
+    theta = np.linspace(0, 2 * np.pi, 4001)
+    phi = output_angle(theta, b, c, g, h, 1)
+    p = np.stack([b * np.cos(theta), b * np.sin(theta)], axis=1)
+    q = np.stack([g + c * np.cos(phi), c * np.sin(phi)], axis=1)
+    s = np.linspace(0, 1, 401)
+    pts = p[:, None, :] + s[None, :, None] * (q - p)[:, None, :]
+    brute = np.linalg.norm(pts - np.array([g, 0.0]), axis=2).min()
+    assert near == pytest.approx(brute, abs=2e-3)
+    assert 0 < near <= c  # never farther than the rocker's end, which is on the coupler
+    assert coupler_pivot_clearance(3 * b, 3 * c, 3 * g, 3 * h, 1) == pytest.approx(3 * near, rel=1e-9)

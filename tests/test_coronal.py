@@ -1,0 +1,82 @@
+"""Coronal limbs (the jumping jacks' arms): mitre drive, placement clear of the legs, a clean turn."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from conftest import ROOT
+
+from cadgen.collide import check_collisions
+from cadgen.design import load_design
+from cadgen.fabrication import Fabrication
+from parts_catalog import load_catalog
+from solver.fourbar import coupler_pivot_clearance
+from solver.layout import LayoutSettings, crank_trace
+from solver.mechanism import _sagittal_sweep
+
+CAT = load_catalog()
+
+
+@pytest.fixture(scope="module")
+def mech():
+    from cadgen.cli import run_solve
+
+    res = run_solve(load_design(ROOT / "examples" / "jumping_jacks" / "design.json"), lambda m: None)
+    return json.loads(json.dumps(res["mechanism"]))
+
+
+def test_the_arms_are_coronal_and_driven_through_a_mitre_pair(mech):
+    arms = [lb for lb in mech["limbs"] if lb["name"].endswith("arm")]
+    assert [lb["plane"] for lb in arms] == ["coronal", "coronal"]
+    crank = np.asarray(mech["crank"]["position_mm"], dtype=float)
+    parts = {p["id"]: p for p in mech["parts"]}
+    for lb in arms:
+        bevel = parts[f"{lb['name']}/drive/bevel_pair"]
+        axle = parts[bevel["axle"]]
+        assert bevel["shaft"] == "crank/shaft"
+        assert parts[f"{lb['name']}/drive/crank_pulley"]["axle"] == axle["id"]
+        # The pair's apex is on the crank shaft: a distance crank_x - plane_x behind the plane, at the trace.
+        o = np.asarray(lb["origin_mm"], dtype=float)
+        assert bevel["shaft_z_mm"] == pytest.approx(crank[0] - o[0])
+        e1, e2 = (np.asarray(lb[k], dtype=float) for k in ("e1", "e2"))
+        d = crank_trace("coronal", o, crank) - o
+        assert axle["position_mm"] == pytest.approx([d @ e1, d @ e2])
+        assert bevel["position_mm"] == pytest.approx(axle["position_mm"])
+        # The output axle reaches from the output gear (in front of the shaft) to the body plate.
+        r = CAT.get(bevel["catalog_id"]).pitch_diameter_mm / 2
+        assert axle["z_mm"][0] == pytest.approx(bevel["shaft_z_mm"] + r - CAT.get(bevel["catalog_id"]).face_width_mm)
+        assert axle["z_mm"][0] - bevel["shaft_z_mm"] > 2.5 + 1.0  # clear of the 5 mm crank shaft
+        assert axle["z_mm"][1] >= mech["sheet"]["thickness_mm"]
+
+
+def test_the_arm_stacks_are_in_front_of_all_the_legs_sweep(mech):
+    reach, outer = _sagittal_sweep(mech["limbs"], mech["parts"], mech["joints"], mech["links"], mech["crank"], CAT)
+    legs = [lb for lb in mech["limbs"] if lb["plane"] == "sagittal"]
+    assert legs and reach > max(lb["origin_mm"][0] for lb in legs)  # the legs reach forward of the hips
+    for lb in mech["limbs"]:
+        if lb["plane"] != "coronal":
+            continue
+        mine = [p for p in mech["parts"] if p.get("limb") == lb["name"] and "z_mm" in p and p["kind"] != "axle"
+                and p["kind"] != "bevel_pair"]
+        front = lb["origin_mm"][0] + min(z for p in mine for z in p["z_mm"])
+        assert front >= reach  # + the 2 mm gap
+        assert abs(lb["origin_mm"][1]) > outer  # the output axle passes outside the leg stacks
+
+
+def test_every_coupler_clears_its_pivot(mech):
+    s = LayoutSettings()
+    need = s.bar_width_mm / 2 + s.axle_radius_mm + 1.0
+    for j in mech["joints"]:
+        if j["kind"] == "fourbar":
+            b, c, g, h = j["bars_mm"]
+            # Bars are cut to 0.01 mm after the MIP: allow that much.
+            assert coupler_pivot_clearance(b, c, g, h, j["branch"]) >= need - 0.02, j["child"]
+
+
+def test_jumping_jacks_turn_without_a_collision(mech):
+    rep = check_collisions(mech, Fabrication(), 24)
+    assert rep.ok, [(c.a, c.b) for c in rep.collisions]
+    assert rep.min_clearance_mm > 0.5
+    assert rep.closest is not None and rep.closest["clearance_mm"] == pytest.approx(rep.min_clearance_mm)
