@@ -180,7 +180,9 @@ def read_glb(data: bytes) -> tuple[dict[str, Any], bytes]:
 
 def write_viewer(glb: bytes, path: Path, title: str) -> Path:
     """A self-contained HTML page (the GLB inlined as base64) that plays the assembly's crank turn."""
-    page = _PAGE.replace("__TITLE__", json.dumps(title)[1:-1]).replace(
+    import html
+
+    page = _PAGE.replace("__TITLE__", html.escape(title)).replace(
         "__GLB__", base64.b64encode(glb).decode("ascii"))
     path = Path(path)
     path.write_text(page, encoding="utf-8")
