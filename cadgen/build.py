@@ -291,6 +291,7 @@ def build_outputs(
             "collision": None if collision is None else {
                 "samples": collision.samples, "collisions": len(collision.collisions),
                 "near_misses": len(collision.near_misses), "min_clearance_mm": collision.min_clearance_mm,
+                "closest": collision.closest,
                 "pairs": [(c.a, c.b) for c in collision.collisions[:20]]},
         }
         (tmp / "report.md").write_text(_report(mech, figures, rows, sheets, summary or {}))
@@ -367,8 +368,10 @@ def _report(mech: dict[str, Any], fig: dict[str, Any], bom: list[dict[str, Any]]
         lines.append("Not checked in this build (run `cadgen check` on this folder).")
     else:
         state = "none" if col["collisions"] == 0 else f"**{col['collisions']} colliding pairs**"
+        closest = col.get("closest")
+        where = "" if not closest else f" ({closest['a']} / {closest['b']} at crank angle {closest['angle_deg']:.0f} deg)"
         lines += [f"At {col['samples']} crank angles: {state}; {col['near_misses']} near misses; smallest clearance "
-                  f"{col['min_clearance_mm']:.2f} mm. Details: [collision.md](collision.md).", "",
+                  f"{col['min_clearance_mm']:.2f} mm{where}. Details: [collision.md](collision.md).", "",
                   "![clearance over the crank angle](collision.png)"]
         lines += [f"- {a} x {b}" for a, b in col["pairs"]]
     return "\n".join(lines) + "\n"

@@ -345,6 +345,24 @@ def test_gltf_holds_every_part_and_its_motion(built):
     assert np.ptp(track[:, 0]) > 1.0  # it swings
 
 
+def test_gltf_reads_back_in_trimesh(built):
+    import trimesh
+
+    mech, fig, out = built
+    scene = trimesh.load(out / "assembly.glb", file_type="glb", force="scene")
+    nodes = set(scene.graph.nodes_geometry)
+    assert len(nodes) == fig["parts"] and {"left_leg/m1/D", "crank/handle"} <= nodes
+    assert all(g.is_watertight for g in scene.geometry.values())
+    assert 100 < 1000 * scene.extents.max() < 2000  # metres in the file, a tabletop figure
+    # A laser part's mesh holds its profile's volume (area x sheet thickness), read by another library.
+    profiles = laser_profiles(mech, Fabrication())
+    T = mech["sheet"]["thickness_mm"]
+    for pid in ("left_leg/m1/B", "left_leg/l2/plate", "right_arm/m2/H"):
+        _, geom_name = scene.graph[pid]
+        vol = scene.geometry[geom_name].volume  # meshes are in mm; the root node scales them to metres
+        assert vol == pytest.approx(profiles[pid].area(0.0, 0.2) * T, rel=5e-3)
+
+
 def _chromium() -> str | None:
     for exe in ("chromium", "chromium-browser", "google-chrome"):
         if shutil.which(exe):
