@@ -369,7 +369,8 @@ def _report(mech: dict[str, Any], fig: dict[str, Any], bom: list[dict[str, Any]]
     else:
         state = "none" if col["collisions"] == 0 else f"**{col['collisions']} colliding pairs**"
         closest = col.get("closest")
-        where = "" if not closest else f" ({closest['a']} / {closest['b']} at crank angle {closest['angle_deg']:.0f} deg)"
+        where = "" if not closest else f" ({closest['a']} / {closest['b']}, " + (
+            "fixed to each other)" if closest.get("fixed_relative") else f"at crank angle {closest['angle_deg']:.0f} deg)")
         lines += [f"At {col['samples']} crank angles: {state}; {col['near_misses']} near misses; smallest clearance "
                   f"{col['min_clearance_mm']:.2f} mm{where}. Details: [collision.md](collision.md).", "",
                   "![clearance over the crank angle](collision.png)"]

@@ -286,7 +286,9 @@ def _cmd_check(args: argparse.Namespace) -> int:
               f"smallest clearance {report.min_clearance_mm:.2f} mm")
         if report.closest:
             c = report.closest
-            print(f"  closest: {c['a']} / {c['b']} at crank angle {c['angle_deg']:.0f} deg")
+            print(f"  closest: {c['a']} / {c['b']} " + ("(fixed to each other: the same at every angle)"
+                                                        if c.get("fixed_relative") else
+                                                        f"at crank angle {c['angle_deg']:.0f} deg"))
         for c in report.collisions[:10]:
             print(f"  {c.a} x {c.b}: {len(c.angles_deg)} angles, depth {c.max_depth_mm:.2f} mm")
         if len(report.collisions) > 10:

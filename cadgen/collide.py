@@ -248,9 +248,13 @@ def check_collisions(mech: dict[str, Any], fab: Fabrication | None = None, sampl
         for k in idx:
             by_angle.setdefault(int(k), []).append(ci)
     hits: dict[int, list[float]] = {}
-    closest: tuple[str, str, float, float] = ("", "", 0.0, math.inf)
+    closest: tuple[str, str, float, float, bool] = ("", "", 0.0, math.inf, False)
     depth: dict[int, float] = {}
     vmax: dict[int, float] = {}
+    # Pairs whose relative pose never changes (two parts on one link, a belt and the shaft beside it) have
+    # the same gap at every angle: measured once. min_gap is the costly call, booleans are cheap.
+    rigid = {ci for ci, (a, b, idx) in enumerate(candidates) if len(idx) > 1 and _rigid(inst[a], inst[b], idx)}
+    done: dict[int, tuple[float, float, float]] = {}
     for k, cis in sorted(by_angle.items()):
         moved: dict[int, Any] = {}
 
@@ -261,23 +265,30 @@ def check_collisions(mech: dict[str, Any], fab: Fabrication | None = None, sampl
 
         for ci in cis:
             a, b, _ = candidates[ci]
-            ma, mb = at(a), at(b)
-            inter = ma ^ mb
-            v = inter.volume()
+            if ci in done:
+                v, d, gap = done[ci]
+            else:
+                ma, mb = at(a), at(b)
+                inter = ma ^ mb
+                v = inter.volume()
+                if v > VOLUME_EPS_MM3:
+                    bbx = np.array(inter.bounding_box()).reshape(2, 3)
+                    d, gap = float(np.min(bbx[1] - bbx[0])), -math.inf
+                else:
+                    d, gap = 0.0, ma.min_gap(mb, margin * 4)
+                if ci in rigid:
+                    done[ci] = (v, d, gap)
             if v > VOLUME_EPS_MM3:
-                bbx = np.array(inter.bounding_box()).reshape(2, 3)
-                d = float(np.min(bbx[1] - bbx[0]))
                 hits.setdefault(ci, []).append(float(np.degrees(angles[k])))
                 depth[ci] = max(depth.get(ci, 0.0), d)
                 vmax[ci] = max(vmax.get(ci, 0.0), v)
                 clearance_by_angle[k] = min(clearance_by_angle[k], -d)
                 if -d < closest[3]:
-                    closest = (inst[a].id, inst[b].id, float(np.degrees(angles[k])), -d)
+                    closest = (inst[a].id, inst[b].id, float(np.degrees(angles[k])), -d, ci in rigid)
             else:
-                gap = ma.min_gap(mb, margin * 4)
                 clearance_by_angle[k] = min(clearance_by_angle[k], gap)
                 if gap < closest[3]:
-                    closest = (inst[a].id, inst[b].id, float(np.degrees(angles[k])), float(gap))
+                    closest = (inst[a].id, inst[b].id, float(np.degrees(angles[k])), float(gap), ci in rigid)
                 same_layer = (inst[a].limb == inst[b].limb and inst[a].z_range and inst[b].z_range)
                 if gap < margin and same_layer:
                     near.append((inst[a].id, inst[b].id, float(np.degrees(angles[k])), float(gap)))
@@ -295,7 +306,14 @@ def check_collisions(mech: dict[str, Any], fab: Fabrication | None = None, sampl
                            tuple(near_by_pair.values()), float(finite.min()) if finite.size else float("inf"),
                            tuple(float(x) for x in clearance_by_angle), time.perf_counter() - t0,
                            None if not math.isfinite(closest[3]) else
-                           {"a": closest[0], "b": closest[1], "angle_deg": closest[2], "clearance_mm": closest[3]})
+                           {"a": closest[0], "b": closest[1], "angle_deg": closest[2], "clearance_mm": closest[3],
+                            "fixed_relative": closest[4]})
+
+
+def _rigid(a: Instance, b: Instance, idx: np.ndarray) -> bool:
+    """True when ``b`` keeps one pose relative to ``a`` at all the angles ``idx``."""
+    rel = np.linalg.solve(a.matrices[idx], b.matrices[idx])
+    return bool(np.abs(rel - rel[0]).max() < 1e-9 * max(1.0, float(np.abs(rel[0]).max())))
 
 
 def write_report(report: CollisionReport, out_dir: Path) -> list[Path]:
@@ -347,7 +365,10 @@ def write_report(report: CollisionReport, out_dir: Path) -> list[Path]:
 def _closest(report: CollisionReport) -> str:
     """`` (A / B at 40 deg)`` for the pair with the smallest clearance, or nothing."""
     c = report.closest
-    return "" if c is None else f" ({c['a']} / {c['b']} at {c['angle_deg']:.0f} deg)"
+    if c is None:
+        return ""
+    return f" ({c['a']} / {c['b']}, " + ("fixed to each other)" if c.get("fixed_relative") else
+                                         f"at {c['angle_deg']:.0f} deg)")
 
 
 def _ranges(angles: tuple[float, ...], step: float) -> str:

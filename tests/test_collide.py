@@ -79,3 +79,40 @@ def test_report_files_and_cli(report, mech, tmp_path, capsys):
     assert code == (0 if report.ok else 1)
     assert main(["check", str(tmp_path / "nope.json"), "--quiet"]) == 2
     assert main(["check", str(tmp_path), "--samples", "0", "--quiet"]) == 2
+
+
+def test_fixed_pairs_measured_once_give_the_same_report(mech, report, monkeypatch):
+    import cadgen.collide as collide
+
+    # The walker has pairs fixed to each other among the candidates (else this test would prove nothing).
+    found = []
+    real = collide._rigid
+    monkeypatch.setattr(collide, "_rigid", lambda a, b, idx: found.append(real(a, b, idx)) or found[-1])
+    check_collisions(mech, Fabrication(), SAMPLES)
+    assert any(found) and not all(found)
+    # Measuring every pair at every angle (no shortcut for pairs fixed to each other) changes nothing.
+    monkeypatch.setattr(collide, "_rigid", lambda a, b, idx: False)
+    slow = check_collisions(mech, Fabrication(), SAMPLES)
+    assert slow.clearance_by_angle == pytest.approx(report.clearance_by_angle, abs=1e-9)
+    assert [(c.a, c.b, c.angles_deg) for c in slow.collisions] == [(c.a, c.b, c.angles_deg) for c in report.collisions]
+    assert slow.min_clearance_mm == pytest.approx(report.min_clearance_mm, abs=1e-9)
+
+
+def test_rigid_pairs_are_told_apart_from_moving_ones():
+    import numpy as np
+
+    from cadgen.cad import Instance
+    from cadgen.collide import _rigid
+
+    n = 12
+    t = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    moving = np.tile(np.eye(4), (n, 1, 1))
+    moving[:, 0, 0], moving[:, 0, 1], moving[:, 1, 0], moving[:, 1, 1] = np.cos(t), -np.sin(t), np.sin(t), np.cos(t)
+    riding = moving.copy()
+    riding[:, :3, 3] = np.einsum("nij,j->ni", moving[:, :3, :3], [10.0, 0, 0])  # 10 mm along the turning part
+    still = np.tile(np.eye(4), (n, 1, 1))
+    mk = lambda m: Instance("x", None, "g", "axle", None, m, None, None)  # noqa: E731
+    idx = np.arange(n)
+    assert _rigid(mk(moving), mk(riding), idx)
+    assert not _rigid(mk(moving), mk(still), idx)
+    assert _rigid(mk(still), mk(still), idx)
