@@ -193,18 +193,20 @@ def _belt_solid(c1: tuple[float, float], r1: float, c2: tuple[float, float], r2:
     return bd.extrude(ring, width)
 
 
-def _bevel_solid(g) -> bd.Part:  # noqa: ANN001
+def _bevel_solid(g, side: int = -1) -> bd.Part:  # noqa: ANN001
     """A mitre pair as two 45-degree cones meeting at right angles (catalogue sizes).
 
     Frame: origin at the common apex, on the crank shaft, which runs along local y; the output gear
-    on the local z axis (the plane normal), its back face a pitch radius out at z = r.
+    on the local z axis (the plane normal), its back face a pitch radius out at z = r; the shaft's gear
+    on the ``side`` (-1 or +1) of the apex along y, which sets the output's sense of rotation.
     """
     r = g.pitch_diameter_mm / 2
     fw = g.face_width_mm
     top = max(r - fw * math.sin(math.radians(45)), 0.5)
     cone = bd.Cone(top, r, fw, align=(bd.Align.CENTER, bd.Align.CENTER, bd.Align.MAX))  # base at z = 0
     out = cone.moved(bd.Location((0, 0, r)))
-    shaft_gear = (bd.Rot(90, 0, 0) * cone).moved(bd.Location((0, -r, 0)))  # base at y = -r, apex side +y
+    # Base at y = side * r, narrowing towards the apex.
+    shaft_gear = (bd.Rot(-90 * side, 0, 0) * cone).moved(bd.Location((0, side * r, 0)))
     return out + shaft_gear
 
 
@@ -333,7 +335,7 @@ def part_instances(mech: dict[str, Any], fab: Fabrication, poses: Poses) -> list
             uv, ang, z0 = poses.part_center[pid], zero, zlo
         elif kind == "bevel_pair":
             g = cat.get(p["catalog_id"])
-            solid = _bevel_solid(g)
+            solid = _bevel_solid(g, int(p.get("shaft_side", -1)))
             uv, ang, z0 = poses.part_center[pid], zero, float(p["shaft_z_mm"])
             zr = (z0 - g.outer_diameter_mm / 2, z0 + g.pitch_diameter_mm / 2)
         if solid is None:

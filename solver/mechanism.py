@@ -228,6 +228,12 @@ def build_mechanism(
                     -math.copysign(1.0, mod.turns)
                 joints.append({"kind": "drive", "parent": "crank", "child": pid("drive", "crank_pulley"),
                                "ratio": sign, "bevel": bool(lay.bevel), "reverser": reverse})
+                if lay.bevel:
+                    # The shaft turns crank_sense * c about the body's +y; the output gear, whose axis is the
+                    # plane normal (+x for a coronal plane, the in-plane positive sense), turns the same way
+                    # with its partner on the -y side of the common apex and the other way with it on +y.
+                    bevel = next(p for p in parts if p["id"] == pid("drive", "bevel_pair"))
+                    bevel["shaft_side"] = -1 if sign == crank_sense else 1
                 joints.append({"kind": "belt", "parent": pid("drive", "crank_pulley"), "child": pid("drive", "pulley"),
                                "belt": pid("drive", "belt"), "ratio": _r(d.driver_teeth / d.driven_teeth)})
                 joints.append({"kind": "fixed", "parent": pid("drive", "pulley"), "child": pid(mname, "D"),

@@ -80,3 +80,25 @@ def test_jumping_jacks_turn_without_a_collision(mech):
     assert rep.ok, [(c.a, c.b) for c in rep.collisions]
     assert rep.min_clearance_mm > 0.5
     assert rep.closest is not None and rep.closest["clearance_mm"] == pytest.approx(rep.min_clearance_mm)
+
+
+def test_the_mitre_pair_turns_the_arm_the_way_the_model_says(mech):
+    import build123d as bd
+
+    from cadgen.cad import _bevel_solid
+
+    crank_sense = mech["crank"]["sense"]
+    for lb in mech["limbs"]:
+        if lb["plane"] != "coronal":
+            continue
+        bevel = next(p for p in mech["parts"] if p["id"] == f"{lb['name']}/drive/bevel_pair")
+        solid = _bevel_solid(CAT.get(bevel["catalog_id"]), bevel["shaft_side"])
+        # Below the apex (local z < 0) there is only the shaft's gear: which side of the apex is it on?
+        below = solid & bd.Box(40, 40, 20, align=(bd.Align.CENTER, bd.Align.CENTER, bd.Align.MAX))
+        y_side = np.sign(below.center().Y)  # local y is the limb's e2, the body's +y for a coronal plane
+        assert np.asarray(lb["e2"]) == pytest.approx([0, 1, 0])
+        # Pitch-point velocities (derivation in solver.mechanism): the output turns with the shaft when the
+        # shaft's gear is on the -y side, against it on +y. The shaft turns crank_sense * c about +y.
+        output_sense = crank_sense * (1 if y_side < 0 else -1)
+        drive = next(j for j in mech["joints"] if j["kind"] == "drive" and j["child"] == f"{lb['name']}/drive/crank_pulley")
+        assert output_sense == drive["ratio"]
