@@ -17,8 +17,15 @@ JSON-ready dict built from the analysis, the motion fit and the layout:
   ``mesh``, ``fixed`` (two parts rigidly joined), ``fourbar`` (input crank to
   rocker), ``mount`` (a link fixed to a rocker at an angle), ``rigid`` (a
   fixed bone's link fixed to its parent link);
-* ``crank``, ``limbs`` (plane basis and origin in body axes), ``fit`` (the
-  fitted parameters) and ``layout`` figures.
+* ``crank``, ``limbs`` (plane basis and origin in body axes; ``spread_mm``:
+  how far the plane was moved out of the way, sideways for a sagittal limb,
+  forward for a coronal one, ``lateral_spread_mm``: a coronal joint moved
+  sideways), ``fit`` (the fitted parameters) and ``layout`` figures;
+* a coronal limb's ``bevel_pair`` has ``shaft`` (the crank shaft it sits on),
+  ``shaft_z_mm`` (the common apex's height along the plane normal: on the
+  shaft), ``shaft_side`` (-1 or +1: which side of the apex along the body's
+  y the shaft's gear is, which sets the output's sense) and its output
+  ``axle``.
 
 Same input, same bytes: numbers are rounded to 1e-9 and keys sorted.
 """
