@@ -20,9 +20,8 @@ import numpy as np
 
 from cadgen.fabrication import Fabrication
 from cadgen.gears import GearSpec, gear_outline, gear_solid
-from cadgen.profiles import Hole, Profile, bar, contour_points, hull_plate
+from cadgen.profiles import Hole, Profile, bar, hull_plate
 from parts_catalog import load_catalog
-from solver.errors import DesignError
 from solver.kinematics import Poses, simulate
 
 
