@@ -1,7 +1,9 @@
 """``cadgen build``: from a mechanism to everything a maker needs, written atomically.
 
-Outputs in the folder: ``assembly.step``, ``parts/*.dxf``, ``sheets/*.dxf``
-(+ ``.png``), ``bom.csv``, ``mechanism.json``, ``report.md``. The files are
+Outputs in the folder: ``assembly.step``, ``assembly.png``, ``assembly.glb``,
+``viewer.html``, ``parts/*.dxf``, ``sheets/*.dxf`` (+ ``.png``), ``bom.csv``,
+``mechanism.json``, ``preview.gif`` and ``fidelity/*.png`` (from a design),
+``collision.*`` (unless the check is skipped), ``report.md``. The files are
 written into a temporary folder beside the target and swapped in only when
 everything succeeded, so a failed run leaves the previous outputs untouched.
 """
@@ -224,20 +226,18 @@ def build_outputs(
         t0 = time.perf_counter()
         say(f"solids and assembly at crank angle {angle_deg:g} deg ...")
         # One set of solids serves the STEP (first angle), the picture and the collision check (the others).
-        import copy
         import math
 
         import numpy as np
 
-        from cadgen.cad import Instance, Placed, _location, part_instances
+        from cadgen.cad import Instance, part_instances, place
         from solver.kinematics import simulate
 
         check_angles = 2 * math.pi * np.arange(check_samples) / max(check_samples, 1)
         view_angles = 2 * math.pi * np.arange(VIEWER_FRAMES) / VIEWER_FRAMES
         poses = simulate(mech, np.concatenate([[math.radians(angle_deg)], check_angles, view_angles]))
         instances = part_instances(mech, fab, poses)
-        placed = [Placed(i.id, i.limb, i.group, i.kind, copy.deepcopy(i.solid).moved(_location(i.matrices[0])))
-                  for i in instances]
+        placed = place(instances, 0)
         invalid = [p.id for p in placed if not p.solid.is_valid]
         if invalid:
             raise InfeasibleDesignError(f"invalid solids: {', '.join(invalid[:5])}")
@@ -280,7 +280,7 @@ def build_outputs(
         t0 = time.perf_counter()
         flat_done = flat.result()
         timings["wait_flat_s"] = time.perf_counter() - t0
-        timings.update({k: v for k, v in flat_done["timings"].items()})
+        timings.update(flat_done["timings"])
         sheets = flat_done["sheets"]
         visuals = ["assembly.png"] + flat_done["visuals"]
         t0 = time.perf_counter()

@@ -22,7 +22,7 @@ from cadgen.fabrication import Fabrication
 from cadgen.gears import GearSpec, gear_outline, gear_solid
 from cadgen.profiles import Hole, Profile, bar, hull_plate
 from parts_catalog import load_catalog
-from solver.kinematics import Poses, simulate
+from solver.kinematics import Poses
 
 
 COLORS = {
@@ -379,20 +379,24 @@ def _location(m: np.ndarray) -> bd.Location:
     return bd.Location(bd.Plane(origin=tuple(o), x_dir=tuple(x), z_dir=tuple(z)))
 
 
-def build_parts(mech: dict[str, Any], fab: Fabrication, angle_deg: float = 0.0,
-                poses: Poses | None = None) -> list[Placed]:
-    """Every part as a solid, placed at crank angle ``angle_deg`` (deep copies)."""
-    if poses is None:
-        poses = simulate(mech, np.array([math.radians(angle_deg)]))
-    return [Placed(i.id, i.limb, i.group, i.kind, copy.deepcopy(i.solid).moved(_location(i.matrices[0])))
-            for i in part_instances(mech, fab, poses)]
+def place(instances: list[Instance], pose: int = 0) -> list[Placed]:
+    """The instances' solids placed at one of their sampled crank angles.
+
+    Deep copies: parts of one size share a solid, and STEP would give shared shapes one name.
+    """
+    return [Placed(i.id, i.limb, i.group, i.kind, copy.deepcopy(i.solid).moved(_location(i.matrices[pose])))
+            for i in instances]
 
 
 def assembly_compound(name: str, placed: list[Placed]) -> bd.Compound:
-    """A tree automaton > limb > module > part of named, coloured solids (each a deep copy)."""
+    """A tree automaton > limb > module > part of named, coloured solids.
+
+    The placed solids are labelled and coloured in place; they must not share shapes (STEP would give
+    shared shapes one name), which :func:`place` sees to.
+    """
     tree: dict[str, dict[str, list]] = {}
     for pl in placed:
-        solid = copy.deepcopy(pl.solid)
+        solid = pl.solid
         solid.label = pl.id.replace("/", "_")
         solid.color = bd.Color(COLORS.get(pl.kind, "gray"))
         tree.setdefault(pl.limb or "body", {}).setdefault(pl.group, []).append(solid)

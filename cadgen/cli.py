@@ -300,11 +300,13 @@ def _cmd_check(args: argparse.Namespace) -> int:
 def _add_build(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "build",
-        help="make everything a maker needs: STEP assembly, laser DXF (parts and sheets), bill of parts, report",
+        help="make everything a maker needs: STEP assembly, laser DXF (parts and sheets), bill of parts, "
+             "pictures, browser viewer, report",
         description=(
             "From a design file (analysed, fitted and laid out first) or a solved mechanism.json, write "
-            "assembly.step, parts/*.dxf, sheets/*.dxf (+ PNG), bom.csv, mechanism.json and report.md into "
-            "outputs/<name>/ (or --out DIR). Files are swapped in only when all succeeded."
+            "assembly.step, assembly.png, assembly.glb + viewer.html, parts/*.dxf, sheets/*.dxf (+ PNG), "
+            "bom.csv, mechanism.json, preview.gif and fidelity/*.png (from a design), the collision check "
+            "and report.md into outputs/<name>/ (or --out DIR). Files are swapped in only when all succeeded."
         ),
         epilog="example: cadgen build examples/walker/design.json",
     )

@@ -81,9 +81,16 @@ def _manifold(solid: Any, folder: str | None = None):  # noqa: ANN202
     OCC meshes the solid (0.05 mm chordal error: a tenth of the clearance asked, 0.5 rad angular) and
     writes binary STL, read back with numpy: three times faster than walking the triangulation from
     Python. Shared corners are made one vertex, then ``merge`` joins the seams between faces.
-    """
-    import tempfile
 
+    Args:
+        solid: A build123d shape.
+        folder: A scratch folder for the STL file (None: a temporary one just for this call).
+    """
+    if folder is None:
+        import tempfile
+
+        with tempfile.TemporaryDirectory() as d:
+            return _manifold(solid, d)
     import manifold3d
     from OCP.BRepMesh import BRepMesh_IncrementalMesh
     from OCP.StlAPI import StlAPI_Writer
@@ -91,11 +98,10 @@ def _manifold(solid: Any, folder: str | None = None):  # noqa: ANN202
     BRepMesh_IncrementalMesh(solid.wrapped, 0.05, False, 0.5, True)
     writer = StlAPI_Writer()
     writer.ASCIIMode = False
-    with tempfile.TemporaryDirectory(dir=folder) as d:
-        path = os.path.join(d, "part.stl")
-        if not writer.Write(solid.wrapped, path):
-            raise ValueError("OCC could not mesh the solid")
-        buf = Path(path).read_bytes()
+    path = os.path.join(folder, "part.stl")
+    if not writer.Write(solid.wrapped, path):
+        raise ValueError("OCC could not mesh the solid")
+    buf = Path(path).read_bytes()
     n = int(np.frombuffer(buf, "<u4", 1, 80)[0])
     tri = np.frombuffer(buf, _STL_RECORD, n, 84)["v"].reshape(-1, 3)
     verts, index = np.unique(tri, axis=0, return_inverse=True)
@@ -195,10 +201,13 @@ def part_manifolds(inst: list[Instance]) -> list[Any]:
 
     Instances that share one solid (parts of one size) share its mesh.
     """
+    import tempfile
+
     done: dict[int, Any] = {}
-    for i in inst:
-        if id(i.solid) not in done:
-            done[id(i.solid)] = _manifold(i.solid)
+    with tempfile.TemporaryDirectory() as scratch:
+        for i in inst:
+            if id(i.solid) not in done:
+                done[id(i.solid)] = _manifold(i.solid, scratch)
     return [done[id(i.solid)] for i in inst]
 
 

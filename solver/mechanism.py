@@ -324,12 +324,15 @@ def build_mechanism(
     return _canonical(doc)
 
 
+def _stack_extent(parts: list[dict[str, Any]], limb: str) -> tuple[float, float]:
+    """Lowest and highest layer of a limb's stack along its plane normal, mm (the body plate at 0 included)."""
+    zs = [z for p in parts if p.get("limb") == limb and "z_mm" in p for z in p["z_mm"]]
+    return min(zs + [0.0]), max(zs + [0.0])
+
+
 def _spread_planes(limbs: list[dict[str, Any]], parts: list[dict[str, Any]], gap: float) -> None:
     """Move sagittal limb planes outward along their normals until their layer stacks clear."""
-    extent = {}
-    for lb in limbs:
-        zs = [z for p in parts if p.get("limb") == lb["name"] and "z_mm" in p for z in p["z_mm"]]
-        extent[lb["name"]] = (min(zs + [0.0]), max(zs + [0.0]))
+    extent = {lb["name"]: _stack_extent(parts, lb["name"]) for lb in limbs}
     for side in ("left", "right"):
         inner_limit = gap / 2  # distance from the midline that the next stack must clear
         for kind in ("leg", "arm"):
@@ -361,12 +364,12 @@ def _sagittal_sweep(limbs: list[dict[str, Any]], parts: list[dict[str, Any]], jo
         if lb["plane"] != "sagittal":
             continue
         o, e1, e2, nrm = (np.asarray(lb[k], dtype=float) for k in ("origin_mm", "e1", "e2", "normal"))
+        # |y| of a layer is affine in its height z, so the stack's farthest point is at one of its ends.
+        outer = max(outer, *(abs(o[1] + nrm[1] * z) for z in _stack_extent(parts, lb["name"])))
         pts = []  # (points (n, 2), radius)
         for p in parts:
             if p.get("limb") != lb["name"]:
                 continue
-            if "z_mm" in p:
-                outer = max(outer, *(abs(o[1] + nrm[1] * z) for z in p["z_mm"]))
             c = poses.part_center.get(p["id"])
             kind = p["kind"]
             if kind == "link_plate":
@@ -413,7 +416,7 @@ def _place_bevel_limbs(limbs: list[dict[str, Any]], parts: list[dict[str, Any]],
         bevel = next(p for p in mine if p["kind"] == "bevel_pair")
         g = catalog.get(bevel["catalog_id"])
         r = g.pitch_diameter_mm / 2
-        lo = min(z for p in mine if "z_mm" in p for z in p["z_mm"])
+        lo, _ = _stack_extent(parts, lb["name"])
         o = lb["origin_mm"]
         if reach + gap > o[0] + lo:
             lb["spread_mm"] = _r(reach + gap - (o[0] + lo))
