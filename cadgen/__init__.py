@@ -15,6 +15,7 @@ from solver.errors import (
     InfeasibleDesignError,
     InputError,
     LimbNotFoundError,
+    MechanismError,
 )
 
 __version__ = "0.1.0"
@@ -30,5 +31,6 @@ __all__ = [
     "InfeasibleDesignError",
     "InputError",
     "LimbNotFoundError",
+    "MechanismError",
     "__version__",
 ]

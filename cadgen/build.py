@@ -13,8 +13,6 @@ from __future__ import annotations
 import csv
 import json
 import os
-import shutil
-import tempfile
 import time
 from collections import Counter
 from collections.abc import Callable
@@ -23,7 +21,9 @@ from typing import Any
 
 from cadgen.cad import Fabrication, assembly_compound, laser_profiles
 from cadgen.dxf import nest, render_sheet, write_part, write_sheet
+from cadgen.mechfile import load_mechanism  # noqa: F401 - re-exported: build reads what solve wrote
 from cadgen.gears import GearSpec, center_distance, contact_ratio
+from cadgen.outdir import Staging, check_target
 from parts_catalog import load_catalog
 from solver.errors import InfeasibleDesignError
 from solver.mechanism import dumps
@@ -48,9 +48,15 @@ class Background:
         ctx = mp.get_context("fork")
         self._recv, send = ctx.Pipe(duplex=False)
 
+        parent = os.getpid()
+
         def run() -> None:
             import pickle
             import traceback
+
+            from solver.procs import die_with_parent
+
+            die_with_parent(parent)
 
             try:
                 send.send(("ok", fn()))
@@ -159,17 +165,26 @@ def build_outputs(
     progress: Callable[[str], None] | None = None,
     check_samples: int = 90,
     fit: Any = None,
+    staging: Staging | None = None,
 ) -> dict[str, Any]:
     """Write every output file for ``mech`` into ``out_dir`` (atomically).
+
+    ``out_dir`` must be absent, empty or an earlier cadgen output (see :mod:`cadgen.outdir`); the files
+    are written into a staging folder beside it and swapped in only when all succeeded.
+
+    Args:
+        staging: A staging folder already made for ``out_dir`` (the CLI makes it before the solve, so a
+            bad ``--out`` fails at once); by default one is made here.
 
     Returns:
         Figures for the caller: counts, sheets, gear pairs, timings, paths.
     """
     say = progress or (lambda _m: None)
     timings: dict[str, float] = {}
-    out_dir = Path(out_dir)
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
+    if staging is None:
+        staging = Staging(check_target(Path(out_dir)))
+    out_dir = staging.target
+    tmp = staging.path
     flat: Background | None = None
     try:
         cat = load_catalog(fab.catalog)
@@ -296,20 +311,13 @@ def build_outputs(
         }
         (tmp / "report.md").write_text(_report(mech, figures, rows, sheets, summary or {}))
         timings["report_s"] = time.perf_counter() - t0
-        # Swap in atomically: the old folder is kept until the new one is in place.
-        backup = None
-        if out_dir.exists():
-            backup = out_dir.with_name(f".{out_dir.name}.old-{os.getpid()}")
-            os.replace(out_dir, backup)
-        os.replace(tmp, out_dir)
-        if backup is not None:
-            shutil.rmtree(backup, ignore_errors=True)
+        staging.commit()  # one atomic exchange: the old output until here, the new one after
         figures["out_dir"] = str(out_dir)
         return figures
     except BaseException:
         if flat is not None:
             flat.cancel()
-        shutil.rmtree(tmp, ignore_errors=True)
+        staging.__exit__(None, None, None)
         raise
 
 
@@ -376,19 +384,3 @@ def _report(mech: dict[str, Any], fig: dict[str, Any], bom: list[dict[str, Any]]
                   "![clearance over the crank angle](collision.png)"]
         lines += [f"- {a} x {b}" for a, b in col["pairs"]]
     return "\n".join(lines) + "\n"
-
-
-def load_mechanism(path: Path) -> dict[str, Any]:
-    """Read a mechanism.json written by ``cadgen solve``."""
-    from solver.errors import InputError
-
-    try:
-        doc = json.loads(Path(path).read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise InputError(f"cannot read mechanism ({exc})", file=path) from None
-    if not isinstance(doc, dict) or doc.get("schema") != "cadgen.mechanism":
-        raise InputError("not a cadgen mechanism.json (no 'schema': 'cadgen.mechanism')", file=path)
-    if doc.get("version") != 1:
-        raise InputError(f"mechanism version {doc.get('version')} is not supported (1)", file=path,
-                         field="version")
-    return doc

@@ -2,7 +2,9 @@
 
 Exit codes: 0 success, 1 the work ran but its result fails a check (used by
 later commands such as ``check``), 2 bad input or usage (one line on stderr,
-never a traceback).
+never a traceback), 3 a bug in cadgen (one line; ``CADGEN_DEBUG=1`` shows the
+traceback), 130/143 interrupted or terminated (staging folders and workers
+are cleaned up).
 """
 
 from __future__ import annotations
@@ -10,13 +12,16 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
+import signal
 import sys
+import threading
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from solver.errors import CadgenError
 
-EXIT_OK, EXIT_FAILED, EXIT_INPUT = 0, 1, 2
+EXIT_OK, EXIT_FAILED, EXIT_INPUT, EXIT_BUG = 0, 1, 2, 3
 
 
 def _frames(text: str) -> tuple[int, int]:
@@ -195,19 +200,23 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     from cadgen.design import load_design
     from solver.mechanism import dumps
 
+    from cadgen.outdir import check_path_text, check_target, prepare_folder, write_atomic
+
     progress = _progress(args)
     design = load_design(args.design)
+    out_dir = None
+    if not args.no_layout:
+        out_dir = check_target(args.out if args.out is not None else Path("outputs") / design.name)
+    if args.plot is not None:
+        check_path_text(args.plot, "--plot")
     res = run_solve(design, progress, not args.no_layout)
     analysis, fit, layout, mech, final, timings = (res[k] for k in ("analysis", "fit", "layout", "mechanism",
                                                                      "final", "timings"))
     mech_path = None
     if mech is not None:
-        out_dir = args.out if args.out is not None else Path("outputs") / design.name
-        out_dir.mkdir(parents=True, exist_ok=True)
+        out_dir = prepare_folder(out_dir, "solve output")
         mech_path = out_dir / "mechanism.json"
-        tmp = mech_path.with_suffix(".json.tmp")
-        tmp.write_text(dumps(mech))
-        tmp.replace(mech_path)
+        write_atomic(mech_path, dumps(mech))
     plots = []
     if args.plot is not None:
         import time
@@ -248,32 +257,44 @@ def _add_check(sub: argparse._SubParsersAction) -> None:
     p.add_argument("input", type=Path, help="design.json, mechanism.json, or an output folder holding one")
     p.add_argument("--samples", type=int, default=360, help="crank angles over one turn (default 360)")
     p.add_argument("--clearance", type=float, default=0.5, metavar="MM", help="near-miss distance (default 0.5)")
+    p.add_argument("--out", type=Path, metavar="DIR",
+                   help="where collision.* go (default: beside the mechanism if that folder is a cadgen output, "
+                        "else outputs/<name>/)")
     p.add_argument("--json", action="store_true", help="print collision.json")
     p.add_argument("--quiet", action="store_true", help="no progress messages on stderr")
     p.set_defaults(func=_cmd_check)
 
 
 def _cmd_check(args: argparse.Namespace) -> int:
-    from cadgen.build import load_mechanism
     from cadgen.cad import Fabrication
     from cadgen.collide import check_collisions, write_report
+    from cadgen.mechfile import load_mechanism
     from cadgen.design import load_design
 
+    from cadgen.outdir import check_path_text, is_cadgen_output, prepare_folder
+
     progress = _progress(args)
-    if args.samples < 1:
-        raise CadgenError(f"--samples must be at least 1, got {args.samples}")
+    if not 1 <= args.samples <= MAX_SAMPLES:
+        raise CadgenError(f"--samples must be 1..{MAX_SAMPLES}, got {args.samples}")
+    if not (math.isfinite(args.clearance) and 0 <= args.clearance <= 50):
+        raise CadgenError(f"--clearance must be 0..50 mm, got {args.clearance}")
     path = args.input
+    check_path_text(path, "input")
     fab = Fabrication()
     if path.is_dir():
         path = path / "mechanism.json"
-    if path.is_file() and path.name == "mechanism.json":
+    if _is_mechanism(path):
         mech = load_mechanism(path)
-        out_dir = path.parent
+        # The report goes beside the mechanism only in a folder cadgen made; otherwise to outputs/<name>/.
+        out_dir = path.parent if is_cadgen_output(path.parent) else Path("outputs") / mech["name"]
     else:
         design = load_design(path)
+        out_dir = Path("outputs") / design.name
+    out_dir = args.out if args.out is not None else out_dir
+    out_dir = prepare_folder(out_dir, "check output")
+    if not _is_mechanism(path):
         res = run_solve(design, progress)
         mech, fab = res["mechanism"], design.fabrication
-        out_dir = Path("outputs") / design.name
     progress(f"checking {args.samples} crank angles ...")
     report = check_collisions(mech, fab, args.samples, args.clearance)
     files = write_report(report, out_dir)
@@ -329,42 +350,75 @@ def _preload_cad() -> None:
         pass
 
 
+MAX_SAMPLES = 3600  # crank angles of a check: one every 0.1 deg is far finer than any part moves
+
+
+def _is_mechanism(path: Path) -> bool:
+    """Whether ``path`` looks like a mechanism.json (its kind is decided by a peek at its start)."""
+    if path.name == "mechanism.json":
+        return True
+    if path.name == "design.json":
+        return False
+    try:
+        with open(path, "rb") as f:
+            import os
+            import stat
+
+            if not stat.S_ISREG(os.fstat(f.fileno()).st_mode):
+                return False
+            head = f.read(4096)
+    except (OSError, ValueError):
+        return False  # load_design says what is wrong with it
+    return b'"cadgen.mechanism"' in head
+
+
 def _cmd_build(args: argparse.Namespace) -> int:
-    import math
-    import threading
     import time
 
     import solver.layout  # noqa: F401 - the solver's imports first, so the two threads import disjoint modules
     import solver.motion  # noqa: F401
     from cadgen.design import load_design
+    from cadgen.outdir import Staging, check_path_text, check_target
 
-    preload = threading.Thread(target=_preload_cad, name="cadgen-preload", daemon=True)
-    preload.start()
     progress = _progress(args)
-    if not math.isfinite(args.angle):
+    if not math.isfinite(args.angle) or abs(args.angle) > 1e6:
         raise CadgenError(f"--angle must be a number of degrees, got {args.angle}")
+    if not 0 <= args.check_samples <= MAX_SAMPLES:
+        raise CadgenError(f"--check-samples must be 0..{MAX_SAMPLES}, got {args.check_samples}")
+    check_path_text(args.input, "input")
     t_start = time.perf_counter()
     summary: dict = {}
     timings: dict[str, float] = {}
     fit = None
-    is_mechanism = False
-    if args.input.is_file() and args.input.name != "design.json":
-        try:
-            is_mechanism = json.loads(args.input.read_text()).get("schema") == "cadgen.mechanism"
-        except (ValueError, AttributeError, UnicodeDecodeError):
-            is_mechanism = False  # load_design reports what is wrong with it
-    preload_joined = False
-    if is_mechanism:
-        preload.join()
-        preload_joined = True
-        from cadgen.build import load_mechanism
+    # Read the input and settle the output folder before any work: a bad --out fails in milliseconds.
+    mech = fab = design = None
+    if _is_mechanism(args.input):
         from cadgen.fabrication import Fabrication
+        from cadgen.mechfile import load_mechanism
 
         mech = load_mechanism(args.input)
-        fab = Fabrication()
-        name = mech["name"]
+        fab, name = Fabrication(), mech["name"]
     else:
         design = load_design(args.input)
+        name = design.name
+    staging = Staging(check_target(args.out if args.out is not None else Path("outputs") / name))
+    with staging:
+        return _build(args, design, mech, fab, staging, progress, t_start, summary, timings, fit)
+
+
+def _build(args, design, mech, fab, staging, progress, t_start, summary, timings, fit) -> int:  # noqa: ANN001
+    """The build once its input is read and its output folder staged."""
+    import threading
+    import time
+
+    preload = threading.Thread(target=_preload_cad, name="cadgen-preload", daemon=True)
+    preload.start()
+    preload_joined = False
+    if design is None:
+        preload.join()
+        preload_joined = True
+        name = mech["name"]
+    else:
         res = run_solve(design, progress)
         mech, fab, name = res["mechanism"], design.fabrication, design.name
         fit = res["fit"]
@@ -378,10 +432,8 @@ def _cmd_build(args: argparse.Namespace) -> int:
     from cadgen.build import build_outputs
 
     fab.check(mech, str(args.input))
-    out_dir = args.out if args.out is not None else Path("outputs") / name
-    if args.check_samples < 0:
-        raise CadgenError(f"--check-samples must be 0 or more, got {args.check_samples}")
-    fig = build_outputs(mech, fab, out_dir, args.angle, summary, progress, args.check_samples, fit)
+    fig = build_outputs(mech, fab, staging.target, args.angle, summary, progress, args.check_samples, fit,
+                        staging=staging)
     timings.update(fig["timings"])
     timings["total_s"] = time.perf_counter() - t_start
     fig["timings"] = timings
@@ -608,14 +660,43 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse: --help (0) or a usage error (2)
         return int(exc.code or 0)
+    previous = _on_sigterm()
     try:
         return int(args.func(args))
     except CadgenError as exc:
         print(f"cadgen: error: {exc}", file=sys.stderr)
         return EXIT_INPUT
-    except KeyboardInterrupt:
-        print("cadgen: interrupted", file=sys.stderr)
-        return 130
+    except (KeyboardInterrupt, _Terminated) as exc:
+        print("cadgen: interrupted" if isinstance(exc, KeyboardInterrupt) else "cadgen: terminated",
+              file=sys.stderr)
+        return 130 if isinstance(exc, KeyboardInterrupt) else 143
+    except MemoryError:
+        print("cadgen: error: out of memory (the input is too large for this machine)", file=sys.stderr)
+        return EXIT_INPUT
+    except Exception as exc:  # noqa: BLE001 - a bug: one line (the traceback with CADGEN_DEBUG=1), exit 3
+        if os.environ.get("CADGEN_DEBUG"):
+            raise
+        text = " ".join(str(exc).split())[:300]
+        print(f"cadgen: internal error (a bug in cadgen, please report it with the input): "
+              f"{type(exc).__name__}: {text} (CADGEN_DEBUG=1 shows the traceback)", file=sys.stderr)
+        return EXIT_BUG
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+class _Terminated(BaseException):
+    """SIGTERM, turned into an exception so the staging folder and worker processes are cleaned up."""
+
+
+def _on_sigterm():  # noqa: ANN202 - the previous handler
+    if threading.current_thread() is not threading.main_thread():
+        return None
+
+    def handler(_sig, _frame):  # noqa: ANN001, ANN202
+        raise _Terminated()
+
+    return signal.signal(signal.SIGTERM, handler)
 
 
 if __name__ == "__main__":  # pragma: no cover

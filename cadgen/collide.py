@@ -334,9 +334,14 @@ def write_report(report: CollisionReport, out_dir: Path) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    import io
+
+    from cadgen.outdir import write_atomic
+
+    # Each file replaced atomically (a fresh temporary beside it, then rename): never written through a link.
     out_dir.mkdir(parents=True, exist_ok=True)
     js = out_dir / "collision.json"
-    js.write_text(json.dumps(report.to_dict(), indent=1, allow_nan=False, default=float) + "\n")
+    write_atomic(js, json.dumps(report.to_dict(), indent=1, allow_nan=False, default=float) + "\n")
     png = out_dir / "collision.png"
     ang = 360.0 * np.arange(report.samples) / report.samples
     clr = np.array(report.clearance_by_angle)
@@ -350,8 +355,10 @@ def write_report(report: CollisionReport, out_dir: Path) -> list[Path]:
                  f"{report.samples} angles")
     ax.grid(True, alpha=0.3)
     fig.tight_layout()
-    fig.savefig(png, dpi=100)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100)
     plt.close(fig)
+    write_atomic(png, buf.getvalue())
     md = out_dir / "collision.md"
     lines = ["# Collision check", "",
              f"{report.samples} crank angles, {report.parts} parts, {report.pairs_checked} pairs checked, "
@@ -367,7 +374,7 @@ def write_report(report: CollisionReport, out_dir: Path) -> list[Path]:
         lines += ["", "Near misses (same layer, closer than the minimum clearance):", ""]
         for nm in report.near_misses:
             lines.append(f"- {nm['a']} / {nm['b']}: {nm['min_gap_mm']:.2f} mm")
-    md.write_text("\n".join(lines) + "\n")
+    write_atomic(md, "\n".join(lines) + "\n")
     return [js, md, png]
 
 

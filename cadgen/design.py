@@ -8,6 +8,7 @@ before start 80``.
 
 from __future__ import annotations
 
+import itertools
 import json
 import re
 from dataclasses import dataclass
@@ -18,16 +19,60 @@ from typing import Any
 
 import jsonschema
 
+from cadgen.inputs import check_name, load_json_file, snippet
 from solver.analysis import DEFAULT_FIXED_THRESHOLD_RAD, AnalysisOptions
 from solver.errors import DesignError
 from solver.layout import LayoutSettings
 from solver.motion import FitSettings
 
 
+MAX_DESIGN_BYTES = 1 << 20  # a design is a few hundred bytes; a megabyte is generous and keeps validation fast
+
+
 @lru_cache(maxsize=1)
 def schema() -> dict[str, Any]:
     """The design file's JSON Schema."""
     return json.loads(resources.files("cadgen").joinpath("schemas/design.schema.json").read_text())
+
+
+def _is_integer(_checker: Any, value: Any) -> bool:
+    # JSON Schema counts 60.0 as an integer; a setting that must be whole is written whole here.
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+@lru_cache(maxsize=1)
+def _validator() -> jsonschema.Draft202012Validator:
+    cls = jsonschema.validators.extend(
+        jsonschema.Draft202012Validator,
+        type_checker=jsonschema.Draft202012Validator.TYPE_CHECKER.redefine("integer", _is_integer))
+    return cls(schema())
+
+
+def _message(err: jsonschema.ValidationError) -> str:
+    """The validator's message with the offending value cut short (it may be huge)."""
+    inst = err.instance
+    if err.validator in ("type", "minimum", "maximum", "exclusiveMinimum", "exclusiveMaximum", "enum", "pattern",
+                         "minLength", "maxLength", "minItems", "maxItems"):
+        shown = snippet(inst) if isinstance(inst, str) else (
+            repr(inst) if isinstance(inst, (int, float, bool)) and len(repr(inst)) <= 32 else
+            f"a {'list' if isinstance(inst, list) else 'object' if isinstance(inst, dict) else type(inst).__name__}"
+            + (f" of {len(inst)} items" if isinstance(inst, (list, dict)) else ""))
+        rest = {
+            "type": f"is not of type {err.validator_value!r}" + (
+                " (write whole numbers without a decimal point)" if err.validator_value == "integer"
+                and isinstance(inst, float) and inst.is_integer() else ""),
+            "minimum": f"is less than the minimum of {err.validator_value}",
+            "maximum": f"is greater than the maximum of {err.validator_value}",
+            "exclusiveMinimum": f"must be greater than {err.validator_value}",
+            "exclusiveMaximum": f"must be less than {err.validator_value}",
+            "enum": f"is not one of {err.validator_value!r}",
+            "pattern": "does not match the allowed pattern",
+            "minLength": "is too short", "maxLength": f"is longer than {err.validator_value} characters",
+            "minItems": f"has fewer than {err.validator_value} items",
+            "maxItems": f"has more than {err.validator_value} items",
+        }[err.validator]
+        return f"{shown} {rest}"
+    return err.message if len(err.message) <= 200 else err.message[:200] + "..."
 
 
 @dataclass(frozen=True)
@@ -91,33 +136,27 @@ def load_design(path: str | Path) -> Design:
             (frames reversed, clip missing).
     """
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise DesignError(f"cannot read design file ({exc.strerror or exc})", file=p) from None
-    except UnicodeDecodeError:
-        raise DesignError("design file is not UTF-8 text", file=p) from None
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise DesignError(f"not valid JSON: {exc.msg} (column {exc.colno})", file=p, line=exc.lineno) from None
-    validator = jsonschema.Draft202012Validator(schema())
-    errors = sorted(validator.iter_errors(doc), key=lambda e: (len(e.absolute_path), list(map(str, e.absolute_path))))
+    text, doc = load_json_file(p, MAX_DESIGN_BYTES, "design file", DesignError)
+    # The first errors in document order are enough to report the shallowest one; a huge list can make
+    # millions of them.
+    errors = sorted(itertools.islice(_validator().iter_errors(doc), 200),
+                    key=lambda e: (len(e.absolute_path), list(map(str, e.absolute_path))))
     if errors:
         err = errors[0]
         where = list(err.absolute_path)
-        message = err.message
+        message = _message(err)
         if err.validator == "additionalProperties" and isinstance(err.instance, dict):
             allowed = set(err.schema.get("properties", {}))
             extra = sorted(set(err.instance) - allowed)
             if extra:
                 where = where + [extra[0]]
-                message = f"unknown key {extra[0]!r}; allowed: {', '.join(sorted(allowed))}"
+                message = f"unknown key {snippet(extra[0])}; allowed: {', '.join(sorted(allowed))}"
         elif err.validator == "required":
             missing = re.findall(r"'([^']+)' is a required property", err.message)
             if missing:
                 message = f"missing required key {missing[0]!r}"
         raise DesignError(message, file=p, line=_line_of(text, where), field=_field(where))
+    check_name(doc["name"], file=p, field="name", error=DesignError)
     motion = doc["motion"]
     frames = motion.get("frames")
     if frames is not None and frames[1] <= frames[0]:
@@ -125,8 +164,15 @@ def load_design(path: str | Path) -> Design:
             f"end {frames[1]} is before start {frames[0]}" if frames[1] < frames[0] else f"start and end are both {frames[0]}",
             file=p, line=_line_of(text, ["motion", "frames"]), field="motion.frames",
         )
+    if "\x00" in motion["bvh"]:
+        raise DesignError("the path contains a NUL byte", file=p, line=_line_of(text, ["motion", "bvh"]),
+                          field="motion.bvh")
     bvh = (p.parent / motion["bvh"]).resolve()
-    if not bvh.is_file():
+    try:
+        found = bvh.is_file()
+    except (OSError, ValueError):
+        found = False
+    if not found:
         raise DesignError(f"clip not found: {bvh}", file=p, line=_line_of(text, ["motion", "bvh"]), field="motion.bvh")
     analysis = AnalysisOptions(
         frames=tuple(frames) if frames is not None else None,

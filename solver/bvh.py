@@ -23,6 +23,17 @@ from pathlib import Path
 import numpy as np
 
 from solver.errors import BVHError
+from solver.files import read_input
+
+MAX_BVH_BYTES = 512 << 20  # a 100,000-frame clip of a 31-joint skeleton is about 60 MB
+MAX_ABS_VALUE = 1e7  # offsets and channel values: no skeleton or angle is larger; beyond, float maths degrades
+MIN_FRAME_TIME_S, MAX_FRAME_TIME_S = 1e-5, 10.0
+MAX_JOINTS = 100_000
+
+
+def _q(tok: str, n: int = 20) -> str:
+    """A short quoted excerpt of a token for an error message."""
+    return repr(tok if len(tok) <= n else tok[:n] + "...")
 
 CHANNEL_NAMES = (
     "Xposition",
@@ -134,10 +145,10 @@ def read_bvh(path: str | Path) -> Clip:
             names the file and line.
     """
     p = Path(path)
-    try:
-        raw = p.read_bytes()
-    except OSError as exc:
-        raise BVHError(f"cannot read file ({exc.strerror or exc})", file=p) from None
+    raw = read_input(p, MAX_BVH_BYTES, "clip", BVHError)
+    # Say nothing of the content of a file that is not BVH at all (it may be anything the user pointed at).
+    if raw.lstrip()[:9].upper() != b"HIERARCHY":
+        raise BVHError("not a BVH file (a BVH file starts with HIERARCHY)", file=p, line=1)
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
@@ -173,7 +184,7 @@ def parse_bvh(text: str, path: str = "<string>") -> Clip:
     if not tokens:
         raise BVHError("file is empty", file=path, line=1)
     if tokens[0][0].upper() != "HIERARCHY":
-        raise BVHError(f"expected HIERARCHY, found {tokens[0][0]!r}", file=path, line=tokens[0][1])
+        raise BVHError(f"expected HIERARCHY, found {_q(tokens[0][0])}", file=path, line=tokens[0][1])
 
     joints: list[Joint] = []
     pos = 1
@@ -192,9 +203,12 @@ def parse_bvh(text: str, path: str = "<string>") -> Clip:
         try:
             val = float(tok)
         except ValueError:
-            raise BVHError(f"expected a number for {what}, found {tok!r}", file=path, line=ln) from None
+            raise BVHError(f"expected a number for {what}, found {_q(tok)}", file=path, line=ln) from None
         if not math.isfinite(val):
-            raise BVHError(f"{what} is not finite ({tok})", file=path, line=ln)
+            raise BVHError(f"{what} is not finite ({_q(tok)})", file=path, line=ln)
+        if abs(val) > MAX_ABS_VALUE:
+            raise BVHError(f"{what} {_q(tok)} is out of range (at most {MAX_ABS_VALUE:g} in size)", file=path,
+                           line=ln)
         pos += 1
         return val
 
@@ -202,12 +216,15 @@ def parse_bvh(text: str, path: str = "<string>") -> Clip:
         nonlocal pos
         tok, ln = expect_more(word)
         if tok.upper() != word.upper():
-            raise BVHError(f"expected {word}, found {tok!r}", file=path, line=ln)
+            raise BVHError(f"expected {word}, found {_q(tok)}", file=path, line=ln)
         pos += 1
         return ln
 
-    def parse_joint(parent: int, end_site: bool, name: str, decl_line: int) -> None:
+    def open_joint(parent: int, end_site: bool, name: str, decl_line: int) -> int:
+        """Read a joint's ``{``, OFFSET and CHANNELS and add it; returns its index."""
         nonlocal pos, n_channels
+        if len(joints) >= MAX_JOINTS:
+            raise BVHError(f"more than {MAX_JOINTS:,} joints", file=path, line=decl_line)
         keyword("{")
         keyword("OFFSET")
         offset = (number("OFFSET x"), number("OFFSET y"), number("OFFSET z"))
@@ -218,11 +235,10 @@ def parse_bvh(text: str, path: str = "<string>") -> Clip:
             if tok.upper() == "CHANNELS":
                 pos += 1
                 tok, ln = expect_more("channel count")
-                try:
-                    count = int(tok)
-                except ValueError:
-                    raise BVHError(f"expected a channel count, found {tok!r}", file=path, line=ln) from None
-                if count < 0 or count > 6:
+                if not (tok.isdigit() and len(tok) <= 2):
+                    raise BVHError(f"expected a channel count 0..6, found {_q(tok)}", file=path, line=ln)
+                count = int(tok)
+                if count > 6:
                     raise BVHError(f"channel count {count} is not 0..6", file=path, line=ln)
                 pos += 1
                 chans = []
@@ -231,7 +247,7 @@ def parse_bvh(text: str, path: str = "<string>") -> Clip:
                     canon = _CHANNEL_LOOKUP.get(ctok.lower())
                     if canon is None:
                         raise BVHError(
-                            f"unknown channel {ctok!r} (expected one of {', '.join(CHANNEL_NAMES)})",
+                            f"unknown channel {_q(ctok)} (expected one of {', '.join(CHANNEL_NAMES)})",
                             file=path,
                             line=cln,
                         )
@@ -241,47 +257,50 @@ def parse_bvh(text: str, path: str = "<string>") -> Clip:
                     pos += 1
                 channels = tuple(chans)
                 n_channels += count
-        idx = len(joints)
         joints.append(Joint(name, parent, offset, channels, first, end_site, decl_line))
-        while True:
-            tok, ln = expect_more("}")
-            up = tok.upper()
-            if up == "}":
-                pos += 1
-                return
-            if end_site:
-                raise BVHError(f"unexpected {tok!r} inside End Site", file=path, line=ln)
-            if up == "JOINT":
-                pos += 1
-                ntok, nln = expect_more("a joint name")
-                pos += 1
-                parse_joint(idx, False, ntok, nln)
-            elif up == "END":
-                pos += 1
-                stok, sln = expect_more("Site")
-                if stok.upper() != "SITE":
-                    raise BVHError(f"expected 'End Site', found 'End {stok}'", file=path, line=sln)
-                pos += 1
-                parse_joint(idx, True, f"{name}/EndSite", ln)
-            else:
-                raise BVHError(f"expected JOINT, End Site or }}, found {tok!r}", file=path, line=ln)
+        return len(joints) - 1
 
     tok, ln = expect_more("ROOT")
     if tok.upper() != "ROOT":
-        raise BVHError(f"expected ROOT, found {tok!r}", file=path, line=ln)
+        raise BVHError(f"expected ROOT, found {_q(tok)}", file=path, line=ln)
     pos += 1
     name_tok, name_ln = expect_more("the root's name")
     pos += 1
-    parse_joint(-1, False, name_tok, name_ln)
+    # An explicit stack, not recursion: a hierarchy may be nested as deep as it likes.
+    stack = [(open_joint(-1, False, name_tok, name_ln), False, name_tok)]
+    while stack:
+        idx, end_site, name = stack[-1]
+        tok, ln = expect_more("}")
+        up = tok.upper()
+        if up == "}":
+            pos += 1
+            stack.pop()
+            continue
+        if end_site:
+            raise BVHError(f"unexpected {_q(tok)} inside End Site", file=path, line=ln)
+        if up == "JOINT":
+            pos += 1
+            ntok, nln = expect_more("a joint name")
+            pos += 1
+            stack.append((open_joint(idx, False, ntok, nln), False, ntok))
+        elif up == "END":
+            pos += 1
+            stok, sln = expect_more("Site")
+            if stok.upper() != "SITE":
+                raise BVHError(f"expected 'End Site', found 'End {_q(stok)}'", file=path, line=sln)
+            pos += 1
+            stack.append((open_joint(idx, True, f"{name}/EndSite", ln), True, f"{name}/EndSite"))
+        else:
+            raise BVHError(f"expected JOINT, End Site or }}, found {_q(tok)}", file=path, line=ln)
     if pos < len(tokens):
         tok, ln = tokens[pos]
-        raise BVHError(f"unexpected {tok!r} after the hierarchy (a second ROOT is not supported)", file=path, line=ln)
+        raise BVHError(f"unexpected {_q(tok)} after the hierarchy (a second ROOT is not supported)", file=path, line=ln)
     if motion_at is None:
         raise BVHError("no MOTION section", file=path, line=n_lines or 1)
     seen: set[str] = set()
     for j in joints:
         if j.name in seen:
-            raise BVHError(f"joint name {j.name!r} used twice", file=path, line=j.line)
+            raise BVHError(f"joint name {_q(j.name, 40)} used twice", file=path, line=j.line)
         seen.add(j.name)
 
     # MOTION header.
@@ -290,7 +309,7 @@ def parse_bvh(text: str, path: str = "<string>") -> Clip:
             raise BVHError(f"file ends before the '{key}' line", file=path, line=n_lines)
         line = lines[idx].strip()
         if not line.lower().startswith(key.lower()):
-            raise BVHError(f"expected '{key} ...', found {line[:40]!r}", file=path, line=idx + 1)
+            raise BVHError(f"expected '{key} ...', found {_q(line)}", file=path, line=idx + 1)
         return line[len(key):].strip()
 
     i = motion_at  # 0-based index of the line after MOTION
@@ -299,9 +318,11 @@ def parse_bvh(text: str, path: str = "<string>") -> Clip:
     frames_line = i + 1
     frames_txt = header(i, "Frames:")
     try:
+        if len(frames_txt) > 12:
+            raise ValueError(frames_txt)
         n_frames = int(frames_txt)
     except ValueError:
-        raise BVHError(f"frame count {frames_txt!r} is not a whole number", file=path, line=i + 1) from None
+        raise BVHError(f"frame count {_q(frames_txt)} is not a whole number", file=path, line=i + 1) from None
     if n_frames <= 0:
         raise BVHError(f"clip has {n_frames} frames", file=path, line=i + 1)
     i += 1
@@ -309,9 +330,10 @@ def parse_bvh(text: str, path: str = "<string>") -> Clip:
     try:
         frame_time = float(ft_txt)
     except ValueError:
-        raise BVHError(f"frame time {ft_txt!r} is not a number", file=path, line=i + 1) from None
-    if not (math.isfinite(frame_time) and frame_time > 0):
-        raise BVHError(f"frame time {ft_txt} must be a positive number", file=path, line=i + 1)
+        raise BVHError(f"frame time {_q(ft_txt)} is not a number", file=path, line=i + 1) from None
+    if not (math.isfinite(frame_time) and MIN_FRAME_TIME_S <= frame_time <= MAX_FRAME_TIME_S):
+        raise BVHError(f"frame time {_q(ft_txt)} must be a positive number of {MIN_FRAME_TIME_S:g} to {MAX_FRAME_TIME_S:g} seconds",
+                       file=path, line=i + 1)
     i += 1
 
     # Frame lines: the count per line is checked first, the numbers all at once.
@@ -338,11 +360,12 @@ def parse_bvh(text: str, path: str = "<string>") -> Clip:
         motion = np.zeros((n_frames, 0))
     else:
         motion = _numbers(rows, row_lines, n_channels, path)
-        bad = ~np.isfinite(motion)
+        bad = ~(np.abs(motion) <= MAX_ABS_VALUE)  # NaN and infinities too
         if bad.any():
             r, c = np.argwhere(bad)[0]
             raise BVHError(
-                f"value {rows[r].split()[c]!r} in channel {c + 1} is not finite", file=path, line=row_lines[r]
+                f"value {_q(rows[r].split()[c])} in channel {c + 1} is not finite or out of range "
+                f"(at most {MAX_ABS_VALUE:g})", file=path, line=row_lines[r]
             )
     return Clip(path, tuple(joints), frame_time, motion, first_line, frames_line)
 
@@ -369,7 +392,7 @@ def _numbers(rows: list[str], row_lines: list[int], n_channels: int, path: str) 
             try:
                 float(t)
             except ValueError:
-                raise BVHError(f"value {t[:20]!r} is not a number", file=path, line=ln) from None
+                raise BVHError(f"value {_q(t)} is not a number", file=path, line=ln) from None
     # float() accepted every token but numpy did not: read row by row.
     return np.array([[float(t) for t in r.split()] for r in rows])
 

@@ -40,13 +40,21 @@ class CadgenError(Exception):
     def __str__(self) -> str:
         where = ""
         if self.file is not None:
-            where = self.file
+            where = _one_line(self.file, 300)
             if self.line is not None:
                 where += f":{self.line}"
             where += ": "
         if self.field is not None:
-            where += f"{self.field}: "
-        return f"{where}{self.message}"
+            where += f"{_one_line(self.field, 120)}: "
+        return f"{where}{_one_line(self.message, 600)}"
+
+
+def _one_line(text: str, limit: int) -> str:
+    """``text`` with control characters escaped and cut to ``limit``: an error is always one short line."""
+    if text.isprintable() and len(text) <= limit:
+        return text
+    out = "".join(ch if ch.isprintable() else repr(ch)[1:-1] for ch in text)
+    return out if len(out) <= limit else out[: limit - 3] + "..."
 
 
 class InputError(CadgenError):
@@ -59,6 +67,10 @@ class BVHError(InputError):
 
 class DesignError(InputError):
     """A design file is not valid JSON or does not match the schema."""
+
+
+class MechanismError(InputError):
+    """A mechanism.json is malformed or inconsistent (schema, references, a linkage that cannot close)."""
 
 
 class CatalogError(InputError):

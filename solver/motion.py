@@ -590,7 +590,11 @@ def fit_motion(
     if progress:
         progress(f"fitting {len(analysis.chains)} limbs on {workers} processes ...")
     results: dict[str, ChainFit] = {}
-    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+    from solver.procs import die_with_parent
+
+    # Workers get SIGKILL from the kernel if this process is killed (no orphans fitting on for minutes).
+    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
+                             initializer=die_with_parent, initargs=(os.getpid(),)) as pool:
         futures = {pool.submit(fit_chain, c, settings): c.name for c in analysis.chains}
         for fut in as_completed(futures):
             fit = fut.result()

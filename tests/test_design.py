@@ -90,4 +90,4 @@ def test_frames_beyond_the_clip(tmp_path, capsys):
 
 def test_missing_design_file(tmp_path, capsys):
     assert main(["solve", str(tmp_path / "none.json")]) == 2
-    assert "cannot read design file" in capsys.readouterr().err
+    assert "cannot read the design file" in capsys.readouterr().err

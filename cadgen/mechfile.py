@@ -1,0 +1,190 @@
+"""Reading a mechanism.json (from ``cadgen solve``, or written by hand) strictly.
+
+The document is checked against ``cadgen/schemas/mechanism.schema.json``
+(types, finite numbers within bounds, id patterns, kinds), then every
+reference in it is resolved (axles, carriers, joint ends, couplers, belts,
+pulleys, limbs), so the CAD layer only ever sees a well-formed mechanism.
+Kinematic problems (a four-bar that cannot close) are found by
+:func:`solver.kinematics.simulate` and reported as errors too.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+from functools import lru_cache
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import jsonschema
+
+from cadgen.inputs import check_name, load_json_file, snippet
+from solver.errors import MechanismError
+
+MAX_MECHANISM_BYTES = 16 << 20  # the examples' are 55-70 KB
+
+
+@lru_cache(maxsize=1)
+def schema() -> dict[str, Any]:
+    """The mechanism document's JSON Schema."""
+    return json.loads(resources.files("cadgen").joinpath("schemas/mechanism.schema.json").read_text())
+
+
+@lru_cache(maxsize=1)
+def _validator() -> jsonschema.Draft202012Validator:
+    def is_integer(_c: Any, v: Any) -> bool:
+        return isinstance(v, int) and not isinstance(v, bool)
+
+    cls = jsonschema.validators.extend(
+        jsonschema.Draft202012Validator,
+        type_checker=jsonschema.Draft202012Validator.TYPE_CHECKER.redefine("integer", is_integer))
+    return cls(schema())
+
+
+def _field(path: Any) -> str:
+    out = ""
+    for p in path:
+        out += f"[{p}]" if isinstance(p, int) else (f".{p}" if out else str(p))
+    return out or "(top level)"
+
+
+def validate_mechanism(doc: Any, source: str | Path | None = None) -> dict[str, Any]:
+    """Check a parsed mechanism document; return it unchanged.
+
+    Raises:
+        MechanismError: The first problem found, naming the field.
+    """
+    if not isinstance(doc, dict) or doc.get("schema") != "cadgen.mechanism":
+        raise MechanismError("not a cadgen mechanism.json (no 'schema': 'cadgen.mechanism')", file=source)
+    if doc.get("version") != 1:
+        v = doc.get("version")
+        raise MechanismError(f"mechanism version {snippet(str(v))} is not supported (1)", file=source,
+                             field="version")
+    check_name(doc.get("name"), file=source, field="name", error=MechanismError)
+    errors = sorted(itertools.islice(_validator().iter_errors(doc), 200),
+                    key=lambda e: (len(e.absolute_path), list(map(str, e.absolute_path))))
+    if errors:
+        # "if/then" per kind reports the inner error; prefer the deepest, most specific one of the first path.
+        err = errors[0]
+        best = jsonschema.exceptions.best_match(errors)
+        if best is not None and list(best.absolute_path)[: len(err.absolute_path)] == list(err.absolute_path):
+            err = best
+        msg = err.message if len(err.message) <= 160 else err.message[:160] + "..."
+        raise MechanismError(msg, file=source, field=_field(err.absolute_path))
+    _check_references(doc, source)
+    _check_kinematics(doc, source)
+    return doc
+
+
+def _check_kinematics(doc: dict[str, Any], source: str | Path | None) -> None:
+    """The joint graph propagates from the crank and every four-bar closes over a whole input turn."""
+    import numpy as np
+
+    from solver.errors import CadgenError
+    from solver.fourbar import assembly_margins
+    from solver.kinematics import simulate
+
+    try:
+        simulate(doc, np.linspace(0.0, 2 * np.pi, 8))
+    except CadgenError as exc:
+        raise MechanismError(exc.message, file=source, field=exc.field or "joints") from None
+    except KeyError as exc:
+        raise MechanismError(f"{snippet(str(exc.args[0]))} is needed but missing (a part without a position, "
+                             "or a link no joint drives)", file=source, field="joints") from None
+    for i, j in enumerate(doc["joints"]):
+        if j["kind"] != "fourbar":
+            continue
+        b, c, g, h = (float(v) for v in j["bars_mm"])
+        if b >= g or float(np.min(assembly_margins(b / g, c / g, 1.0, h / g))) < -1e-9:
+            raise MechanismError(f"the four-bar {b:g}/{c:g}/{g:g}/{h:g} mm cannot be assembled over a whole turn "
+                                 "of its crank", file=source, field=f"joints[{i}].bars_mm")
+
+
+def _check_references(doc: dict[str, Any], source: str | Path | None) -> None:
+    def fail(msg: str, field: str) -> None:
+        raise MechanismError(msg, file=source, field=field)
+
+    parts: dict[str, dict[str, Any]] = {}
+    for i, p in enumerate(doc["parts"]):
+        if p["id"] in parts:
+            fail(f"part id {p['id']!r} is used twice", f"parts[{i}].id")
+        parts[p["id"]] = p
+    links: dict[str, dict[str, Any]] = {}
+    for i, lk in enumerate(doc["links"]):
+        if lk["id"] in links or lk["id"] in parts:
+            fail(f"link id {lk['id']!r} is used twice", f"links[{i}].id")
+        links[lk["id"]] = lk
+    if "body" not in links:
+        fail("there is no 'body' link", "links")
+    limbs: dict[str, dict[str, Any]] = {}
+    for i, lb in enumerate(doc["limbs"]):
+        if lb["name"] in limbs:
+            fail(f"limb {lb['name']!r} appears twice", f"limbs[{i}].name")
+        limbs[lb["name"]] = lb
+    axles = {k for k, p in parts.items() if p["kind"] == "axle"}
+    for i, p in enumerate(doc["parts"]):
+        f = f"parts[{i}]"
+        if p.get("limb") is not None and p["limb"] not in limbs:
+            fail(f"limb {p['limb']!r} is not in 'limbs'", f + ".limb")
+        if p["carrier"] not in links:
+            fail(f"carrier {p['carrier']!r} is not a link", f + ".carrier")
+        ax = p.get("axle")
+        if ax is not None and ax not in axles:
+            fail(f"axle {ax!r} is not an axle part", f + ".axle")
+        if p["kind"] == "axle" and ax != p["id"]:
+            fail("an axle's 'axle' must be its own id", f + ".axle")
+        if p["kind"] == "link_plate" and p["link"] not in links:
+            fail(f"link {p['link']!r} is not a link", f + ".link")
+        if p["kind"] == "belt":
+            for q in p["pulleys"]:
+                if parts.get(q, {}).get("kind") != "pulley":
+                    fail(f"{q!r} is not a pulley", f + ".pulleys")
+            if p["pulleys"][0] == p["pulleys"][1]:
+                fail("a belt needs two different pulleys", f + ".pulleys")
+        if p["kind"] == "bevel_pair" and p["shaft"] not in axles:
+            fail(f"shaft {p['shaft']!r} is not an axle part", f + ".shaft")
+        lo, hi = p.get("z_mm", (0.0, 1.0))
+        if not lo < hi:
+            fail(f"z_mm [{lo}, {hi}] is empty (the first must be below the second)", f + ".z_mm")
+    if "crank/shaft" not in axles:
+        fail("there is no crank shaft (axle 'crank/shaft')", "parts")
+    nodes = set(parts) | set(links) | {"crank"}
+    children: set[str] = set()
+    for i, j in enumerate(doc["joints"]):
+        f = f"joints[{i}]"
+        for end in ("parent", "child"):
+            if j[end] not in nodes:
+                fail(f"{end} {j[end]!r} is neither a part, a link nor the crank", f"{f}.{end}")
+        if j["child"] == j["parent"]:
+            fail("a joint cannot join a part to itself", f + ".child")
+        if j["child"] in children:
+            fail(f"{j['child']!r} is driven by two joints", f + ".child")
+        if j["child"] == "crank":
+            fail("the crank drives; it cannot be driven", f + ".child")
+        children.add(j["child"])
+        if j["kind"] == "fourbar" and parts.get(j["coupler"], {}).get("kind") != "coupler_bar":
+            fail(f"coupler {j['coupler']!r} is not a coupler bar", f + ".coupler")
+        if j["kind"] == "belt" and parts.get(j["belt"], {}).get("kind") != "belt":
+            fail(f"belt {j['belt']!r} is not a belt", f + ".belt")
+        if j["kind"] == "mesh":
+            for end in ("parent", "child"):
+                if parts.get(j[end], {}).get("kind") not in ("spur_gear",):
+                    fail(f"{j[end]!r} is not a spur gear", f"{f}.{end}")
+        if j.get("carrier") is not None and j["carrier"] not in links:
+            fail(f"carrier {j['carrier']!r} is not a link", f + ".carrier")
+    for i, lb in enumerate(doc["limbs"]):
+        for k in lb["links"]:
+            if f"{lb['name']}/{k}" not in links:
+                fail(f"link {lb['name']}/{k} is not in 'links'", f"limbs[{i}].links")
+
+
+def load_mechanism(path: str | Path) -> dict[str, Any]:
+    """Read and check a mechanism.json.
+
+    Raises:
+        MechanismError: The file is not a regular file within 16 MB, not strict JSON, or not a
+            well-formed mechanism (the first problem, with its field).
+    """
+    _text, doc = load_json_file(path, MAX_MECHANISM_BYTES, "mechanism file", MechanismError)
+    return validate_mechanism(doc, path)
