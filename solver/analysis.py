@@ -19,9 +19,10 @@ The stage of the paper's section 3.2 ("planar approximation") and section 4
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from enum import Enum
-from typing import Literal, Mapping
+from typing import Any, Literal, Mapping
 
 import numpy as np
 
@@ -214,7 +215,14 @@ class MotionAnalysis:
         raise KeyError(name)
 
     def to_dict(self) -> dict:
-        """A JSON-ready summary (the ``cadgen analyze --json`` document)."""
+        """A JSON-ready summary (the ``cadgen analyze --json`` document).
+
+        Every number is finite: a quantity that is undefined for this clip (Mp of a clip where nothing
+        moves, the correlation of a given cycle) is ``null``, and ``status`` says why.
+        """
+        return _finite(self._dict())
+
+    def _dict(self) -> dict:
         return {
             "clip": self.clip,
             "status": self.status.value,
@@ -260,6 +268,21 @@ class MotionAnalysis:
             ],
             "warnings": list(self.warnings),
         }
+
+
+def _finite(obj: Any) -> Any:
+    """``obj`` with every non-finite float (and numpy scalar) replaced by a plain finite value or None."""
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if math.isfinite(obj) else None
+    return obj
 
 
 def reference_frames(clip: Clip, pose: Pose, limbs: Mapping[str, Limb]) -> tuple[int, ...]:
@@ -402,6 +425,26 @@ def _snapped_angles(pose: Pose, body: BodyFrame, limbs: Mapping[str, Limb], fram
     return np.concatenate(chans)
 
 
+def lagged_correlation(z: np.ndarray, lags: np.ndarray) -> np.ndarray:
+    """Correlation of standardised channels with themselves ``L`` frames later, for each lag ``L``.
+
+    ``r(L) = mean_{c,t} z[c,t] z[c,t+L] / mean_c sqrt(mean_t z[c,t]^2 * mean_t z[c,t+L]^2)`` over the
+    overlap ``t < n - L``. The sums of products come from one FFT (Wiener-Khinchin) and the energies
+    from prefix sums, so this is O(C n log n) in frames rather than O(C n^2) lag by lag; it agrees with
+    the direct sums to rounding (tested).
+    """
+    c, n = z.shape
+    size = 1 << int(np.ceil(np.log2(max(2 * n - 1, 1))))  # zero-padded: no circular wrap-around
+    spec = np.fft.rfft(z, size, axis=1)
+    prod = np.fft.irfft(np.sum(spec.real**2 + spec.imag**2, axis=0), size)[:n]
+    energy = np.concatenate([np.zeros((c, 1)), np.cumsum(z * z, axis=1)], axis=1)  # energy[:, k] = sum_{t<k}
+    overlap = (n - lags).astype(float)
+    head = energy[:, n - lags] / overlap  # mean of z[:, :n-L]^2
+    tail = (energy[:, [n]] - energy[:, lags]) / overlap  # mean of z[:, L:]^2
+    den = np.mean(np.sqrt(np.maximum(head * tail, 0.0)), axis=0)
+    return (prod[lags] / (c * overlap)) / den
+
+
 def find_cycle(angles: np.ndarray, frame_time: float, first_frame: int, min_period_s: float = 0.3) -> Cycle | None:
     """Period by autocorrelation and the window that best closes on itself.
 
@@ -433,13 +476,13 @@ def find_cycle(angles: np.ndarray, frame_time: float, first_frame: int, min_peri
     if lmax <= lmin + 1:
         raise CycleError(f"{n} motion frames ({n * frame_time:.2f} s) are too short to find one motion cycle")
     lags = np.arange(lmin, lmax + 1)
-    r = np.array([np.mean(z[:, : n - L] * z[:, L:]) / np.mean(
-        np.sqrt(np.mean(z[:, : n - L] ** 2, axis=1) * np.mean(z[:, L:] ** 2, axis=1))) for L in lags])
-    peaks = [i for i in range(1, len(r) - 1) if r[i] >= r[i - 1] and r[i] >= r[i + 1] and r[i] > 0.3]
-    if not peaks:
+    r = lagged_correlation(z, lags)
+    inner = r[1:-1]
+    peaks = np.flatnonzero((inner >= r[:-2]) & (inner >= r[2:]) & (inner > 0.3)) + 1
+    if peaks.size == 0:
         return None
-    best = max(r[i] for i in peaks)
-    i = next(i for i in peaks if r[i] >= 0.85 * best)
+    best = float(r[peaks].max())
+    i = int(peaks[np.argmax(r[peaks] >= 0.85 * best)])
     period = int(lags[i])
     # Window start that best closes: compare poses (and their neighbours) a period apart.
     diff = x[:, period:] - x[:, :-period]  # (C, n - period)

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -107,14 +108,24 @@ class Clip:
         Raises:
             KeyError: If there is no such joint.
         """
-        for i, j in enumerate(self.joints):
-            if j.name == name:
-                return i
-        raise KeyError(name)
+        return self._index[name]
 
     def children(self, i: int) -> list[int]:
-        """Indices of the direct children of joint ``i``."""
-        return [k for k, j in enumerate(self.joints) if j.parent == i]
+        """Indices of the direct children of joint ``i`` (a new list)."""
+        return list(self._children[i])
+
+    @cached_property
+    def _index(self) -> dict[str, int]:
+        return {j.name: i for i, j in enumerate(self.joints)}
+
+    @cached_property
+    def _children(self) -> tuple[tuple[int, ...], ...]:
+        # Built once: looking children up joint by joint made the limb search quadratic in joints.
+        kids: list[list[int]] = [[] for _ in self.joints]
+        for k, j in enumerate(self.joints):
+            if j.parent >= 0:
+                kids[j.parent].append(k)
+        return tuple(tuple(k) for k in kids)
 
 
 @dataclass(frozen=True, eq=False)

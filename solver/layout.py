@@ -357,8 +357,13 @@ def crank_trace(plane: str, joint: np.ndarray, crank: np.ndarray) -> np.ndarray:
     return np.array([crank[0], joint[1], joint[2]])  # transverse: output axle vertical
 
 
-def solve_layout(analysis: MotionAnalysis, fit: MotionFit, settings: LayoutSettings | None = None) -> Layout:
+def solve_layout(analysis: MotionAnalysis, fit: MotionFit, settings: LayoutSettings | None = None,
+                 diagnose: bool = True) -> Layout:
     """Solve the layout MIP for the whole figure.
+
+    Args:
+        diagnose: When no layout exists, re-solve with each bound relaxed to say which one blocks it
+            (the diagnosis itself runs with this off, so it never recurses).
 
     Raises:
         InfeasibleDesignError: No layout exists; the message says which bound
@@ -499,7 +504,11 @@ def solve_layout(analysis: MotionAnalysis, fit: MotionFit, settings: LayoutSetti
     except pulp.PulpSolverError as exc:
         status = f"solver error: {exc}"
     if status not in ("Optimal",) or lam.value() is None:
-        raise InfeasibleDesignError(_diagnose(analysis, fit, s, status))
+        if status == "Not Solved" or time.perf_counter() - t_start >= s.time_limit_s:
+            raise InfeasibleDesignError(f"CBC found no optimal layout within layout.time_limit_s = {s.time_limit_s:g} s "
+                                        f"(status: {status}); allow it more time", field="layout.time_limit_s")
+        raise InfeasibleDesignError(_diagnose(analysis, fit, s, status) if diagnose else
+                                    f"no layout exists (CBC: {status})")
     n_vars = prob.numVariables()
     n_cons = prob.numConstraints()
     lam_v = float(lam.value())
@@ -536,13 +545,15 @@ def solve_layout(analysis: MotionAnalysis, fit: MotionFit, settings: LayoutSetti
                               bone_mm, tuple(mods), chain_belt, drive, direction, bevel,
                               needs_bevel and cf.name.endswith("arm")))
     energy = {
-        "proportions_mm": float(sum(v.value() for v in obj_prop)) if obj_prop else 0.0,
-        "symmetry_mm": float(sum(v.value() for v in obj_sym)) if obj_sym else 0.0,
+        # A term whose weight is 0 is left unset by CBC (value None): it counts as 0.
+        "proportions_mm": float(sum(v.value() or 0.0 for v in obj_prop)),
+        "symmetry_mm": float(sum(v.value() or 0.0 for v in obj_sym)),
         "belt_slack_teeth": float(sum(b.slack_teeth for lb in out for b in (lb.chain_belt, lb.drive) if b)),
-        "size_cm": float(pulp.value(size)),
+        "size_cm": float(pulp.value(size) or 0.0),
     }
     return Layout(LayoutStatus.OPTIMAL, lam_v, tuple(float(v) for v in crank * lam_v), tuple(out),
-                  float(pulp.value(prob.objective)), energy, n_vars, n_bin, n_cons, time.perf_counter() - t_start)
+                  float(pulp.value(prob.objective) or 0.0), energy, n_vars, n_bin, n_cons,
+                  time.perf_counter() - t_start)
 
 
 def _solver(s: LayoutSettings) -> pulp.LpSolver:
@@ -633,7 +644,7 @@ def _diagnose(analysis: MotionAnalysis, fit: MotionFit, s: LayoutSettings, statu
     ]
     for what, relaxed in trials:
         try:
-            solve_layout(analysis, fit, relaxed)
+            solve_layout(analysis, fit, relaxed, diagnose=False)
         except CadgenError:
             continue
         return f"no layout exists (CBC: {status}); relaxing {what} makes one, so that bound is what blocks it"

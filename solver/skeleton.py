@@ -142,6 +142,48 @@ def _descendants(clip: Clip, i: int) -> list[int]:
     return out
 
 
+class _Tree:
+    """Per-joint facts of a hierarchy, each computed in one pass (parents precede children in a Clip).
+
+    Attributes:
+        depth: Joints between each joint and the root.
+        size: Joints in each subtree, itself included.
+        shape: An id per subtree topology (names ignored): equal ids, equal shapes.
+        first, last: Pre-order span, so ``k`` is in ``i``'s subtree iff ``first[i] <= first[k] <= last[i]``.
+    """
+
+    def __init__(self, clip: Clip) -> None:
+        n = len(clip.joints)
+        self.depth = [0] * n
+        for k, j in enumerate(clip.joints):
+            if j.parent >= 0:
+                self.depth[k] = self.depth[j.parent] + 1
+        self.size = [1] * n
+        self.shape = [0] * n
+        ids: dict[tuple[int, ...], int] = {}
+        for k in range(n - 1, -1, -1):
+            kids = clip.children(k)
+            self.size[k] += sum(self.size[c] for c in kids)
+            self.shape[k] = ids.setdefault(tuple(sorted(self.shape[c] for c in kids)), len(ids))
+        self.first = [0] * n
+        self.last = [0] * n
+        order = 0
+        stack: list[tuple[int, bool]] = [(r, False) for r in range(n) if clip.joints[r].parent < 0]
+        while stack:
+            k, done = stack.pop()
+            if done:
+                self.last[k] = order - 1
+                continue
+            self.first[k] = order
+            order += 1
+            stack.append((k, True))
+            stack.extend((c, False) for c in reversed(clip.children(k)))
+
+    def inside(self, k: int, i: int) -> bool:
+        """Whether joint ``k`` is a strict descendant of ``i``."""
+        return self.first[i] < self.first[k] <= self.last[i]
+
+
 def _main_child(clip: Clip, i: int, kind: str) -> int | None:
     """The joint that ends the bone starting at ``i`` (wrist, ankle, or the longest child)."""
     kids = clip.children(i)
@@ -164,6 +206,7 @@ def find_limbs_by_name(clip: Clip) -> dict[ChainName, Limb]:
         side, part = _split_name(j.name)
         parts.append((i, side, part))
     found: dict[ChainName, Limb] = {}
+    tree = _Tree(clip)
     for side, prefix in (("L", "left"), ("R", "right")):
         for kind in ("arm", "leg"):
             primary, fallback = _PROXIMAL[kind]
@@ -172,11 +215,10 @@ def find_limbs_by_name(clip: Clip) -> dict[ChainName, Limb]:
                 for i, s, p in parts:
                     if s != side or p not in names:
                         continue
-                    desc = set(_descendants(clip, i))
-                    mids = [k for k, s2, p2 in parts if s2 == side and p2 in _MIDDLE[kind] and k in desc]
+                    mids = [k for k, s2, p2 in parts if s2 == side and p2 in _MIDDLE[kind] and tree.inside(k, i)]
                     if not mids:
                         continue
-                    mid = min(mids, key=lambda k: len(_path_to_root(clip, k)))
+                    mid = min(mids, key=lambda k: tree.depth[k])
                     end = _main_child(clip, mid, kind)
                     if end is None:
                         continue
@@ -191,18 +233,7 @@ def find_limbs_by_name(clip: Clip) -> dict[ChainName, Limb]:
     return found
 
 
-def _path_to_root(clip: Clip, i: int) -> list[int]:
-    path = [i]
-    while clip.joints[path[-1]].parent >= 0:
-        path.append(clip.joints[path[-1]].parent)
-    return path
-
-
-def _shape(clip: Clip, i: int, memo: dict[int, str]) -> str:
-    """A topology signature of the subtree at ``i`` (names ignored)."""
-    if i not in memo:
-        memo[i] = "(" + ",".join(sorted(_shape(clip, k, memo) for k in clip.children(i))) + ")"
-    return memo[i]
+_MAX_PATH = 40  # joints followed down a limb branch: a real limb (clavicle to fingertip) has under 20
 
 
 def _straight_chain(pos: np.ndarray, path: list[int]) -> tuple[int, int, int] | None:
@@ -227,17 +258,19 @@ def _straight_chain(pos: np.ndarray, path: list[int]) -> tuple[int, int, int] | 
             return -1.0
         return float(np.mean(c))
 
+    chords = {(a, b): chord(a, b) for b in range(1, n) for a in range(b)}  # each once, not once per triple
+    rests = [float(np.mean(cum[:, -1] - cum[:, c])) for c in range(n)]
     best, best_len = None, -np.inf
     for b in range(1, n - 1):
         for a in range(b):
-            la = chord(a, b)
+            la = chords[(a, b)]
             if la <= 0:
                 continue
             for c in range(b + 1, n):
-                lc = chord(b, c)
+                lc = chords[(b, c)]
                 if lc <= 0:
                     continue
-                rest = float(np.mean(cum[:, -1] - cum[:, c]))
+                rest = rests[c]
                 if la + lc - rest > best_len:
                     best, best_len = (path[a], path[b], path[c]), la + lc - rest
     return best
@@ -250,34 +283,33 @@ def find_limbs_by_topology(clip: Clip, pose: Pose) -> dict[ChainName, Limb]:
     legs (the pair nearer the root) and arms. Left and right are decided so
     that the toes, or failing those the direction of travel, point forward.
     """
-    memo: dict[int, str] = {}
-    sizes = {i: 1 + len(_descendants(clip, i)) for i in range(len(clip.joints))}
+    tree = _Tree(clip)
+    sizes = tree.size
     pairs: list[tuple[int, int, int]] = []  # (size, a, b)
     for i in range(len(clip.joints)):
-        kids = clip.children(i)
-        for x in range(len(kids)):
-            for y in range(x + 1, len(kids)):
-                a, b = kids[x], kids[y]
-                if sizes[a] >= 3 and _shape(clip, a, memo) == _shape(clip, b, memo):
-                    pairs.append((sizes[a], a, b))
+        # Siblings of one shape, paired in file order: linear in joints however many siblings there are.
+        groups: dict[int, list[int]] = {}
+        for k in clip.children(i):
+            if sizes[k] >= 3:
+                groups.setdefault(tree.shape[k], []).append(k)
+        for same in groups.values():
+            pairs += [(sizes[same[x]], same[x], same[x + 1]) for x in range(0, len(same) - 1, 2)]
     # Keep the largest pairs that are not inside one another.
     pairs.sort(reverse=True)
     chosen: list[tuple[int, int, int]] = []
     for s, a, b in pairs:
-        inside = any(a in _descendants(clip, c[1]) or a in _descendants(clip, c[2]) for c in chosen)
-        if not inside:
+        if not any(tree.inside(a, c[1]) or tree.inside(a, c[2]) for c in chosen):
             chosen.append((s, a, b))
         if len(chosen) == 2:
             break
     if len(chosen) < 2:
         return {}
-    depth = {c: len(_path_to_root(clip, c[1])) for c in chosen}
-    legs, arms = sorted(chosen, key=lambda c: depth[c])
+    legs, arms = sorted(chosen, key=lambda c: tree.depth[c[1]])
     pos = pose.positions
 
     def chain_of(branch: int) -> tuple[int, int, int] | None:
         path = [branch]
-        while clip.children(path[-1]):
+        while clip.children(path[-1]) and len(path) < _MAX_PATH:
             path.append(max(clip.children(path[-1]), key=lambda k: (sizes[k], np.linalg.norm(clip.joints[k].offset))))
         return _straight_chain(pos, path)
 
@@ -344,6 +376,12 @@ def _snap_axis(v: np.ndarray, max_deg: float = 30.0) -> np.ndarray:
     return v
 
 
+def _joint_list(names: list[str], most: int = 40) -> str:
+    """The joint names for an error message, cut to a readable length."""
+    shown = ", ".join(n if len(n) <= 40 else n[:37] + "..." for n in names[:most])
+    return shown + (f", ... ({len(names) - most} more, {len(names)} in all)" if len(names) > most else "")
+
+
 def find_limbs(
     clip: Clip,
     pose: Pose,
@@ -367,7 +405,7 @@ def find_limbs(
             found; the message lists the joint names seen.
     """
     limbs: dict[ChainName, Limb] = {}
-    names = [j.name for j in clip.joints if not j.is_end_site]
+    names = _joint_list([j.name for j in clip.joints if not j.is_end_site])
     for chain, joint_names in (mapping or {}).items():
         if chain not in CHAIN_NAMES:
             raise LimbNotFoundError(
@@ -381,7 +419,7 @@ def find_limbs(
                 idx.append(clip.index(jn))
             except KeyError:
                 raise LimbNotFoundError(
-                    f"joint {jn!r} is not in {clip.path}; joints seen: {', '.join(names)}",
+                    f"joint {jn[:40]!r} is not in {clip.path}; joints seen: {names}",
                     file=mapping_file,
                     field=f"motion.limbs.{chain}",
                 ) from None
@@ -398,7 +436,7 @@ def find_limbs(
     missing = [c for c in CHAIN_NAMES if c not in limbs]
     if missing:
         raise LimbNotFoundError(
-            f"cannot find {', '.join(missing)} (give motion.limbs in design.json); joints seen: {', '.join(names)}",
+            f"cannot find {', '.join(missing)} (give motion.limbs in design.json); joints seen: {names}",
             file=clip.path,
         )
     return limbs

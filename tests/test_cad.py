@@ -228,6 +228,7 @@ def test_build_is_atomic(tmp_path, monkeypatch, built):
     mech, _, _ = built
     out = tmp_path / "keep"
     out.mkdir()
+    (out / ".cadgen-output").write_text("{}")  # an earlier cadgen output: the only kind build replaces
     (out / "old.txt").write_text("previous outputs")
     import cadgen.build as b
 
