@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import resource
 import subprocess
 import sys
 import tempfile
@@ -55,18 +54,22 @@ def many_joints(extra: int, chain: int = 8) -> str:
     return text[:endsite] + "".join(block) + text[endsite:]
 
 
+_WRAP = ("import resource, subprocess, sys; "
+         "rc = subprocess.run(sys.argv[1:], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE).returncode; "
+         "print(rc, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")
+
+
 def run(path: Path) -> tuple[float, float, int]:
-    """Wall seconds, peak MB and exit code of ``cadgen analyze --json path`` in a fresh process."""
-    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    """Wall seconds, peak MB and exit code of ``cadgen analyze --json path`` in a fresh process.
+
+    A small wrapper process starts it, so ru_maxrss of its children is this run's alone.
+    """
     t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "cadgen", "analyze", str(path), "--json"], capture_output=True,
-                          text=True, cwd=ROOT)
+    proc = subprocess.run([sys.executable, "-c", _WRAP, sys.executable, "-m", "cadgen", "analyze", str(path),
+                           "--json"], capture_output=True, text=True, cwd=ROOT)
     wall = time.perf_counter() - t0
-    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    if proc.returncode != 0:
-        print(proc.stderr.strip()[:300], file=sys.stderr)
-    # ru_maxrss of children is the largest of any child so far: runs go smallest first, so it is this one's.
-    return wall, max(peak, before) / 1024.0, proc.returncode
+    rc, kb = proc.stdout.split()
+    return wall, int(kb) / 1024.0, int(rc)
 
 
 def main() -> None:

@@ -13,6 +13,7 @@ import argparse
 import json
 import math
 import os
+import re
 import signal
 import sys
 import threading
@@ -366,10 +367,10 @@ def _is_mechanism(path: Path) -> bool:
 
             if not stat.S_ISREG(os.fstat(f.fileno()).st_mode):
                 return False
-            head = f.read(4096)
+            data = f.read(16 << 20)  # keys are sorted: "schema" comes late in a mechanism.json
     except (OSError, ValueError):
         return False  # load_design says what is wrong with it
-    return b'"cadgen.mechanism"' in head
+    return re.search(rb'"schema"\s*:\s*"cadgen\.mechanism"', data) is not None
 
 
 def _cmd_build(args: argparse.Namespace) -> int:

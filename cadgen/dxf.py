@@ -22,6 +22,7 @@ import ezdxf
 import numpy as np
 
 from cadgen.profiles import Contour, Profile, contour_points
+from solver.errors import InfeasibleDesignError
 
 CUT, ENGRAVE = "CUT", "ENGRAVE"
 RED, BLUE = 1, 5
@@ -112,7 +113,7 @@ def nest(profiles: list[Profile], width: float, height: float, gap: float, kerf:
     """Pack the parts' bounding boxes on as few sheets as rectpack finds.
 
     Raises:
-        ValueError: A part is larger than the sheet.
+        InfeasibleDesignError: A part is larger than the sheet.
     """
     import rectpack
 
@@ -121,7 +122,9 @@ def nest(profiles: list[Profile], width: float, height: float, gap: float, kerf:
         x0, y0, x1, y1 = _bbox(p.contours(kerf, clearance))
         w, h = x1 - x0 + gap, y1 - y0 + gap
         if min(w, h) > min(width, height) or max(w, h) > max(width, height):
-            raise ValueError(f"{p.name} ({w - gap:.0f} x {h - gap:.0f} mm) does not fit a {width:.0f} x {height:.0f} mm sheet")
+            raise InfeasibleDesignError(f"laser part {p.name} ({w - gap:.0f} x {h - gap:.0f} mm) does not fit the "
+                                        f"{width:.0f} x {height:.0f} mm sheet; choose a larger fabrication.sheet",
+                                        field="fabrication.sheet")
         sizes[p.name] = (x0, y0, w, h)
     packer = rectpack.newPacker(mode=rectpack.PackingMode.Offline, bin_algo=rectpack.PackingBin.BFF,
                                 pack_algo=rectpack.MaxRectsBssf, sort_algo=rectpack.SORT_AREA, rotation=True)
@@ -143,7 +146,8 @@ def nest(profiles: list[Profile], width: float, height: float, gap: float, kerf:
             sheets.setdefault(b, []).append((rid, 0.0, gx - x0, gy - y0))
     placed = sum(len(v) for v in sheets.values())
     if placed != len(profiles):
-        raise ValueError(f"only {placed} of {len(profiles)} parts could be nested")
+        raise InfeasibleDesignError(f"only {placed} of {len(profiles)} parts could be nested on the sheets",
+                                    field="fabrication.sheet")
     return [SheetLayout(i, width, height, tuple(v)) for i, (_, v) in enumerate(sorted(sheets.items()))]
 
 

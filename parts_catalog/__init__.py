@@ -22,6 +22,11 @@ from pathlib import Path
 from typing import Any, TypeVar, get_type_hints
 
 from solver.errors import CatalogError
+from solver.files import read_input
+
+MAX_TABLE_BYTES = 4 << 20  # the shipped tables are under 2 KB
+MAX_VALUE = 1e6  # no stock size or count is larger
+MIN_SHEET_MM = 50.0
 
 GT2_PITCH_MM = 2.0
 GT2_PITCH_LINE_OFFSET_MM = 0.254
@@ -135,6 +140,12 @@ def _checks(record: Any) -> list[tuple[str, str]]:
             out.append(("bore_mm", "must be smaller than the hub"))
     if isinstance(record, Belt) and abs(record.pitch_length_mm - record.teeth * GT2_PITCH_MM) > 1e-6:
         out.append(("pitch_length_mm", f"is {record.pitch_length_mm}, but {record.teeth} teeth x 2 mm is {record.teeth * 2}"))
+    if isinstance(record, Sheet):
+        for col in ("width_mm", "height_mm"):
+            if getattr(record, col) < MIN_SHEET_MM:
+                out.append((col, f"a sheet under {MIN_SHEET_MM:g} mm cannot hold the parts"))
+        if record.thickness_mm > 20:
+            out.append(("thickness_mm", "a laser sheet is at most 20 mm thick"))
     if isinstance(record, BevelGear):
         if abs(record.pitch_diameter_mm - record.module_mm * record.teeth) > 0.01:
             out.append(("pitch_diameter_mm", "must be module x teeth"))
@@ -153,10 +164,11 @@ def load_table(path: Path, cls: type[T]) -> tuple[T, ...]:
     """
     hints = get_type_hints(cls)
     names = [f.name for f in fields(cls)]  # type: ignore[arg-type]
+    raw_bytes = read_input(path, MAX_TABLE_BYTES, "catalogue table", CatalogError)
     try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise CatalogError(f"cannot read catalogue table ({exc.strerror or exc})", file=path) from None
+        text = raw_bytes.decode("utf-8")
+    except UnicodeDecodeError:
+        raise CatalogError("catalogue table is not UTF-8 text", file=path) from None
     reader = csv.reader(text.splitlines())
     try:
         header = next(reader)
@@ -176,13 +188,17 @@ def load_table(path: Path, cls: type[T]) -> tuple[T, ...]:
         for name, raw in zip(names, row):
             raw = raw.strip()
             kind = hints[name]
+            shown = repr(raw if len(raw) <= 24 else raw[:24] + "...")
             try:
+                if len(raw) > 40:
+                    raise ValueError(raw)
                 val: Any = int(raw) if kind is int else float(raw) if kind is float else raw
             except ValueError:
-                raise CatalogError(f"column {name}: {raw!r} is not a{'n integer' if kind is int else ' number'}",
+                raise CatalogError(f"column {name}: {shown} is not a{'n integer' if kind is int else ' number'}",
                                    file=path, line=line_no) from None
-            if kind in (int, float) and not (math.isfinite(val) and val > 0):
-                raise CatalogError(f"column {name}: {raw} must be a positive number", file=path, line=line_no)
+            if kind in (int, float) and not (math.isfinite(val) and 0 < val <= MAX_VALUE):
+                raise CatalogError(f"column {name}: {shown} must be a positive number up to {MAX_VALUE:g}",
+                                   file=path, line=line_no)
             if kind is str and not raw:
                 raise CatalogError(f"column {name}: empty", file=path, line=line_no)
             values[name] = val

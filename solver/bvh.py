@@ -17,7 +17,7 @@ Conventions (those of the Biovision format and of every common exporter):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 
@@ -136,10 +136,17 @@ class Pose:
         positions: Shape ``(frames, joints, 3)``, file units.
         rotations: Shape ``(frames, joints, 3, 3)``; column ``k`` is the joint
             frame's local axis ``k`` in world coordinates.
+        joint_rotations: The same per joint, each ``(frames, 3, 3)``.
     """
 
     positions: np.ndarray
-    rotations: np.ndarray
+    joint_rotations: tuple[np.ndarray, ...] = field(repr=False)
+
+    @cached_property
+    def rotations(self) -> np.ndarray:
+        """Shape ``(frames, joints, 3, 3)``, stacked on first use (joints without rotation channels share
+        their parent's array until then, which keeps huge rigs and long clips small)."""
+        return np.stack(self.joint_rotations, axis=1)
 
 
 def read_bvh(path: str | Path) -> Clip:
@@ -445,7 +452,7 @@ def forward_kinematics(clip: Clip, frames: slice | np.ndarray | None = None) -> 
     n = motion.shape[0]
     nj = len(clip.joints)
     pos = np.empty((nj, n, 3))
-    rots = np.empty((nj, n, 3, 3))
+    rots: list[np.ndarray] = []
     for ji, joint in enumerate(clip.joints):
         offset = np.asarray(joint.offset, dtype=float)
         trans = None
@@ -462,7 +469,7 @@ def forward_kinematics(clip: Clip, frames: slice | np.ndarray | None = None) -> 
                 rotations.append((ch[0], col))
         if joint.parent < 0:
             pos[ji] = offset if trans is None else trans
-            rots[ji] = np.eye(3)
+            prot = np.broadcast_to(np.eye(3), (n, 3, 3))
         else:
             prot = rots[joint.parent]
             if trans is None:
@@ -470,8 +477,12 @@ def forward_kinematics(clip: Clip, frames: slice | np.ndarray | None = None) -> 
             else:
                 step = np.einsum("nij,nj->ni", prot, trans)
             pos[ji] = pos[joint.parent] + step
-            rots[ji] = prot
+        if not rotations:
+            rots.append(prot)  # the parent's frame, shared (never written to)
+            continue
         # World rotation = parent's @ R1 @ R2 @ R3, channel order, applied in place.
+        own = np.array(prot)
         for axis, col in rotations:
-            _rotate_columns(rots[ji], axis, col)
-    return Pose(pos.transpose(1, 0, 2), rots.transpose(1, 0, 2, 3))
+            _rotate_columns(own, axis, col)
+        rots.append(own)
+    return Pose(pos.transpose(1, 0, 2), tuple(rots))

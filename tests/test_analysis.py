@@ -163,3 +163,32 @@ def test_analysis_is_unit_free():
     assert scaled.mp == pytest.approx(base.mp, rel=1e-6)
     for a, b in zip(scaled.chains, base.chains):
         np.testing.assert_allclose(a.bones[1].angles, b.bones[1].angles, atol=1e-6)
+
+
+@pytest.mark.parametrize("name", CLIP_NAMES)
+def test_fft_autocorrelation_equals_the_direct_sums(name):
+    """The O(n log n) lagged correlation is the lag-by-lag formula it replaced, on real clips' bone angles."""
+    from solver.analysis import _snapped_angles, lagged_correlation
+    from solver.bvh import forward_kinematics
+    from solver.skeleton import body_frame, find_limbs
+
+    clip = read_bvh(clip_path(name))
+    pose = forward_kinematics(clip)
+    limbs = find_limbs(clip, pose)
+    x = _snapped_angles(pose, body_frame(clip, pose, limbs), limbs, np.arange(clip.n_frames))
+    z = (x - x.mean(axis=1, keepdims=True)) / np.maximum(x.std(axis=1, keepdims=True), 1e-12)
+    n = z.shape[1]
+    lags = np.arange(3, n - 4)
+    direct = np.array([np.mean(z[:, : n - L] * z[:, L:]) / np.mean(
+        np.sqrt(np.mean(z[:, : n - L] ** 2, axis=1) * np.mean(z[:, L:] ** 2, axis=1))) for L in lags])
+    np.testing.assert_allclose(lagged_correlation(z, lags), direct, rtol=0, atol=1e-12)
+
+
+def test_motionless_clip_is_a_status_not_nan():
+    import json
+
+    text = synthetic_walker(thigh_amp_deg=0, knee_amp_deg=0, arm_amp_deg=0, tpose_frame=False)
+    result = analyze(parse_bvh(text, "still.bvh"))
+    doc = result.to_dict()
+    json.dumps(doc, allow_nan=False)  # strict JSON: an undefined Mp is null, not NaN
+    assert doc["mp"] is None and doc["status"] != "ok"

@@ -74,3 +74,28 @@ def test_user_catalogue_folder(tmp_path):
     assert cat.bevel_gears == () and len(cat.pulleys) == len(CAT.pulleys)
     with pytest.raises(CatalogError, match="not found"):
         load_catalog(tmp_path / "missing")
+
+
+@pytest.mark.parametrize("row,fragment", [
+    ("TINY,birch_plywood,3,1,1", "cannot hold the parts"),
+    ("HUGE,birch_plywood,3,1e400,400", "must be a positive number"),
+    ("BIG,birch_plywood,3," + "9" * 5000 + ",400", "is not a number"),
+    ("THICK,birch_plywood,50,600,400", "at most 20 mm"),
+])
+def test_unusable_sheets_are_refused(tmp_path, row, fragment):
+    folder = _copy(tmp_path)
+    f = folder / "sheets.csv"
+    f.write_text(f.read_text().splitlines()[0] + "\n" + row + "\n")
+    with pytest.raises(CatalogError, match=fragment) as info:
+        load_catalog(folder)
+    assert len(str(info.value)) < 300
+
+
+def test_catalogue_table_must_be_a_regular_file(tmp_path):
+    import os
+
+    folder = _copy(tmp_path)
+    (folder / "sheets.csv").unlink()
+    os.mkfifo(folder / "sheets.csv")
+    with pytest.raises(CatalogError, match="FIFO"):
+        load_catalog(folder)
