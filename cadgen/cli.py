@@ -59,6 +59,10 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     from solver.analysis import DEFAULT_FIXED_THRESHOLD_RAD, AnalysisOptions, analyze
     from solver.bvh import read_bvh
 
+    from cadgen.outdir import check_path_text
+
+    if args.plot is not None:
+        check_path_text(args.plot, "--plot")
     clip = read_bvh(args.clip)
     threshold = DEFAULT_FIXED_THRESHOLD_RAD if args.fixed_threshold is None else args.fixed_threshold
     if not (math.isfinite(threshold) and threshold >= 0):
@@ -68,7 +72,11 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     if args.plot is not None:
         from cadgen.plots import plot_bone_angles
 
-        plot_path = plot_bone_angles(result, args.plot)
+        try:
+            plot_path = plot_bone_angles(result, args.plot)
+        except (OSError, ValueError) as exc:
+            raise CadgenError(f"cannot write the plot ({getattr(exc, 'strerror', None) or exc})",
+                              file=args.plot) from None
     if args.json:
         doc = result.to_dict()
         if plot_path is not None:

@@ -19,7 +19,7 @@ from typing import Any
 
 import jsonschema
 
-from cadgen.inputs import check_name, load_json_file, snippet
+from cadgen.inputs import check_name, field_path, load_json_file, snippet, strict_validator
 from solver.analysis import DEFAULT_FIXED_THRESHOLD_RAD, AnalysisOptions
 from solver.errors import DesignError
 from solver.layout import LayoutSettings
@@ -35,17 +35,9 @@ def schema() -> dict[str, Any]:
     return json.loads(resources.files("cadgen").joinpath("schemas/design.schema.json").read_text())
 
 
-def _is_integer(_checker: Any, value: Any) -> bool:
-    # JSON Schema counts 60.0 as an integer; a setting that must be whole is written whole here.
-    return isinstance(value, int) and not isinstance(value, bool)
-
-
 @lru_cache(maxsize=1)
 def _validator() -> jsonschema.Draft202012Validator:
-    cls = jsonschema.validators.extend(
-        jsonschema.Draft202012Validator,
-        type_checker=jsonschema.Draft202012Validator.TYPE_CHECKER.redefine("integer", _is_integer))
-    return cls(schema())
+    return strict_validator(schema())
 
 
 def _message(err: jsonschema.ValidationError) -> str:
@@ -115,11 +107,7 @@ def _line_of(text: str, path: list[str | int]) -> int | None:
     return found
 
 
-def _field(path: list[str | int]) -> str:
-    out = ""
-    for p in path:
-        out += f"[{p}]" if isinstance(p, int) else (f".{p}" if out else str(p))
-    return out or "(top level)"
+_field = field_path
 
 
 def load_design(path: str | Path) -> Design:
@@ -164,9 +152,11 @@ def load_design(path: str | Path) -> Design:
             f"end {frames[1]} is before start {frames[0]}" if frames[1] < frames[0] else f"start and end are both {frames[0]}",
             file=p, line=_line_of(text, ["motion", "frames"]), field="motion.frames",
         )
-    if "\x00" in motion["bvh"]:
-        raise DesignError("the path contains a NUL byte", file=p, line=_line_of(text, ["motion", "bvh"]),
-                          field="motion.bvh")
+    for sec, key in (("motion", "bvh"), ("layout", "catalog"), ("fabrication", "catalog")):
+        value = doc.get(sec, {}).get(key)
+        if isinstance(value, str) and ("\x00" in value or len(value.encode()) > 4000):
+            raise DesignError("the path contains a NUL byte" if "\x00" in value else "the path is too long",
+                              file=p, line=_line_of(text, [sec, key]), field=f"{sec}.{key}")
     bvh = (p.parent / motion["bvh"]).resolve()
     try:
         found = bvh.is_file()

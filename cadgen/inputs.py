@@ -44,6 +44,30 @@ def snippet(text: str, n: int = 24) -> str:
     return repr(t)
 
 
+def strict_validator(schema: dict[str, Any]) -> Any:
+    """A JSON Schema 2020-12 validator for ``schema`` where "integer" means written whole.
+
+    JSON Schema counts ``60.0`` as an integer; a setting that must be whole is written whole here.
+    """
+    import jsonschema
+
+    def is_integer(_checker: Any, value: Any) -> bool:
+        return isinstance(value, int) and not isinstance(value, bool)
+
+    cls = jsonschema.validators.extend(
+        jsonschema.Draft202012Validator,
+        type_checker=jsonschema.Draft202012Validator.TYPE_CHECKER.redefine("integer", is_integer))
+    return cls(schema)
+
+
+def field_path(path: Any) -> str:
+    """A JSON path as ``a.b[2].c`` for messages."""
+    out = ""
+    for p in path:
+        out += f"[{p}]" if isinstance(p, int) else (f".{p}" if out else str(p))
+    return out or "(top level)"
+
+
 def check_name(name: Any, *, file: str | Path | None = None, field: str = "name",
                error: type[InputError] = InputError) -> str:
     """A name used as a folder name: 1-64 of ``[A-Za-z0-9_.-]``, starting alphanumeric, matched whole.

@@ -19,7 +19,7 @@ from typing import Any
 
 import jsonschema
 
-from cadgen.inputs import check_name, load_json_file, snippet
+from cadgen.inputs import check_name, field_path, load_json_file, snippet, strict_validator
 from solver.errors import MechanismError
 
 MAX_MECHANISM_BYTES = 16 << 20  # the examples' are 55-70 KB
@@ -33,20 +33,7 @@ def schema() -> dict[str, Any]:
 
 @lru_cache(maxsize=1)
 def _validator() -> jsonschema.Draft202012Validator:
-    def is_integer(_c: Any, v: Any) -> bool:
-        return isinstance(v, int) and not isinstance(v, bool)
-
-    cls = jsonschema.validators.extend(
-        jsonschema.Draft202012Validator,
-        type_checker=jsonschema.Draft202012Validator.TYPE_CHECKER.redefine("integer", is_integer))
-    return cls(schema())
-
-
-def _field(path: Any) -> str:
-    out = ""
-    for p in path:
-        out += f"[{p}]" if isinstance(p, int) else (f".{p}" if out else str(p))
-    return out or "(top level)"
+    return strict_validator(schema())
 
 
 def validate_mechanism(doc: Any, source: str | Path | None = None) -> dict[str, Any]:
@@ -71,7 +58,7 @@ def validate_mechanism(doc: Any, source: str | Path | None = None) -> dict[str, 
         if best is not None and list(best.absolute_path)[: len(err.absolute_path)] == list(err.absolute_path):
             err = best
         msg = err.message if len(err.message) <= 160 else err.message[:160] + "..."
-        raise MechanismError(msg, file=source, field=_field(err.absolute_path))
+        raise MechanismError(msg, file=source, field=field_path(err.absolute_path))
     _check_references(doc, source)
     _check_kinematics(doc, source)
     return doc

@@ -6,7 +6,7 @@ import json
 
 import jsonschema
 import pytest
-from conftest import CLIPS
+from conftest import CLIPS, ROOT
 
 from cadgen.cli import main
 from cadgen.design import load_design, schema
@@ -91,3 +91,38 @@ def test_frames_beyond_the_clip(tmp_path, capsys):
 def test_missing_design_file(tmp_path, capsys):
     assert main(["solve", str(tmp_path / "none.json")]) == 2
     assert "cannot read the design file" in capsys.readouterr().err
+
+
+def test_published_schemas_are_valid_and_accept_a_solved_mechanism():
+    import jsonschema
+
+    from cadgen.design import schema as design_schema
+    from cadgen.mechfile import load_mechanism, schema as mechanism_schema
+
+    for s in (design_schema(), mechanism_schema()):
+        jsonschema.Draft202012Validator.check_schema(s)
+    mech = load_mechanism(ROOT / "tests" / "data" / "walker_mechanism.json")
+    assert mech["name"] == "walker" and len(mech["parts"]) > 100
+
+
+@pytest.mark.parametrize("edit,fragment", [
+    (lambda m: m["parts"][0].update(axle="nowhere"), "is not an axle part"),
+    (lambda m: m["joints"][0].update(child="ghost"), "neither a part"),
+    (lambda m: next(j for j in m["joints"] if j["kind"] == "fourbar")["bars_mm"].__setitem__(3, 1.0),
+     "cannot be assembled"),
+    (lambda m: m["parts"][5].update(teeth=14.0) if "teeth" in m["parts"][5] else
+     next(p for p in m["parts"] if "teeth" in p).update(teeth=14.0), "not of type 'integer'"),
+    (lambda m: m.update(name="../../x"), "not a valid name"),
+    (lambda m: m["parts"].append(dict(m["parts"][0])), "used twice"),
+])
+def test_mechanism_defects_are_named(edit, fragment):
+    """Each planted defect in a real mechanism is refused by the gate, naming it."""
+    import json
+
+    from cadgen.mechfile import validate_mechanism
+    from solver.errors import MechanismError
+
+    mech = json.loads((ROOT / "tests" / "data" / "walker_mechanism.json").read_text())
+    edit(mech)
+    with pytest.raises(MechanismError, match=fragment):
+        validate_mechanism(mech, "m.json")

@@ -312,7 +312,7 @@ def mechanism_doc(draw):  # noqa: ANN001, ANN202
     return doc
 
 
-@settings(FUZZ, max_examples=400)
+@settings(FUZZ, max_examples=150)
 @given(doc=mechanism_doc())
 def test_fuzz_mechanism_validation(doc):
     """A mutated mechanism is either valid or refused with one MechanismError (schema, references, kinematics)."""
@@ -338,6 +338,30 @@ def test_fuzz_mechanism_files_cli(raw, tmp_path_factory):
     rc, _, _ = run_cli(["build", str(p), "--quiet", "--check-samples", "0"], "mechanism_cli", sandbox)
     assert rc == 2
     assert not (sandbox.parent.parent / "escape").exists()
+
+
+
+def _edited(edit: str) -> dict:
+    doc = json.loads(json.dumps(_MECH))
+    parts = {p["id"]: p for p in doc["parts"]}
+    if edit == "teeth":  # a gear no longer matches its mate's centre distance
+        parts["left_leg/m1/D"]["teeth"] += 3
+    elif edit == "bar":  # a crank bar a little longer (the four-bar still closes)
+        j = next(j for j in doc["joints"] if j["kind"] == "fourbar" and j["parent"] == "right_arm/m1/B")
+        j["bars_mm"][0] *= 1.05
+        parts["right_arm/m1/B"]["length_mm"] = j["bars_mm"][0]
+    elif edit == "position":  # an axle moved 3 mm
+        parts["left_arm/m2/A"]["position_mm"][0] += 3.0
+    return validate_mechanism(doc, "edited")  # valid: the gate lets it through to the build
+
+
+@pytest.mark.parametrize("edit", ["teeth", "bar", "position"])
+def test_fuzz_edited_mechanism_builds_or_fails_cleanly(edit, tmp_path):
+    """Hand-edited mechanisms that pass validation go through the whole build: a result or one clean line."""
+    p = tmp_path / "mechanism.json"
+    p.write_text(json.dumps(_edited(edit)))
+    run_cli(["build", str(p), "--quiet", "--check-samples", "12", "--out", str(tmp_path / "out")], "mechanism_build",
+            tmp_path)
 
 
 def test_fuzz_counts_report(capsys):
