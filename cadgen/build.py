@@ -11,7 +11,6 @@ everything succeeded, so a failed run leaves the previous outputs untouched.
 from __future__ import annotations
 
 import csv
-import json
 import os
 import time
 from collections import Counter

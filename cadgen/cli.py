@@ -10,7 +10,6 @@ are cleaned up).
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import re
@@ -21,6 +20,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from solver.errors import CadgenError
+from solver.jsonsafe import dumps as strict_json
 
 EXIT_OK, EXIT_FAILED, EXIT_INPUT, EXIT_BUG = 0, 1, 2, 3
 
@@ -28,9 +28,12 @@ EXIT_OK, EXIT_FAILED, EXIT_INPUT, EXIT_BUG = 0, 1, 2, 3
 def _frames(text: str) -> tuple[int, int]:
     try:
         a, b = text.split(":")
+        if len(a) > 12 or len(b) > 12:
+            raise ValueError(text)
         return int(a), int(b)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected START:END frame numbers, got {text!r}") from None
+        shown = text if len(text) <= 30 else text[:30] + "..."
+        raise argparse.ArgumentTypeError(f"expected START:END frame numbers, got {shown!r}") from None
 
 
 def _add_analyze(sub: argparse._SubParsersAction) -> None:
@@ -81,18 +84,12 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
         doc = result.to_dict()
         if plot_path is not None:
             doc["plot"] = str(plot_path)
-        print(json.dumps(doc, indent=2, allow_nan=False, default=_json_default))
+        print(strict_json(doc))
     else:
         print(format_analysis(result))
         if plot_path is not None:
             print(f"\nplot written to {plot_path}")
     return EXIT_OK
-
-
-def _json_default(o: object) -> object:
-    if isinstance(o, float) and not math.isfinite(o):
-        return None
-    raise TypeError(type(o).__name__)
 
 
 def format_analysis(result) -> str:  # noqa: ANN001 - MotionAnalysis, imported lazily
@@ -246,7 +243,7 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     if plots:
         doc["plots"] = plots
     if args.json:
-        print(json.dumps(doc, indent=2, allow_nan=False))
+        print(strict_json(doc))
     else:
         print(format_solve(doc))
     return EXIT_OK if fit.ok else EXIT_FAILED
@@ -308,7 +305,7 @@ def _cmd_check(args: argparse.Namespace) -> int:
     report = check_collisions(mech, fab, args.samples, args.clearance)
     files = write_report(report, out_dir)
     if args.json:
-        print(json.dumps(report.to_dict(), indent=1, default=float))
+        print(strict_json(report.to_dict(), indent=1))
     else:
         state = "clear" if report.ok else f"{len(report.collisions)} colliding pairs"
         print(f"{mech['name']}: {state} at {report.samples} crank angles ({report.pairs_checked} pairs, "
@@ -447,7 +444,7 @@ def _build(args, design, mech, fab, staging, progress, t_start, summary, timings
     timings["total_s"] = time.perf_counter() - t_start
     fig["timings"] = timings
     if args.json:
-        print(json.dumps({k: v for k, v in fig.items()}, indent=2, default=str))
+        print(strict_json(fig))
         return EXIT_OK if not (fig["collision"] and fig["collision"]["collisions"]) else EXIT_FAILED
     out = Path(fig["out_dir"])
     print(f"built {name} in {timings['total_s']:.1f} s -> {out}/")
@@ -632,6 +629,16 @@ def format_solve(doc: dict) -> str:
     return "\n".join(lines)
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with usage errors as one line (like every other error) and exit code 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        text = " ".join(message.split())
+        text = text if len(text) <= 300 else text[:297] + "..."
+        print(f"cadgen: error: {self.prog}: {text} (see '{self.prog} --help')", file=sys.stderr)
+        raise SystemExit(EXIT_INPUT)
+
+
 COMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (_add_analyze, _add_solve, _add_build, _add_check)
 
 
@@ -639,7 +646,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand."""
     from cadgen import __version__
 
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="cadgen",
         description=(
             "cadgen turns a motion-capture clip (BVH) into a mechanical automaton driven by one hand crank. "
@@ -649,7 +656,7 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     parser.add_argument("--version", action="version", version=f"cadgen {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True, parser_class=_Parser)
     for add in COMMANDS:
         add(sub)
     return parser

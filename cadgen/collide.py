@@ -327,7 +327,6 @@ def _rigid(a: Instance, b: Instance, idx: np.ndarray) -> bool:
 
 def write_report(report: CollisionReport, out_dir: Path) -> list[Path]:
     """collision.json, collision.md and collision.png (smallest clearance over the crank angle)."""
-    import json
 
     import matplotlib
 
@@ -337,11 +336,12 @@ def write_report(report: CollisionReport, out_dir: Path) -> list[Path]:
     import io
 
     from cadgen.outdir import write_atomic
+    from solver.jsonsafe import dumps as strict_json
 
     # Each file replaced atomically (a fresh temporary beside it, then rename): never written through a link.
     out_dir.mkdir(parents=True, exist_ok=True)
     js = out_dir / "collision.json"
-    write_atomic(js, json.dumps(report.to_dict(), indent=1, allow_nan=False, default=float) + "\n")
+    write_atomic(js, strict_json(report.to_dict(), indent=1) + "\n")
     png = out_dir / "collision.png"
     ang = 360.0 * np.arange(report.samples) / report.samples
     clr = np.array(report.clearance_by_angle)

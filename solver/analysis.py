@@ -19,15 +19,15 @@ The stage of the paper's section 3.2 ("planar approximation") and section 4
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from enum import Enum
-from typing import Any, Literal, Mapping
+from typing import Literal, Mapping
 
 import numpy as np
 
 from solver.bvh import Clip, Pose, forward_kinematics
 from solver.errors import AnalysisError, CycleError
+from solver.jsonsafe import finite
 from solver.skeleton import CHAIN_NAMES, BodyFrame, ChainName, Limb, body_frame, find_limbs
 
 PlaneName = Literal["sagittal", "coronal", "transverse"]
@@ -220,7 +220,7 @@ class MotionAnalysis:
         Every number is finite: a quantity that is undefined for this clip (Mp of a clip where nothing
         moves, the correlation of a given cycle) is ``null``, and ``status`` says why.
         """
-        return _finite(self._dict())
+        return finite(self._dict())
 
     def _dict(self) -> dict:
         return {
@@ -268,21 +268,6 @@ class MotionAnalysis:
             ],
             "warnings": list(self.warnings),
         }
-
-
-def _finite(obj: Any) -> Any:
-    """``obj`` with every non-finite float (and numpy scalar) replaced by a plain finite value or None."""
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_finite(v) for v in obj]
-    if isinstance(obj, (bool, np.bool_)):
-        return bool(obj)
-    if isinstance(obj, (int, np.integer)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        return float(obj) if math.isfinite(obj) else None
-    return obj
 
 
 def reference_frames(clip: Clip, pose: Pose, limbs: Mapping[str, Limb]) -> tuple[int, ...]:

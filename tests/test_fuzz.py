@@ -364,6 +364,32 @@ def test_fuzz_edited_mechanism_builds_or_fails_cleanly(edit, tmp_path):
             tmp_path)
 
 
+_OPT_VALUES = ["nan", "inf", "-inf", "-1", "0", "1", "1e400", "9" * 5000, "", "x", "../..", "/", "1:2", "5:3",
+               "0:100000", "-0", "3600", "3601", "1e-300"]
+_OPTIONS = {
+    "analyze": ["--frames", "--fixed-threshold", "--plot"],
+    "solve": ["--out", "--plot"],
+    "build": ["--out", "--angle", "--check-samples"],
+    "check": ["--samples", "--clearance", "--out"],
+}
+
+
+@settings(FUZZ, max_examples=120)
+@given(data=st.data())
+def test_fuzz_command_line_options(data, tmp_path_factory):
+    """Any option value: one clean line. build/solve/check get a missing input, so they stop right after the
+    options are checked; analyze gets a real clip and runs."""
+    sandbox = tmp_path_factory.mktemp("opts")
+    cmd = data.draw(st.sampled_from(sorted(_OPTIONS)))
+    args = [cmd, str(clip_path("07_01")) if cmd == "analyze" else str(sandbox / "missing.json")]
+    for opt in data.draw(st.lists(st.sampled_from(_OPTIONS[cmd]), min_size=1, max_size=3, unique=True)):
+        value = data.draw(st.sampled_from(_OPT_VALUES))
+        args += [opt, value if opt not in ("--plot", "--out") else str(sandbox / value) if value else value]
+    if data.draw(st.booleans()):
+        args.append("--json")
+    run_cli(args, "options", sandbox)
+
+
 def test_fuzz_counts_report(capsys):
     """Prints the cases per family (for the issue note); runs last in this module."""
     with capsys.disabled():

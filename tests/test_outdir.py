@@ -212,11 +212,18 @@ def test_killed_build_leaves_old_output_whole_and_nothing_else(tmp_path):
     subprocess.run(cmd, check=True, env=env, capture_output=True, cwd=tmp_path)
     first = _tree(out)
     assert "assembly.step" in first
-    for delay in (1.5, 6.0):
+    # Kill once while the fit's two worker processes run, once while the DXF child writes into the staging folder.
+    moments = {"fit": lambda pid: len(_children(pid)) >= 2,
+               "cad": lambda pid: any((d / "parts").is_dir() for d in tmp_path.glob(".out.cadgen-tmp-*"))}
+    for moment, ready in moments.items():
         proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=tmp_path,
                                 start_new_session=True)
-        time.sleep(delay)
+        t0 = time.monotonic()
+        while not ready(proc.pid) and time.monotonic() - t0 < 60 and proc.poll() is None:
+            time.sleep(0.05)
+        assert proc.poll() is None, f"the build ended before the {moment} moment"
         children = _children(proc.pid)
+        assert children, f"no child processes at the {moment} moment"
         proc.send_signal(signal.SIGKILL)
         proc.wait()
         time.sleep(1.0)
