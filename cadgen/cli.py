@@ -639,7 +639,60 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(EXIT_INPUT)
 
 
-COMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (_add_analyze, _add_solve, _add_build, _add_check)
+def _add_survey(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "survey",
+        help="rank every clip of a mocap library by how well it makes an automaton (Dask, local or cluster)",
+        description=(
+            "Put every BVH file under the paths (folders searched recursively) through a stage (analyze: cycle, "
+            "planes, Mp; solve: also the motion fit and layout, with fidelity figures; build: also the parts and "
+            "the collision check, into OUT/builds/), one Dask task per clip, and write survey.csv, survey.json and "
+            "survey.html into OUT. Results are cached in OUT/cache by clip content and settings: an interrupted "
+            "survey resumes, a repeated one recomputes nothing. A clip that fails is a row with its reason."
+        ),
+        epilog="example: cadgen survey examples/clips --labels examples/clips/labels.csv --out outputs/survey",
+    )
+    p.add_argument("paths", type=Path, nargs="+", help="BVH files and folders")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    p.add_argument("--stage", choices=("analyze", "solve", "build"), default="analyze",
+                   help="how far each clip goes (default analyze)")
+    p.add_argument("--workers", type=int, default=2, metavar="N",
+                   help="worker processes of the local Dask cluster (default 2; 1 runs serially without Dask)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler, e.g. tcp://host:8786")
+    p.add_argument("--labels", type=Path, metavar="CSV", help="clip id and description per row (e.g. the CMU index)")
+    p.add_argument("--json", action="store_true", help="print survey.json")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.set_defaults(func=_cmd_survey)
+
+
+def _cmd_survey(args: argparse.Namespace) -> int:
+    from cadgen.outdir import check_path_text, check_target
+    from cadgen.survey import SurveySettings, run_survey
+
+    check_path_text(args.out, "--out")
+    check_target(args.out)
+    res = run_survey(args.paths, args.out, SurveySettings(stage=args.stage), args.workers, args.scheduler,
+                     args.labels, _progress(args))
+    if args.json:
+        print((Path(args.out) / "survey.json").read_text(), end="")
+        return EXIT_OK
+    print(f"surveyed {len(res.rows)} clips in {res.time_s:.1f} s on {res.engine} ({res.computed} computed, "
+          f"{len(res.rows) - res.computed} from the cache) -> {args.out}/")
+    print("  outcome   " + ", ".join(f"{k} {v}" for k, v in res.outcome.items()))
+    best = [r for r in res.rows if r.get("mp") is not None]
+    best.sort(key=lambda r: -r["mp"])
+    for r in best[:5]:
+        print(f"  {r['clip']:<20} Mp {r['mp']:6.1f}  {r.get('label') or ''}")
+    if res.classes:
+        c = res.classes
+        print(f"  Mp >= {c['threshold']:.1f} picks the good motion types with precision {c['precision']:.2f}, "
+              f"recall {c['recall']:.2f} ({c['good']} good, {c['other']} other labelled clips)")
+    print("  survey.html (sortable, with pictures), survey.csv, survey.json")
+    return EXIT_OK
+
+
+COMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (_add_analyze, _add_solve, _add_build, _add_check,
+                                                                      _add_survey)
 
 
 def build_parser() -> argparse.ArgumentParser:
