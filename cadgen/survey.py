@@ -203,7 +203,7 @@ def _solve_row(p: Path, analysis: Any, settings: SurveySettings, row: dict[str, 
         os.environ["CADGEN_SERIAL"] = "1"  # a worker process may not start the build's second process
         fig = build_outputs(mech, Fabrication(), Path(out_dir) / "builds" / name, 0.0, None, None,
                             settings.check_samples, fit)
-        row.update(parts=fig["parts"], laser_parts=fig["laser_parts"])
+        row.update(laser_parts=fig["laser_parts"])
         if fig["collision"] is not None:
             row.update(collisions=fig["collision"]["collisions"], min_clearance_mm=fig["collision"]["min_clearance_mm"])
         row["outcome"] = "built" if not fig["collision"] or fig["collision"]["collisions"] == 0 else "collides"
@@ -484,7 +484,7 @@ _TEMPLATE = """<!doctype html>
 body{font-family:system-ui,sans-serif;margin:1.5em;color:#222}
 table{border-collapse:collapse;font-size:13px}th,td{border:1px solid #ccc;padding:3px 6px;text-align:left}
 th{background:#eee;cursor:pointer;user-select:none}th:hover{background:#ddd}
-td.num{text-align:right;font-variant-numeric:tabular-nums}tr.failed td{color:#a00}
+td.num{text-align:right;font-variant-numeric:tabular-nums}tr.failed td{color:#a00}td{vertical-align:middle}
 .bar{display:inline-block;height:12px;background:#4a8}
 @media print{th{cursor:auto}}
 </style></head><body>
@@ -506,11 +506,11 @@ cadgen's Mp is scale-free and its scale differs (see the README).</p>
 {% endif %}
 <h2>Clips</h2>
 <table id="t"><thead><tr>
-{% for c in columns %}<th data-k="{{ loop.index0 }}">{{ c }}</th>{% endfor %}<th>bone angles over the cycle</th>
+<th>bone angles over the cycle</th>{% for c in columns %}<th data-k="{{ loop.index }}">{{ c }}</th>{% endfor %}
 </tr></thead><tbody>
 {% for r in rows %}<tr class="{{ r.outcome | replace(' ', '_') }}">
-{% for c in columns %}{% set v = r.get(c) %}<td{% if v is number %} class="num" data-v="{{ v }}"{% endif %}>{% if v is none %}{% elif v is float %}{{ '%.2f' % v }}{% else %}{{ v }}{% endif %}</td>{% endfor %}
-<td>{% if r.thumbnail %}<img alt="" src="data:image/png;base64,{{ r.thumbnail }}">{% endif %}</td></tr>
+<td>{% if r.thumbnail %}<img alt="" src="data:image/png;base64,{{ r.thumbnail }}">{% endif %}</td>
+{% for c in columns %}{% set v = r.get(c) %}<td{% if v is number %} class="num" data-v="{{ v }}"{% endif %}>{% if v is none %}{% elif v is float %}{{ '%.2f' % v }}{% else %}{{ v }}{% endif %}</td>{% endfor %}</tr>
 {% endfor %}</tbody></table>
 <script>
 document.querySelectorAll('#t th[data-k]').forEach(function(th){th.addEventListener('click',function(){
@@ -528,7 +528,11 @@ def _html(rows: Sequence[dict[str, Any]], s: SurveySettings, classes: dict[str, 
     import jinja2
 
     env = jinja2.Environment(autoescape=True, undefined=jinja2.StrictUndefined)
-    columns = [c for c in _COLUMNS if c not in ("path",) and (labelled or c not in ("label", "good_type"))]
+    later = {"analyze": ("median_rms_deg", "worst_rms_deg", "worst_bone", "parts", "laser_parts", "collisions",
+                         "min_clearance_mm"),
+             "solve": ("laser_parts", "collisions", "min_clearance_mm"), "build": ()}[s.stage]
+    columns = [c for c in _COLUMNS if c not in ("path", "stage") + later
+               and (labelled or c not in ("label", "good_type"))]
     return env.from_string(_TEMPLATE).render(
         n=len(rows), settings=s, outcome=outcome, labelled=labelled, classes=classes, rows=rows, columns=columns,
         mp_plot=_mp_plot(rows) if labelled else "", good_words=", ".join(GOOD_WORDS))

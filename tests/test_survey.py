@@ -122,6 +122,17 @@ def test_html_escapes_labels(tmp_path):
     assert "<script>alert" not in html and "&lt;script&gt;" in html
 
 
+def test_solve_stage_reports_fidelity(tmp_path):
+    from conftest import synthetic_walker
+
+    clip = tmp_path / "walk.bvh"
+    clip.write_text(synthetic_walker(fps=30.0, cycles=3.0))
+    res = run_survey([clip], tmp_path / "out", SurveySettings(stage="solve"), workers=1)
+    (row,) = res.rows
+    assert row["outcome"] == "solved", row["reason"]
+    assert 0 < row["median_rms_deg"] <= row["worst_rms_deg"] < 20 and row["parts"] > 50
+
+
 def test_mp_classes_threshold():
     rows = [{"mp": m, "label": d} for m, d in ((40, "walk"), (30, "run"), (12, "dance"), (28, "swim"), (20, "jog"))]
     c = mp_classes(rows)
@@ -147,3 +158,23 @@ def _alive(pid: int) -> bool:
     except OSError:
         return False
     return stat.rsplit(")", 1)[1].split()[0] != "Z"
+
+
+def test_scheduler_address_runs_on_that_cluster(serial, tmp_path, capsys):
+    """--scheduler ADDRESS: the same command on a cluster the user runs (here a LocalCluster standing in)."""
+    import logging
+
+    from dask.distributed import LocalCluster
+
+    lib, ref = serial
+    with LocalCluster(n_workers=1, threads_per_worker=2, processes=True, dashboard_address=None,
+                      silence_logs=logging.ERROR) as cluster:
+        assert main(["survey", str(lib), "--out", str(tmp_path / "out"), "--scheduler", cluster.scheduler_address,
+                     "--quiet"]) == 0
+    assert f"scheduler {cluster.scheduler_address}" in capsys.readouterr().out
+    doc = json.loads((tmp_path / "out" / "survey.json").read_text())
+    ranked = sorted(ref.rows, key=lambda r: (r.get("mp") is None, -(r.get("mp") or 0.0), r["clip"]))
+    assert [c["clip"] for c in doc["clips"]] == [r["clip"] for r in ranked]
+    assert main(["survey", str(lib), "--out", str(tmp_path / "o2"), "--scheduler", "tcp://127.0.0.1:1",
+                 "--quiet"]) == 2
+    assert "cannot reach the Dask scheduler" in capsys.readouterr().err
