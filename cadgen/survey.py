@@ -152,7 +152,7 @@ def survey_clip(path: str, settings: SurveySettings, out_dir: str | None = None)
     p = Path(path)
     row: dict[str, Any] = {"clip": clip_id(p), "path": str(p), "stage": settings.stage, "outcome": "failed",
                            "reason": "", "status": None, "frames": None, "period_s": None, "mp": None,
-                           "planes": "", "moving_bones": None, "median_rms_deg": None, "worst_rms_deg": None,
+                           "planes": "", "moving_bones": None, "harmonics": "", "median_rms_deg": None, "worst_rms_deg": None,
                            "worst_bone": "", "parts": None, "laser_parts": None, "collisions": None,
                            "min_clearance_mm": None, "thumbnail": "", "time_s": None}
     try:
@@ -165,6 +165,10 @@ def survey_clip(path: str, settings: SurveySettings, out_dir: str | None = None)
         row.update(status=analysis.status.value, frames=clip.n_frames, period_s=analysis.cycle.period_s,
                    mp=analysis.mp if math.isfinite(analysis.mp) else None,
                    planes="/".join(c.plane[:3] for c in analysis.chains), moving_bones=len(moving),
+                   # Each moving bone's dominant harmonic per cycle (2 = flexes twice, beyond one four-bar's reach).
+                   harmonics=" ".join(f"{c.name.split('_')[0][0]}{c.name.split('_')[1][0]}:"
+                                      + ",".join("-" if b.fixed else str(b.dominant_harmonic) for b in c.bones)
+                                      for c in analysis.chains),
                    thumbnail=_thumbnail(analysis))
         row["outcome"] = "analyzed"
         if settings.stage in ("solve", "build"):
@@ -433,6 +437,7 @@ def _run_dask(clips: list[Path], todo: list[int], s: SurveySettings, out_dir: Pa
 
 
 _COLUMNS = ("clip", "label", "good_type", "outcome", "status", "mp", "period_s", "frames", "planes", "moving_bones",
+            "harmonics",
             "median_rms_deg", "worst_rms_deg", "worst_bone", "parts", "laser_parts", "collisions",
             "min_clearance_mm", "reason", "time_s", "path")
 

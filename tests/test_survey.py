@@ -133,6 +133,19 @@ def test_solve_stage_reports_fidelity(tmp_path):
     assert 0 < row["median_rms_deg"] <= row["worst_rms_deg"] < 20 and row["parts"] > 50
 
 
+def test_build_stage_on_a_dask_worker(tmp_path):
+    """The build stage inside a (daemonic) Dask worker: no child processes needed, outputs under OUT/builds/."""
+    from conftest import synthetic_walker
+
+    clip = tmp_path / "walk.bvh"
+    clip.write_text(synthetic_walker(fps=30.0, cycles=3.0))
+    res = run_survey([clip], tmp_path / "out", SurveySettings(stage="build", check_samples=4), workers=1 + 1)
+    (row,) = res.rows
+    assert row["outcome"] in ("built", "collides"), row["reason"]
+    assert row["laser_parts"] > 10 and row["collisions"] is not None
+    assert (tmp_path / "out" / "builds" / "walk" / "assembly.step").stat().st_size > 10_000
+
+
 def test_mp_classes_threshold():
     rows = [{"mp": m, "label": d} for m, d in ((40, "walk"), (30, "run"), (12, "dance"), (28, "swim"), (20, "jog"))]
     c = mp_classes(rows)
