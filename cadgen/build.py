@@ -187,7 +187,10 @@ def build_outputs(
     flat: Background | None = None
     try:
         cat = load_catalog(fab.catalog)
-        sheet = cat.sheet(fab.sheet)
+        sheet = cat.sheet(mech["sheet"]["catalog_id"])  # the mechanism's sheet: its thickness is the parts'
+        if fab.sheet is not None and fab.sheet != sheet.id:
+            raise InfeasibleDesignError(f"the mechanism was solved for sheet {sheet.id}, not {fab.sheet}; solve again",
+                                        field="fabrication.sheet")
         t0 = time.perf_counter()
         say("laser profiles and gears ...")
         profiles = laser_profiles(mech, fab)

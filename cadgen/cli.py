@@ -186,7 +186,9 @@ def run_solve(design, progress, layout_too: bool = True) -> dict:  # noqa: ANN00
             raise type(exc)(exc.message, file=design.path, field=exc.field or "layout") from None
         timings["layout_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        mech = build_mechanism(design.name, analysis, fit, layout, design.layout)
+        # The one sheet of the design (fabrication.sheet) sets the laser parts' thickness in the mechanism,
+        # and from it in the STEP, the BOM and the nesting.
+        mech = build_mechanism(design.name, analysis, fit, layout, design.layout, design.fabrication.sheet)
         final = final_fidelity(mech, fit)
         attach_fidelity(mech, fit, final)
         timings["mechanism_s"] = time.perf_counter() - t0

@@ -244,7 +244,11 @@ class Catalog:
             if not self.sheets:
                 raise CatalogError("the catalogue has no sheets", file=self.folder / "sheets.csv")
             return self.sheets[0]
-        rec = self.get(part_id)
+        try:
+            rec = self.get(part_id)
+        except KeyError:
+            raise CatalogError(f"sheet {part_id[:40]!r} is not in the catalogue", file=self.folder / "sheets.csv") \
+                from None
         if not isinstance(rec, Sheet):
             raise CatalogError(f"{part_id!r} is not a sheet", file=self.folder / "sheets.csv")
         return rec

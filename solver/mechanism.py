@@ -56,7 +56,7 @@ def build_mechanism(
     fit: MotionFit,
     layout: Layout,
     settings: LayoutSettings | None = None,
-    sheet_thickness_mm: float | None = None,
+    sheet_id: str | None = None,
 ) -> dict[str, Any]:
     """Assemble the mechanism document.
 
@@ -66,16 +66,16 @@ def build_mechanism(
         fit: The motion fit.
         layout: The layout.
         settings: The layout settings used (catalogue, gear module).
-        sheet_thickness_mm: Thickness of the laser sheet (default: the
-            catalogue's first sheet).
+        sheet_id: Catalogue id of the laser sheet (``fabrication.sheet``; default:
+            the catalogue's first sheet). Its thickness is every laser part's.
 
     Returns:
         The document (plain dicts, lists, numbers and strings).
     """
     s = settings or LayoutSettings()
     catalog: Catalog = load_catalog(s.catalog)
-    sheet = catalog.sheet()
-    T = sheet_thickness_mm or sheet.thickness_mm
+    sheet = catalog.sheet(sheet_id)
+    T = sheet.thickness_mm
     parts: list[dict[str, Any]] = []
     joints: list[dict[str, Any]] = []
     links: list[dict[str, Any]] = [{"id": "body", "kind": "body", "plane": None}]
