@@ -279,7 +279,7 @@ def _cmd_check(args: argparse.Namespace) -> int:
     from cadgen.mechfile import load_mechanism
     from cadgen.design import load_design
 
-    from cadgen.outdir import check_path_text, is_cadgen_output, prepare_folder
+    from cadgen.outdir import check_path_text, check_target, is_cadgen_output, prepare_folder
 
     progress = _progress(args)
     if not 1 <= args.samples <= MAX_SAMPLES:
@@ -298,11 +298,11 @@ def _cmd_check(args: argparse.Namespace) -> int:
     else:
         design = load_design(path)
         out_dir = Path("outputs") / design.name
-    out_dir = args.out if args.out is not None else out_dir
-    out_dir = prepare_folder(out_dir, "check output")
+    out_dir = check_target(args.out if args.out is not None else out_dir)
     if not _is_mechanism(path):
         res = run_solve(design, progress)
         mech, fab = res["mechanism"], design.fabrication
+    out_dir = prepare_folder(out_dir, "check output")
     progress(f"checking {args.samples} crank angles ...")
     report = check_collisions(mech, fab, args.samples, args.clearance)
     files = write_report(report, out_dir)
@@ -367,13 +367,13 @@ def _is_mechanism(path: Path) -> bool:
         return True
     if path.name == "design.json":
         return False
-    try:
-        with open(path, "rb") as f:
-            import os
-            import stat
+    import stat
 
-            if not stat.S_ISREG(os.fstat(f.fileno()).st_mode):
-                return False
+    try:
+        # stat first: opening a FIFO would block until something writes to it.
+        if not stat.S_ISREG(os.stat(path).st_mode):
+            return False
+        with open(path, "rb") as f:
             data = f.read(16 << 20)  # keys are sorted: "schema" comes late in a mechanism.json
     except (OSError, ValueError):
         return False  # load_design says what is wrong with it

@@ -136,11 +136,11 @@ def check_target(out_dir: Path, what: str = "--out") -> Path:
                                  "marker); cadgen replaces only its own output folders: choose a new or empty "
                                  "folder")
         parent = target.parent
-        for anc in [parent, *parent.parents]:
+        for anc in [parent, *parent.parents]:  # the nearest folder that exists is where the first write goes
             if anc.exists():
                 if not anc.is_dir():
                     raise InputError(f"{what} {out_dir}: {anc} is not a folder")
-                if not os.access(anc, os.W_OK | os.X_OK) and anc == parent:
+                if not os.access(anc, os.W_OK | os.X_OK):
                     raise InputError(f"{what} {out_dir}: cannot write in {anc} (permission denied)")
                 break
     except PermissionError:
@@ -230,7 +230,8 @@ class Staging:
         """Swap the staging folder in for the target; the old output (if any) is removed afterwards."""
         target = self.target
         if target.is_symlink() or (target.exists() and any(target.iterdir()) and not is_cadgen_output(target)):
-            # Something appeared there during the build: never replace it.
+            # Something appeared there during the build: never replace it; keep the new output where it is.
+            self._done = True
             raise InputError(f"{target} changed during the build and holds files cadgen did not make; "
                              f"the new output is left in {self.path}")
         if not target.exists():

@@ -172,9 +172,11 @@ def test_fuzz_special_files(tmp_path):
     os.mkfifo(fifo)
     for path in ("/dev/zero", "/dev/null", "/proc/self/environ", "/etc/passwd", str(fifo), str(tmp_path),
                  "/nonexistent/x.bvh", "a\x00b.bvh", "x" * 5000):
-        rc, _, err = run_cli(["analyze", path], "special_files", tmp_path)
-        assert rc == 2
-        assert "PATH=" not in err and "root:x:" not in err and "HOME=" not in err
+        for cmd in (["analyze", path], ["build", path, "--quiet"], ["solve", path, "--quiet"],
+                    ["check", path, "--quiet"]):
+            rc, _, err = run_cli(cmd, "special_files", tmp_path)
+            assert rc == 2
+            assert "PATH=" not in err and "root:x:" not in err and "HOME=" not in err
 
 
 # ---------------------------------------------------------------- design.json
