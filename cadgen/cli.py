@@ -12,7 +12,6 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import re
 import signal
 import sys
 import threading
@@ -152,50 +151,6 @@ def _add_solve(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_cmd_solve)
 
 
-def run_solve(design, progress, layout_too: bool = True) -> dict:  # noqa: ANN001
-    """Analysis, fit and (optionally) layout of a design; returns the pieces and timings."""
-    import time
-
-    from solver.analysis import analyze
-    from solver.bvh import read_bvh
-    from solver.motion import fit_motion
-
-    timings: dict[str, float] = {}
-    t0 = time.perf_counter()
-    clip = read_bvh(design.bvh)
-    timings["read_s"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    analysis = analyze(clip, design.analysis)
-    timings["analysis_s"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    try:
-        fit = fit_motion(analysis, design.fit, progress)
-    except CadgenError as exc:
-        raise type(exc)(f"{exc.message} in {design.bvh.name}", file=design.path, field="motion") from None
-    timings["fit_s"] = time.perf_counter() - t0
-    out = {"analysis": analysis, "fit": fit, "layout": None, "mechanism": None, "final": None, "timings": timings}
-    if layout_too:
-        from solver.layout import solve_layout
-        from solver.mechanism import attach_fidelity, build_mechanism, final_fidelity
-
-        progress("solving the layout ...")
-        t0 = time.perf_counter()
-        try:
-            layout = solve_layout(analysis, fit, design.layout)
-        except CadgenError as exc:
-            raise type(exc)(exc.message, file=design.path, field=exc.field or "layout") from None
-        timings["layout_s"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        # The one sheet of the design (fabrication.sheet) sets the laser parts' thickness in the mechanism,
-        # and from it in the STEP, the BOM and the nesting.
-        mech = build_mechanism(design.name, analysis, fit, layout, design.layout, design.fabrication.sheet)
-        final = final_fidelity(mech, fit)
-        attach_fidelity(mech, fit, final)
-        timings["mechanism_s"] = time.perf_counter() - t0
-        out.update(layout=layout, mechanism=mech, final=final)
-    return out
-
-
 def _progress(args: argparse.Namespace) -> Callable[[str], None]:
     def progress(msg: str) -> None:
         if not getattr(args, "quiet", False):
@@ -205,50 +160,46 @@ def _progress(args: argparse.Namespace) -> Callable[[str], None]:
 
 
 def _cmd_solve(args: argparse.Namespace) -> int:
+    import time
+
+    from cadgen.api import solve
     from cadgen.design import load_design
+    from cadgen.outdir import check_path_text, check_target, prepare_folder, write_atomic
     from solver.mechanism import dumps
 
-    from cadgen.outdir import check_path_text, check_target, prepare_folder, write_atomic
-
-    progress = _progress(args)
     design = load_design(args.design)
     out_dir = None
     if not args.no_layout:
         out_dir = check_target(args.out if args.out is not None else Path("outputs") / design.name)
     if args.plot is not None:
         check_path_text(args.plot, "--plot")
-    res = run_solve(design, progress, not args.no_layout)
-    analysis, fit, layout, mech, final, timings = (res[k] for k in ("analysis", "fit", "layout", "mechanism",
-                                                                     "final", "timings"))
+    sol = solve(design, progress=_progress(args), layout=not args.no_layout)
+    timings = dict(sol.timings)
     mech_path = None
-    if mech is not None:
+    if sol.mechanism is not None:
         out_dir = prepare_folder(out_dir, "solve output")
         mech_path = out_dir / "mechanism.json"
-        write_atomic(mech_path, dumps(mech))
+        write_atomic(mech_path, dumps(sol.mechanism))
     plots = []
     if args.plot is not None:
-        import time
-
         from cadgen.plots import plot_chain_fit
 
         t0 = time.perf_counter()
-        for chain in fit.chains:
-            plots.append(str(plot_chain_fit(chain, fit.period_s, args.plot / f"{design.name}_{chain.name}.png")))
+        for chain in sol.fit.chains:
+            plots.append(str(plot_chain_fit(chain, sol.fit.period_s, args.plot / f"{design.name}_{chain.name}.png")))
         timings["plot_s"] = time.perf_counter() - t0
-    doc = solve_document(design, analysis, fit, timings)
-    if layout is not None:
-        doc["layout"] = layout_document(layout, mech, final)
+    doc = sol.summary
+    doc["timings"] = timings
+    if sol.layout is not None:
+        doc["layout"] = layout_document(sol.layout, sol.mechanism, sol.final)
         doc["mechanism"] = str(mech_path)
-        for ch in doc["chains"]:
-            for b in ch["bones"]:
-                b["rms_final_deg"] = final[ch["name"]][b["name"]]
     if plots:
         doc["plots"] = plots
     if args.json:
         print(strict_json(doc))
     else:
         print(format_solve(doc))
-    return EXIT_OK if fit.ok else EXIT_FAILED
+    return EXIT_OK if sol.ok else EXIT_FAILED
 
 
 def _add_check(sub: argparse._SubParsersAction) -> None:
@@ -274,38 +225,11 @@ def _add_check(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_check(args: argparse.Namespace) -> int:
-    from cadgen.cad import Fabrication
-    from cadgen.collide import check_collisions, write_report
-    from cadgen.mechfile import load_mechanism
-    from cadgen.design import load_design
+    from cadgen.api import check
 
-    from cadgen.outdir import check_path_text, check_target, is_cadgen_output, prepare_folder
-
-    progress = _progress(args)
-    if not 1 <= args.samples <= MAX_SAMPLES:
-        raise CadgenError(f"--samples must be 1..{MAX_SAMPLES}, got {args.samples}")
-    if not (math.isfinite(args.clearance) and 0 <= args.clearance <= 50):
-        raise CadgenError(f"--clearance must be 0..50 mm, got {args.clearance}")
-    path = args.input
-    check_path_text(path, "input")
-    fab = Fabrication()
-    if path.is_dir():
-        path = path / "mechanism.json"
-    if _is_mechanism(path):
-        mech = load_mechanism(path)
-        # The report goes beside the mechanism only in a folder cadgen made; otherwise to outputs/<name>/.
-        out_dir = path.parent if is_cadgen_output(path.parent) else Path("outputs") / mech["name"]
-    else:
-        design = load_design(path)
-        out_dir = Path("outputs") / design.name
-    out_dir = check_target(args.out if args.out is not None else out_dir)
-    if not _is_mechanism(path):
-        res = run_solve(design, progress)
-        mech, fab = res["mechanism"], design.fabrication
-    out_dir = prepare_folder(out_dir, "check output")
-    progress(f"checking {args.samples} crank angles ...")
-    report = check_collisions(mech, fab, args.samples, args.clearance)
-    files = write_report(report, out_dir)
+    res = check(args.input, samples=args.samples, clearance_mm=args.clearance, out=args.out,
+                progress=_progress(args))
+    report, mech = res.report, res.mechanism
     if args.json:
         print(strict_json(report.to_dict(), indent=1))
     else:
@@ -321,8 +245,8 @@ def _cmd_check(args: argparse.Namespace) -> int:
         for c in report.collisions[:10]:
             print(f"  {c.a} x {c.b}: {len(c.angles_deg)} angles, depth {c.max_depth_mm:.2f} mm")
         if len(report.collisions) > 10:
-            print(f"  ... {len(report.collisions) - 10} more in {files[1]}")
-        print(f"report: {files[1]}")
+            print(f"  ... {len(report.collisions) - 10} more in {res.files[1]}")
+        print(f"report: {res.files[1]}")
     return EXIT_OK if report.ok else EXIT_FAILED
 
 
@@ -350,106 +274,17 @@ def _add_build(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_cmd_build)
 
 
-def _preload_cad() -> None:
-    """Import the CAD layer (build123d and OCP take seconds) while the motion fit runs in its workers."""
-    try:
-        import cadgen.build  # noqa: F401
-    except Exception:  # noqa: BLE001 - the main thread's own import reports any error properly
-        pass
-
-
-MAX_SAMPLES = 3600  # crank angles of a check: one every 0.1 deg is far finer than any part moves
-
-
-def _is_mechanism(path: Path) -> bool:
-    """Whether ``path`` looks like a mechanism.json (its kind is decided by a peek at its start)."""
-    if path.name == "mechanism.json":
-        return True
-    if path.name == "design.json":
-        return False
-    import stat
-
-    try:
-        # stat first: opening a FIFO would block until something writes to it.
-        if not stat.S_ISREG(os.stat(path).st_mode):
-            return False
-        with open(path, "rb") as f:
-            data = f.read(16 << 20)  # keys are sorted: "schema" comes late in a mechanism.json
-    except (OSError, ValueError):
-        return False  # load_design says what is wrong with it
-    return re.search(rb'"schema"\s*:\s*"cadgen\.mechanism"', data) is not None
-
-
 def _cmd_build(args: argparse.Namespace) -> int:
-    import time
+    from cadgen.api import build
 
-    import solver.layout  # noqa: F401 - the solver's imports first, so the two threads import disjoint modules
-    import solver.motion  # noqa: F401
-    from cadgen.design import load_design
-    from cadgen.outdir import Staging, check_path_text, check_target
-
-    progress = _progress(args)
-    if not math.isfinite(args.angle) or abs(args.angle) > 1e6:
-        raise CadgenError(f"--angle must be a number of degrees, got {args.angle}")
-    if not 0 <= args.check_samples <= MAX_SAMPLES:
-        raise CadgenError(f"--check-samples must be 0..{MAX_SAMPLES}, got {args.check_samples}")
-    check_path_text(args.input, "input")
-    t_start = time.perf_counter()
-    summary: dict = {}
-    timings: dict[str, float] = {}
-    fit = None
-    # Read the input and settle the output folder before any work: a bad --out fails in milliseconds.
-    mech = fab = design = None
-    if _is_mechanism(args.input):
-        from cadgen.fabrication import Fabrication
-        from cadgen.mechfile import load_mechanism
-
-        mech = load_mechanism(args.input)
-        fab, name = Fabrication(), mech["name"]
-    else:
-        design = load_design(args.input)
-        name = design.name
-    staging = Staging(check_target(args.out if args.out is not None else Path("outputs") / name))
-    with staging:
-        return _build(args, design, mech, fab, staging, progress, t_start, summary, timings, fit)
-
-
-def _build(args, design, mech, fab, staging, progress, t_start, summary, timings, fit) -> int:  # noqa: ANN001
-    """The build once its input is read and its output folder staged."""
-    import threading
-    import time
-
-    preload = threading.Thread(target=_preload_cad, name="cadgen-preload", daemon=True)
-    preload.start()
-    preload_joined = False
-    if design is None:
-        preload.join()
-        preload_joined = True
-        name = mech["name"]
-    else:
-        res = run_solve(design, progress)
-        mech, fab, name = res["mechanism"], design.fabrication, design.name
-        fit = res["fit"]
-        summary = solve_document(design, res["analysis"], res["fit"], res["timings"])
-        for ch in summary["chains"]:
-            for b in ch["bones"]:
-                b["rms_final_deg"] = res["final"][ch["name"]][b["name"]]
-        timings.update(res["timings"])
-    if not preload_joined:
-        preload.join()  # no thread may run when build_outputs forks its background job
-    from cadgen.build import build_outputs
-
-    fab.check(mech, str(args.input))
-    fig = build_outputs(mech, fab, staging.target, args.angle, summary, progress, args.check_samples, fit,
-                        staging=staging)
-    timings.update(fig["timings"])
-    timings["total_s"] = time.perf_counter() - t_start
-    fig["timings"] = timings
+    res = build(args.input, args.out, angle_deg=args.angle, check_samples=args.check_samples,
+                progress=_progress(args))
+    fig, timings, s = res.figures, res.figures["timings"], res.figures.get("summary", {})
     if args.json:
         print(strict_json(fig))
-        return EXIT_OK if not (fig["collision"] and fig["collision"]["collisions"]) else EXIT_FAILED
-    out = Path(fig["out_dir"])
-    print(f"built {name} in {timings['total_s']:.1f} s -> {out}/")
+        return EXIT_OK if res.ok else EXIT_FAILED
+    out = res.out_dir
+    print(f"built {res.mechanism['name']} in {timings['total_s']:.1f} s -> {out}/")
     print(f"  assembly.step      {fig['parts']} solids (open in FreeCAD)")
     print(f"  parts/*.dxf        {fig['laser_parts']} laser parts; sheets/*.dxf: {fig['sheets']} sheet(s), PNG beside each")
     print(f"  bom.csv            {fig['stock_items']} stock items + {fig['laser_parts']} laser parts")
@@ -457,8 +292,7 @@ def _build(args, design, mech, fab, staging, progress, t_start, summary, timings
     print("  pictures           " + ", ".join(v for v in fig.get("visuals", []) if not v.startswith("fidelity/")) +
           (", fidelity/*.png" if any(v.startswith("fidelity/") for v in fig.get("visuals", [])) else ""))
     print("  viewer.html        the assembly turning (open in a browser); assembly.glb for any glTF viewer")
-    if summary.get("summary", {}).get("modules"):
-        s = summary["summary"]
+    if s.get("modules"):
         print(f"  fidelity           {s['modules']} modules; bone RMS median {s['median_rms_deg']:.2f} deg, "
               f"worst {s['worst_rms_deg']:.2f} deg ({s['worst_bone']})")
     worst_cr = min(g["contact_ratio"] for g in fig["gear_pairs"]) if fig["gear_pairs"] else float("nan")
@@ -470,55 +304,7 @@ def _build(args, design, mech, fab, staging, progress, t_start, summary, timings
     state = "none" if col["collisions"] == 0 else f"{col['collisions']} colliding pairs (see collision.md)"
     print(f"  collisions         {state} at {col['samples']} crank angles; smallest clearance "
           f"{col['min_clearance_mm']:.2f} mm")
-    return EXIT_OK if col["collisions"] == 0 else EXIT_FAILED
-
-
-def solve_document(design, analysis, fit, timings: dict[str, float]) -> dict:  # noqa: ANN001
-    """The ``cadgen solve --json`` document."""
-    import numpy as np
-
-    chains = []
-    rms = []
-    for ch in fit.chains:
-        bones = []
-        for b in ch.bones:
-            mod = b.module
-            bones.append({
-                "name": b.name,
-                "joint": b.joint,
-                "range_deg": b.range_deg,
-                "fixed": b.fixed,
-                "rms_deg": b.rms_deg,
-                "max_deg": b.max_deg,
-                "rms_continuous_deg": b.rms_continuous_deg,
-                "module": None if mod is None else {
-                    "b": mod.b, "c": mod.c, "g": mod.g, "h": mod.h, "branch": mod.branch,
-                    "theta0": mod.theta0, "phi0": mod.phi0, "beta": mod.beta,
-                    "turns": mod.turns, "turns_continuous": mod.turns_continuous,
-                    "speed_ratio": mod.speed_ratio, "min_transmission_deg": mod.min_transmission_deg,
-                },
-            })
-            if not b.fixed:
-                rms.append((b.rms_deg, f"{ch.name} {b.name}"))
-        chains.append({"name": ch.name, "plane": ch.plane, "status": ch.status.value, "message": ch.message,
-                       "time_s": ch.time_s, "bones": bones})
-    worst = max(rms) if rms else (float("nan"), "")
-    return {
-        "name": design.name,
-        "design": str(design.path),
-        "clip": str(design.bvh),
-        "status": "ok" if fit.ok else "not_converged",
-        "cycle": {"start": analysis.cycle.start, "end": analysis.cycle.end, "period_s": analysis.cycle.period_s,
-                  "source": analysis.cycle.source},
-        "chains": chains,
-        "summary": {
-            "modules": len(rms),
-            "median_rms_deg": float(np.median([r for r, _ in rms])) if rms else None,
-            "worst_rms_deg": worst[0] if rms else None,
-            "worst_bone": worst[1],
-        },
-        "timings": timings,
-    }
+    return EXIT_OK if res.ok else EXIT_FAILED
 
 
 def layout_document(layout, mech, final) -> dict:  # noqa: ANN001

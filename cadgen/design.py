@@ -214,3 +214,17 @@ def load_design(path: str | Path) -> Design:
             raise DesignError(f"sheet {fabrication.sheet!r}: {exc}", file=p,
                               line=_line_of(text, ["fabrication", "sheet"]), field="fabrication.sheet") from None
     return Design(p, doc["name"], bvh, analysis, fit, layout, fabrication, doc)
+
+
+def design_for_clip(clip: str | Path, name: str, fixed_threshold_rad: float = DEFAULT_FIXED_THRESHOLD_RAD) -> Design:
+    """A design with every default for one clip (what ``cadgen survey`` solves each clip with).
+
+    Raises:
+        DesignError: ``name`` is not a valid name.
+    """
+    from cadgen.fabrication import Fabrication
+
+    check_name(name, field="name", error=DesignError)
+    bvh = Path(clip).resolve()
+    return Design(bvh, name, bvh, AnalysisOptions(fixed_threshold_rad=fixed_threshold_rad, source=str(bvh)),
+                  FitSettings(), LayoutSettings(), Fabrication(), {"name": name, "motion": {"bvh": str(bvh)}})

@@ -184,33 +184,24 @@ def survey_clip(path: str, settings: SurveySettings, out_dir: str | None = None)
 def _solve_row(p: Path, analysis: Any, settings: SurveySettings, row: dict[str, Any], out_dir: str | None) -> None:
     import numpy as np
 
-    from solver.layout import LayoutSettings, solve_layout
-    from solver.mechanism import attach_fidelity, build_mechanism, final_fidelity
-    from solver.motion import FitSettings, fit_motion
+    from cadgen.api import build, solve
+    from cadgen.design import design_for_clip
 
-    fit = fit_motion(analysis, FitSettings(), None, workers=1)
-    layout = solve_layout(analysis, fit, LayoutSettings())
-    name = _name(p)
-    mech = build_mechanism(name, analysis, fit, layout, LayoutSettings())
-    final = final_fidelity(mech, fit)
-    attach_fidelity(mech, fit, final)
-    rms = [(v, f"{limb} {bone}") for limb, bones in final.items() for bone, v in bones.items()]
+    sol = solve(design_for_clip(p, _name(p), settings.fixed_threshold_rad), fit_workers=1)
+    rms = [(v, f"{limb} {bone}") for limb, bones in sol.final.items() for bone, v in bones.items()]
     if rms:
         worst = max(rms)
         row.update(median_rms_deg=float(np.median([r for r, _ in rms])), worst_rms_deg=worst[0], worst_bone=worst[1])
-    row["parts"] = len(mech["parts"])
-    row["outcome"] = "solved" if fit.ok else "not converged"
+    row["parts"] = len(sol.mechanism["parts"])
+    row["outcome"] = "solved" if sol.ok else "not converged"
     if settings.stage == "build" and out_dir is not None:
-        from cadgen.build import build_outputs
-        from cadgen.fabrication import Fabrication
-
         os.environ["CADGEN_SERIAL"] = "1"  # a worker process may not start the build's second process
-        fig = build_outputs(mech, Fabrication(), Path(out_dir) / "builds" / name, 0.0, None, None,
-                            settings.check_samples, fit)
-        row.update(laser_parts=fig["laser_parts"])
+        res = build(sol, Path(out_dir) / "builds" / _name(p), check_samples=settings.check_samples)
+        fig = res.figures
+        row["laser_parts"] = fig["laser_parts"]
         if fig["collision"] is not None:
             row.update(collisions=fig["collision"]["collisions"], min_clearance_mm=fig["collision"]["min_clearance_mm"])
-        row["outcome"] = "built" if not fig["collision"] or fig["collision"]["collisions"] == 0 else "collides"
+        row["outcome"] = "built" if res.ok else "collides"
 
 
 def _name(p: Path) -> str:

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from conftest import ROOT
 
-from cadgen.build import build_outputs, gear_pairs
+from cadgen.outputs import build_outputs, gear_pairs
 from cadgen.cad import Fabrication, laser_profiles, profile_solid
 from cadgen.cli import main
 from cadgen.design import load_design
@@ -26,14 +26,14 @@ _FIT: dict = {}
 
 @pytest.fixture(scope="module")
 def built(tmp_path_factory):
-    from cadgen.cli import run_solve
+    from cadgen.api import solve
 
     out = tmp_path_factory.mktemp("walker")
     design = load_design(WALKER)
-    res = run_solve(design, lambda m: None)
-    mech = json.loads(json.dumps(res["mechanism"]))
-    fig = build_outputs(mech, Fabrication(), out / "walker", fit=res["fit"])
-    _FIT["walker"] = res["fit"]
+    sol = solve(design)
+    mech = json.loads(json.dumps(sol.mechanism))
+    fig = build_outputs(mech, Fabrication(), out / "walker", fit=sol.fit)
+    _FIT["walker"] = sol.fit
     return mech, fig, out / "walker"
 
 
@@ -230,7 +230,7 @@ def test_build_is_atomic(tmp_path, monkeypatch, built):
     out.mkdir()
     (out / ".cadgen-output").write_text("{}")  # an earlier cadgen output: the only kind build replaces
     (out / "old.txt").write_text("previous outputs")
-    import cadgen.build as b
+    import cadgen.outputs as b
 
     def boom(*a, **k):
         raise RuntimeError("disk full")

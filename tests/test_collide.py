@@ -19,10 +19,9 @@ SAMPLES = 24
 
 @pytest.fixture(scope="module")
 def mech():
-    from cadgen.cli import run_solve
+    from cadgen.api import solve
 
-    res = run_solve(load_design(ROOT / "examples" / "walker" / "design.json"), lambda m: None)
-    return json.loads(json.dumps(res["mechanism"]))
+    return json.loads(json.dumps(solve(load_design(ROOT / "examples" / "walker" / "design.json")).mechanism))
 
 
 @pytest.fixture(scope="module")

@@ -21,10 +21,9 @@ CAT = load_catalog()
 
 @pytest.fixture(scope="module")
 def mech():
-    from cadgen.cli import run_solve
+    from cadgen.api import solve
 
-    res = run_solve(load_design(ROOT / "examples" / "jumping_jacks" / "design.json"), lambda m: None)
-    return json.loads(json.dumps(res["mechanism"]))
+    return json.loads(json.dumps(solve(load_design(ROOT / "examples" / "jumping_jacks" / "design.json")).mechanism))
 
 
 def test_the_arms_are_coronal_and_driven_through_a_mitre_pair(mech):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cadgen.build import Background
+from cadgen.outputs import Background
 from cadgen.render import Mesh, rasterize, render_png, view_basis
 from solver.errors import CadgenError
 
