@@ -97,3 +97,26 @@ def synthetic_walker(
         rows[0] = tp
     motion = "\n".join(" ".join(f"{v:.6f}" for v in r) for r in rows)
     return hier + f"MOTION\nFrames: {n_frames}\nFrame Time: {1.0 / fps:.8f}\n{motion}\n"
+
+
+def child_pids(pid: int) -> list[int]:
+    """Process ids whose parent is ``pid`` (read from /proc)."""
+    out = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                stat = (d / "stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                out.append(int(d.name))
+    return out
+
+
+def process_alive(pid: int) -> bool:
+    """Whether ``pid`` runs (a zombie does not count)."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"

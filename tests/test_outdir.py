@@ -11,7 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import ROOT
+from conftest import ROOT, child_pids, process_alive
 
 from cadgen.cli import main
 from cadgen.outdir import MARKER, Staging, check_target, is_cadgen_output, recover, write_atomic
@@ -213,7 +213,7 @@ def test_killed_build_leaves_old_output_whole_and_nothing_else(tmp_path):
     first = _tree(out)
     assert "assembly.step" in first
     # Kill once while the fit's two worker processes run, once while the DXF child writes into the staging folder.
-    moments = {"fit": lambda pid: len(_children(pid)) >= 2,
+    moments = {"fit": lambda pid: len(child_pids(pid)) >= 2,
                "cad": lambda pid: any((d / "parts").is_dir() for d in tmp_path.glob(".out.cadgen-tmp-*"))}
     for moment, ready in moments.items():
         proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=tmp_path,
@@ -222,36 +222,16 @@ def test_killed_build_leaves_old_output_whole_and_nothing_else(tmp_path):
         while not ready(proc.pid) and time.monotonic() - t0 < 60 and proc.poll() is None:
             time.sleep(0.05)
         assert proc.poll() is None, f"the build ended before the {moment} moment"
-        children = _children(proc.pid)
+        children = child_pids(proc.pid)
         assert children, f"no child processes at the {moment} moment"
         proc.send_signal(signal.SIGKILL)
         proc.wait()
         time.sleep(1.0)
         assert _tree(out) == first  # byte for byte the old output
-        alive = [pid for pid in children if _alive(pid)]
+        alive = [pid for pid in children if process_alive(pid)]
         assert not alive, f"worker processes outlived the killed build: {alive}"
     assert any(".cadgen-tmp-" in p.name for p in tmp_path.iterdir())  # what the kills left behind ...
     subprocess.run(cmd, check=True, env=env, capture_output=True, cwd=tmp_path)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["design.json", "out"]  # ... gone after the next run
     assert "assembly.step" in _tree(out)
 
-
-def _children(pid: int) -> list[int]:
-    out = []
-    for d in Path("/proc").iterdir():
-        if d.name.isdigit():
-            try:
-                stat = (d / "stat").read_text()
-            except OSError:
-                continue
-            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
-                out.append(int(d.name))
-    return out
-
-
-def _alive(pid: int) -> bool:
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return False
-    return stat.rsplit(")", 1)[1].split()[0] != "Z"

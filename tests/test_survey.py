@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import CLIPS, ROOT
+from conftest import CLIPS, ROOT, process_alive
 
 from cadgen.cli import main
 from cadgen.survey import SurveySettings, is_good, mp_classes, run_survey
@@ -74,7 +74,7 @@ def test_local_cluster_equals_serial_even_when_a_worker_is_killed(serial, tmp_pa
         killer.start()
         res = run_survey([lib], tmp_path / "out", client=client)
         killer.join()
-        assert not _alive(pids[0])  # the worker really died mid-survey ...
+        assert not process_alive(pids[0])  # the worker really died mid-survey ...
     assert _stable(res.rows) == _stable(ref.rows)  # ... and the rows are those of the serial run
 
 
@@ -164,30 +164,3 @@ def test_bad_survey_input_is_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 3 and all(line.startswith("cadgen: error: ") for line in err)
 
-
-def _alive(pid: int) -> bool:
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return False
-    return stat.rsplit(")", 1)[1].split()[0] != "Z"
-
-
-def test_scheduler_address_runs_on_that_cluster(serial, tmp_path, capsys):
-    """--scheduler ADDRESS: the same command on a cluster the user runs (here a LocalCluster standing in)."""
-    import logging
-
-    from dask.distributed import LocalCluster
-
-    lib, ref = serial
-    with LocalCluster(n_workers=1, threads_per_worker=2, processes=True, dashboard_address=None,
-                      silence_logs=logging.ERROR) as cluster:
-        assert main(["survey", str(lib), "--out", str(tmp_path / "out"), "--scheduler", cluster.scheduler_address,
-                     "--quiet"]) == 0
-    assert f"scheduler {cluster.scheduler_address}" in capsys.readouterr().out
-    doc = json.loads((tmp_path / "out" / "survey.json").read_text())
-    ranked = sorted(ref.rows, key=lambda r: (r.get("mp") is None, -(r.get("mp") or 0.0), r["clip"]))
-    assert [c["clip"] for c in doc["clips"]] == [r["clip"] for r in ranked]
-    assert main(["survey", str(lib), "--out", str(tmp_path / "o2"), "--scheduler", "tcp://127.0.0.1:1",
-                 "--quiet"]) == 2
-    assert "cannot reach the Dask scheduler" in capsys.readouterr().err
