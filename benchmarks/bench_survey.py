@@ -43,11 +43,14 @@ def timed(lib: Path, out: Path, stage: str, workers: int) -> tuple[float, str]:
 
 
 def dask_overhead(tasks: int = 400) -> tuple[float, float]:
-    """Cluster start-up (s) and wall time per no-op task (ms) on a warm 2-worker LocalCluster."""
+    """Cluster start-up (s) and wall time per no-op task (ms) on a warm 2-worker LocalCluster (as the survey's)."""
+    import dask
     from dask.distributed import Client, LocalCluster
 
+    from cadgen.survey import QUIET_WORKERS
+
     t0 = time.perf_counter()
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+    with dask.config.set(QUIET_WORKERS), LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
                       silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
         start = time.perf_counter() - t0
         client.gather(client.map(abs, range(20), pure=False))  # warm up

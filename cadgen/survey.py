@@ -42,6 +42,8 @@ CACHE_VERSION = 1
 # that appear in clip descriptions such as the CMU index's.
 GOOD_WORDS = ("walk", "run", "jog", "exercise", "jumping jack", "wave", "waving", "drink", "march", "stride")
 MAX_CLIPS = 100_000
+QUIET_WORKERS = {"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s",
+                 "distributed.admin.system-monitor.interval": "5s", "distributed.worker.memory.monitor-interval": "5s"}
 
 
 @dataclass(frozen=True)
@@ -382,14 +384,28 @@ def _run_dask(clips: list[Path], todo: list[int], s: SurveySettings, out_dir: Pa
               scheduler: str | None, client: Any, arrived: Callable[[int, dict[str, Any]], None],
               say: Callable[[str], None]) -> str:
     try:
-        from dask.distributed import Client, LocalCluster, as_completed
+        import dask
+        import dask.distributed  # noqa: F401
     except ImportError:
         raise InputError("Dask is not installed: pip install -e \".[survey]\" (or use --workers 1 to run "
                          "serially)") from None
-    import logging
 
     own = client is None
     cluster = None
+    # Workers of a local cluster get quieter housekeeping: with Dask's defaults (a 20 ms event-loop tick, a
+    # 10 ms statistical profiler, system and memory monitors every 0.1-0.5 s) a CPU-bound task ran 1.7x
+    # slower in a worker than in a plain process on this 2-core machine; with these, as fast.
+    with dask.config.set(QUIET_WORKERS):
+        return _on_cluster(clips, todo, s, out_dir, workers, scheduler, client, arrived, say, own, cluster)
+
+
+def _on_cluster(clips: list[Path], todo: list[int], s: SurveySettings, out_dir: Path, workers: int,
+                scheduler: str | None, client: Any, arrived: Callable[[int, dict[str, Any]], None],
+                say: Callable[[str], None], own: bool, cluster: Any) -> str:
+    import logging
+
+    from dask.distributed import Client, LocalCluster, as_completed
+
     if own:
         if scheduler is not None:
             try:
