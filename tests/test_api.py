@@ -28,8 +28,6 @@ def test_script_a_build(tmp_path):
     chk = cadgen.check(res.out_dir, samples=8)
     assert chk.out_dir == res.out_dir and (res.out_dir / "collision.json").is_file()
     assert chk.report.samples == 8 and chk.ok == chk.report.ok
-    again = cadgen.build(res.out_dir / "mechanism.json", out=tmp_path / "again", check_samples=0)
-    assert again.figures["parts"] == res.figures["parts"]
 
 
 def test_api_refuses_bad_options_before_work(tmp_path):

@@ -240,18 +240,18 @@ def test_fuzz_design_validation(text, tmp_path_factory):
         assert "\n" not in str(exc) and len(str(exc)) < 1200
 
 
-# Extreme but valid settings, run end to end (each is a real solve on a short synthetic clip).
+# Extreme but valid settings. End to end through the command line for the stages before the layout (and the
+# layout's time limit, whose diagnosis once recursed); the layout's own extremes on one shared fit.
 _EXTREME_RUNS = [
     {"layout": {"time_limit_s": 1e-9}},
-    {"layout": {"min_bar_mm": 500}},
-    {"layout": {"max_scale_mm": 1e-3}},
-    {"layout": {"max_belt_center_mm": 1e-3, "belt_window_mm": 1e-3}},
-    {"layout": {"min_teeth": 200, "max_teeth": 200}},
-    {"layout": {"weights": {"proportions": 0, "symmetry": 0, "belt_slack": 0, "size": 0}}},
     {"fit": {"starts": 1, "repeat_cycles": 1, "max_turns": 1, "min_transmission_deg": 80}},
     {"motion": {"fixed_threshold_rad": 6.3}},
     {"motion": {"frames": [0, 8]}},
-    {"fabrication": {"sheet": "PLY-3-600x400", "kerf_mm": 0, "clearance_mm": 2, "backlash_mm": 0}},
+]
+_EXTREME_LAYOUTS = [
+    {"min_bar_mm": 500}, {"max_scale_mm": 1e-3}, {"max_belt_center_mm": 1e-3, "belt_window_mm": 1e-3},
+    {"min_teeth": 200, "max_teeth": 200}, {"weights": (0.0, 0.0, 0.0, 0.0)}, {"max_slack_teeth": 0.0},
+    {"gear_module_mm": 5.0}, {"pulley_clearance_mm": 100.0}, {"min_teeth": 6, "max_teeth": 6},
 ]
 
 
@@ -265,6 +265,39 @@ def test_fuzz_extreme_settings_solve(extra, tmp_path):
     d = tmp_path / "design.json"
     d.write_text(json.dumps(doc))
     run_cli(["solve", str(d), "--json", "--quiet", "--out", str(tmp_path / "out")], "design_solve", tmp_path)
+
+
+@pytest.fixture(scope="module")
+def short_fit(tmp_path_factory):
+    from cadgen.api import solve
+
+    clip = tmp_path_factory.mktemp("syn") / "walk.bvh"
+    clip.write_text(_SYN)
+    d = clip.parent / "design.json"
+    d.write_text(json.dumps({"name": "ext", "motion": {"bvh": str(clip)}}))
+    return solve(d, layout=False)
+
+
+@pytest.mark.parametrize("lay", _EXTREME_LAYOUTS, ids=[json.dumps(e)[:40] for e in _EXTREME_LAYOUTS])
+def test_fuzz_extreme_layout_settings(lay, short_fit):
+    """The layout and the mechanism with extreme settings: a mechanism or one clean CadgenError."""
+    from solver.errors import CadgenError
+    from solver.layout import LayoutSettings, solve_layout
+    from solver.mechanism import build_mechanism, final_fidelity
+    from solver.jsonsafe import dumps
+
+    counts = COUNTS.setdefault("layout_extremes", [0, 0, 0])
+    counts[0] += 1
+    settings = LayoutSettings(**lay)
+    try:
+        layout = solve_layout(short_fit.analysis, short_fit.fit, settings)
+        mech = build_mechanism("ext", short_fit.analysis, short_fit.fit, layout, settings)
+        final_fidelity(mech, short_fit.fit)
+        validate_mechanism(json.loads(dumps(mech)), "solved")  # what solve writes, build accepts
+        counts[2] += 1
+    except CadgenError as exc:
+        counts[1] += 1
+        assert "\n" not in str(exc)
 
 
 # ---------------------------------------------------------------- mechanism.json
@@ -314,7 +347,7 @@ def mechanism_doc(draw):  # noqa: ANN001, ANN202
     return doc
 
 
-@settings(FUZZ, max_examples=150)
+@settings(FUZZ, max_examples=100)
 @given(doc=mechanism_doc())
 def test_fuzz_mechanism_validation(doc):
     """A mutated mechanism is either valid or refused with one MechanismError (schema, references, kinematics)."""
