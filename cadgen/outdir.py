@@ -302,10 +302,12 @@ def prepare_folder(target: Path, kind: str) -> Path:
     """Make sure ``target`` exists as a cadgen output folder (marker written if new); for single-file writers."""
     target = check_target(target)
     try:
-        if not target.exists():
-            target.mkdir(parents=True)
+        target.mkdir(parents=True, exist_ok=True)  # another cadgen run may make it at the same moment
         if not (target / MARKER).exists():
-            write_new(target / MARKER, _marker_text(kind))
+            try:
+                write_new(target / MARKER, _marker_text(kind))
+            except FileExistsError:
+                pass
     except PermissionError:
         raise InputError(f"cannot write in {target} (permission denied)") from None
     except OSError as exc:

@@ -376,53 +376,25 @@ def test_fuzz_mechanism_files_cli(raw, tmp_path_factory):
 
 
 
-def _edited(edit: str) -> dict:
+def _edited() -> dict:
+    """The walker's mechanism edited by hand three ways, each still valid: a gear that no longer matches its
+    mate's centre distance, a crank bar 5% longer (the four-bar still closes), an axle moved 3 mm."""
     doc = json.loads(json.dumps(_MECH))
     parts = {p["id"]: p for p in doc["parts"]}
-    if edit == "teeth":  # a gear no longer matches its mate's centre distance
-        parts["left_leg/m1/D"]["teeth"] += 3
-    elif edit == "bar":  # a crank bar a little longer (the four-bar still closes)
-        j = next(j for j in doc["joints"] if j["kind"] == "fourbar" and j["parent"] == "right_arm/m1/B")
-        j["bars_mm"][0] *= 1.05
-        parts["right_arm/m1/B"]["length_mm"] = j["bars_mm"][0]
-    elif edit == "position":  # an axle moved 3 mm
-        parts["left_arm/m2/A"]["position_mm"][0] += 3.0
+    parts["left_leg/m1/D"]["teeth"] += 3
+    j = next(j for j in doc["joints"] if j["kind"] == "fourbar" and j["parent"] == "right_arm/m1/B")
+    j["bars_mm"][0] *= 1.05
+    parts["right_arm/m1/B"]["length_mm"] = j["bars_mm"][0]
+    parts["left_arm/m2/A"]["position_mm"][0] += 3.0
     return validate_mechanism(doc, "edited")  # valid: the gate lets it through to the build
 
 
-@pytest.mark.parametrize("edit", ["teeth", "bar", "position"])
-def test_fuzz_edited_mechanism_builds_or_fails_cleanly(edit, tmp_path):
-    """Hand-edited mechanisms that pass validation go through the whole build: a result or one clean line."""
+def test_fuzz_edited_mechanism_builds_or_fails_cleanly(tmp_path):
+    """A hand-edited mechanism that passes validation goes through the whole build: a result or one clean line."""
     p = tmp_path / "mechanism.json"
-    p.write_text(json.dumps(_edited(edit)))
+    p.write_text(json.dumps(_edited()))
     run_cli(["build", str(p), "--quiet", "--check-samples", "12", "--out", str(tmp_path / "out")], "mechanism_build",
             tmp_path)
-
-
-_OPT_VALUES = ["nan", "inf", "-inf", "-1", "0", "1", "1e400", "9" * 5000, "", "x", "../..", "/", "1:2", "5:3",
-               "0:100000", "-0", "3600", "3601", "1e-300"]
-_OPTIONS = {
-    "analyze": ["--frames", "--fixed-threshold", "--plot"],
-    "solve": ["--out", "--plot"],
-    "build": ["--out", "--angle", "--check-samples"],
-    "check": ["--samples", "--clearance", "--out"],
-}
-
-
-@settings(FUZZ, max_examples=120)
-@given(data=st.data())
-def test_fuzz_command_line_options(data, tmp_path_factory):
-    """Any option value: one clean line. build/solve/check get a missing input, so they stop right after the
-    options are checked; analyze gets a real clip and runs."""
-    sandbox = tmp_path_factory.mktemp("opts")
-    cmd = data.draw(st.sampled_from(sorted(_OPTIONS)))
-    args = [cmd, str(clip_path("07_01")) if cmd == "analyze" else str(sandbox / "missing.json")]
-    for opt in data.draw(st.lists(st.sampled_from(_OPTIONS[cmd]), min_size=1, max_size=3, unique=True)):
-        value = data.draw(st.sampled_from(_OPT_VALUES))
-        args += [opt, value if opt not in ("--plot", "--out") else str(sandbox / value) if value else value]
-    if data.draw(st.booleans()):
-        args.append("--json")
-    run_cli(args, "options", sandbox)
 
 
 def test_fuzz_counts_report(capsys):

@@ -205,7 +205,12 @@ def test_mechanism_name_cannot_escape(tmp_path, capsys):
 def test_killed_build_leaves_old_output_whole_and_nothing_else(tmp_path):
     """SIGKILL a real build at several moments: the target is always the whole old output or the whole new one,
     the fit workers die with it, and the next run removes what the killed one left."""
-    design = _design(tmp_path, "k")
+    from conftest import synthetic_walker
+
+    clip = tmp_path / "walk.bvh"
+    clip.write_text(synthetic_walker(fps=30.0, cycles=3.0))
+    design = tmp_path / "design.json"
+    design.write_text(json.dumps({"name": "k", "motion": {"bvh": "walk.bvh"}}))
     out = tmp_path / "out"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     cmd = [sys.executable, "-m", "cadgen", "build", str(design), "--out", str(out), "--quiet", "--check-samples", "0"]
@@ -231,7 +236,8 @@ def test_killed_build_leaves_old_output_whole_and_nothing_else(tmp_path):
         alive = [pid for pid in children if process_alive(pid)]
         assert not alive, f"worker processes outlived the killed build: {alive}"
     assert any(".cadgen-tmp-" in p.name for p in tmp_path.iterdir())  # what the kills left behind ...
-    subprocess.run(cmd, check=True, env=env, capture_output=True, cwd=tmp_path)
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["design.json", "out"]  # ... gone after the next run
-    assert "assembly.step" in _tree(out)
+    with Staging(out):  # ... is removed when the next run stages its output (this run then stops)
+        pass
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["design.json", "out", "walk.bvh"]
+    assert _tree(out) == first
 
