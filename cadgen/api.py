@@ -102,7 +102,8 @@ def _design(design: Any) -> Any:
     return design if isinstance(design, Design) else load_design(design)
 
 
-def solve(design: Any, *, progress: Progress = None, layout: bool = True, fit_workers: int | None = None) -> Solution:
+def solve(design: Any, *, progress: Progress = None, layout: bool = True, fit_workers: int | None = None,
+          analysis: Any = None) -> Solution:
     """Analyse the design's clip, fit every limb and (by default) lay the figure out.
 
     Args:
@@ -110,6 +111,7 @@ def solve(design: Any, *, progress: Progress = None, layout: bool = True, fit_wo
         progress: Called with short progress messages.
         layout: Also solve the layout and make the mechanism.
         fit_workers: Processes for the motion fit (default: one per core; 1 fits here).
+        analysis: The design clip's analysis if the caller already made it (it is not made again).
     """
     from solver.analysis import analyze
     from solver.bvh import read_bvh
@@ -118,12 +120,13 @@ def solve(design: Any, *, progress: Progress = None, layout: bool = True, fit_wo
     d = _design(design)
     say = progress or (lambda _m: None)
     timings: dict[str, float] = {}
-    t0 = time.perf_counter()
-    clip = read_bvh(d.bvh)
-    timings["read_s"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    analysis = analyze(clip, d.analysis)
-    timings["analysis_s"] = time.perf_counter() - t0
+    if analysis is None:
+        t0 = time.perf_counter()
+        clip = read_bvh(d.bvh)
+        timings["read_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        analysis = analyze(clip, d.analysis)
+        timings["analysis_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     try:
         fit = fit_motion(analysis, d.fit, progress, workers=fit_workers)

@@ -107,9 +107,6 @@ def _line_of(text: str, path: list[str | int]) -> int | None:
     return found
 
 
-_field = field_path
-
-
 def load_design(path: str | Path) -> Design:
     """Read and validate a design file.
 
@@ -143,7 +140,7 @@ def load_design(path: str | Path) -> Design:
             missing = re.findall(r"'([^']+)' is a required property", err.message)
             if missing:
                 message = f"missing required key {missing[0]!r}"
-        raise DesignError(message, file=p, line=_line_of(text, where), field=_field(where))
+        raise DesignError(message, file=p, line=_line_of(text, where), field=field_path(where))
     check_name(doc["name"], file=p, field="name", error=DesignError)
     motion = doc["motion"]
     frames = motion.get("frames")

@@ -189,7 +189,8 @@ def _solve_row(p: Path, analysis: Any, settings: SurveySettings, row: dict[str, 
     from cadgen.api import build, solve
     from cadgen.design import design_for_clip
 
-    sol = solve(design_for_clip(p, _name(p), settings.fixed_threshold_rad), fit_workers=1)
+    # The row's analysis is the design's (same clip, same options): the solve does not read and analyse again.
+    sol = solve(design_for_clip(p, _name(p), settings.fixed_threshold_rad), fit_workers=1, analysis=analysis)
     rms = [(v, f"{limb} {bone}") for limb, bones in sol.final.items() for bone, v in bones.items()]
     if rms:
         worst = max(rms)
