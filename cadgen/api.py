@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from solver.errors import CadgenError
+from solver.mechanism.model import Mechanism
 
 Progress = Callable[[str], None] | None
 MAX_SAMPLES = 3600  # crank angles of a check: one every 0.1 deg is far finer than any part moves
@@ -40,7 +41,7 @@ class Solution:
         analysis: The motion analysis (:class:`solver.analysis.MotionAnalysis`).
         fit: The motion fit (:class:`solver.motion.MotionFit`).
         layout: The layout (:class:`solver.layout.Layout`), or None if not asked for.
-        mechanism: The mechanism document (what mechanism.json holds), or None.
+        mechanism: The mechanism (what mechanism.json holds), or None.
         final: Bone RMS (deg) of the mechanism as built, ``{limb: {bone: rms}}``, or None.
         timings: Seconds per stage.
     """
@@ -49,7 +50,7 @@ class Solution:
     analysis: Any
     fit: Any
     layout: Any = None
-    mechanism: dict[str, Any] | None = None
+    mechanism: Mechanism | None = None
     final: dict[str, dict[str, float]] | None = None
     timings: dict[str, float] = field(default_factory=dict)
 
@@ -81,7 +82,7 @@ class BuildResult:
 
     out_dir: Path
     figures: dict[str, Any]
-    mechanism: dict[str, Any]
+    mechanism: Mechanism
 
     @property
     def ok(self) -> bool:
@@ -150,7 +151,7 @@ def solve(design: Any, *, progress: Progress = None, layout: bool = True, fit_wo
     # and from it in the STEP, the BOM and the nesting.
     mech = build_mechanism(d.name, analysis, fit, lay, d.layout, d.fabrication.sheet)
     final = final_fidelity(mech, fit)
-    attach_fidelity(mech, fit, final)
+    mech = attach_fidelity(mech, fit, final)
     timings["mechanism_s"] = time.perf_counter() - t0
     return Solution(d, analysis, fit, lay, mech, final, timings)
 
@@ -192,8 +193,8 @@ def build(source: Any, out: str | Path | None = None, *, angle_deg: float = 0.0,
     see :mod:`cadgen.outdir` for what it may be.
 
     Args:
-        source: A :class:`Solution`, a design (path or :class:`~cadgen.design.Design`), a mechanism.json path
-            or a mechanism document.
+        source: A :class:`Solution`, a design (path or :class:`~cadgen.design.Design`), a mechanism.json path,
+            a :class:`~solver.mechanism.Mechanism` or its JSON document.
         out: The output folder.
         angle_deg: Crank angle of the STEP assembly and the picture.
         check_samples: Crank angles of the collision check (0 skips it).
@@ -218,7 +219,7 @@ def build(source: Any, out: str | Path | None = None, *, angle_deg: float = 0.0,
         design, mech = sol.design, sol.mechanism
         if mech is None:
             raise CadgenError("the solution has no mechanism (solved with layout=False)")
-    elif isinstance(source, dict):
+    elif isinstance(source, (dict, Mechanism)):
         mech = validate_mechanism(source)
     elif isinstance(source, Design):
         design = source
@@ -230,7 +231,7 @@ def build(source: Any, out: str | Path | None = None, *, angle_deg: float = 0.0,
             mech = load_mechanism(path)
         else:
             design = _design(path)
-    name = design.name if design is not None else mech["name"]
+    name = design.name if design is not None else mech.name
     staging = Staging(check_target(Path(out) if out is not None else Path("outputs") / name))
     with staging:
         timings: dict[str, float] = {}
@@ -266,7 +267,8 @@ def check(source: Any, *, samples: int = 360, clearance_mm: float = 0.5, out: st
     """Move every part through one crank turn and test every pair for collisions (manifold3d).
 
     Args:
-        source: A mechanism document, a mechanism.json or output folder, a design, or a :class:`Solution`.
+        source: A :class:`~solver.mechanism.Mechanism` (or its JSON document), a mechanism.json or output folder,
+            a design, or a :class:`Solution`.
         samples: Crank angles over the turn.
         clearance_mm: Near-miss distance.
         out: Where collision.json/.md/.png go (default: beside the mechanism if that folder is a cadgen output,
@@ -289,7 +291,7 @@ def check(source: Any, *, samples: int = 360, clearance_mm: float = 0.5, out: st
     here: Path | None = None
     if isinstance(source, Solution):
         mech, fab = source.mechanism, source.design.fabrication
-    elif isinstance(source, dict):
+    elif isinstance(source, (dict, Mechanism)):
         mech = validate_mechanism(source)
     else:
         path = Path(source)
@@ -301,7 +303,7 @@ def check(source: Any, *, samples: int = 360, clearance_mm: float = 0.5, out: st
             here = path.parent if is_cadgen_output(path.parent) else None
         else:
             design, mech = _design(path), None
-    name = design.name if design is not None else mech["name"]
+    name = design.name if design is not None else mech.name
     out_dir = check_target(Path(out) if out is not None else here or Path("outputs") / name)
     if design is not None:
         sol = solve(design, progress=progress)
@@ -325,7 +327,7 @@ class CheckResult:
     """
 
     report: Any
-    mechanism: dict[str, Any]
+    mechanism: Mechanism
     out_dir: Path
     files: tuple[Path, ...]
 

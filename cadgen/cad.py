@@ -1,6 +1,6 @@
 """Solids of every part and the placed assembly (build123d on the shared OCP).
 
-Reads only the mechanism document. Laser parts come from 2D profiles
+Reads only the mechanism (:class:`solver.mechanism.Mechanism`). Laser parts come from 2D profiles
 (:mod:`cadgen.profiles`, gears from :mod:`cadgen.gears`) extruded by the
 sheet thickness; stock parts are modelled from their catalogue dimensions,
 accurately enough for collision checks, not for manufacture. Every part is
@@ -23,6 +23,9 @@ from cadgen.gears import GearSpec, gear_outline, gear_solid
 from cadgen.profiles import Hole, Profile, bar, hull_plate
 from parts_catalog import load_catalog
 from solver.kinematics import Poses
+from solver.mechanism import (
+    Axle, Belt, BevelPair, CouplerBar, CrankBar, CrankHandle, LaserPart, Limb, LinkPlate, Mechanism, Part, Pulley,
+    RockerBar, SpurGear)
 
 
 COLORS = {
@@ -32,94 +35,87 @@ COLORS = {
 }
 
 
-def _limb(mech: dict[str, Any], name: str) -> dict[str, Any]:
-    return next(lb for lb in mech["limbs"] if lb["name"] == name)
-
-
-def _plane_coords(limb: dict[str, Any], point: np.ndarray) -> tuple[float, float]:
-    o, e1, e2 = (np.asarray(limb[k], dtype=float) for k in ("origin_mm", "e1", "e2"))
+def _plane_coords(limb: Limb, point: np.ndarray) -> tuple[float, float]:
+    o, e1, e2 = (np.asarray(v, dtype=float) for v in (limb.origin_mm, limb.e1, limb.e2))
     d = np.asarray(point, dtype=float) - o
     return float(d @ e1), float(d @ e2)
 
 
-def crank_trace(mech: dict[str, Any], limb: dict[str, Any]) -> tuple[float, float]:
+def crank_trace(mech: Mechanism, limb: Limb) -> tuple[float, float]:
     """In-plane position of the crank's drive for a limb (:func:`solver.layout.crank_trace`)."""
     from solver.layout import crank_trace as trace
 
-    o = np.asarray(limb["origin_mm"], dtype=float)
-    return _plane_coords(limb, trace(limb["plane"], o, np.asarray(mech["crank"]["position_mm"], dtype=float)))
+    o = np.asarray(limb.origin_mm, dtype=float)
+    return _plane_coords(limb, trace(limb.plane, o, np.asarray(mech.crank.position_mm, dtype=float)))
 
 
-def laser_profiles(mech: dict[str, Any], fab: Fabrication) -> dict[str, Profile]:
+def _axle_diameter(mech: Mechanism, p: Part) -> float:
+    ax = mech.get_part(p.axle)
+    return float(ax.diameter_mm) if isinstance(ax, Axle) else 5.0
+
+
+def laser_profiles(mech: Mechanism, fab: Fabrication) -> dict[str, Profile]:
     """2D profiles of every laser-cut part, by part id."""
-    parts = {p["id"]: p for p in mech["parts"]}
     out: dict[str, Profile] = {}
     pin = fab.pin_diameter_mm
     w = fab.bar_width_mm
-    for p in mech["parts"]:
-        if p.get("source") != "laser":
-            continue
-        kind = p["kind"]
-        pid = p["id"]
-        axle = parts.get(p.get("axle") or "", {})
-        axle_d = float(axle.get("diameter_mm", 5.0))
-        if kind == "spur_gear":
-            spec = GearSpec(p["teeth"], p["module_mm"], p["thickness_mm"], fab.pressure_angle_deg, fab.backlash_mm)
+    for p in mech.parts_of(LaserPart):
+        pid = p.id
+        axle_d = _axle_diameter(mech, p)
+        if isinstance(p, SpurGear):
+            spec = GearSpec(p.teeth, p.module_mm, p.thickness_mm, fab.pressure_angle_deg, fab.backlash_mm)
             pts = gear_outline(spec)
             out[pid] = Profile(pid, [(float(x), float(y), 0.0) for x, y in pts],
-                               (Hole(0.0, 0.0, axle_d, keyed=bool(p.get("fixed_to_axle"))),), "gear", True,
-                               f"{pid} z{p['teeth']}")
-        elif kind in ("crank_bar", "rocker_bar"):
-            L = float(p["length_mm"])
-            out[pid] = bar(pid, L, w, [Hole(0.0, 0.0, axle_d, keyed=True), Hole(L, 0.0, pin)])
-        elif kind == "coupler_bar":
-            L = float(p["length_mm"])
-            out[pid] = bar(pid, L, w, [Hole(0.0, 0.0, pin), Hole(L, 0.0, pin)])
-        elif kind == "crank_handle":
-            L = float(p["length_mm"])
-            out[pid] = bar(pid, L, float(p["width_mm"]), [Hole(0.0, 0.0, 5.0, keyed=True), Hole(L, 0.0, 5.0)])
-        elif kind == "link_plate":
+                               (Hole(0.0, 0.0, axle_d, keyed=bool(p.fixed_to_axle)),), "gear", True,
+                               f"{pid} z{p.teeth}")
+        elif isinstance(p, LinkPlate):
             out[pid] = _link_plate(mech, p, fab)
-    for limb in mech["limbs"]:
-        out[f"{limb['name']}/body_plate"] = _body_plate(mech, limb, fab)
+        elif isinstance(p, (CrankBar, RockerBar)):
+            L = float(p.length_mm)
+            out[pid] = bar(pid, L, w, [Hole(0.0, 0.0, axle_d, keyed=True), Hole(L, 0.0, pin)])
+        elif isinstance(p, CouplerBar):
+            L = float(p.length_mm)
+            out[pid] = bar(pid, L, w, [Hole(0.0, 0.0, pin), Hole(L, 0.0, pin)])
+        elif isinstance(p, CrankHandle):
+            L = float(p.length_mm)
+            out[pid] = bar(pid, L, float(p.width_mm), [Hole(0.0, 0.0, 5.0, keyed=True), Hole(L, 0.0, 5.0)])
+    for limb in mech.limbs:
+        out[f"{limb.name}/body_plate"] = _body_plate(mech, limb, fab)
     return out
 
 
-def _link_plate(mech: dict[str, Any], p: dict[str, Any], fab: Fabrication) -> Profile:
+def _link_plate(mech: Mechanism, p: LinkPlate, fab: Fabrication) -> Profile:
     """A link plate along +x from its joint: holes for every axle fixed in it."""
-    parts = mech["parts"]
-    link = p["link"]
-    L = float(p["length_mm"])
-    holes = []
+    L = float(p.length_mm)
     xs = [0.0, L]
-    own = next((q for q in parts if q["id"] == p.get("axle")), None)
-    holes.append(Hole(0.0, 0.0, float(own["diameter_mm"]) if own else 5.0, keyed=own is not None))
-    for q in parts:
-        if q["kind"] == "axle" and q.get("carrier") == link:
-            x, y = q["position_mm"]
+    own = mech.get_part(p.axle)
+    holes = [Hole(0.0, 0.0, float(own.diameter_mm) if isinstance(own, Axle) else 5.0, keyed=own is not None)]
+    for q in mech.parts_of(Axle):
+        if q.carrier == p.link:
+            x, y = q.position_mm
             if math.hypot(x, y) < 1e-6:
                 continue  # the link's own joint (already a hole)
-            holes.append(Hole(float(x), float(y), float(q["diameter_mm"])))
+            holes.append(Hole(float(x), float(y), float(q.diameter_mm)))
             xs.append(float(x))
-    return bar(p["id"], max(xs), max(fab.bar_width_mm, 2 * fab.plate_margin_mm), holes, kind="plate")
+    return bar(p.id, max(xs), max(fab.bar_width_mm, 2 * fab.plate_margin_mm), holes, kind="plate")
 
 
-def _body_plate(mech: dict[str, Any], limb: dict[str, Any], fab: Fabrication) -> Profile:
+def _body_plate(mech: Mechanism, limb: Limb, fab: Fabrication) -> Profile:
     """The plate on the body carrying a limb's root module, its joint and the crank's drive."""
     centers = [(0.0, 0.0)]
     holes = []
-    for q in mech["parts"]:
-        if q["kind"] == "axle" and q.get("carrier") == "body" and q.get("limb") == limb["name"]:
-            x, y = (float(v) for v in q["position_mm"])
+    for q in mech.parts_of(Axle, limb.name):
+        if q.carrier == "body":
+            x, y = (float(v) for v in q.position_mm)
             centers.append((x, y))
-            holes.append(Hole(x, y, float(q["diameter_mm"])))
+            holes.append(Hole(x, y, float(q.diameter_mm)))
     tx, ty = crank_trace(mech, limb)
     if not any(math.hypot(h.x - tx, h.y - ty) < 1e-6 for h in holes):  # a mitre pair's output axle is there
         centers.append((tx, ty))
         holes.append(Hole(tx, ty, 5.0))
     if not any(math.hypot(h.x, h.y) < 1e-6 for h in holes):
         holes.append(Hole(0.0, 0.0, 5.0))
-    return hull_plate(f"{limb['name']}/body_plate", centers, fab.plate_margin_mm, holes)
+    return hull_plate(f"{limb.name}/body_plate", centers, fab.plate_margin_mm, holes)
 
 
 def profile_solid(profile: Profile, thickness: float, kerf: float = 0.0, clearance: float = 0.0) -> bd.Part:
@@ -245,9 +241,9 @@ class Instance:
     axle: str | None
 
 
-def _frames(limb: dict[str, Any], uv: np.ndarray, ang: np.ndarray, z: float) -> np.ndarray:
+def _frames(limb: Limb, uv: np.ndarray, ang: np.ndarray, z: float) -> np.ndarray:
     """(n, 4, 4) placements: in-plane positions ``uv`` (n, 2), angles (n,), layer height z."""
-    o, e1, e2, nrm = (np.asarray(limb[k], dtype=float) for k in ("origin_mm", "e1", "e2", "normal"))
+    o, e1, e2, nrm = (np.asarray(v, dtype=float) for v in (limb.origin_mm, limb.e1, limb.e2, limb.normal))
     n = ang.shape[0]
     x = np.cos(ang)[:, None] * e1 + np.sin(ang)[:, None] * e2
     zc = np.broadcast_to(nrm, (n, 3))
@@ -259,38 +255,37 @@ def _frames(limb: dict[str, Any], uv: np.ndarray, ang: np.ndarray, z: float) -> 
     return m
 
 
-def part_instances(mech: dict[str, Any], fab: Fabrication, poses: Poses) -> list[Instance]:
+def part_instances(mech: Mechanism, fab: Fabrication, poses: Poses) -> list[Instance]:
     """Every part as one solid in its own frame, with its placement at each crank angle of ``poses``."""
     cat = load_catalog(fab.catalog)
-    T = float(mech["sheet"]["thickness_mm"])
+    T = float(mech.sheet.thickness_mm)
     profiles = laser_profiles(mech, fab)
-    parts = {p["id"]: p for p in mech["parts"]}
     n = poses.crank.shape[0]
     out: list[Instance] = []
     cache: dict[Any, Any] = {}
     zero = np.zeros(n)
 
-    def hand(limb: dict[str, Any]) -> float:
-        e1, e2, nrm = (np.asarray(limb[k], dtype=float) for k in ("e1", "e2", "normal"))
+    def hand(limb: Limb) -> float:
+        e1, e2, nrm = (np.asarray(v, dtype=float) for v in (limb.e1, limb.e2, limb.normal))
         return float(np.sign(np.cross(e1, e2) @ nrm))
 
     def fixed_uv(uv: tuple[float, float]) -> np.ndarray:
         return np.broadcast_to(np.asarray(uv, dtype=float), (n, 2))
 
-    for p in mech["parts"]:
-        pid, kind = p["id"], p["kind"]
-        limb = _limb(mech, p["limb"]) if p.get("limb") else None
-        if limb is None:
+    for p in mech.parts:
+        pid = p.id
+        if p.limb is None:
             continue
-        group = p.get("module") or ("drive" if "/drive/" in pid else "links")
-        z0 = float(p["z_mm"][0]) if "z_mm" in p else 0.0
-        zr = (float(p["z_mm"][0]), float(p["z_mm"][1])) if "z_mm" in p else None
+        limb = mech.limb(p.limb)
+        group = p.module or ("drive" if "/drive/" in pid else "links")
+        z0 = float(p.z_mm[0]) if p.z_mm is not None else 0.0
+        zr = (float(p.z_mm[0]), float(p.z_mm[1])) if p.z_mm is not None else None
         solid = None
         uv = ang = None
         if pid in profiles:
             prof = profiles[pid]
-            if kind == "spur_gear":
-                spec = GearSpec(p["teeth"], p["module_mm"], T, fab.pressure_angle_deg, fab.backlash_mm)
+            if isinstance(p, SpurGear):
+                spec = GearSpec(p.teeth, p.module_mm, T, fab.pressure_angle_deg, fab.backlash_mm)
                 key = ("gear", spec, prof.holes[0])
                 if key not in cache:
                     cache[key] = gear_part(spec, prof.holes[0], fab.clearance_mm)
@@ -299,62 +294,60 @@ def part_instances(mech: dict[str, Any], fab: Fabrication, poses: Poses) -> list
                 if key not in cache:
                     cache[key] = profile_solid(prof, T, 0.0, fab.clearance_mm)
             solid = cache[key]
-            if kind == "link_plate":
-                uv, ang = poses.link_origin[p["link"]], poses.link_angle[p["link"]]
+            if isinstance(p, LinkPlate):
+                uv, ang = poses.link_origin[p.link], poses.link_angle[p.link]
             else:
                 uv, ang = poses.part_center[pid], poses.part_angle[pid]
-        elif kind == "pulley":
-            cp = cat.get(p["catalog_id"])
+        elif isinstance(p, Pulley):
+            cp = cat.get(p.catalog_id)
             key = ("pulley", cp.id)
             if key not in cache:
                 cache[key] = _pulley_solid(cp)
             solid = cache[key]
             uv = poses.part_center[pid] if pid in poses.part_center else fixed_uv(crank_trace(mech, limb))
             ang = poses.part_angle.get(pid, zero)
-        elif kind == "belt":
-            a, b = (parts[q] for q in p["pulleys"])
-            ca = tuple(poses.part_center[a["id"]][0]) if a["id"] in poses.part_center else crank_trace(mech, limb)
-            cb = tuple(poses.part_center[b["id"]][0]) if b["id"] in poses.part_center else crank_trace(mech, limb)
-            ra, rb = cat.get(a["catalog_id"]).pitch_radius_mm, cat.get(b["catalog_id"]).pitch_radius_mm
+        elif isinstance(p, Belt):
+            a, b = (mech.part(q) for q in p.pulleys)
+            ca = tuple(poses.part_center[a.id][0]) if a.id in poses.part_center else crank_trace(mech, limb)
+            cb = tuple(poses.part_center[b.id][0]) if b.id in poses.part_center else crank_trace(mech, limb)
+            ra, rb = cat.get(a.catalog_id).pitch_radius_mm, cat.get(b.catalog_id).pitch_radius_mm
             h = hand(limb)
-            solid = _belt_solid((ca[0], h * ca[1]), ra, (cb[0], h * cb[1]), rb, cat.get(p["catalog_id"]).width_mm)
+            solid = _belt_solid((ca[0], h * ca[1]), ra, (cb[0], h * cb[1]), rb, cat.get(p.catalog_id).width_mm)
             # A belt's pulleys sit on axles fixed in one carrier: the loop moves with that carrier.
-            carrier = p.get("carrier") or "body"
+            carrier = p.carrier or "body"
             uv = poses.link_origin.get(carrier, np.zeros((n, 2)))
             ang = poses.link_angle.get(carrier, zero)
             z0 += 2.0
-            zr = (z0, z0 + cat.get(p["catalog_id"]).width_mm)
-        elif kind == "axle":
-            zlo, zhi = (float(v) for v in p["z_mm"])
-            key = ("axle", p["diameter_mm"], zhi - zlo)
+            zr = (z0, z0 + cat.get(p.catalog_id).width_mm)
+        elif isinstance(p, Axle):
+            zlo, zhi = (float(v) for v in p.z_mm)
+            key = ("axle", p.diameter_mm, zhi - zlo)
             if key not in cache:
-                cache[key] = bd.Cylinder(p["diameter_mm"] / 2, zhi - zlo,
+                cache[key] = bd.Cylinder(p.diameter_mm / 2, zhi - zlo,
                                          align=(bd.Align.CENTER, bd.Align.CENTER, bd.Align.MIN))
             solid = cache[key]
             uv, ang, z0 = poses.part_center[pid], zero, zlo
-        elif kind == "bevel_pair":
-            g = cat.get(p["catalog_id"])
-            solid = _bevel_solid(g, int(p.get("shaft_side", -1)))
-            uv, ang, z0 = poses.part_center[pid], zero, float(p["shaft_z_mm"])
+        elif isinstance(p, BevelPair):
+            g = cat.get(p.catalog_id)
+            solid = _bevel_solid(g, int(p.shaft_side if p.shaft_side is not None else -1))
+            uv, ang, z0 = poses.part_center[pid], zero, float(p.shaft_z_mm)
             zr = (z0 - g.outer_diameter_mm / 2, z0 + g.pitch_diameter_mm / 2)
         if solid is None:
             continue
-        out.append(Instance(pid, p["limb"], group, kind, solid, _frames(limb, np.asarray(uv), np.asarray(ang), z0),
-                            zr, p.get("axle")))
-    for limb in mech["limbs"]:
-        pid = f"{limb['name']}/body_plate"
+        out.append(Instance(pid, p.limb, group, p.kind, solid, _frames(limb, np.asarray(uv), np.asarray(ang), z0),
+                            zr, p.axle))
+    for limb in mech.limbs:
+        pid = f"{limb.name}/body_plate"
         solid = profile_solid(profiles[pid], T, 0.0, fab.clearance_mm)
-        out.append(Instance(pid, limb["name"], "body", "body_plate", solid, _frames(limb, np.zeros((n, 2)), zero, 0.0),
+        out.append(Instance(pid, limb.name, "body", "body_plate", solid, _frames(limb, np.zeros((n, 2)), zero, 0.0),
                             (0.0, T), None))
     # The crank shaft along the body's left axis through every limb's stack, and its handle outside them all.
-    crank = np.asarray(mech["crank"]["position_mm"], dtype=float)
-    ys = [float(lb["origin_mm"][1]) + float(lb["normal"][1]) * float(z)
-          for lb in mech["limbs"] for p in mech["parts"] if p.get("limb") == lb["name"] and "z_mm" in p
-          for z in p["z_mm"]]
+    crank = np.asarray(mech.crank.position_mm, dtype=float)
+    ys = [float(lb.origin_mm[1]) + float(lb.normal[1]) * float(z)
+          for lb in mech.limbs for p in mech.parts_of(Part, lb.name) if p.z_mm is not None for z in p.z_mm]
     # A mitre pair's shaft gear sits on the shaft beside its limb's joint: the shaft reaches past it.
-    ys += [float(lb["origin_mm"][1]) + s * cat.get(p["catalog_id"]).outer_diameter_mm
-           for lb in mech["limbs"] for p in mech["parts"] if p.get("limb") == lb["name"] and p["kind"] == "bevel_pair"
-           for s in (-1.0, 1.0)]
+    ys += [float(lb.origin_mm[1]) + s * cat.get(p.catalog_id).outer_diameter_mm
+           for lb in mech.limbs for p in mech.parts_of(BevelPair, lb.name) for s in (-1.0, 1.0)]
     y0, y1 = min(ys) - 4.0, max(ys) + 4.0
     shaft = bd.Cylinder(2.5, y1 - y0, align=(bd.Align.CENTER, bd.Align.CENTER, bd.Align.MIN))
     m = np.zeros((n, 4, 4))
@@ -363,7 +356,7 @@ def part_instances(mech: dict[str, Any], fab: Fabrication, poses: Poses) -> list
     m[:, 3, 3] = 1
     out.append(Instance("crank/shaft", None, "crank", "axle", shaft, m, None, "crank/shaft"))
     handle = profile_solid(profiles["crank/handle"], T, 0.0, fab.clearance_mm)
-    c = poses.crank * mech["crank"]["sense"]
+    c = poses.crank * mech.crank.sense
     mh = np.zeros((n, 4, 4))
     mh[:, 0, 0], mh[:, 2, 0] = np.cos(c), -np.sin(c)
     mh[:, 0, 1], mh[:, 2, 1] = -np.sin(c), -np.cos(c)  # y = z x x: a proper rotation

@@ -234,7 +234,7 @@ def _cmd_check(args: argparse.Namespace) -> int:
         print(strict_json(report.to_dict(), indent=1))
     else:
         state = "clear" if report.ok else f"{len(report.collisions)} colliding pairs"
-        print(f"{mech['name']}: {state} at {report.samples} crank angles ({report.pairs_checked} pairs, "
+        print(f"{mech.name}: {state} at {report.samples} crank angles ({report.pairs_checked} pairs, "
               f"{report.pairs_after_broad_phase} after the broad phase, {report.time_s:.1f} s); "
               f"smallest clearance {report.min_clearance_mm:.2f} mm")
         if report.closest:
@@ -284,7 +284,7 @@ def _cmd_build(args: argparse.Namespace) -> int:
         print(strict_json(fig))
         return EXIT_OK if res.ok else EXIT_FAILED
     out = res.out_dir
-    print(f"built {res.mechanism['name']} in {timings['total_s']:.1f} s -> {out}/")
+    print(f"built {res.mechanism.name} in {timings['total_s']:.1f} s -> {out}/")
     print(f"  assembly.step      {fig['parts']} solids (open in FreeCAD)")
     print(f"  parts/*.dxf        {fig['laser_parts']} laser parts; sheets/*.dxf: {fig['sheets']} sheet(s), PNG beside each")
     print(f"  bom.csv            {fig['stock_items']} stock items + {fig['laser_parts']} laser parts")
@@ -309,24 +309,21 @@ def _cmd_build(args: argparse.Namespace) -> int:
 
 def layout_document(layout, mech, final) -> dict:  # noqa: ANN001
     """The ``"layout"`` part of ``cadgen solve --json``."""
+    from solver.mechanism import Belt, CouplerBar, CrankBar, FourBar, Pulley, RockerBar, SpurGear
+
     gears, bars, pulleys, belts = [], [], [], []
-    for p in mech["parts"]:
-        kind = p["kind"]
-        if kind == "spur_gear":
-            gears.append({"id": p["id"], "teeth": p["teeth"], "module_mm": p["module_mm"]})
-        elif kind in ("crank_bar", "rocker_bar", "coupler_bar"):
-            bars.append({"id": p["id"], "kind": kind, "length_mm": p["length_mm"]})
-        elif kind == "pulley":
-            pulleys.append({"id": p["id"], "catalog_id": p["catalog_id"], "teeth": p["teeth"]})
-        elif kind == "belt":
-            belts.append({"id": p["id"], "catalog_id": p["catalog_id"], "slack_teeth": p["slack_teeth"],
-                          "center_mm": p["center_mm"]})
-    for j in mech["joints"]:
-        if j["kind"] == "fourbar":
-            ground = next(b for b in bars if b["id"] == j["parent"])
-            bars.append({"id": j["parent"].rsplit("/", 1)[0] + "/ground", "kind": "ground_bar",
-                         "length_mm": j["bars_mm"][2]})
-            del ground
+    for p in mech.parts:
+        if isinstance(p, SpurGear):
+            gears.append({"id": p.id, "teeth": p.teeth, "module_mm": p.module_mm})
+        elif isinstance(p, (CrankBar, RockerBar, CouplerBar)):
+            bars.append({"id": p.id, "kind": p.kind, "length_mm": p.length_mm})
+        elif isinstance(p, Pulley):
+            pulleys.append({"id": p.id, "catalog_id": p.catalog_id, "teeth": p.teeth})
+        elif isinstance(p, Belt):
+            belts.append({"id": p.id, "catalog_id": p.catalog_id, "slack_teeth": p.slack_teeth,
+                          "center_mm": p.center_mm})
+    for j in mech.joints_of(FourBar):
+        bars.append({"id": j.parent.rsplit("/", 1)[0] + "/ground", "kind": "ground_bar", "length_mm": j.bars_mm[2]})
     limbs = []
     for lb in layout.limbs:
         limbs.append({"name": lb.name, "plane": lb.plane, "link_mm": list(lb.link_mm), "bone_mm": list(lb.bone_mm),

@@ -25,6 +25,7 @@ import numpy as np
 
 from cadgen.cad import Fabrication, Instance, part_instances
 from solver.kinematics import simulate
+from solver.mechanism import Axle, Belt, FourBar, Mechanism, Mesh, Mount
 
 VOLUME_EPS_MM3 = 1e-3
 
@@ -114,7 +115,7 @@ def _manifold(solid: Any, folder: str | None = None):  # noqa: ANN202
     return m
 
 
-def intended_contacts(mech: dict[str, Any], inst: list[Instance]) -> set[frozenset[str]]:
+def intended_contacts(mech: Mechanism, inst: list[Instance]) -> set[frozenset[str]]:
     """Pairs meant to touch: same axle, gear mesh, belt on pulley, four-bar pins, plate on rocker, stacked layers."""
     ids = {i.id for i in inst}
     pairs: set[frozenset[str]] = set()
@@ -129,27 +130,24 @@ def intended_contacts(mech: dict[str, Any], inst: list[Instance]) -> set[frozens
             for b in group:
                 if a != b:
                     pairs.add(frozenset((a, b)))
-    parts = {p["id"]: p for p in mech["parts"]}
-    for j in mech["joints"]:
-        if j["kind"] == "mesh":
-            pairs.add(frozenset((j["parent"], j["child"])))
-        if j["kind"] == "fourbar":
-            b, c, h = j["parent"], j["child"], j["coupler"]
-            pairs |= {frozenset((b, h)), frozenset((c, h))}
-        if j["kind"] == "mount":
-            plate = f"{j['child']}/plate"
-            pairs.add(frozenset((j["parent"], plate)))
-    for p in parts.values():
-        if p["kind"] == "belt":
-            for q in p["pulleys"]:
-                pairs.add(frozenset((p["id"], q)))
+    for j in mech.joints:
+        if isinstance(j, Mesh):
+            pairs.add(frozenset((j.parent, j.child)))
+        if isinstance(j, FourBar):
+            pairs |= {frozenset((j.parent, j.coupler)), frozenset((j.child, j.coupler))}
+        if isinstance(j, Mount):
+            pairs.add(frozenset((j.parent, f"{j.child}/plate")))
+    for belt in mech.parts_of(Belt):
+        for q in belt.pulleys:
+            pairs.add(frozenset((belt.id, q)))
     # Coaxial axles (gear D_2 turns on the joint J_1's axis): they and their parts share one axis.
-    axles = [p for p in parts.values() if p["kind"] == "axle" and p.get("limb")]
+    axles = [p for p in mech.parts_of(Axle) if p.limb]
+    centers = _axle_centers(mech)
     for a in axles:
         for b in axles:
-            if a["id"] < b["id"] and a["limb"] == b["limb"] and _coaxial(mech, a, b):
-                on_a = [a["id"]] + by_axle.get(a["id"], [])
-                on_b = [b["id"]] + by_axle.get(b["id"], [])
+            if a.id < b.id and a.limb == b.limb and _coaxial(centers, a, b):
+                on_a = [a.id] + by_axle.get(a.id, [])
+                on_b = [b.id] + by_axle.get(b.id, [])
                 pairs |= {frozenset((x, y)) for x in on_a for y in on_b if x != y}
     # Stacked layers of one limb rest on each other (faces touch, no volume): not a collision.
     for a in inst:
@@ -166,25 +164,27 @@ def intended_contacts(mech: dict[str, Any], inst: list[Instance]) -> set[frozens
     for i in inst:
         if i.kind in ("body_plate", "link_plate"):
             carrier = i.id.rsplit("/", 1)[0] if i.kind == "link_plate" else "body"
-            for p in parts.values():
-                if p["kind"] == "axle" and p.get("limb") == i.limb and (
-                        p.get("carrier") == carrier or (carrier == "body" and p.get("carrier") == "body")):
-                    pairs.add(frozenset((i.id, p["id"])))
+            for p in mech.parts_of(Axle, i.limb):
+                if p.carrier == carrier:
+                    pairs.add(frozenset((i.id, p.id)))
             if i.kind == "link_plate":
                 # A link plate carries the axles of the module mounted on it.
                 link = i.id.rsplit("/", 1)[0]
-                for p in parts.values():
-                    if p["kind"] == "axle" and p.get("carrier") == link:
-                        pairs.add(frozenset((i.id, p["id"])))
+                for p in mech.parts_of(Axle):
+                    if p.carrier == link:
+                        pairs.add(frozenset((i.id, p.id)))
     return pairs
 
 
-def _coaxial(mech: dict[str, Any], a: dict[str, Any], b: dict[str, Any]) -> bool:
-    """Two axles on one axis at crank angle 0 (and so always: coaxial axles are joined at a joint)."""
+def _axle_centers(mech: Mechanism) -> dict[str, np.ndarray]:
     from solver.kinematics import simulate
 
-    poses = simulate(mech, np.array([0.0, 1.0, 2.0]))
-    pa, pb = poses.part_center.get(a["id"]), poses.part_center.get(b["id"])
+    return simulate(mech, np.array([0.0, 1.0, 2.0])).part_center
+
+
+def _coaxial(centers: dict[str, np.ndarray], a: Axle, b: Axle) -> bool:
+    """Two axles on one axis at three crank angles (and so always: coaxial axles are joined at a joint)."""
+    pa, pb = centers.get(a.id), centers.get(b.id)
     return pa is not None and pb is not None and bool(np.all(np.linalg.norm(pa - pb, axis=1) < 1e-6))
 
 
@@ -211,7 +211,7 @@ def part_manifolds(inst: list[Instance]) -> list[Any]:
     return [done[id(i.solid)] for i in inst]
 
 
-def check_collisions(mech: dict[str, Any], fab: Fabrication | None = None, samples: int = 360,
+def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: int = 360,
                      min_clearance_mm: float = 0.5, instances: list[Instance] | None = None,
                      manifolds: list[Any] | None = None) -> CollisionReport:
     """Check every pair of parts that may not touch, at ``samples`` crank angles over one turn.

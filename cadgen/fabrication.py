@@ -7,9 +7,9 @@ build123d and OCP (seconds), which ``cadgen build`` imports beside the fit.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 from solver.errors import DesignError
+from solver.mechanism import Mechanism, SpurGear
 
 
 @dataclass(frozen=True)
@@ -38,7 +38,7 @@ class Fabrication:
     catalog: str | None = None
     sheet: str | None = None
 
-    def check(self, mech: dict[str, Any], source: str | None = None) -> None:
+    def check(self, mech: Mechanism, source: str | None = None) -> None:
         """Refuse settings that cannot make these parts (e.g. a kerf wider than a bar)."""
         if self.kerf_mm >= (self.bar_width_mm - self.pin_diameter_mm) / 2:
             raise DesignError(f"kerf {self.kerf_mm} mm would cut through the walls of {self.bar_width_mm} mm bars",
@@ -46,7 +46,7 @@ class Fabrication:
         if self.pin_diameter_mm + 2 >= self.bar_width_mm:
             raise DesignError(f"pins of {self.pin_diameter_mm} mm do not fit {self.bar_width_mm} mm bars",
                               file=source, field="fabrication.pin_diameter_mm")
-        for p in mech["parts"]:
-            if p["kind"] == "spur_gear" and self.backlash_mm >= 0.5 * p["module_mm"]:
-                raise DesignError(f"backlash {self.backlash_mm} mm is too large for module {p['module_mm']} gears",
+        for p in mech.parts_of(SpurGear):
+            if self.backlash_mm >= 0.5 * p.module_mm:
+                raise DesignError(f"backlash {self.backlash_mm} mm is too large for module {p.module_mm} gears",
                                   file=source, field="fabrication.backlash_mm")

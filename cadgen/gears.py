@@ -18,8 +18,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
+
+from solver.mechanism import Mechanism, Mesh
 
 
 @dataclass(frozen=True)
@@ -169,3 +172,18 @@ def involute_deviation(points: np.ndarray, spec: GearSpec) -> float:
             d_theta = s * local[m] + inv[m] - c
             worst = max(worst, float(np.max(np.abs(rho[m] * d_theta * np.cos(a_rho[m])))))
     return worst
+
+
+def gear_pairs(mech: Mechanism, pressure_angle_deg: float, backlash_mm: float) -> list[dict[str, Any]]:
+    """Every meshing pair of the mechanism: centre distance as placed, its error and the contact ratio."""
+    out = []
+    for j in mech.joints_of(Mesh):
+        a, b = mech.part(j.parent), mech.part(j.child)
+        sa = GearSpec(a.teeth, a.module_mm, a.thickness_mm, pressure_angle_deg, backlash_mm)
+        sb = GearSpec(b.teeth, b.module_mm, b.thickness_mm, pressure_angle_deg, backlash_mm)
+        pa, pb = mech.part(a.axle).position_mm, mech.part(b.axle).position_mm
+        actual = ((pa[0] - pb[0]) ** 2 + (pa[1] - pb[1]) ** 2) ** 0.5
+        out.append({"pair": f"{a.id} / {b.id}", "teeth": [a.teeth, b.teeth],
+                    "center_mm": actual, "center_error_mm": actual - center_distance(sa, sb),
+                    "contact_ratio": contact_ratio(sa, sb)})
+    return out

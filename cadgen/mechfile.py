@@ -5,7 +5,8 @@ The document is checked against ``cadgen/schemas/mechanism.schema.json``
 reference in it is resolved (axles, carriers, joint ends, couplers, belts,
 pulleys, limbs), so the CAD layer only ever sees a well-formed mechanism.
 Kinematic problems (a four-bar that cannot close) are found by
-:func:`solver.kinematics.simulate` and reported as errors too.
+:func:`solver.kinematics.simulate` and reported as errors too. The result is
+the typed :class:`solver.mechanism.Mechanism`.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import jsonschema
 
 from cadgen.inputs import check_name, field_path, load_json_file, snippet, strict_validator
 from solver.errors import MechanismError
+from solver.mechanism import FourBar, Mechanism
 
 MAX_MECHANISM_BYTES = 16 << 20  # the examples' are 55-70 KB
 
@@ -36,12 +38,14 @@ def _validator() -> jsonschema.Draft202012Validator:
     return strict_validator(schema())
 
 
-def validate_mechanism(doc: Any, source: str | Path | None = None) -> dict[str, Any]:
-    """Check a parsed mechanism document; return it unchanged.
+def validate_mechanism(doc: Any, source: str | Path | None = None) -> Mechanism:
+    """Check a parsed mechanism document (or re-check a :class:`Mechanism`); return the typed mechanism.
 
     Raises:
         MechanismError: The first problem found, naming the field.
     """
+    if isinstance(doc, Mechanism):
+        doc = doc.to_json()
     if not isinstance(doc, dict) or doc.get("schema") != "cadgen.mechanism":
         raise MechanismError("not a cadgen mechanism.json (no 'schema': 'cadgen.mechanism')", file=source)
     if doc.get("version") != 1:
@@ -60,11 +64,15 @@ def validate_mechanism(doc: Any, source: str | Path | None = None) -> dict[str, 
         msg = err.message if len(err.message) <= 160 else err.message[:160] + "..."
         raise MechanismError(msg, file=source, field=field_path(err.absolute_path))
     _check_references(doc, source)
-    _check_kinematics(doc, source)
-    return doc
+    try:
+        mech = Mechanism.from_json(doc)
+    except (KeyError, TypeError, ValueError) as exc:  # the schema should have refused it first
+        raise MechanismError(f"not a well-formed mechanism: {snippet(str(exc))}", file=source) from None
+    _check_kinematics(mech, source)
+    return mech
 
 
-def _check_kinematics(doc: dict[str, Any], source: str | Path | None) -> None:
+def _check_kinematics(mech: Mechanism, source: str | Path | None) -> None:
     """The joint graph propagates from the crank and every four-bar closes over a whole input turn."""
     import numpy as np
 
@@ -73,16 +81,16 @@ def _check_kinematics(doc: dict[str, Any], source: str | Path | None) -> None:
     from solver.kinematics import simulate
 
     try:
-        simulate(doc, np.linspace(0.0, 2 * np.pi, 8))
+        simulate(mech, np.linspace(0.0, 2 * np.pi, 8))
     except CadgenError as exc:
         raise MechanismError(exc.message, file=source, field=exc.field or "joints") from None
     except KeyError as exc:
         raise MechanismError(f"{snippet(str(exc.args[0]))} is needed but missing (a part without a position, "
                              "or a link no joint drives)", file=source, field="joints") from None
-    for i, j in enumerate(doc["joints"]):
-        if j["kind"] != "fourbar":
+    for i, j in enumerate(mech.joints):
+        if not isinstance(j, FourBar):
             continue
-        b, c, g, h = (float(v) for v in j["bars_mm"])
+        b, c, g, h = (float(v) for v in j.bars_mm)
         if b >= g or float(np.min(assembly_margins(b / g, c / g, 1.0, h / g))) < -1e-9:
             raise MechanismError(f"the four-bar {b:g}/{c:g}/{g:g}/{h:g} mm cannot be assembled over a whole turn "
                                  "of its crank", file=source, field=f"joints[{i}].bars_mm")
@@ -166,7 +174,7 @@ def _check_references(doc: dict[str, Any], source: str | Path | None) -> None:
                 fail(f"link {lb['name']}/{k} is not in 'links'", f"limbs[{i}].links")
 
 
-def load_mechanism(path: str | Path) -> dict[str, Any]:
+def load_mechanism(path: str | Path) -> Mechanism:
     """Read and check a mechanism.json.
 
     Raises:

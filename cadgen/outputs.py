@@ -1,5 +1,8 @@
 """``cadgen build``: from a mechanism to everything a maker needs, written atomically.
 
+:func:`build_outputs` composes the writers of :mod:`cadgen.writers` (one module per output) and owns
+only the order, the timing and the swap of the folder (:class:`cadgen.outdir.Staging`).
+
 Outputs in the folder: ``assembly.step``, ``assembly.png``, ``assembly.glb``,
 ``viewer.html``, ``parts/*.dxf``, ``sheets/*.dxf`` (+ ``.png``), ``bom.csv``,
 ``mechanism.json``, ``preview.gif`` and ``fidelity/*.png`` (from a design),
@@ -10,22 +13,23 @@ everything succeeded, so a failed run leaves the previous outputs untouched.
 
 from __future__ import annotations
 
-import csv
 import os
 import time
-from collections import Counter
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from cadgen.cad import Fabrication, assembly_compound, laser_profiles
-from cadgen.dxf import nest, render_sheet, write_part, write_sheet
-from cadgen.mechfile import load_mechanism  # noqa: F401 - re-exported: build reads what solve wrote
-from cadgen.gears import GearSpec, center_distance, contact_ratio
+from cadgen.cad import Fabrication, laser_profiles
+from cadgen.gears import gear_pairs as _gear_pairs
 from cadgen.outdir import Staging, check_target
+from cadgen.writers.bom import bill_of_materials, write_bom
+from cadgen.writers.laser import write_laser
+from cadgen.writers.pictures import write_assembly_png, write_motion
+from cadgen.writers.report import write_report_md
+from cadgen.writers.step import write_step
 from parts_catalog import load_catalog
 from solver.errors import InfeasibleDesignError
-from solver.mechanism import dumps
+from solver.mechanism import Mechanism
 
 
 class Background:
@@ -99,64 +103,13 @@ class Background:
 VIEWER_FRAMES = 36  # crank angles in the glTF animation (10 degrees apart; the viewer interpolates)
 
 
-def _file_name(pid: str) -> str:
-    return pid.replace("/", "_")
-
-
-def bill_of_materials(mech: dict[str, Any], profiles: dict, fab: Fabrication) -> list[dict[str, Any]]:
-    """Stock parts by catalogue id with quantities, laser parts by material, thickness and count."""
-    cat = load_catalog(fab.catalog)
-    sheet = mech["sheet"]
-    stock: Counter = Counter()
-    for p in mech["parts"]:
-        if p.get("source") == "catalog" and p.get("catalog_id"):
-            stock[(p["kind"], p["catalog_id"])] += int(p.get("quantity", 1))
-    rows = []
-    for (kind, cid), qty in sorted(stock.items()):
-        rows.append({"item": cid, "kind": kind, "source": "catalog", "catalog_id": cid, "material": "",
-                     "thickness_mm": "", "quantity": qty, "note": _describe(cat.get(cid))})
-    for pid, prof in sorted(profiles.items()):
-        rows.append({"item": pid, "kind": prof.kind, "source": "laser", "catalog_id": sheet["catalog_id"],
-                     "material": sheet["material"], "thickness_mm": sheet["thickness_mm"], "quantity": 1,
-                     "note": f"parts/{_file_name(pid)}.dxf"})
-    return rows
-
-
-def _describe(rec: Any) -> str:
-    name = type(rec).__name__
-    if name == "Pulley":
-        return f"GT2 pulley {rec.teeth} teeth, bore {rec.bore_mm:g} mm"
-    if name == "Belt":
-        return f"GT2 closed belt {rec.pitch_length_mm:g} mm ({rec.teeth} teeth), {rec.width_mm:g} mm wide"
-    if name == "Axle":
-        return f"steel rod {rec.diameter_mm:g} mm, cut to length"
-    if name == "Collar":
-        return f"shaft collar, bore {rec.bore_mm:g} mm, {rec.set_screw} set screw"
-    if name == "BevelGear":
-        return f"mitre gear m{rec.module_mm:g} {rec.teeth} teeth (quantity counts gears)"
-    return ""
-
-
-def gear_pairs(mech: dict[str, Any], fab: Fabrication) -> list[dict[str, Any]]:
-    """Every meshing pair: centre distance error and contact ratio."""
-    parts = {p["id"]: p for p in mech["parts"]}
-    out = []
-    for j in mech["joints"]:
-        if j["kind"] != "mesh":
-            continue
-        a, b = parts[j["parent"]], parts[j["child"]]
-        sa = GearSpec(a["teeth"], a["module_mm"], a["thickness_mm"], fab.pressure_angle_deg, fab.backlash_mm)
-        sb = GearSpec(b["teeth"], b["module_mm"], b["thickness_mm"], fab.pressure_angle_deg, fab.backlash_mm)
-        pa, pb = parts[a["axle"]]["position_mm"], parts[b["axle"]]["position_mm"]
-        actual = ((pa[0] - pb[0]) ** 2 + (pa[1] - pb[1]) ** 2) ** 0.5
-        out.append({"pair": f"{a['id']} / {b['id']}", "teeth": [a["teeth"], b["teeth"]],
-                    "center_mm": actual, "center_error_mm": actual - center_distance(sa, sb),
-                    "contact_ratio": contact_ratio(sa, sb)})
-    return out
+def gear_pairs(mech: Mechanism, fab: Fabrication) -> list[dict[str, Any]]:
+    """Every meshing pair: centre distance error and contact ratio (:func:`cadgen.gears.gear_pairs`)."""
+    return _gear_pairs(mech, fab.pressure_angle_deg, fab.backlash_mm)
 
 
 def build_outputs(
-    mech: dict[str, Any],
+    mech: Mechanism,
     fab: Fabrication,
     out_dir: Path,
     angle_deg: float = 0.0,
@@ -187,7 +140,7 @@ def build_outputs(
     flat: Background | None = None
     try:
         cat = load_catalog(fab.catalog)
-        sheet = cat.sheet(mech["sheet"]["catalog_id"])  # the mechanism's sheet: its thickness is the parts'
+        sheet = cat.sheet(mech.sheet.catalog_id)  # the mechanism's sheet: its thickness is the parts'
         if fab.sheet is not None and fab.sheet != sheet.id:
             raise InfeasibleDesignError(f"the mechanism was solved for sheet {sheet.id}, not {fab.sheet}; solve again",
                                         field="fabrication.sheet")
@@ -201,41 +154,21 @@ def build_outputs(
                                         " (at most 1.2)")
         timings["profiles_s"] = time.perf_counter() - t0
         rows = bill_of_materials(mech, profiles, fab)
-        with open(tmp / "bom.csv", "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=list(rows[0]))
-            w.writeheader()
-            w.writerows(rows)
-        (tmp / "mechanism.json").write_text(dumps(mech))
+        write_bom(rows, tmp / "bom.csv")
+        (tmp / "mechanism.json").write_text(mech.dumps())
 
         def flat_outputs() -> dict[str, Any]:
             """DXF, sheets and the motion pictures: no solids needed, so they run beside the CAD work."""
             t = {}
             t0 = time.perf_counter()
             say("DXF parts and sheets ...")
-            (tmp / "parts").mkdir()
-            (tmp / "sheets").mkdir()
-            for pid, prof in profiles.items():
-                write_part(prof, tmp / "parts" / f"{_file_name(pid)}.dxf", fab.kerf_mm, fab.clearance_mm)
-            sheets = nest(list(profiles.values()), sheet.width_mm, sheet.height_mm, 3.0, fab.kerf_mm,
-                          fab.clearance_mm)
-            for sh in sheets:
-                p = tmp / "sheets" / f"sheet_{sh.index + 1}.dxf"
-                write_sheet(sh, profiles, p, fab.kerf_mm, fab.clearance_mm)
-                render_sheet(p, p.with_suffix(".png"), sh.width, sh.height)
+            sheets = write_laser(profiles, sheet.width_mm, sheet.height_mm, fab, tmp)
             t["dxf_s"] = time.perf_counter() - t0
             visuals: list[str] = []
             if fit is not None:
-                from cadgen.plots import plot_chain_fit
-                from cadgen.preview import write_preview
-
                 t0 = time.perf_counter()
                 say("preview and fidelity plots ...")
-                targets = {c.name: (c.bones[0].target, c.bones[1].target) for c in fit.chains}
-                write_preview(mech, targets, tmp / "preview.gif", frames=18, fps=6)
-                visuals.append("preview.gif")
-                for c in fit.chains:
-                    plot_chain_fit(c, fit.period_s, tmp / "fidelity" / f"{c.name}.png", dpi=80)
-                    visuals.append(f"fidelity/{c.name}.png")
+                visuals += write_motion(mech, fit, tmp)
                 t["preview_s"] = time.perf_counter() - t0
             return {"sheets": sheets, "visuals": visuals, "timings": t}
 
@@ -261,28 +194,25 @@ def build_outputs(
         timings["solids_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         say("STEP ...")
-        import build123d as bd
-
-        bd.export_step(assembly_compound(mech["name"], placed), tmp / "assembly.step")
+        write_step(mech.name, placed, tmp / "assembly.step")
         timings["step_s"] = time.perf_counter() - t0
         from cadgen.collide import check_collisions, part_manifolds, write_report
-        from cadgen.render import assembly_meshes, render_png
 
         t0 = time.perf_counter()
         say("meshes and assembly picture ...")
         manifolds = part_manifolds(instances)
         timings["tessellate_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        render_png(assembly_meshes(instances, manifolds, 0), tmp / "assembly.png",
-                   title=f"{mech['name']}: crank angle {angle_deg:g} deg, {len(placed)} parts")
+        write_assembly_png(instances, manifolds, tmp / "assembly.png",
+                           f"{mech.name}: crank angle {angle_deg:g} deg, {len(placed)} parts")
         timings["render_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        from cadgen.viewer import glb_bytes, write_viewer
+        from cadgen.writers.viewer import glb_bytes, write_viewer
 
         frames = 1 + check_samples + np.arange(VIEWER_FRAMES)
-        glb = glb_bytes(mech["name"], instances, manifolds, frames)
+        glb = glb_bytes(mech.name, instances, manifolds, frames)
         (tmp / "assembly.glb").write_bytes(glb)
-        write_viewer(glb, tmp / "viewer.html", f"{mech['name']}: one crank turn")
+        write_viewer(glb, tmp / "viewer.html", f"{mech.name}: one crank turn")
         timings["gltf_s"] = time.perf_counter() - t0
         collision = None
         if check_samples > 0:
@@ -311,7 +241,7 @@ def build_outputs(
                 "closest": collision.closest,
                 "pairs": [(c.a, c.b) for c in collision.collisions[:20]]},
         }
-        (tmp / "report.md").write_text(_report(mech, figures, rows, sheets, summary or {}))
+        write_report_md(tmp / "report.md", mech, figures, rows, sheets, summary or {})
         timings["report_s"] = time.perf_counter() - t0
         staging.commit()  # one atomic exchange: the old output until here, the new one after
         figures["out_dir"] = str(out_dir)
@@ -321,68 +251,3 @@ def build_outputs(
             flat.cancel()
         staging.__exit__(None, None, None)
         raise
-
-
-def _report(mech: dict[str, Any], fig: dict[str, Any], bom: list[dict[str, Any]], sheets, summary: dict) -> str:  # noqa: ANN001
-    lines = [f"# {mech['name']}: build report", ""]
-    if "assembly.png" in fig.get("visuals", []):
-        lines += ["The assembly at crank angle 0. To see it move, open [viewer.html](viewer.html) in a browser "
-                  "(drag to turn, slider for the crank); `assembly.glb` opens in any glTF viewer, "
-                  "`assembly.step` in FreeCAD.", "", "![assembly](assembly.png)", ""]
-    if "preview.gif" in fig.get("visuals", []):
-        lines += ["Mocap (grey) against the automaton (red), per limb in its plane, over one crank turn:", "",
-                  "![preview](preview.gif)", ""]
-    if summary.get("chains"):
-        lines += ["## Fidelity (mocap vs mechanism, degrees, over one cycle)", "",
-                  "| limb | bone | range | RMS (fit) | max | RMS (built) | m |", "|---|---|---|---|---|---|---|"]
-        for ch in summary["chains"]:
-            for b in ch["bones"]:
-                if b["fixed"]:
-                    lines.append(f"| {ch['name']} | {b['name']} | {b['range_deg']:.1f} | fixed | | | |")
-                else:
-                    lines.append(f"| {ch['name']} | {b['name']} | {b['range_deg']:.1f} | {b['rms_deg']:.2f} | "
-                                 f"{b['max_deg']:.1f} | {b.get('rms_final_deg', float('nan')):.2f} | "
-                                 f"{b['module']['turns']:+d} |")
-        lines.append("")
-        for v in fig.get("visuals", []):
-            if v.startswith("fidelity/"):
-                lines.append(f"![{v}]({v})")
-        lines.append("")
-    lines += ["## Layout", "", f"Scale {mech['layout']['scale_mm']:.2f} mm per mocap unit; sheet "
-              f"{mech['sheet']['catalog_id']} ({mech['sheet']['material']}, {mech['sheet']['thickness_mm']:g} mm).", "",
-              "| part | kind | size |", "|---|---|---|"]
-    for p in mech["parts"]:
-        if p["kind"] == "spur_gear":
-            lines.append(f"| {p['id']} | gear | {p['teeth']} teeth, module {p['module_mm']:g} |")
-        elif p["kind"] in ("crank_bar", "rocker_bar", "coupler_bar", "link_plate"):
-            lines.append(f"| {p['id']} | {p['kind']} | {p['length_mm']:.2f} mm |")
-        elif p["kind"] == "belt":
-            lines.append(f"| {p['id']} | belt | {p['catalog_id']}, span {p['center_mm']:.1f} mm, "
-                         f"slack {p['slack_teeth']:.2f} teeth |")
-    lines += ["", "## Gear pairs", "", "| pair | teeth | centre mm | centre error mm | contact ratio |",
-              "|---|---|---|---|---|"]
-    for g in fig["gear_pairs"]:
-        lines.append(f"| {g['pair']} | {g['teeth'][0]}/{g['teeth'][1]} | {g['center_mm']:.3f} | "
-                     f"{g['center_error_mm']:.2e} | {g['contact_ratio']:.3f} |")
-    lines += ["", "## Bill of materials", "", "| item | kind | source | quantity | note |", "|---|---|---|---|---|"]
-    for r in bom:
-        lines.append(f"| {r['item']} | {r['kind']} | {r['source']} | {r['quantity']} | {r['note']} |")
-    lines += ["", f"## Sheets ({len(sheets)})", ""]
-    for sh in sheets:
-        lines.append(f"![sheet {sh.index + 1}](sheets/sheet_{sh.index + 1}.png)")
-    lines += ["", "## Timings", "", "DXF/sheets and the preview run in a second process beside the solids, STEP, "
-              "meshes, picture and check.", ""] + [f"- {k}: {v:.2f} s" for k, v in fig["timings"].items()]
-    col = fig.get("collision")
-    lines += ["", "## Collisions", ""]
-    if col is None:
-        lines.append("Not checked in this build (run `cadgen check` on this folder).")
-    else:
-        state = "none" if col["collisions"] == 0 else f"**{col['collisions']} colliding pairs**"
-        closest = col.get("closest")
-        where = "" if not closest else f" ({closest['a']} / {closest['b']}, " + (
-            "fixed to each other)" if closest.get("fixed_relative") else f"at crank angle {closest['angle_deg']:.0f} deg)")
-        lines += [f"At {col['samples']} crank angles: {state}; {col['near_misses']} near misses; smallest clearance "
-                  f"{col['min_clearance_mm']:.2f} mm{where}. Details: [collision.md](collision.md).", "",
-                  "![clearance over the crank angle](collision.png)"]
-        lines += [f"- {a} x {b}" for a, b in col["pairs"]]
-    return "\n".join(lines) + "\n"

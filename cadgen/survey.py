@@ -195,7 +195,7 @@ def _solve_row(p: Path, analysis: Any, settings: SurveySettings, row: dict[str, 
     if rms:
         worst = max(rms)
         row.update(median_rms_deg=float(np.median([r for r, _ in rms])), worst_rms_deg=worst[0], worst_bone=worst[1])
-    row["parts"] = len(sol.mechanism["parts"])
+    row["parts"] = len(sol.mechanism.parts)
     row["outcome"] = "solved" if sol.ok else "not converged"
     if settings.stage == "build" and out_dir is not None:
         os.environ["CADGEN_SERIAL"] = "1"  # a worker process may not start the build's second process

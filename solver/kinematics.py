@@ -1,8 +1,8 @@
 """Kinematics of the whole mechanism: every part's pose at any crank angle.
 
 One function, :func:`simulate`, used by the fidelity check, the CAD placement
-and the collision check. It reads only the mechanism document
-(:mod:`solver.mechanism`) and propagates the crank angle along the loop-free
+and the collision check. It reads only the mechanism
+(:class:`solver.mechanism.Mechanism`) and propagates the crank angle along the loop-free
 graph of its ``joints``, vectorised over many crank angles:
 
 * ``drive``: a crank pulley turns ``ratio`` times the crank (its sign is the
@@ -28,12 +28,12 @@ relative to its carrier; a link's state is its absolute angle.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from solver.errors import CadgenError
 from solver.fourbar import output_angle
+from solver.mechanism.model import BeltDrive, Drive, Fixed, FourBar, Joint, Mechanism, Mesh, Mount, Rigid
 
 
 @dataclass(frozen=True, eq=False)
@@ -65,11 +65,11 @@ def _rot(a: np.ndarray, v: np.ndarray) -> np.ndarray:
     return np.stack([c * v[:, 0] - s * v[:, 1], s * v[:, 0] + c * v[:, 1]], axis=1)
 
 
-def simulate(mech: dict[str, Any], crank: np.ndarray | float) -> Poses:
+def simulate(mech: Mechanism, crank: np.ndarray | float) -> Poses:
     """Propagate crank angle(s) through the mechanism.
 
     Args:
-        mech: The mechanism document.
+        mech: The mechanism.
         crank: Crank angle(s), radians (one motion cycle is 2 pi).
 
     Returns:
@@ -81,95 +81,90 @@ def simulate(mech: dict[str, Any], crank: np.ndarray | float) -> Poses:
     c = np.atleast_1d(np.asarray(crank, dtype=float))
     c = np.concatenate([[0.0], c])  # index 0 is the reference state at crank angle 0
     n = c.size
-    parts = {p["id"]: p for p in mech["parts"]}
-    links = {lk["id"]: lk for lk in mech["links"]}
     rel: dict[str, np.ndarray] = {}
     link_abs: dict[str, np.ndarray] = {"body": np.zeros(n)}
 
     def carrier_of(pid: str) -> str:
-        p = parts.get(pid)
+        p = mech.get_part(pid)
         if p is None:
             raise CadgenError(f"joint names unknown part {pid!r}", field="joints")
-        return p.get("carrier") or "body"
+        return p.carrier or "body"
 
     def absolute(pid: str) -> np.ndarray:
         return link_abs[carrier_of(pid)] + rel[pid]
 
-    pending = list(mech["joints"])
+    pending: list[Joint] = list(mech.joints)
     for _ in range(len(pending) + 1):
         if not pending:
             break
         left = []
         for j in pending:
-            kind, parent, child = j["kind"], j["parent"], j["child"]
-            if kind == "drive":
-                rel[child] = float(j["ratio"]) * c
+            parent, child = j.parent, j.child
+            if isinstance(j, Drive):
+                rel[child] = float(j.ratio) * c
                 continue
-            if kind == "rigid":
+            if isinstance(j, Rigid):
                 if parent not in link_abs:
                     left.append(j)
                     continue
-                link_abs[child] = link_abs[parent] + float(j["offset_rad"])
+                link_abs[child] = link_abs[parent] + float(j.offset_rad)
                 continue
-            if kind == "mount":
+            if isinstance(j, Mount):
                 if parent not in rel or carrier_of(parent) not in link_abs:
                     left.append(j)
                     continue
-                link_abs[child] = absolute(parent) + float(j["offset_rad"])
+                link_abs[child] = absolute(parent) + float(j.offset_rad)
                 continue
-            if parent in links:  # a plate fixed to its link
+            if mech.has_link(parent):  # a plate fixed to its link
                 if parent not in link_abs:
                     left.append(j)
                     continue
-                rel[child] = np.full(n, float(j.get("offset_rad", 0.0)))
+                rel[child] = np.full(n, float(getattr(j, "offset_rad", 0.0)))
                 continue
             pc, cc = carrier_of(parent), carrier_of(child)
             if parent not in rel or pc not in link_abs or cc not in link_abs:
                 left.append(j)
                 continue
-            child0 = float(parts[child].get("angle0_rad", 0.0))
-            if kind == "fixed":
+            child0 = mech.part(child).angle0
+            if isinstance(j, Fixed):
                 a = absolute(parent)
                 rel[child] = child0 + (a - a[0]) - (link_abs[cc] - link_abs[cc][0])
-            elif kind in ("belt", "mesh"):
+            elif isinstance(j, (BeltDrive, Mesh)):
                 d = rel[parent] - rel[parent][0]
-                rel[child] = child0 + float(j["ratio"]) * d
-            elif kind == "fourbar":
-                b, cr, g, h = (float(v) for v in j["bars_mm"])
-                gd = float(j["ground_dir_rad"])
-                phi = output_angle(rel[parent] - gd, b / g, cr / g, 1.0, h / g, int(j["branch"]))
+                rel[child] = child0 + float(j.ratio) * d
+            elif isinstance(j, FourBar):
+                b, cr, g, h = (float(v) for v in j.bars_mm)
+                gd = float(j.ground_dir_rad)
+                phi = output_angle(rel[parent] - gd, b / g, cr / g, 1.0, h / g, int(j.branch))
                 rel[child] = gd + phi
             else:
-                raise CadgenError(f"unknown joint kind {kind!r}", field="joints")
+                raise CadgenError(f"unknown joint kind {j.kind!r}", field="joints")
         if len(left) == len(pending):
-            names = ", ".join(f"{j['kind']} {j['parent']}->{j['child']}" for j in left[:4])
+            names = ", ".join(f"{j.kind} {j.parent}->{j.child}" for j in left[:4])
             raise CadgenError(f"the joint graph cannot be propagated (loop or missing input): {names}",
                               field="joints")
         pending = left
 
     # Positions: link frames (l1 at J_1, l2 at J_2), then every part's axle in its carrier.
     origin: dict[str, np.ndarray] = {"body": np.zeros((n, 2))}
-    for limb in mech["limbs"]:
-        name = limb["name"]
-        l1, l2 = f"{name}/l1", f"{name}/l2"
+    for limb in mech.limbs:
+        l1, l2 = f"{limb.name}/l1", f"{limb.name}/l2"
         origin[l1] = np.zeros((n, 2))
-        origin[l2] = origin[l1] + _rot(link_abs[l1], np.array([float(limb["links"]["l1"]), 0.0]))
+        origin[l2] = origin[l1] + _rot(link_abs[l1], np.array([float(limb.links["l1"]), 0.0]))
     center: dict[str, np.ndarray] = {}
     angle: dict[str, np.ndarray] = {}
-    for pid, p in parts.items():
-        carrier = p.get("carrier") or "body"
-        if carrier not in origin or "position_mm" not in p:
+    for p in mech.parts:
+        carrier = p.carrier or "body"
+        if carrier not in origin or p.position_mm is None:
             continue
-        pos = np.asarray(p["position_mm"], dtype=float)
-        center[pid] = origin[carrier] + _rot(link_abs[carrier], pos)
-        if pid in rel:
-            angle[pid] = link_abs[carrier] + rel[pid]
+        pos = np.asarray(p.position_mm, dtype=float)
+        center[p.id] = origin[carrier] + _rot(link_abs[carrier], pos)
+        if p.id in rel:
+            angle[p.id] = link_abs[carrier] + rel[p.id]
     couplers: dict[str, np.ndarray] = {}
-    for j in mech["joints"]:
-        if j["kind"] != "fourbar":
-            continue
-        b_id, c_id, h_id = j["parent"], j["child"], j["coupler"]
-        b_len, c_len = float(j["bars_mm"][0]), float(j["bars_mm"][1])
+    for j in mech.joints_of(FourBar):
+        b_id, c_id, h_id = j.parent, j.child, j.coupler
+        b_len, c_len = float(j.bars_mm[0]), float(j.bars_mm[1])
         pin_b = center[b_id] + b_len * np.stack([np.cos(angle[b_id]), np.sin(angle[b_id])], axis=1)
         pin_c = center[c_id] + c_len * np.stack([np.cos(angle[c_id]), np.sin(angle[c_id])], axis=1)
         couplers[h_id] = np.stack([pin_b, pin_c], axis=1)
@@ -187,9 +182,9 @@ def simulate(mech: dict[str, Any], crank: np.ndarray | float) -> Poses:
     )
 
 
-def to_body(mech: dict[str, Any], limb: str, uv: np.ndarray, z: float = 0.0) -> np.ndarray:
+def to_body(mech: Mechanism, limb: str, uv: np.ndarray, z: float = 0.0) -> np.ndarray:
     """In-plane coordinates of ``limb`` (mm, ``(..., 2)``) to body axes (forward, left, up), mm."""
-    lb = next(x for x in mech["limbs"] if x["name"] == limb)
-    o, e1, e2, nrm = (np.asarray(lb[k], dtype=float) for k in ("origin_mm", "e1", "e2", "normal"))
+    lb = mech.limb(limb)
+    o, e1, e2, nrm = (np.asarray(v, dtype=float) for v in (lb.origin_mm, lb.e1, lb.e2, lb.normal))
     uv = np.asarray(uv, dtype=float)
     return o + uv[..., :1] * e1 + uv[..., 1:2] * e2 + z * nrm

@@ -17,6 +17,14 @@ def clips_dir() -> Path:
     return CLIPS
 
 
+@pytest.fixture(scope="session")
+def walker_solution():
+    """The shipped walker example solved once per test process (``cadgen.solve``): analysis to mechanism."""
+    from cadgen.api import solve
+
+    return solve(ROOT / "examples" / "walker" / "design.json")
+
+
 def clip_path(name: str) -> Path:
     return CLIPS / f"{name}.bvh"
 

@@ -19,7 +19,7 @@ def test_script_a_build(tmp_path):
     (tmp_path / "design.json").write_text(json.dumps({"name": "scripted", "motion": {"bvh": "walk.bvh"}}))
 
     sol = cadgen.solve(tmp_path / "design.json")
-    assert sol.ok and sol.mechanism["name"] == "scripted" and sol.summary["summary"]["modules"] > 0
+    assert sol.ok and sol.mechanism.name == "scripted" and sol.summary["summary"]["modules"] > 0
     res = cadgen.build(sol, out=tmp_path / "out", check_samples=0)
     assert res.out_dir == tmp_path / "out" and (res.out_dir / "assembly.step").is_file()
     assert res.figures["parts"] > 50 and res.ok
@@ -34,7 +34,7 @@ def test_api_refuses_bad_options_before_work(tmp_path):
     with pytest.raises(CadgenError, match="--check-samples"):
         cadgen.build(ROOT / "examples" / "walker" / "design.json", out=tmp_path / "o", check_samples=-1)
     with pytest.raises(CadgenError, match="--samples"):
-        cadgen.check(ROOT / "tests" / "data" / "walker_mechanism.json", samples=0)
+        cadgen.check(ROOT / "tests" / "data" / "mechanisms" / "walker.json", samples=0)
     assert not (tmp_path / "o").exists()
 
 

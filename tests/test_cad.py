@@ -25,13 +25,10 @@ _FIT: dict = {}
 
 
 @pytest.fixture(scope="module")
-def built(tmp_path_factory):
-    from cadgen.api import solve
-
+def built(tmp_path_factory, walker_solution):
     out = tmp_path_factory.mktemp("walker")
-    design = load_design(WALKER)
-    sol = solve(design)
-    mech = json.loads(json.dumps(sol.mechanism))
+    sol = walker_solution
+    mech = sol.mechanism
     fig = build_outputs(mech, Fabrication(), out / "walker", fit=sol.fit)
     _FIT["walker"] = sol.fit
     return mech, fig, out / "walker"
@@ -139,7 +136,7 @@ def test_step_reads_back_with_names_and_volumes(built):
     assert len(leaves) == fig["parts"]
     assert "left_leg_m1_D" in leaves and leaves["left_leg_m1_D"][1][:2] == ["walker", "left_leg"]
     profiles = laser_profiles(mech, Fabrication())
-    T = mech["sheet"]["thickness_mm"]
+    T = mech.sheet.thickness_mm
     for pid in ("left_leg/m1/B", "left_leg/l2/plate", "right_arm/m2/H"):
         shape, _ = leaves[pid.replace("/", "_")]
         vol = bd.Solid(shape).volume if not isinstance(shape, bd.Shape) else shape.volume
@@ -173,11 +170,11 @@ def _dxf_area(path: Path) -> float:
 
 
 def test_dxf_area_matches_the_solid(built, tmp_path):
-    from cadgen.dxf import write_part
+    from cadgen.writers.dxf import write_part
 
     mech, _, _ = built
     fab = Fabrication()
-    T = mech["sheet"]["thickness_mm"]
+    T = mech.sheet.thickness_mm
     for pid, prof in laser_profiles(mech, fab).items():
         if prof.kind == "gear":
             continue
@@ -199,12 +196,12 @@ def test_sheets_hold_every_part_without_overlap(built):
     for e in doc.modelspace().query('LWPOLYLINE[layer=="CUT"]'):
         pts = np.array([(v.x, v.y) for v in ezdxf.path.make_path(e).flattening(0.05)])
         boxes.append((pts[:, 0].min(), pts[:, 1].min(), pts[:, 0].max(), pts[:, 1].max()))
-    sheet = mech["sheet"]
+    sheet = mech.sheet
     assert all(b[0] >= 0 and b[1] >= 0 and b[2] <= 600 and b[3] <= 400 for b in boxes)
     rows = (out / "bom.csv").read_text().splitlines()
     assert rows[0].startswith("item,kind,source,catalog_id")
     assert sum(1 for r in rows[1:] if ",laser," in r) == fig["laser_parts"]
-    assert sheet["thickness_mm"] == 3
+    assert sheet.thickness_mm == 3
 
 
 def test_freecad_opens_the_step(built):
@@ -230,7 +227,7 @@ def test_build_is_atomic(tmp_path, monkeypatch, built):
     out.mkdir()
     (out / ".cadgen-output").write_text("{}")  # an earlier cadgen output: the only kind build replaces
     (out / "old.txt").write_text("previous outputs")
-    import cadgen.outputs as b
+    import cadgen.writers.laser as b
 
     def boom(*a, **k):
         raise RuntimeError("disk full")
@@ -267,7 +264,7 @@ def test_build_from_mechanism_json(built, tmp_path, capsys):
 def test_preview_and_fidelity_plots(built):
     from PIL import Image
 
-    from cadgen.preview import preview_frames
+    from cadgen.writers.preview import preview_frames
 
     mech, fig, out = built
     assert "preview.gif" in fig["visuals"] and len(fig["visuals"]) == 6
@@ -308,7 +305,7 @@ def test_assembly_picture(built):
 
 
 def test_gltf_holds_every_part_and_its_motion(built):
-    from cadgen.viewer import read_glb
+    from cadgen.writers.viewer import read_glb
     from solver.kinematics import simulate, to_body
 
     mech, fig, out = built
@@ -339,8 +336,8 @@ def test_gltf_holds_every_part_and_its_motion(built):
     assert acc["count"] == 37  # 36 crank angles and the first again: the loop closes
     angles = 2 * np.pi * np.arange(36) / 36
     poses = simulate(mech, angles)
-    plate = next(p for p in mech["parts"] if p["id"] == "left_leg/l2/plate")
-    want = to_body(mech, "left_leg", poses.link_origin["left_leg/l2"], float(plate["z_mm"][0]))
+    plate = mech.part("left_leg/l2/plate")
+    want = to_body(mech, "left_leg", poses.link_origin["left_leg/l2"], float(plate.z_mm[0]))
     assert np.abs(track[:36] - want).max() < 1e-3
     assert np.abs(track[36] - track[0]).max() < 1e-6
     assert np.ptp(track[:, 0]) > 1.0  # it swings
@@ -357,7 +354,7 @@ def test_gltf_reads_back_in_trimesh(built):
     assert 100 < 1000 * scene.extents.max() < 2000  # metres in the file, a tabletop figure
     # A laser part's mesh holds its profile's volume (area x sheet thickness), read by another library.
     profiles = laser_profiles(mech, Fabrication())
-    T = mech["sheet"]["thickness_mm"]
+    T = mech.sheet.thickness_mm
     for pid in ("left_leg/m1/B", "left_leg/l2/plate", "right_arm/m2/H"):
         _, geom_name = scene.graph[pid]
         vol = scene.geometry[geom_name].volume  # meshes are in mm; the root node scales them to metres

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import copy
+import dataclasses
 import json
 
 import build123d as bd
@@ -18,10 +18,8 @@ SAMPLES = 24
 
 
 @pytest.fixture(scope="module")
-def mech():
-    from cadgen.api import solve
-
-    return json.loads(json.dumps(solve(load_design(ROOT / "examples" / "walker" / "design.json")).mechanism))
+def mech(walker_solution):
+    return walker_solution.mechanism
 
 
 @pytest.fixture(scope="module")
@@ -52,11 +50,9 @@ def test_intended_contacts_are_not_reported(report):
 def test_a_forced_collision_is_caught(mech):
     # Put every module's rocker C into its crank B's layer: where the two sweep across each other
     # the check must name exactly that pair, at some angles only.
-    bad = copy.deepcopy(mech)
-    parts = {p["id"]: p for p in bad["parts"]}
-    modules = [pid[:-2] for pid in parts if pid.endswith("/C")]
-    for m in modules:
-        parts[f"{m}/C"]["z_mm"] = list(parts[f"{m}/B"]["z_mm"])
+    bad = mech
+    for rocker in [p for p in mech.parts if p.id.endswith("/C")]:
+        bad = bad.replace_part(dataclasses.replace(rocker, z_mm=mech.part(rocker.id[:-1] + "B").z_mm))
     rep = check_collisions(bad, Fabrication(), SAMPLES)
     hit = [c for c in rep.collisions if c.a.split("/")[:2] == c.b.split("/")[:2]
            and {c.a.rsplit("/", 1)[1], c.b.rsplit("/", 1)[1]} == {"B", "C"}]
@@ -73,7 +69,7 @@ def test_report_files_and_cli(report, mech, tmp_path, capsys):
     doc = json.loads(files[0].read_text())
     assert set(doc) >= {"samples", "pairs_checked", "collisions", "near_misses", "min_clearance_mm", "time_s"}
     assert doc["samples"] == SAMPLES and files[2].read_bytes()[:4] == b"\x89PNG"
-    (tmp_path / "mechanism.json").write_text(json.dumps(mech))
+    (tmp_path / "mechanism.json").write_text(mech.dumps())
     code = main(["check", str(tmp_path), "--samples", "6", "--quiet"])
     assert code == (0 if report.ok else 1)
     assert main(["check", str(tmp_path / "nope.json"), "--quiet"]) == 2

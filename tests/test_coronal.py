@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
 from conftest import ROOT
@@ -14,16 +12,22 @@ from cadgen.fabrication import Fabrication
 from parts_catalog import load_catalog
 from solver.fourbar import coupler_pivot_clearance
 from solver.layout import LayoutSettings, crank_trace
-from solver.mechanism import _sagittal_sweep
+from solver.mechanism.build import _sagittal_sweep
 
 CAT = load_catalog()
 
 
 @pytest.fixture(scope="module")
-def mech():
+def solved():
     from cadgen.api import solve
 
-    return json.loads(json.dumps(solve(load_design(ROOT / "examples" / "jumping_jacks" / "design.json")).mechanism))
+    return solve(load_design(ROOT / "examples" / "jumping_jacks" / "design.json")).mechanism
+
+
+@pytest.fixture(scope="module")
+def mech(solved):
+    """The document (mechanism.json as written): these tests check its numbers."""
+    return solved.to_json()
 
 
 def test_the_arms_are_coronal_and_driven_through_a_mitre_pair(mech):
@@ -50,8 +54,8 @@ def test_the_arms_are_coronal_and_driven_through_a_mitre_pair(mech):
         assert axle["z_mm"][1] >= mech["sheet"]["thickness_mm"]
 
 
-def test_the_arm_stacks_are_in_front_of_all_the_legs_sweep(mech):
-    reach, outer = _sagittal_sweep(mech["limbs"], mech["parts"], mech["joints"], mech["links"], mech["crank"], CAT)
+def test_the_arm_stacks_are_in_front_of_all_the_legs_sweep(mech, solved):
+    reach, outer = _sagittal_sweep(solved, CAT)
     legs = [lb for lb in mech["limbs"] if lb["plane"] == "sagittal"]
     assert legs and reach > max(lb["origin_mm"][0] for lb in legs)  # the legs reach forward of the hips
     for lb in mech["limbs"]:
@@ -74,8 +78,8 @@ def test_every_coupler_clears_its_pivot(mech):
             assert coupler_pivot_clearance(b, c, g, h, j["branch"]) >= need - 0.02, j["child"]
 
 
-def test_jumping_jacks_turn_without_a_collision(mech):
-    rep = check_collisions(mech, Fabrication(), 24)
+def test_jumping_jacks_turn_without_a_collision(solved):
+    rep = check_collisions(solved, Fabrication(), 24)
     assert rep.ok, [(c.a, c.b) for c in rep.collisions]
     assert rep.min_clearance_mm > 0.5
     assert rep.closest is not None and rep.closest["clearance_mm"] == pytest.approx(rep.min_clearance_mm)

@@ -101,8 +101,8 @@ def test_published_schemas_are_valid_and_accept_a_solved_mechanism():
 
     for s in (design_schema(), mechanism_schema()):
         jsonschema.Draft202012Validator.check_schema(s)
-    mech = load_mechanism(ROOT / "tests" / "data" / "walker_mechanism.json")
-    assert mech["name"] == "walker" and len(mech["parts"]) > 100
+    mech = load_mechanism(ROOT / "tests" / "data" / "mechanisms" / "walker.json")
+    assert mech.name == "walker" and len(mech.parts) > 100
 
 
 @pytest.mark.parametrize("edit,fragment", [
@@ -122,7 +122,7 @@ def test_mechanism_defects_are_named(edit, fragment):
     from cadgen.mechfile import validate_mechanism
     from solver.errors import MechanismError
 
-    mech = json.loads((ROOT / "tests" / "data" / "walker_mechanism.json").read_text())
+    mech = json.loads((ROOT / "tests" / "data" / "mechanisms" / "walker.json").read_text())
     edit(mech)
     with pytest.raises(MechanismError, match=fragment):
         validate_mechanism(mech, "m.json")

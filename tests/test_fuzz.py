@@ -29,6 +29,7 @@ from hypothesis import strategies as st
 from cadgen.cli import main
 from cadgen.mechfile import validate_mechanism
 from solver.errors import MechanismError
+from solver.mechanism import Mechanism
 
 FUZZ = settings(deadline=None, derandomize=True, suppress_health_check=list(HealthCheck), database=None)
 COUNTS: dict[str, list[int]] = {}  # family -> [cases, clean errors, successes]
@@ -293,7 +294,7 @@ def test_fuzz_extreme_layout_settings(lay, short_fit):
         layout = solve_layout(short_fit.analysis, short_fit.fit, settings)
         mech = build_mechanism("ext", short_fit.analysis, short_fit.fit, layout, settings)
         final_fidelity(mech, short_fit.fit)
-        validate_mechanism(json.loads(dumps(mech)), "solved")  # what solve writes, build accepts
+        validate_mechanism(json.loads(dumps(mech.to_json())), "solved")  # what solve writes, build accepts
         counts[2] += 1
     except CadgenError as exc:
         counts[1] += 1
@@ -302,7 +303,7 @@ def test_fuzz_extreme_layout_settings(lay, short_fit):
 
 # ---------------------------------------------------------------- mechanism.json
 
-_MECH = json.loads((ROOT / "tests" / "data" / "walker_mechanism.json").read_text())
+_MECH = json.loads((ROOT / "tests" / "data" / "mechanisms" / "walker.json").read_text())
 _MECH_VALUES = [None, 0, -1, 1e-9, 1e5, 1e9, -1e9, 60.0, 2.5, True, "", "x", "../x", [], {}, [0, 0], [1, 2, 3],
                 "left_arm/m1/D", "crank/shaft", "body", 7, 401, 10**30]
 
@@ -376,7 +377,7 @@ def test_fuzz_mechanism_files_cli(raw, tmp_path_factory):
 
 
 
-def _edited() -> dict:
+def _edited() -> Mechanism:
     """The walker's mechanism edited by hand three ways, each still valid: a gear that no longer matches its
     mate's centre distance, a crank bar 5% longer (the four-bar still closes), an axle moved 3 mm."""
     doc = json.loads(json.dumps(_MECH))
@@ -392,7 +393,7 @@ def _edited() -> dict:
 def test_fuzz_edited_mechanism_builds_or_fails_cleanly(tmp_path):
     """A hand-edited mechanism that passes validation goes through the whole build: a result or one clean line."""
     p = tmp_path / "mechanism.json"
-    p.write_text(json.dumps(_edited()))
+    p.write_text(_edited().dumps())
     run_cli(["build", str(p), "--quiet", "--check-samples", "12", "--out", str(tmp_path / "out")], "mechanism_build",
             tmp_path)
 

@@ -16,17 +16,18 @@ from solver.bvh import read_bvh
 from solver.errors import InfeasibleDesignError
 from solver.kinematics import to_body
 from solver.layout import LayoutSettings, LayoutStatus, belt_length, center_for_length, solve_layout
-from solver.mechanism import build_mechanism, dumps, final_fidelity
+from solver.mechanism import (
+    Belt, CouplerBar, CrankBar, LaserPart, Mechanism, Pulley, RockerBar, SpurGear, StockPart, build_mechanism, dumps,
+    final_fidelity)
 from solver.motion import fit_motion
 
 CAT = load_catalog()
 
 
 @pytest.fixture(scope="module")
-def walker():
-    a = analyze(read_bvh(clip_path("07_01")))
-    fit = fit_motion(a)
-    lay = solve_layout(a, fit)
+def walker(walker_solution):
+    # The example's design is the whole clip with default settings: its solve is this test's walker.
+    a, fit, lay = walker_solution.analysis, walker_solution.fit, walker_solution.layout
     return a, fit, lay, build_mechanism("walker", a, fit, lay)
 
 
@@ -78,38 +79,35 @@ def test_layout_respects_every_bound(walker):
 def test_every_part_is_stock_or_laser_cut(walker):
     *_, mech = walker
     ids = {p.id for t in (CAT.pulleys, CAT.belts, CAT.bevel_gears, CAT.axles, CAT.collars) for p in t}
-    assert mech["parts"]
-    for p in mech["parts"]:
-        assert p["source"] in ("laser", "catalog"), p["id"]
-        if p["source"] == "catalog":
-            assert p["catalog_id"] in ids, p
-        if p["kind"] in ("crank_bar", "rocker_bar", "coupler_bar"):
-            assert p["length_mm"] >= 8.0 - 0.01
-        if p["kind"] == "spur_gear":
-            assert 14 <= p["teeth"] <= 80
-        if p["kind"] == "belt":
+    assert mech.parts
+    for p in mech.parts:
+        assert isinstance(p, (LaserPart, StockPart)) and p.source in ("laser", "catalog"), p.id
+        if isinstance(p, StockPart):
+            assert p.catalog_id in ids, p
+        if isinstance(p, (CrankBar, RockerBar, CouplerBar)):
+            assert p.length_mm >= 8.0 - 0.01
+        if isinstance(p, SpurGear):
+            assert 14 <= p.teeth <= 80
+        if isinstance(p, Belt):
             # As cut (bars to 0.01 mm) a belt may be a hundredth of a tooth tight, never slack beyond a tooth.
-            assert -0.01 <= p["slack_teeth"] <= 1.0 + 1e-9, p
+            assert -0.01 <= p.slack_teeth <= 1.0 + 1e-9, p
 
 
 def test_pulleys_fit_their_axles(walker):
     *_, mech = walker
-    parts = {p["id"]: p for p in mech["parts"]}
-    for p in mech["parts"]:
-        if p["kind"] == "pulley" and p.get("axle") in parts:
-            assert CAT.get(p["catalog_id"]).bore_mm == parts[p["axle"]]["diameter_mm"]
+    for p in mech.parts_of(Pulley):
+        assert CAT.get(p.catalog_id).bore_mm == mech.part(p.axle).diameter_mm
 
 
 def test_drive_belt_span_is_the_crank_distance(walker):
     *_, mech = walker
-    crank = np.array(mech["crank"]["position_mm"])
-    parts = {p["id"]: p for p in mech["parts"]}
-    for limb in mech["limbs"]:
-        pulley = parts[f"{limb['name']}/drive/pulley"]
-        belt = parts[f"{limb['name']}/drive/belt"]
-        pos = to_body(mech, limb["name"], np.array(pulley["position_mm"]))
-        trace = np.array([crank[0], limb["origin_mm"][1], crank[2]])  # sagittal limbs
-        assert np.linalg.norm(pos - trace) == pytest.approx(belt["center_mm"], abs=1e-6)
+    crank = np.array(mech.crank.position_mm)
+    for limb in mech.limbs:
+        pulley = mech.part(f"{limb.name}/drive/pulley")
+        belt = mech.part(f"{limb.name}/drive/belt")
+        pos = to_body(mech, limb.name, np.array(pulley.position_mm))
+        trace = np.array([crank[0], limb.origin_mm[1], crank[2]])  # sagittal limbs
+        assert np.linalg.norm(pos - trace) == pytest.approx(belt.center_mm, abs=1e-6)
 
 
 def test_mechanism_is_deterministic_json(walker):
@@ -122,7 +120,7 @@ def test_mechanism_is_deterministic_json(walker):
 
 def test_final_fidelity_is_within_a_degree_of_the_fit(walker):
     a, fit, lay, mech = walker
-    final = final_fidelity(json.loads(dumps(mech)), fit)
+    final = final_fidelity(Mechanism.from_json(json.loads(dumps(mech))), fit)
     for cf in fit.chains:
         for b in cf.bones:
             assert abs(final[cf.name][b.name] - b.rms_deg) < 1.0

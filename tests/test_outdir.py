@@ -192,7 +192,7 @@ def test_solve_does_not_follow_a_planted_temp_symlink(tmp_path):
 
 
 def test_mechanism_name_cannot_escape(tmp_path, capsys):
-    mech = json.loads((ROOT / "tests" / "data" / "walker_mechanism.json").read_text())
+    mech = json.loads((ROOT / "tests" / "data" / "mechanisms" / "walker.json").read_text())
     for bad in ("../../somewhere", "/tmp/abs", "walker\n", "a/b", ".hidden", ""):
         mech["name"] = bad
         f = tmp_path / "m.json"

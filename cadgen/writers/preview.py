@@ -10,7 +10,6 @@ crank angle, the angle in the title.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import matplotlib
 
@@ -20,14 +19,15 @@ import numpy as np  # noqa: E402
 from matplotlib.animation import FuncAnimation, PillowWriter  # noqa: E402
 
 from solver.kinematics import simulate  # noqa: E402
+from solver.mechanism import Mechanism  # noqa: E402
 
 
-def preview_frames(mech: dict[str, Any], targets: dict[str, tuple[np.ndarray, np.ndarray]], frames: int
+def preview_frames(mech: Mechanism, targets: dict[str, tuple[np.ndarray, np.ndarray]], frames: int
                    ) -> dict[str, dict[str, np.ndarray]]:
     """Per limb, the in-plane points of mocap and mechanism at ``frames`` phases of one cycle.
 
     Args:
-        mech: The mechanism document.
+        mech: The mechanism.
         targets: Per limb, the two mocap bone angles (relative) over one cycle (``n + 1`` samples).
         frames: Frames of the animation.
 
@@ -37,9 +37,9 @@ def preview_frames(mech: dict[str, Any], targets: dict[str, tuple[np.ndarray, np
     crank = 2 * np.pi * np.arange(frames) / frames
     poses = simulate(mech, crank)
     out = {}
-    for limb in mech["limbs"]:
-        name = limb["name"]
-        l1, l2 = float(limb["links"]["l1"]), float(limb["links"]["l2"])
+    for limb in mech.limbs:
+        name = limb.name
+        l1, l2 = float(limb.links["l1"]), float(limb.links["l2"])
         a1 = poses.link_angle[f"{name}/l1"]
         a2 = poses.link_angle[f"{name}/l2"]
         t1, t2 = targets[name]
@@ -58,11 +58,11 @@ def preview_frames(mech: dict[str, Any], targets: dict[str, tuple[np.ndarray, np
     return out
 
 
-def write_preview(mech: dict[str, Any], targets: dict[str, tuple[np.ndarray, np.ndarray]], path: Path,
+def write_preview(mech: Mechanism, targets: dict[str, tuple[np.ndarray, np.ndarray]], path: Path,
                   frames: int = 36, fps: int = 12) -> Path:
     """Write ``preview.gif``: one panel per limb, mocap (grey) and mechanism (colour)."""
     data = preview_frames(mech, targets, frames)
-    names = [lb["name"] for lb in mech["limbs"]]
+    names = [lb.name for lb in mech.limbs]
     fig, axes = plt.subplots(1, len(names), figsize=(2.5 * len(names), 2.9))
     axes = np.atleast_1d(axes)
     artists = []
@@ -93,7 +93,7 @@ def write_preview(mech: dict[str, Any], targets: dict[str, tuple[np.ndarray, np.
                 pts = d[key][k]
                 line.set_data(pts[:, 1], -pts[:, 0])
                 out.append(line)
-        title.set_text(f"{mech['name']}: crank angle {360 * k / frames:5.1f} deg")
+        title.set_text(f"{mech.name}: crank angle {360 * k / frames:5.1f} deg")
         return out
 
     fig.tight_layout(rect=(0, 0, 1, 0.9))  # room for the title above the panels' names

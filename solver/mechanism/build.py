@@ -1,49 +1,43 @@
-"""The mechanism document: every part, axle and joint of the automaton (``mechanism.json``).
+"""Building the mechanism from the analysis, the motion fit and the layout.
 
-This is the only thing the CAD layer reads. It is a plain, versioned,
-JSON-ready dict built from the analysis, the motion fit and the layout:
+:func:`build_mechanism` lays out every limb's modules (gears D and A, crank B,
+coupler H, rocker C, the link plate; belts and pulleys between modules and
+from the crank), their layers along the plane normal and the edges of the
+kinematic graph, then moves the limb planes apart until no two stacks
+overlap, places the coronal limbs' mitre pairs, adds the collars and cuts
+each axle to its stack. The result is a :class:`~solver.mechanism.model.Mechanism`.
 
-* ``parts``: each with ``id``, ``kind``, ``limb``, ``module``, ``source``
-  (``laser`` or ``catalog``), ``catalog_id`` or dimensions, ``carrier`` (the
-  link its axle is fixed in), ``axle`` (the axle id it sits on, if any),
-  ``position_mm`` (axle position in the carrier's frame, 2D in the limb's
-  plane), ``angle0_rad`` (its angle relative to the carrier at crank angle
-  0, default 0) and ``z_mm`` (its extent along the plane normal, from the
-  limb's plane, positive away from the body's midline);
-* ``links``: the rigid bodies (``body``, and per limb ``l1``, ``l2``) with
-  their plane and, for the body, its placement;
-* ``joints``: the edges of the kinematic graph, propagated from the crank
-  by :mod:`solver.kinematics`: ``drive`` (crank to a pulley), ``belt``,
-  ``mesh``, ``fixed`` (two parts rigidly joined), ``fourbar`` (input crank to
-  rocker), ``mount`` (a link fixed to a rocker at an angle), ``rigid`` (a
-  fixed bone's link fixed to its parent link);
-* ``crank``, ``limbs`` (plane basis and origin in body axes; ``spread_mm``:
-  how far the plane was moved out of the way, sideways for a sagittal limb,
-  forward for a coronal one, ``lateral_spread_mm``: a coronal joint moved
-  sideways), ``fit`` (the fitted parameters) and ``layout`` figures;
-* a coronal limb's ``bevel_pair`` has ``shaft`` (the crank shaft it sits on),
-  ``shaft_z_mm`` (the common apex's height along the plane normal: on the
-  shaft), ``shaft_side`` (-1 or +1: which side of the apex along the body's
-  y the shaft's gear is, which sets the output's sense) and its output
-  ``axle``.
-
-Same input, same bytes: numbers are rounded to 1e-9 and keys sorted.
+The parts are first written as their document entries (one literal each, as
+``mechanism.json`` will hold them) and read into the typed model once; the
+later steps work on the model. Same input, same bytes.
 """
 
 from __future__ import annotations
 
-import json
 import math
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
 from parts_catalog import Catalog, load_catalog
-from solver.analysis import MotionAnalysis, _PLANE_BASIS
+from solver.analysis import _PLANE_BASIS, MotionAnalysis
 from solver.layout import Layout, LayoutSettings
+from solver.mechanism.model import (
+    Axle,
+    BevelPair,
+    Collar,
+    CouplerBar,
+    CrankBar,
+    LinkPlate,
+    Mechanism,
+    Part,
+    Pulley,
+    RockerBar,
+    SpurGear,
+    _canonical,
+)
 from solver.motion import MotionFit
-
-SCHEMA_VERSION = 1
 
 
 def _r(x: float) -> float:
@@ -57,8 +51,8 @@ def build_mechanism(
     layout: Layout,
     settings: LayoutSettings | None = None,
     sheet_id: str | None = None,
-) -> dict[str, Any]:
-    """Assemble the mechanism document.
+) -> Mechanism:
+    """Assemble the mechanism.
 
     Args:
         name: The design's name.
@@ -70,7 +64,7 @@ def build_mechanism(
             the catalogue's first sheet). Its thickness is every laser part's.
 
     Returns:
-        The document (plain dicts, lists, numbers and strings).
+        The mechanism (without fidelity: see :func:`solver.mechanism.attach_fidelity`).
     """
     s = settings or LayoutSettings()
     catalog: Catalog = load_catalog(s.catalog)
@@ -283,32 +277,8 @@ def build_mechanism(
             "b": _r(b.module.b), "c": _r(b.module.c), "g": _r(b.module.g), "h": _r(b.module.h),
             "branch": b.module.branch, "theta0": _r(b.module.theta0), "beta": _r(b.module.beta),
             "turns": b.module.turns}) for b in bone_fits}
-    # Spread the limb planes so that no two limbs' layer stacks overlap: legs just clear of the midline,
-    # each arm just clear of the leg on its side (mocap hips and shoulders are closer than the stacks are
-    # thick). Positions in a plane do not change, so the motion and the belts do not either.
-    _spread_planes(limbs_doc, parts, gap=2.0)
-    _place_bevel_limbs(limbs_doc, parts, joints, links, crank, catalog, gap=2.0)
-    # Two shaft collars per axle hold its stack of parts together (catalogue, by bore).
-    for ax in [p for p in parts if p["kind"] == "axle" and p.get("limb")]:
-        collar = next((c.id for c in catalog.collars if abs(c.bore_mm - ax["diameter_mm"]) < 1e-9), None)
-        if collar is not None:
-            parts.append({"id": ax["id"] + "/collars", "kind": "collar", "source": "catalog", "catalog_id": collar,
-                          "quantity": 2, "limb": ax["limb"], "module": ax.get("module"), "carrier": ax.get("carrier"),
-                          "axle": ax["id"]})
-    # Each axle spans just the layers of the parts on it and of the plate that carries it (ends flush).
-    plate_z = {p["link"]: p["z_mm"] for p in parts if p["kind"] == "link_plate"}
-    for ax in parts:
-        if ax["kind"] != "axle" or not ax.get("limb"):
-            continue
-        spans = [q["z_mm"] for q in parts if q.get("axle") == ax["id"] and q is not ax and "z_mm" in q]
-        carrier = ax.get("carrier")
-        spans.append(plate_z.get(carrier, [0.0, T]) if carrier != "body" else [0.0, T])
-        ax["z_mm"] = [_r(min(z[0] for z in spans)), _r(max(z[1] for z in spans))]
     doc = {
-        "schema": "cadgen.mechanism",
-        "version": SCHEMA_VERSION,
         "name": name,
-        "units": {"length": "mm", "angle": "rad"},
         "sheet": {"catalog_id": sheet.id, "thickness_mm": T, "material": sheet.material},
         "gear_module_mm": s.gear_module_mm,
         "cycle": {"period_s": _r(fit.period_s), "samples": fit.samples, "crank_turns": 1},
@@ -321,35 +291,48 @@ def build_mechanism(
                    "energy": {k: _r(v) for k, v in layout.energy.items()},
                    "variables": layout.variables, "binaries": layout.binaries, "constraints": layout.constraints},
     }
-    return _canonical(doc)
+    mech = Mechanism.from_json(_canonical(doc))
+    # Spread the limb planes so that no two limbs' layer stacks overlap: legs just clear of the midline,
+    # each arm just clear of the leg on its side (mocap hips and shoulders are closer than the stacks are
+    # thick). Positions in a plane do not change, so the motion and the belts do not either.
+    mech = _spread_planes(mech, gap=2.0)
+    mech = _place_bevel_limbs(mech, catalog, gap=2.0)
+    mech = _add_collars(mech, catalog)
+    mech = _fit_axles(mech, T)
+    # What is in memory is exactly what mechanism.json holds (rounded as written).
+    return Mechanism.from_json(mech.to_json())
 
 
-def _stack_extent(parts: list[dict[str, Any]], limb: str) -> tuple[float, float]:
+def _stack_extent(mech: Mechanism, limb: str) -> tuple[float, float]:
     """Lowest and highest layer of a limb's stack along its plane normal, mm (the body plate at 0 included)."""
-    zs = [z for p in parts if p.get("limb") == limb and "z_mm" in p for z in p["z_mm"]]
+    zs = [z for p in mech.parts if p.limb == limb and p.z_mm is not None for z in p.z_mm]
     return min(zs + [0.0]), max(zs + [0.0])
 
 
-def _spread_planes(limbs: list[dict[str, Any]], parts: list[dict[str, Any]], gap: float) -> None:
+def _spread_planes(mech: Mechanism, gap: float) -> Mechanism:
     """Move sagittal limb planes outward along their normals until their layer stacks clear."""
-    extent = {lb["name"]: _stack_extent(parts, lb["name"]) for lb in limbs}
+    extent = {lb.name: _stack_extent(mech, lb.name) for lb in mech.limbs}
+    names = {lb.name for lb in mech.limbs}
     for side in ("left", "right"):
         inner_limit = gap / 2  # distance from the midline that the next stack must clear
         for kind in ("leg", "arm"):
-            lb = next((x for x in limbs if x["name"] == f"{side}_{kind}"), None)
-            if lb is None or lb["plane"] != "sagittal":
+            if f"{side}_{kind}" not in names:
                 continue
-            lo, hi = extent[lb["name"]]
-            dist = abs(lb["origin_mm"][1])  # the plane's distance from the midline
+            lb = mech.limb(f"{side}_{kind}")
+            if lb.plane != "sagittal":
+                continue
+            lo, hi = extent[lb.name]
+            o = lb.origin_mm
+            dist = abs(o[1])  # the plane's distance from the midline
             shift = max(0.0, inner_limit - (dist + lo))
-            sign = 1.0 if lb["origin_mm"][1] >= 0 else -1.0
-            lb["origin_mm"][1] = _r(lb["origin_mm"][1] + sign * shift)
-            lb["spread_mm"] = _r(shift)
-            inner_limit = abs(lb["origin_mm"][1]) + hi + gap
+            sign = 1.0 if o[1] >= 0 else -1.0
+            y = _r(o[1] + sign * shift)
+            mech = mech.replace_limb(replace(lb, origin_mm=(o[0], y, o[2]), spread_mm=_r(shift)))
+            inner_limit = abs(y) + hi + gap
+    return mech
 
 
-def _sagittal_sweep(limbs: list[dict[str, Any]], parts: list[dict[str, Any]], joints: list[dict[str, Any]],
-                    links: list[dict[str, Any]], crank: dict[str, Any], catalog: Catalog) -> tuple[float, float]:
+def _sagittal_sweep(mech: Mechanism, catalog: Catalog) -> tuple[float, float]:
     """How far forward (body x, mm) any sagittal limb's parts reach over a crank turn, and how far out (|y|).
 
     Each part counts as a disc around its axle (gears to the tooth tip, pulleys to the flange, bars their
@@ -357,48 +340,42 @@ def _sagittal_sweep(limbs: list[dict[str, Any]], parts: list[dict[str, Any]], jo
     """
     from solver.kinematics import simulate
 
-    doc = {"limbs": limbs, "parts": parts, "joints": joints, "links": links, "crank": crank}
-    poses = simulate(doc, np.linspace(0.0, 2 * np.pi, 73))
+    poses = simulate(mech, np.linspace(0.0, 2 * np.pi, 73))
     reach, outer = -math.inf, 0.0
-    for lb in limbs:
-        if lb["plane"] != "sagittal":
+    for lb in mech.limbs:
+        if lb.plane != "sagittal":
             continue
-        o, e1, e2, nrm = (np.asarray(lb[k], dtype=float) for k in ("origin_mm", "e1", "e2", "normal"))
+        o, e1, e2, nrm = (np.asarray(v, dtype=float) for v in (lb.origin_mm, lb.e1, lb.e2, lb.normal))
         # |y| of a layer is affine in its height z, so the stack's farthest point is at one of its ends.
-        outer = max(outer, *(abs(o[1] + nrm[1] * z) for z in _stack_extent(parts, lb["name"])))
+        outer = max(outer, *(abs(o[1] + nrm[1] * z) for z in _stack_extent(mech, lb.name)))
         pts = []  # (points (n, 2), radius)
-        for p in parts:
-            if p.get("limb") != lb["name"]:
-                continue
-            c = poses.part_center.get(p["id"])
-            kind = p["kind"]
-            if kind == "link_plate":
-                link = p["link"]
-                a = poses.link_angle[link]
-                start = poses.link_origin[link]
-                end = start + float(p["length_mm"]) * np.stack([np.cos(a), np.sin(a)], axis=1)
-                pts += [(start, p["width_mm"] / 2), (end, p["width_mm"] / 2)]
-            elif kind == "coupler_bar":
-                ends = poses.coupler_ends[p["id"]]
-                pts += [(ends[:, 0], p["width_mm"] / 2), (ends[:, 1], p["width_mm"] / 2)]
+        for p in mech.parts_of(Part, lb.name):
+            c = poses.part_center.get(p.id)
+            if isinstance(p, LinkPlate):
+                a = poses.link_angle[p.link]
+                start = poses.link_origin[p.link]
+                end = start + float(p.length_mm) * np.stack([np.cos(a), np.sin(a)], axis=1)
+                pts += [(start, p.width_mm / 2), (end, p.width_mm / 2)]
+            elif isinstance(p, CouplerBar):
+                ends = poses.coupler_ends[p.id]
+                pts += [(ends[:, 0], p.width_mm / 2), (ends[:, 1], p.width_mm / 2)]
             elif c is None:
                 continue
-            elif kind == "spur_gear":
-                pts.append((c, p["pitch_radius_mm"] + p["module_mm"]))
-            elif kind == "pulley":
-                pts.append((c, catalog.get(p["catalog_id"]).pitch_radius_mm + 4.0))
-            elif kind in ("crank_bar", "rocker_bar"):
-                pts.append((c, p["length_mm"] + p["width_mm"] / 2))
+            elif isinstance(p, SpurGear):
+                pts.append((c, p.pitch_radius_mm + p.module_mm))
+            elif isinstance(p, Pulley):
+                pts.append((c, catalog.get(p.catalog_id).pitch_radius_mm + 4.0))
+            elif isinstance(p, (CrankBar, RockerBar)):
+                pts.append((c, p.length_mm + p.width_mm / 2))
             else:
-                pts.append((c, p.get("diameter_mm", 10.0) / 2))
+                pts.append((c, getattr(p, "diameter_mm", 10.0) / 2))
         for uv, r in pts:
             x = o[0] + uv[:, 0] * e1[0] + uv[:, 1] * e2[0]
             reach = max(reach, float(np.max(x)) + r + 8.0)  # + the body plate's margin round its holes
     return reach, outer
 
 
-def _place_bevel_limbs(limbs: list[dict[str, Any]], parts: list[dict[str, Any]], joints: list[dict[str, Any]],
-                       links: list[dict[str, Any]], crank: dict[str, Any], catalog: Catalog, gap: float) -> None:
+def _place_bevel_limbs(mech: Mechanism, catalog: Catalog, gap: float) -> Mechanism:
     """Place the coronal limbs (driven through a mitre pair) clear of the sagittal ones.
 
     A coronal limb swings across the body's width, so its stack goes in front of everything the sagittal
@@ -406,39 +383,65 @@ def _place_bevel_limbs(limbs: list[dict[str, Any]], parts: list[dict[str, Any]],
     shaft past the legs, and its mitre pair clear the sagittal stacks. Moving a plane (or a joint within
     its plane) changes no motion and no belt: the crank's trace moves with the joint.
     """
-    bevel_limbs = [lb for lb in limbs if lb["plane"] == "coronal" and lb["bevel"]]
+    from solver.layout import crank_trace
+
+    bevel_limbs = [lb for lb in mech.limbs if lb.plane == "coronal" and lb.bevel]
     if not bevel_limbs:
-        return
-    reach, outer = _sagittal_sweep(limbs, parts, joints, links, crank, catalog)
-    crank_mm = np.asarray(crank["position_mm"], dtype=float)
+        return mech
+    reach, outer = _sagittal_sweep(mech, catalog)
+    crank_mm = np.asarray(mech.crank.position_mm, dtype=float)
     for lb in bevel_limbs:
-        mine = [p for p in parts if p.get("limb") == lb["name"]]
-        bevel = next(p for p in mine if p["kind"] == "bevel_pair")
-        g = catalog.get(bevel["catalog_id"])
+        bevel = next(mech.parts_of(BevelPair, lb.name))
+        g = catalog.get(bevel.catalog_id)
         r = g.pitch_diameter_mm / 2
-        lo, _ = _stack_extent(parts, lb["name"])
-        o = lb["origin_mm"]
+        lo, _ = _stack_extent(mech, lb.name)
+        o = list(lb.origin_mm)
+        changes: dict[str, Any] = {}
         if reach + gap > o[0] + lo:
-            lb["spread_mm"] = _r(reach + gap - (o[0] + lo))
+            changes["spread_mm"] = _r(reach + gap - (o[0] + lo))
             o[0] = _r(reach + gap - lo)
         side = 1.0 if o[1] >= 0 else -1.0
         need = outer + gap + g.outer_diameter_mm / 2 + g.face_width_mm
         if abs(o[1]) < need:
-            lb["lateral_spread_mm"] = _r(need - abs(o[1]))
+            changes["lateral_spread_mm"] = _r(need - abs(o[1]))
             o[1] = _r(side * need)
+        lb = replace(lb, origin_mm=tuple(o), **changes)
+        mech = mech.replace_limb(lb)
         # The mitre pair's output gear faces the plane; its partner on the shaft is a pitch radius behind.
-        from solver.layout import crank_trace
-
-        e1, e2 = (np.asarray(lb[k], dtype=float) for k in ("e1", "e2"))
+        e1, e2 = np.asarray(lb.e1, dtype=float), np.asarray(lb.e2, dtype=float)
         joint = np.asarray(o, dtype=float)
-        d = crank_trace(lb["plane"], joint, crank_mm) - joint
-        uv = [_r(float(d @ e1)), _r(float(d @ e2))]
+        d = crank_trace(lb.plane, joint, crank_mm) - joint
+        uv = (_r(float(d @ e1)), _r(float(d @ e2)))
         z_shaft = float(crank_mm[0] - o[0])
-        bevel["position_mm"] = uv
-        bevel["shaft_z_mm"] = _r(z_shaft)
-        bevel["z_mm"] = [_r(z_shaft + r - g.face_width_mm), _r(z_shaft + r)]  # the output gear on its axle
-        axle = next(p for p in mine if p["id"] == bevel["axle"])
-        axle["position_mm"] = uv
+        mech = mech.replace_part(replace(bevel, position_mm=uv, shaft_z_mm=_r(z_shaft),
+                                         z_mm=(_r(z_shaft + r - g.face_width_mm), _r(z_shaft + r))))
+        mech = mech.replace_part(replace(mech.part(bevel.axle), position_mm=uv))
+    return mech
+
+
+def _add_collars(mech: Mechanism, catalog: Catalog) -> Mechanism:
+    """Two shaft collars per limb axle hold its stack of parts together (catalogue, by bore)."""
+    collars = []
+    for ax in mech.parts_of(Axle):
+        if ax.limb is None:
+            continue
+        collar = next((c.id for c in catalog.collars if abs(c.bore_mm - ax.diameter_mm) < 1e-9), None)
+        if collar is not None:
+            collars.append(Collar(id=ax.id + "/collars", catalog_id=collar, quantity=2, limb=ax.limb,
+                                  module=ax.module, carrier=ax.carrier, axle=ax.id))
+    return mech.replace(parts=mech.parts + tuple(collars))
+
+
+def _fit_axles(mech: Mechanism, T: float) -> Mechanism:
+    """Each limb axle spans just the layers of the parts on it and of the plate that carries it (ends flush)."""
+    plate_z = {p.link: p.z_mm for p in mech.parts_of(LinkPlate)}
+    for ax in list(mech.parts_of(Axle)):
+        if ax.limb is None:
+            continue
+        spans = [q.z_mm for q in mech.on_axle(ax.id) if q.z_mm is not None]
+        spans.append(plate_z.get(ax.carrier, (0.0, T)) if ax.carrier != "body" else (0.0, T))
+        mech = mech.replace_part(replace(ax, z_mm=(_r(min(z[0] for z in spans)), _r(max(z[1] for z in spans)))))
+    return mech
 
 
 def _drive_span(lay, pos_d, crank_mm, e1: np.ndarray, e2: np.ndarray) -> float:  # noqa: ANN001
@@ -480,58 +483,3 @@ def _axle_id(catalog: Catalog, diameter: float) -> str | None:
         if abs(a.diameter_mm - diameter) < 1e-9:
             return a.id
     return None
-
-
-def _canonical(x: Any) -> Any:
-    if isinstance(x, dict):
-        return {k: _canonical(x[k]) for k in sorted(x)}
-    if isinstance(x, (list, tuple)):
-        return [_canonical(v) for v in x]
-    if isinstance(x, float):
-        return _r(x)
-    if isinstance(x, (np.floating,)):
-        return _r(float(x))
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    return x
-
-
-def dumps(doc: dict[str, Any]) -> str:
-    """The document as canonical JSON text (same input, same bytes)."""
-    return json.dumps(doc, indent=1, sort_keys=True, allow_nan=False) + "\n"
-
-
-def attach_fidelity(mech: dict[str, Any], fit: MotionFit, final: dict[str, dict[str, float]]) -> None:
-    """Record each bone's fidelity (fit and as built) in the document's limbs."""
-    for limb in mech["limbs"]:
-        cf = fit.chain(limb["name"])
-        limb["fidelity"] = {b.name: {"range_deg": _r(b.range_deg), "fixed": b.fixed, "rms_deg": _r(b.rms_deg),
-                                     "max_deg": _r(b.max_deg), "rms_final_deg": _r(final[cf.name][b.name])}
-                            for b in cf.bones}
-
-
-def final_fidelity(mech: dict[str, Any], fit: MotionFit) -> dict[str, dict[str, float]]:
-    """Bone RMS error (deg) of the final mechanism, simulated from the document.
-
-    The document holds what will be built: whole tooth counts, stock pulley
-    ratios, bars cut to 0.01 mm. Its links, propagated from the crank by
-    :func:`solver.kinematics.simulate`, are compared with the mocap angles.
-    """
-    from solver.kinematics import simulate
-
-    n = fit.samples
-    crank = 2 * np.pi * np.arange(n + 1) / n
-    poses = simulate(mech, crank)
-    out: dict[str, dict[str, float]] = {}
-    for cf in fit.chains:
-        l1 = poses.link_angle[f"{cf.name}/l1"]
-        l2 = poses.link_angle[f"{cf.name}/l2"]
-        res = {}
-        for bone, model in zip(cf.bones, (l1, l2 - l1)):
-            if bone.module is None:
-                res[bone.name] = bone.rms_deg
-                continue
-            err = np.angle(np.exp(1j * (bone.target - model)))[:-1]
-            res[bone.name] = float(np.degrees(np.sqrt(np.mean(err**2))))
-        out[cf.name] = res
-    return out

@@ -1,0 +1,57 @@
+"""``bom.csv``: what to buy (stock parts by catalogue id, with quantities) and what to cut (laser parts)."""
+
+from __future__ import annotations
+
+import csv
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+from cadgen.fabrication import Fabrication
+from cadgen.writers import part_file_name
+from parts_catalog import load_catalog
+from solver.mechanism import Mechanism, StockPart
+
+FIELDS = ("item", "kind", "source", "catalog_id", "material", "thickness_mm", "quantity", "note")
+
+
+def bill_of_materials(mech: Mechanism, profiles: dict, fab: Fabrication) -> list[dict[str, Any]]:
+    """Stock parts by catalogue id with quantities, laser parts by material, thickness and count."""
+    cat = load_catalog(fab.catalog)
+    sheet = mech.sheet
+    stock: Counter = Counter()
+    for p in mech.parts_of(StockPart):
+        if p.catalog_id:
+            stock[(p.kind, p.catalog_id)] += int(p.quantity)
+    rows = []
+    for (kind, cid), qty in sorted(stock.items()):
+        rows.append({"item": cid, "kind": kind, "source": "catalog", "catalog_id": cid, "material": "",
+                     "thickness_mm": "", "quantity": qty, "note": _describe(cat.get(cid))})
+    for pid, prof in sorted(profiles.items()):
+        rows.append({"item": pid, "kind": prof.kind, "source": "laser", "catalog_id": sheet.catalog_id,
+                     "material": sheet.material, "thickness_mm": sheet.thickness_mm, "quantity": 1,
+                     "note": f"parts/{part_file_name(pid)}.dxf"})
+    return rows
+
+
+def write_bom(rows: list[dict[str, Any]], path: Path) -> None:
+    """Write the rows as CSV with a header."""
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(FIELDS))
+        w.writeheader()
+        w.writerows(rows)
+
+
+def _describe(rec: Any) -> str:
+    name = type(rec).__name__
+    if name == "Pulley":
+        return f"GT2 pulley {rec.teeth} teeth, bore {rec.bore_mm:g} mm"
+    if name == "Belt":
+        return f"GT2 closed belt {rec.pitch_length_mm:g} mm ({rec.teeth} teeth), {rec.width_mm:g} mm wide"
+    if name == "Axle":
+        return f"steel rod {rec.diameter_mm:g} mm, cut to length"
+    if name == "Collar":
+        return f"shaft collar, bore {rec.bore_mm:g} mm, {rec.set_screw} set screw"
+    if name == "BevelGear":
+        return f"mitre gear m{rec.module_mm:g} {rec.teeth} teeth (quantity counts gears)"
+    return ""

@@ -1,0 +1,25 @@
+"""The laser files: one DXF per part (``parts/``) and the parts nested on sheets (``sheets/``, with PNGs)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from cadgen.fabrication import Fabrication
+from cadgen.profiles import Profile
+from cadgen.writers import part_file_name
+from cadgen.writers.dxf import SheetLayout, nest, render_sheet, write_part, write_sheet
+
+
+def write_laser(profiles: dict[str, Profile], sheet_w: float, sheet_h: float, fab: Fabrication,
+                folder: Path, gap_mm: float = 3.0) -> list[SheetLayout]:
+    """Write ``parts/*.dxf`` and ``sheets/sheet_N.dxf`` + ``.png`` into ``folder``; return the sheets."""
+    (folder / "parts").mkdir()
+    (folder / "sheets").mkdir()
+    for pid, prof in profiles.items():
+        write_part(prof, folder / "parts" / f"{part_file_name(pid)}.dxf", fab.kerf_mm, fab.clearance_mm)
+    sheets = nest(list(profiles.values()), sheet_w, sheet_h, gap_mm, fab.kerf_mm, fab.clearance_mm)
+    for sh in sheets:
+        p = folder / "sheets" / f"sheet_{sh.index + 1}.dxf"
+        write_sheet(sh, profiles, p, fab.kerf_mm, fab.clearance_mm)
+        render_sheet(p, p.with_suffix(".png"), sh.width, sh.height)
+    return sheets

@@ -1,0 +1,82 @@
+"""``report.md``: the build's figures in one readable page (renders on GitHub and in editors)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from solver.mechanism import Bar, Belt, Mechanism, SpurGear
+
+
+def write_report_md(path: Path, mech: Mechanism, fig: dict[str, Any], bom: list[dict[str, Any]], sheets: list,
+                    summary: dict[str, Any]) -> None:
+    """Write ``report.md``."""
+    path.write_text(report_markdown(mech, fig, bom, sheets, summary))
+
+
+def report_markdown(mech: Mechanism, fig: dict[str, Any], bom: list[dict[str, Any]], sheets: list,
+                    summary: dict[str, Any]) -> str:
+    """The report's text: pictures, fidelity, layout, gears, BOM, sheets, timings, collisions."""
+    lines = [f"# {mech.name}: build report", ""]
+    if "assembly.png" in fig.get("visuals", []):
+        lines += ["The assembly at crank angle 0. To see it move, open [viewer.html](viewer.html) in a browser "
+                  "(drag to turn, slider for the crank); `assembly.glb` opens in any glTF viewer, "
+                  "`assembly.step` in FreeCAD.", "", "![assembly](assembly.png)", ""]
+    if "preview.gif" in fig.get("visuals", []):
+        lines += ["Mocap (grey) against the automaton (red), per limb in its plane, over one crank turn:", "",
+                  "![preview](preview.gif)", ""]
+    if summary.get("chains"):
+        lines += ["## Fidelity (mocap vs mechanism, degrees, over one cycle)", "",
+                  "| limb | bone | range | RMS (fit) | max | RMS (built) | m |", "|---|---|---|---|---|---|---|"]
+        for ch in summary["chains"]:
+            for b in ch["bones"]:
+                if b["fixed"]:
+                    lines.append(f"| {ch['name']} | {b['name']} | {b['range_deg']:.1f} | fixed | | | |")
+                else:
+                    lines.append(f"| {ch['name']} | {b['name']} | {b['range_deg']:.1f} | {b['rms_deg']:.2f} | "
+                                 f"{b['max_deg']:.1f} | {b.get('rms_final_deg', float('nan')):.2f} | "
+                                 f"{b['module']['turns']:+d} |")
+        lines.append("")
+        for v in fig.get("visuals", []):
+            if v.startswith("fidelity/"):
+                lines.append(f"![{v}]({v})")
+        lines.append("")
+    sheet = mech.sheet
+    lines += ["## Layout", "", f"Scale {mech.layout.scale_mm:.2f} mm per mocap unit; sheet "
+              f"{sheet.catalog_id} ({sheet.material}, {sheet.thickness_mm:g} mm).", "",
+              "| part | kind | size |", "|---|---|---|"]
+    for p in mech.parts:
+        if isinstance(p, SpurGear):
+            lines.append(f"| {p.id} | gear | {p.teeth} teeth, module {p.module_mm:g} |")
+        elif isinstance(p, Bar):
+            lines.append(f"| {p.id} | {p.kind} | {p.length_mm:.2f} mm |")
+        elif isinstance(p, Belt):
+            lines.append(f"| {p.id} | belt | {p.catalog_id}, span {p.center_mm:.1f} mm, "
+                         f"slack {p.slack_teeth:.2f} teeth |")
+    lines += ["", "## Gear pairs", "", "| pair | teeth | centre mm | centre error mm | contact ratio |",
+              "|---|---|---|---|---|"]
+    for g in fig["gear_pairs"]:
+        lines.append(f"| {g['pair']} | {g['teeth'][0]}/{g['teeth'][1]} | {g['center_mm']:.3f} | "
+                     f"{g['center_error_mm']:.2e} | {g['contact_ratio']:.3f} |")
+    lines += ["", "## Bill of materials", "", "| item | kind | source | quantity | note |", "|---|---|---|---|---|"]
+    for r in bom:
+        lines.append(f"| {r['item']} | {r['kind']} | {r['source']} | {r['quantity']} | {r['note']} |")
+    lines += ["", f"## Sheets ({len(sheets)})", ""]
+    for sh in sheets:
+        lines.append(f"![sheet {sh.index + 1}](sheets/sheet_{sh.index + 1}.png)")
+    lines += ["", "## Timings", "", "DXF/sheets and the preview run in a second process beside the solids, STEP, "
+              "meshes, picture and check.", ""] + [f"- {k}: {v:.2f} s" for k, v in fig["timings"].items()]
+    col = fig.get("collision")
+    lines += ["", "## Collisions", ""]
+    if col is None:
+        lines.append("Not checked in this build (run `cadgen check` on this folder).")
+    else:
+        state = "none" if col["collisions"] == 0 else f"**{col['collisions']} colliding pairs**"
+        closest = col.get("closest")
+        where = "" if not closest else f" ({closest['a']} / {closest['b']}, " + (
+            "fixed to each other)" if closest.get("fixed_relative") else f"at crank angle {closest['angle_deg']:.0f} deg)")
+        lines += [f"At {col['samples']} crank angles: {state}; {col['near_misses']} near misses; smallest clearance "
+                  f"{col['min_clearance_mm']:.2f} mm{where}. Details: [collision.md](collision.md).", "",
+                  "![clearance over the crank angle](collision.png)"]
+        lines += [f"- {a} x {b}" for a, b in col["pairs"]]
+    return "\n".join(lines) + "\n"

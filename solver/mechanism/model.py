@@ -1,0 +1,676 @@
+"""The typed mechanism: every part, link, joint and limb of the automaton as frozen dataclasses.
+
+This is what the solver hands the CAD layer and what ``mechanism.json``
+serialises. A part's class is its kind (:class:`SpurGear`, :class:`Axle`,
+:class:`Pulley` ...); a joint's class is the edge's kind in the kinematic
+graph (:class:`Mesh`, :class:`FourBar`, :class:`Fixed` ...). Consumers
+dispatch on these types (``isinstance`` or ``match``), never on strings.
+
+JSON: :meth:`Mechanism.to_json` writes the canonical document (keys sorted,
+floats rounded to 1e-9, ``kind`` and ``source`` from the class) and
+:meth:`Mechanism.from_json` reads it back, so a document round-trips to the
+same bytes. A field whose key is optional in the document is ``None`` when
+the key is absent (``Optional`` below); ``mechanism.schema.json`` in
+``cadgen/schemas`` is the document's published schema.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any, ClassVar, TypeVar
+
+SCHEMA = "cadgen.mechanism"
+SCHEMA_VERSION = 1
+UNITS = {"angle": "rad", "length": "mm"}
+
+Vec2 = tuple[float, float]
+Vec3 = tuple[float, float, float]
+Span = tuple[float, float]
+
+# How a field is written: "always" (the default), "optional" (omitted when None) or "never" (a typed
+# default some kinds do not carry in the document).
+_OPTIONAL = {"json": "optional"}
+_NEVER = {"json": "never"}
+
+
+def _round(x: float) -> float:
+    return float(round(float(x), 9)) + 0.0
+
+
+# ----------------------------------------------------------------------------------------------- parts
+
+
+@dataclass(frozen=True, kw_only=True)
+class Part:
+    """A physical part.
+
+    Attributes:
+        id: Unique id, ``limb/module/name`` (``crank/...`` for the crank's own parts).
+        limb: Its limb, or None (the crank's parts).
+        module: Its module (``m1``, ``m2``) or None.
+        carrier: The link its axle (or, for a plate, itself) is fixed in.
+        axle: The axle part it sits on, if any.
+        position_mm: Its axle's position in the carrier's frame (in the limb's plane), if it has one.
+        z_mm: Its extent along the limb's plane normal, from the plane (positive away from the midline).
+        angle0_rad: Its angle relative to the carrier at crank angle 0 (absent: 0).
+    """
+
+    KIND: ClassVar[str] = ""
+    SOURCE: ClassVar[str] = ""  # "laser" or "catalog"
+
+    id: str
+    limb: str | None
+    module: str | None
+    carrier: str
+    axle: str | None = None
+    position_mm: Vec2 | None = field(default=None, metadata=_OPTIONAL)
+    z_mm: Span | None = field(default=None, metadata=_OPTIONAL)
+    angle0_rad: float | None = field(default=None, metadata=_OPTIONAL)
+    quantity: int = field(default=1, metadata=_NEVER)
+
+    @property
+    def kind(self) -> str:
+        """The document's ``kind`` string."""
+        return self.KIND
+
+    @property
+    def source(self) -> str:
+        """``laser`` (cut from the sheet) or ``catalog`` (bought)."""
+        return self.SOURCE
+
+    @property
+    def angle0(self) -> float:
+        """Angle relative to the carrier at crank angle 0, radians."""
+        return 0.0 if self.angle0_rad is None else float(self.angle0_rad)
+
+
+@dataclass(frozen=True, kw_only=True)
+class LaserPart(Part):
+    """A part cut from the sheet."""
+
+    SOURCE: ClassVar[str] = "laser"
+
+
+@dataclass(frozen=True, kw_only=True)
+class StockPart(Part):
+    """A part bought by catalogue id.
+
+    Attributes:
+        catalog_id: Its catalogue id (an axle of a diameter the catalogue lacks has None).
+    """
+
+    SOURCE: ClassVar[str] = "catalog"
+    catalog_id: str | None
+
+
+@dataclass(frozen=True, kw_only=True)
+class Axle(StockPart):
+    """A steel rod; its ``axle`` is its own id.
+
+    Attributes:
+        diameter_mm: Rod diameter.
+    """
+
+    KIND: ClassVar[str] = "axle"
+    diameter_mm: float
+
+
+@dataclass(frozen=True, kw_only=True)
+class CrankHandle(LaserPart):
+    """The hand crank's arm on the crank shaft."""
+
+    KIND: ClassVar[str] = "crank_handle"
+    length_mm: float
+    width_mm: float
+
+
+@dataclass(frozen=True, kw_only=True)
+class SpurGear(LaserPart):
+    """An involute spur gear (gears D and A of a module).
+
+    Attributes:
+        fixed_to_axle: Keyed to its axle (D-flat bore) rather than turning on it.
+    """
+
+    KIND: ClassVar[str] = "spur_gear"
+    teeth: int
+    module_mm: float
+    pitch_radius_mm: float
+    thickness_mm: float
+    fixed_to_axle: bool
+
+
+@dataclass(frozen=True, kw_only=True)
+class Bar(LaserPart):
+    """A straight laser-cut bar with a hole at each end (``length_mm`` between them)."""
+
+    length_mm: float
+    width_mm: float
+    thickness_mm: float
+
+
+@dataclass(frozen=True, kw_only=True)
+class CrankBar(Bar):
+    """A four-bar's input crank B, keyed to gear A's axle."""
+
+    KIND: ClassVar[str] = "crank_bar"
+
+
+@dataclass(frozen=True, kw_only=True)
+class RockerBar(Bar):
+    """A four-bar's rocker C, on the pivot J."""
+
+    KIND: ClassVar[str] = "rocker_bar"
+
+
+@dataclass(frozen=True, kw_only=True)
+class CouplerBar(Bar):
+    """A four-bar's coupler H, pinned to B and C (no axle)."""
+
+    KIND: ClassVar[str] = "coupler_bar"
+
+
+@dataclass(frozen=True, kw_only=True)
+class LinkPlate(Bar):
+    """The plate of a link (thigh, shin, upper arm, forearm) from its joint along the link.
+
+    Attributes:
+        link: The link it is fixed to.
+    """
+
+    KIND: ClassVar[str] = "link_plate"
+    link: str
+
+
+@dataclass(frozen=True, kw_only=True)
+class SpurGearPair(LaserPart):
+    """A reverser: two equal spur gears that flip the crank's sense for one limb."""
+
+    KIND: ClassVar[str] = "spur_gear_pair"
+    teeth: int
+    module_mm: float
+    thickness_mm: float
+
+
+@dataclass(frozen=True, kw_only=True)
+class Pulley(StockPart):
+    """A stock GT2 pulley.
+
+    Attributes:
+        teeth: Its tooth count.
+        fixed_to_axle: False for a pulley that turns free on its axle (absent: fixed by its set screw).
+    """
+
+    KIND: ClassVar[str] = "pulley"
+    teeth: int
+    fixed_to_axle: bool | None = field(default=None, metadata=_OPTIONAL)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Belt(StockPart):
+    """A stock closed GT2 belt round two pulleys.
+
+    Attributes:
+        pulleys: Its driver and driven pulley.
+        center_mm: Their centre distance as placed.
+        slack_teeth: Belt length minus the path round the pulleys, in teeth.
+    """
+
+    KIND: ClassVar[str] = "belt"
+    axle: None = field(default=None, metadata=_NEVER)
+    pulleys: tuple[str, str]
+    center_mm: float
+    slack_teeth: float
+
+
+@dataclass(frozen=True, kw_only=True)
+class Collar(StockPart):
+    """Shaft collars holding an axle's stack (``quantity`` of them)."""
+
+    KIND: ClassVar[str] = "collar"
+    quantity: int
+
+
+@dataclass(frozen=True, kw_only=True)
+class BevelPair(StockPart):
+    """A mitre pair turning the crank shaft's motion into a coronal limb's plane.
+
+    Attributes:
+        quantity: Gears (2).
+        shaft: The crank shaft it sits on.
+        shaft_z_mm: The common apex's height along the plane normal.
+        shaft_side: Which side of the apex (-1 or +1, along the body's y) the shaft's gear is.
+    """
+
+    KIND: ClassVar[str] = "bevel_pair"
+    quantity: int
+    shaft: str
+    shaft_z_mm: float | None = field(default=None, metadata=_OPTIONAL)
+    shaft_side: int | None = field(default=None, metadata=_OPTIONAL)
+
+
+# ---------------------------------------------------------------------------------------------- joints
+
+
+@dataclass(frozen=True, kw_only=True)
+class Joint:
+    """An edge of the kinematic graph: ``parent`` drives ``child``."""
+
+    KIND: ClassVar[str] = ""
+    parent: str
+    child: str
+
+    @property
+    def kind(self) -> str:
+        """The document's ``kind`` string."""
+        return self.KIND
+
+
+@dataclass(frozen=True, kw_only=True)
+class Drive(Joint):
+    """The crank turns a crank pulley ``ratio`` times (its sign: the sense in the limb's plane)."""
+
+    KIND: ClassVar[str] = "drive"
+    ratio: float
+    bevel: bool
+    reverser: bool
+
+
+@dataclass(frozen=True, kw_only=True)
+class BeltDrive(Joint):
+    """A belt: the driven pulley turns ``ratio`` (driver / driven teeth) times the driver."""
+
+    KIND: ClassVar[str] = "belt"
+    belt: str
+    ratio: float
+
+
+@dataclass(frozen=True, kw_only=True)
+class Mesh(Joint):
+    """Two gears on axles fixed in one carrier: the child turns ``ratio`` (-1) times the parent."""
+
+    KIND: ClassVar[str] = "mesh"
+    carrier: str
+    ratio: float
+
+
+@dataclass(frozen=True, kw_only=True)
+class Fixed(Joint):
+    """Two parts rigidly joined (same absolute rotation from the start)."""
+
+    KIND: ClassVar[str] = "fixed"
+    offset_rad: float
+
+
+@dataclass(frozen=True, kw_only=True)
+class FourBar(Joint):
+    """A crank-rocker: input crank ``parent``, rocker ``child``, ``coupler`` between them.
+
+    Attributes:
+        bars_mm: Crank, rocker, ground and coupler lengths, as cut.
+        ground_dir_rad: Direction from the crank's axle to the rocker's pivot in the carrier.
+        branch: Which of the two assemblies (+1 or -1).
+    """
+
+    KIND: ClassVar[str] = "fourbar"
+    coupler: str
+    carrier: str
+    bars_mm: tuple[float, float, float, float]
+    ground_dir_rad: float
+    branch: int
+
+
+@dataclass(frozen=True, kw_only=True)
+class Mount(Joint):
+    """A link fixed to its rocker at ``offset_rad``."""
+
+    KIND: ClassVar[str] = "mount"
+    offset_rad: float
+
+
+@dataclass(frozen=True, kw_only=True)
+class Rigid(Joint):
+    """A fixed bone's link fixed to its parent link at ``offset_rad``."""
+
+    KIND: ClassVar[str] = "rigid"
+    offset_rad: float
+
+
+# ----------------------------------------------------------------------------------------------- links
+
+
+@dataclass(frozen=True, kw_only=True)
+class Link:
+    """A rigid body of the kinematic graph."""
+
+    KIND: ClassVar[str] = ""
+    id: str
+
+    @property
+    def kind(self) -> str:
+        """The document's ``kind`` string."""
+        return self.KIND
+
+
+@dataclass(frozen=True, kw_only=True)
+class Body(Link):
+    """The stationary body (frame) every root module is fixed in."""
+
+    KIND: ClassVar[str] = "body"
+    id: str = "body"
+    plane: None = None
+
+
+@dataclass(frozen=True, kw_only=True)
+class LimbLink(Link):
+    """A limb's link ``l1`` or ``l2`` (one bone).
+
+    Attributes:
+        driven: Moved by a module (False: a fixed bone, held at its mean angle).
+    """
+
+    KIND: ClassVar[str] = "link"
+    limb: str
+    bone: str
+    length_mm: float
+    driven: bool
+
+
+# ------------------------------------------------------------------------------------- limbs and the rest
+
+
+@dataclass(frozen=True, kw_only=True)
+class ModuleFit:
+    """A bone's fitted oscillation module (ratios to the ground bar ``g``)."""
+
+    b: float
+    c: float
+    g: float
+    h: float
+    branch: int
+    theta0: float
+    beta: float
+    turns: int
+
+
+@dataclass(frozen=True, kw_only=True)
+class BoneFidelity:
+    """How well a bone replays the mocap, degrees."""
+
+    range_deg: float
+    fixed: bool
+    rms_deg: float
+    max_deg: float
+    rms_final_deg: float
+
+
+@dataclass(frozen=True, kw_only=True)
+class Limb:
+    """A limb's plane and links.
+
+    Attributes:
+        name: ``left_leg`` ...
+        plane: ``sagittal`` or ``coronal``.
+        origin_mm: The root joint in body axes (forward, left, up).
+        e1, e2: The plane's in-plane axes; ``normal`` points away from the body's midline.
+        links: Link lengths ``{"l1": .., "l2": ..}``, mm.
+        modules: The modules that move it (``m1``, ``m2``).
+        fit: Per bone its module's fit, or None for a fixed bone.
+        fidelity: Per bone its fidelity (after :func:`solver.mechanism.attach_fidelity`).
+        spread_mm: How far the plane was moved out of the way (sideways for a sagittal limb, forward for a
+            coronal one); ``lateral_spread_mm``: a coronal joint moved sideways.
+    """
+
+    name: str
+    plane: str
+    origin_mm: Vec3
+    e1: Vec3
+    e2: Vec3
+    normal: Vec3
+    links: Mapping[str, float]
+    bones_mm: tuple[float, ...]
+    root_direction_deg: float
+    bevel: str | None
+    shoulder_plate: bool
+    modules: tuple[str, ...] = ()
+    fit: Mapping[str, ModuleFit | None] = field(default_factory=dict)
+    fidelity: Mapping[str, BoneFidelity] | None = field(default=None, metadata=_OPTIONAL)
+    spread_mm: float | None = field(default=None, metadata=_OPTIONAL)
+    lateral_spread_mm: float | None = field(default=None, metadata=_OPTIONAL)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Crank:
+    """The hand crank: its shaft along ``axis`` through ``position_mm`` (body axes)."""
+
+    id: str = "crank"
+    axis: Vec3
+    position_mm: Vec3
+    sense: int
+    turns_per_cycle: int = 1
+
+
+@dataclass(frozen=True, kw_only=True)
+class Sheet:
+    """The laser sheet every laser part is cut from."""
+
+    catalog_id: str
+    thickness_mm: float
+    material: str
+
+
+@dataclass(frozen=True, kw_only=True)
+class Cycle:
+    """One motion cycle: its period and samples; the crank turns ``crank_turns`` times in it."""
+
+    period_s: float
+    samples: int
+    crank_turns: int = 1
+
+
+@dataclass(frozen=True, kw_only=True)
+class LayoutSummary:
+    """The layout solve's figures (scale, status, energy terms, problem size)."""
+
+    scale_mm: float
+    status: str
+    energy: Mapping[str, float]
+    variables: int
+    binaries: int
+    constraints: int
+
+
+P = TypeVar("P", bound=Part)
+
+PART_TYPES: dict[str, type[Part]] = {c.KIND: c for c in (
+    Axle, CrankHandle, SpurGear, CrankBar, RockerBar, CouplerBar, LinkPlate, SpurGearPair, Pulley, Belt, Collar,
+    BevelPair)}
+JOINT_TYPES: dict[str, type[Joint]] = {c.KIND: c for c in (Drive, BeltDrive, Mesh, Fixed, FourBar, Mount, Rigid)}
+LINK_TYPES: dict[str, type[Link]] = {c.KIND: c for c in (Body, LimbLink)}
+
+
+@dataclass(frozen=True, kw_only=True)
+class Mechanism:
+    """The whole automaton: what ``cadgen build`` makes and ``mechanism.json`` holds.
+
+    Attributes:
+        name: The design's name.
+        sheet: The laser sheet (its thickness is every laser part's).
+        gear_module_mm: The spur gears' module.
+        cycle: The motion cycle.
+        crank: The hand crank.
+        limbs, links, parts, joints: The limbs, the kinematic graph's bodies, every part, its edges.
+        layout: The layout's figures.
+    """
+
+    name: str
+    sheet: Sheet
+    gear_module_mm: float
+    cycle: Cycle
+    crank: Crank
+    limbs: tuple[Limb, ...]
+    links: tuple[Link, ...]
+    parts: tuple[Part, ...]
+    joints: tuple[Joint, ...]
+    layout: LayoutSummary
+
+    @property
+    def status(self) -> str:
+        """The layout's status (``optimal`` ...)."""
+        return self.layout.status
+
+    @cached_property
+    def _parts(self) -> dict[str, Part]:
+        return {p.id: p for p in self.parts}
+
+    @cached_property
+    def _links(self) -> dict[str, Link]:
+        return {lk.id: lk for lk in self.links}
+
+    def part(self, pid: str) -> Part:
+        """The part with id ``pid`` (KeyError if there is none)."""
+        return self._parts[pid]
+
+    def get_part(self, pid: str | None) -> Part | None:
+        """The part with id ``pid``, or None."""
+        return None if pid is None else self._parts.get(pid)
+
+    def link(self, lid: str) -> Link:
+        """The link with id ``lid``."""
+        return self._links[lid]
+
+    def has_link(self, lid: str) -> bool:
+        """Whether ``lid`` is a link."""
+        return lid in self._links
+
+    def limb(self, name: str) -> Limb:
+        """The limb called ``name``."""
+        for lb in self.limbs:
+            if lb.name == name:
+                return lb
+        raise KeyError(name)
+
+    def parts_of(self, kind: type[P], limb: str | None = None) -> Iterator[P]:
+        """The parts of a type (and its subclasses), optionally of one limb, in document order."""
+        return (p for p in self.parts if isinstance(p, kind) and (limb is None or p.limb == limb))
+
+    def joints_of(self, kind: type[Joint]) -> Iterator[Any]:
+        """The joints of a type, in document order."""
+        return (j for j in self.joints if isinstance(j, kind))
+
+    def on_axle(self, axle: str) -> list[Part]:
+        """The parts sitting on ``axle`` (the axle itself excluded)."""
+        return [p for p in self.parts if p.axle == axle and p.id != axle]
+
+    def replace(self, **changes: Any) -> Mechanism:
+        """A copy with fields replaced (the lookups are rebuilt)."""
+        return dataclasses.replace(self, **changes)
+
+    def replace_part(self, new: Part) -> Mechanism:
+        """A copy with the part of ``new.id`` replaced by ``new``."""
+        return self.replace(parts=tuple(new if p.id == new.id else p for p in self.parts))
+
+    def replace_limb(self, new: Limb) -> Mechanism:
+        """A copy with the limb of ``new.name`` replaced by ``new``."""
+        return self.replace(limbs=tuple(new if lb.name == new.name else lb for lb in self.limbs))
+
+    # ------------------------------------------------------------------------------------------ JSON
+
+    def to_json(self) -> dict[str, Any]:
+        """The canonical document (plain dicts, lists, numbers, strings; keys sorted, floats to 1e-9)."""
+        doc = _encode(self)
+        doc.update({"schema": SCHEMA, "version": SCHEMA_VERSION, "units": dict(UNITS)})
+        return _canonical(doc)
+
+    def dumps(self) -> str:
+        """The document as canonical JSON text (same mechanism, same bytes)."""
+        return json.dumps(self.to_json(), indent=1, sort_keys=True, allow_nan=False) + "\n"
+
+    @classmethod
+    def from_json(cls, doc: Mapping[str, Any]) -> Mechanism:
+        """Read a document (already checked against ``mechanism.schema.json``).
+
+        Raises:
+            KeyError, TypeError, ValueError: A document the schema would refuse (unknown kind, missing key).
+        """
+        return Mechanism(
+            name=doc["name"],
+            sheet=_decode(Sheet, doc["sheet"]),
+            gear_module_mm=doc["gear_module_mm"],
+            cycle=_decode(Cycle, doc["cycle"]),
+            crank=_decode(Crank, doc["crank"]),
+            limbs=tuple(_decode_limb(lb) for lb in doc["limbs"]),
+            links=tuple(_decode(LINK_TYPES[lk["kind"]], lk) for lk in doc["links"]),
+            parts=tuple(_decode(PART_TYPES[p["kind"]], p) for p in doc["parts"]),
+            joints=tuple(_decode(JOINT_TYPES[j["kind"]], j) for j in doc["joints"]),
+            layout=_decode(LayoutSummary, doc["layout"]),
+        )
+
+
+def _encode(obj: Any) -> Any:
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        out: dict[str, Any] = {}
+        for f in dataclasses.fields(obj):
+            mode = f.metadata.get("json", "always")
+            value = getattr(obj, f.name)
+            if mode == "never" or (mode == "optional" and value is None):
+                continue
+            out[f.name] = _encode(value)
+        kind = getattr(type(obj), "KIND", "")
+        if kind:
+            out["kind"] = kind
+        source = getattr(type(obj), "SOURCE", "")
+        if source:
+            out["source"] = source
+        return out
+    if isinstance(obj, Mapping):
+        return {k: _encode(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_encode(v) for v in obj]
+    return obj
+
+
+def _tuples(x: Any) -> Any:
+    if isinstance(x, list):
+        return tuple(_tuples(v) for v in x)
+    return x
+
+
+def _decode(cls: type, d: Mapping[str, Any]) -> Any:
+    """A dataclass from its document keys (``kind`` and ``source`` come from the class)."""
+    names = {f.name for f in dataclasses.fields(cls) if f.metadata.get("json") != "never"}
+    unknown = set(d) - names - {"kind", "source"}
+    if unknown:
+        raise KeyError(f"{cls.__name__} has no field {min(unknown)!r}")
+    src = getattr(cls, "SOURCE", "")
+    if src and d.get("source", src) != src:
+        raise ValueError(f"a {cls.KIND} is a {src} part, not {d['source']!r}")
+    return cls(**{k: _tuples(v) for k, v in d.items() if k in names})
+
+
+def _decode_limb(d: Mapping[str, Any]) -> Limb:
+    d = dict(d)
+    d["fit"] = {k: None if v is None else _decode(ModuleFit, v) for k, v in d.get("fit", {}).items()}
+    if d.get("fidelity") is not None:
+        d["fidelity"] = {k: _decode(BoneFidelity, v) for k, v in d["fidelity"].items()}
+    d["links"] = dict(d["links"])
+    return _decode(Limb, d)
+
+
+def _canonical(x: Any) -> Any:
+    """Keys sorted, floats rounded to 1e-9 (and -0.0 made 0.0), numpy scalars made plain."""
+    if isinstance(x, Mapping):
+        return {k: _canonical(x[k]) for k in sorted(x)}
+    if isinstance(x, (list, tuple)):
+        return [_canonical(v) for v in x]
+    if isinstance(x, bool) or x is None or isinstance(x, str):
+        return x
+    if isinstance(x, float):
+        return _round(x)
+    if hasattr(x, "dtype"):  # numpy scalars
+        return _round(float(x)) if x.dtype.kind == "f" else int(x)
+    return x
