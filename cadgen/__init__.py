@@ -8,7 +8,7 @@ separate ``solver`` package. The exception tree is shared and re-exported here.
 
 from typing import Any
 
-from solver.errors import (
+from cadgen_base.errors import (
     AnalysisError,
     BVHError,
     CadgenError,

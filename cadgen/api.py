@@ -12,7 +12,7 @@
 True
 
 The command line (:mod:`cadgen.cli`) only parses arguments, calls these and
-prints what they return. Every error is a :class:`~solver.errors.CadgenError`.
+prints what they return. Every error is a :class:`~cadgen_base.errors.CadgenError`.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from solver.errors import CadgenError
+from cadgen_base.errors import CadgenError
 from solver.mechanism.model import Mechanism
 
 Progress = Callable[[str], None] | None

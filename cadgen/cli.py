@@ -18,8 +18,8 @@ import threading
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from solver.errors import CadgenError
-from solver.jsonsafe import dumps as strict_json
+from cadgen_base.errors import CadgenError
+from cadgen_base.jsonsafe import dumps as strict_json
 
 EXIT_OK, EXIT_FAILED, EXIT_INPUT, EXIT_BUG = 0, 1, 2, 3
 

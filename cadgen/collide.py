@@ -336,7 +336,7 @@ def write_report(report: CollisionReport, out_dir: Path) -> list[Path]:
     import io
 
     from cadgen.outdir import write_atomic
-    from solver.jsonsafe import dumps as strict_json
+    from cadgen_base.jsonsafe import dumps as strict_json
 
     # Each file replaced atomically (a fresh temporary beside it, then rename): never written through a link.
     out_dir.mkdir(parents=True, exist_ok=True)

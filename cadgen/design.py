@@ -1,7 +1,7 @@
 """The design file (design.json): reading, validation and defaults.
 
 The schema is ``cadgen/schemas/design.schema.json``. Every problem raises
-:class:`~solver.errors.DesignError` naming the file, the line (where it can
+:class:`~cadgen_base.errors.DesignError` naming the file, the line (where it can
 be found) and the field path, e.g. ``design.json:4: motion.frames: end 40 is
 before start 80``.
 """
@@ -21,7 +21,7 @@ import jsonschema
 
 from cadgen.inputs import check_name, field_path, load_json_file, snippet, strict_validator
 from solver.analysis import DEFAULT_FIXED_THRESHOLD_RAD, AnalysisOptions
-from solver.errors import DesignError
+from cadgen_base.errors import DesignError
 from solver.layout import LayoutSettings
 from solver.motion import FitSettings
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from solver.errors import DesignError
+from cadgen_base.errors import DesignError
 from solver.mechanism import Mechanism, SpurGear
 
 

@@ -8,9 +8,9 @@ becomes infinity), reads integers of any length (or raises a bare
   as a float or an integer of more than :data:`MAX_INT_DIGITS` digits;
 * nesting deeper than :data:`MAX_DEPTH` is refused before parsing (a linear
   scan), so no input can exhaust the stack;
-* the file must be a regular file within a size limit (:func:`solver.files.read_input`).
+* the file must be a regular file within a size limit (:func:`cadgen_base.files.read_input`).
 
-Every problem is an :class:`~solver.errors.InputError` subclass naming the
+Every problem is an :class:`~cadgen_base.errors.InputError` subclass naming the
 file and, where it can be found, the line.
 """
 
@@ -21,8 +21,8 @@ import re
 from pathlib import Path
 from typing import Any
 
-from solver.errors import InputError
-from solver.files import read_input
+from cadgen_base.errors import InputError
+from cadgen_base.files import read_input
 
 MAX_DEPTH = 64
 MAX_INT_DIGITS = 30

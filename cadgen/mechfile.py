@@ -21,7 +21,7 @@ from typing import Any
 import jsonschema
 
 from cadgen.inputs import check_name, field_path, load_json_file, snippet, strict_validator
-from solver.errors import MechanismError
+from cadgen_base.errors import MechanismError
 from solver.mechanism import FourBar, Mechanism
 
 MAX_MECHANISM_BYTES = 16 << 20  # the examples' are 55-70 KB
@@ -76,7 +76,7 @@ def _check_kinematics(mech: Mechanism, source: str | Path | None) -> None:
     """The joint graph propagates from the crank and every four-bar closes over a whole input turn."""
     import numpy as np
 
-    from solver.errors import CadgenError
+    from cadgen_base.errors import CadgenError
     from solver.fourbar import assembly_margins
     from solver.kinematics import simulate
 

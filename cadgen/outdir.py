@@ -35,7 +35,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from solver.errors import InputError
+from cadgen_base.errors import InputError
 
 MARKER = ".cadgen-output"
 _STAGING = re.compile(r"\A\.(?P<name>.+)\.cadgen-(?P<kind>tmp|old)-(?P<pid>\d+)-[0-9a-f]{8}\Z")

@@ -28,7 +28,7 @@ from cadgen.writers.pictures import write_assembly_png, write_motion
 from cadgen.writers.report import write_report_md
 from cadgen.writers.step import write_step
 from parts_catalog import load_catalog
-from solver.errors import InfeasibleDesignError
+from cadgen_base.errors import InfeasibleDesignError
 from solver.mechanism import Mechanism
 
 
@@ -57,7 +57,7 @@ class Background:
             import pickle
             import traceback
 
-            from solver.procs import die_with_parent
+            from cadgen_base.procs import die_with_parent
 
             die_with_parent(parent)
 
@@ -138,6 +138,7 @@ def build_outputs(
     out_dir = staging.target
     tmp = staging.path
     flat: Background | None = None
+    step: Background | None = None
     try:
         cat = load_catalog(fab.catalog)
         sheet = cat.sheet(mech.sheet.catalog_id)  # the mechanism's sheet: its thickness is the parts'
@@ -192,10 +193,16 @@ def build_outputs(
         if invalid:
             raise InfeasibleDesignError(f"invalid solids: {', '.join(invalid[:5])}")
         timings["solids_s"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
+
+        def step_output() -> dict[str, float]:
+            t0 = time.perf_counter()
+            write_step(mech.name, placed, tmp / "assembly.step")
+            return {"step_s": time.perf_counter() - t0}
+
+        # The STEP export (seconds of OCC) needs only the placed solids: a second child writes it while
+        # this process meshes, draws and checks them.
         say("STEP ...")
-        write_step(mech.name, placed, tmp / "assembly.step")
-        timings["step_s"] = time.perf_counter() - t0
+        step = Background(step_output)
         from cadgen.collide import check_collisions, part_manifolds, write_report
 
         t0 = time.perf_counter()
@@ -225,8 +232,9 @@ def build_outputs(
             write_report(collision, tmp)
             timings["check_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
+        timings.update(step.result())
         flat_done = flat.result()
-        timings["wait_flat_s"] = time.perf_counter() - t0
+        timings["wait_s"] = time.perf_counter() - t0
         timings.update(flat_done["timings"])
         sheets = flat_done["sheets"]
         visuals = ["assembly.png"] + flat_done["visuals"]
@@ -247,7 +255,8 @@ def build_outputs(
         figures["out_dir"] = str(out_dir)
         return figures
     except BaseException:
-        if flat is not None:
-            flat.cancel()
+        for child in (flat, step):
+            if child is not None:
+                child.cancel()
         staging.__exit__(None, None, None)
         raise

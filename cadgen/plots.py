@@ -80,7 +80,9 @@ def plot_chain_fit(chain: ChainFit, period_s: float, path: str | Path, dpi: int 
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8, loc="upper right")  # "best" searches the data: slow, and the build makes many
     axes[-1, 0].set_xlabel("time in cycle (s); one cycle = one hand-crank turn")
-    fig.tight_layout()
+    # Fixed margins (inches) instead of tight_layout, which draws the whole figure once more to measure it.
+    h = 3.2 * len(chain.bones)
+    fig.subplots_adjust(left=0.9 / 8, right=1 - 0.15 / 8, bottom=0.55 / h, top=1 - 0.35 / h, hspace=0.75 / 3.2)
     fig.savefig(out, dpi=dpi)
     plt.close(fig)
     return out

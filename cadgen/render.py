@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from solver.errors import CadgenError
+from cadgen_base.errors import CadgenError
 
 # Matplotlib's named colours of cadgen.cad.COLORS as RGB (0..1), without importing matplotlib here.
 _NAMED = {

@@ -34,7 +34,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from solver.errors import CadgenError, InputError
+from cadgen_base.errors import CadgenError, InputError
 
 STAGES = ("analyze", "solve", "build")
 CACHE_VERSION = 1
@@ -221,7 +221,7 @@ def read_labels(path: str | Path) -> dict[str, str]:
     Raises:
         InputError: The file cannot be read or has no rows.
     """
-    from solver.files import read_input
+    from cadgen_base.files import read_input
 
     raw = read_input(path, 16 << 20, "labels file")
     try:
@@ -323,7 +323,7 @@ def run_survey(
         InputError: Bad paths, labels, settings or output folder; Dask missing where it is needed.
     """
     from cadgen.outdir import prepare_folder, write_atomic
-    from solver.jsonsafe import dumps as strict_dumps
+    from cadgen_base.jsonsafe import dumps as strict_dumps
 
     s = settings or SurveySettings()
     if s.stage not in STAGES:
@@ -454,7 +454,7 @@ def write_survey(out_dir: Path, rows: Sequence[dict[str, Any]], s: SurveySetting
                  outcome: dict[str, int], labelled: bool) -> list[str]:
     """survey.csv, survey.json and survey.html (rows ranked by Mp, best first)."""
     from cadgen.outdir import write_atomic
-    from solver.jsonsafe import dumps
+    from cadgen_base.jsonsafe import dumps
 
     ranked = sorted(rows, key=lambda r: (r.get("mp") is None, -(r.get("mp") or 0.0), r["clip"]))
     buf = io.StringIO()

@@ -5,7 +5,7 @@ Each table is one part family (``pulleys_gt2.csv``, ``belts_gt2_closed.csv``,
 ``sheets.csv``). Its first column is the part id; every other header carries
 its unit (``pitch_diameter_mm``) or is a plain count or name. A table is read
 once into frozen records and every row is checked: a bad row raises
-:class:`~solver.errors.CatalogError` naming the file, line and column.
+:class:`~cadgen_base.errors.CatalogError` naming the file, line and column.
 
 A user can point a design at their own folder with the same file names; a
 missing file there falls back to nothing (that family is then empty), so a
@@ -21,8 +21,8 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any, TypeVar, get_type_hints
 
-from solver.errors import CatalogError
-from solver.files import read_input
+from cadgen_base.errors import CatalogError
+from cadgen_base.files import read_input
 
 MAX_TABLE_BYTES = 4 << 20  # the shipped tables are under 2 KB
 MAX_VALUE = 1e6  # no stock size or count is larger

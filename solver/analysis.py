@@ -26,8 +26,8 @@ from typing import Literal, Mapping
 import numpy as np
 
 from solver.bvh import Clip, Pose, forward_kinematics
-from solver.errors import AnalysisError, CycleError
-from solver.jsonsafe import finite
+from cadgen_base.errors import AnalysisError, CycleError
+from cadgen_base.jsonsafe import finite
 from solver.skeleton import CHAIN_NAMES, BodyFrame, ChainName, Limb, body_frame, find_limbs
 
 PlaneName = Literal["sagittal", "coronal", "transverse"]

@@ -2,7 +2,7 @@
 
 The reader accepts any channel order and count per joint, End Sites, tabs,
 CRLF line ends, any frame time and any joint names. Every problem in the file
-raises :class:`~solver.errors.BVHError` naming the file and the line.
+raises :class:`~cadgen_base.errors.BVHError` naming the file and the line.
 
 Conventions (those of the Biovision format and of every common exporter):
 
@@ -23,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from solver.errors import BVHError
-from solver.files import read_input
+from cadgen_base.errors import BVHError
+from cadgen_base.files import read_input
 
 MAX_BVH_BYTES = 512 << 20  # a 100,000-frame clip of a 31-joint skeleton is about 60 MB
 MAX_ABS_VALUE = 1e7  # offsets and channel values: no skeleton or angle is larger; beyond, float maths degrades

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from solver.errors import CadgenError
+from cadgen_base.errors import CadgenError
 from solver.fourbar import output_angle
 from solver.mechanism.model import BeltDrive, Drive, Fixed, FourBar, Joint, Mechanism, Mesh, Mount, Rigid
 

@@ -50,7 +50,7 @@ import pulp
 
 from parts_catalog import GT2_PITCH_MM, Belt, Catalog, Pulley, load_catalog
 from solver.analysis import PLANE_NAMES, MotionAnalysis, _PLANE_BASIS
-from solver.errors import CadgenError, InfeasibleDesignError
+from cadgen_base.errors import CadgenError, InfeasibleDesignError
 from solver.fourbar import coupler_pivot_clearance
 from solver.motion import FitStatus, MotionFit
 

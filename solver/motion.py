@@ -43,7 +43,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from solver.analysis import ChainAnalysis, MotionAnalysis
-from solver.errors import AnalysisError
+from cadgen_base.errors import AnalysisError
 from solver.fourbar import (
     FourBar,
     assembly_margins,
@@ -590,7 +590,7 @@ def fit_motion(
     if progress:
         progress(f"fitting {len(analysis.chains)} limbs on {workers} processes ...")
     results: dict[str, ChainFit] = {}
-    from solver.procs import die_with_parent
+    from cadgen_base.procs import die_with_parent
 
     # Workers get SIGKILL from the kernel if this process is killed (no orphans fitting on for minutes).
     with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),

@@ -23,7 +23,7 @@ from typing import Literal
 import numpy as np
 
 from solver.bvh import Clip, Pose
-from solver.errors import LimbNotFoundError
+from cadgen_base.errors import LimbNotFoundError
 
 ChainName = Literal["left_arm", "right_arm", "left_leg", "right_leg"]
 CHAIN_NAMES: tuple[ChainName, ...] = ("left_arm", "right_arm", "left_leg", "right_leg")

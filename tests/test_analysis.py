@@ -14,7 +14,7 @@ from solver.analysis import (
     planarity_score,
 )
 from solver.bvh import parse_bvh, read_bvh
-from solver.errors import CycleError
+from cadgen_base.errors import CycleError
 
 
 @pytest.fixture(scope="module")

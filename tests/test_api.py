@@ -10,7 +10,7 @@ import pytest
 from conftest import ROOT, synthetic_walker
 
 import cadgen
-from solver.errors import CadgenError
+from cadgen_base.errors import CadgenError
 
 
 def test_script_a_build(tmp_path):

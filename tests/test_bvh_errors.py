@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from cadgen.cli import main
 from solver.bvh import parse_bvh
-from solver.errors import BVHError, CadgenError
+from cadgen_base.errors import BVHError, CadgenError
 
 GOOD = """HIERARCHY
 ROOT Hips

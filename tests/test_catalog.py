@@ -8,7 +8,7 @@ import shutil
 import pytest
 
 from parts_catalog import DEFAULT_DIR, GT2_PITCH_MM, TABLES, Belt, Pulley, load_catalog, load_table
-from solver.errors import CatalogError
+from cadgen_base.errors import CatalogError
 
 CAT = load_catalog()
 

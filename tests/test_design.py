@@ -10,7 +10,7 @@ from conftest import CLIPS, ROOT
 
 from cadgen.cli import main
 from cadgen.design import load_design, schema
-from solver.errors import DesignError
+from cadgen_base.errors import DesignError
 
 
 def _write(tmp_path, text: str):
@@ -120,7 +120,7 @@ def test_mechanism_defects_are_named(edit, fragment):
     import json
 
     from cadgen.mechfile import validate_mechanism
-    from solver.errors import MechanismError
+    from cadgen_base.errors import MechanismError
 
     mech = json.loads((ROOT / "tests" / "data" / "mechanisms" / "walker.json").read_text())
     edit(mech)

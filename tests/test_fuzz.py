@@ -28,7 +28,7 @@ from hypothesis import strategies as st
 
 from cadgen.cli import main
 from cadgen.mechfile import validate_mechanism
-from solver.errors import MechanismError
+from cadgen_base.errors import MechanismError
 from solver.mechanism import Mechanism
 
 FUZZ = settings(deadline=None, derandomize=True, suppress_health_check=list(HealthCheck), database=None)
@@ -226,7 +226,7 @@ def design_text(draw) -> str:  # noqa: ANN001
 def test_fuzz_design_validation(text, tmp_path_factory):
     """Every design goes through load_design: a Design or one DesignError, fast (the fit is not run)."""
     from cadgen.design import load_design
-    from solver.errors import CadgenError
+    from cadgen_base.errors import CadgenError
 
     sandbox = tmp_path_factory.mktemp("design")
     p = sandbox / "design.json"
@@ -282,10 +282,10 @@ def short_fit(tmp_path_factory):
 @pytest.mark.parametrize("lay", _EXTREME_LAYOUTS, ids=[json.dumps(e)[:40] for e in _EXTREME_LAYOUTS])
 def test_fuzz_extreme_layout_settings(lay, short_fit):
     """The layout and the mechanism with extreme settings: a mechanism or one clean CadgenError."""
-    from solver.errors import CadgenError
+    from cadgen_base.errors import CadgenError
     from solver.layout import LayoutSettings, solve_layout
     from solver.mechanism import build_mechanism, final_fidelity
-    from solver.jsonsafe import dumps
+    from cadgen_base.jsonsafe import dumps
 
     counts = COUNTS.setdefault("layout_extremes", [0, 0, 0])
     counts[0] += 1

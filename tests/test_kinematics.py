@@ -10,7 +10,7 @@ from conftest import clip_path
 
 from solver.analysis import analyze
 from solver.bvh import read_bvh
-from solver.errors import CadgenError
+from cadgen_base.errors import CadgenError
 from solver.kinematics import simulate
 from solver.layout import solve_layout
 from solver.mechanism import Belt, BeltDrive, Drive, FourBar, Mechanism, Mesh, build_mechanism

@@ -13,7 +13,7 @@ from conftest import clip_path
 from parts_catalog import DEFAULT_DIR, load_catalog
 from solver.analysis import analyze
 from solver.bvh import read_bvh
-from solver.errors import InfeasibleDesignError
+from cadgen_base.errors import InfeasibleDesignError
 from solver.kinematics import to_body
 from solver.layout import LayoutSettings, LayoutStatus, belt_length, center_for_length, solve_layout
 from solver.mechanism import (

@@ -8,7 +8,7 @@ from conftest import clip_path
 
 from solver.analysis import BoneAngles, ChainAnalysis, analyze
 from solver.bvh import read_bvh
-from solver.errors import AnalysisError
+from cadgen_base.errors import AnalysisError
 from solver.fourbar import output_angle
 from solver.motion import FitSettings, FitStatus, _Module, _simulate, fit_chain, fit_motion
 

@@ -7,7 +7,7 @@ import pytest
 
 from cadgen.outputs import Background
 from cadgen.render import Mesh, rasterize, render_png, view_basis
-from solver.errors import CadgenError
+from cadgen_base.errors import CadgenError
 
 _CUBE_T = np.array([[0, 1, 2], [0, 2, 3], [4, 6, 5], [4, 7, 6], [0, 5, 1], [0, 4, 5], [1, 6, 2], [1, 5, 6],
                     [2, 7, 3], [2, 6, 7], [3, 4, 0], [3, 7, 4]])

@@ -9,7 +9,7 @@ import pytest
 from conftest import clip_path, synthetic_walker
 
 from solver.bvh import forward_kinematics, parse_bvh, read_bvh
-from solver.errors import LimbNotFoundError
+from cadgen_base.errors import LimbNotFoundError
 from solver.skeleton import body_frame, find_limbs, find_limbs_by_name, find_limbs_by_topology
 
 CMU = {

@@ -22,7 +22,7 @@ import ezdxf
 import numpy as np
 
 from cadgen.profiles import Contour, Profile, contour_points
-from solver.errors import InfeasibleDesignError
+from cadgen_base.errors import InfeasibleDesignError
 
 CUT, ENGRAVE = "CUT", "ENGRAVE"
 RED, BLUE = 1, 5
@@ -151,43 +151,50 @@ def nest(profiles: list[Profile], width: float, height: float, gap: float, kerf:
     return [SheetLayout(i, width, height, tuple(v)) for i, (_, v) in enumerate(sorted(sheets.items()))]
 
 
-def write_sheet(sheet: SheetLayout, profiles: dict[str, Profile], path: Path, kerf: float, clearance: float) -> None:
-    """One sheet's DXF: every placed part's contours and label, plus the sheet outline on ENGRAVE."""
-    doc = _new_doc()
-    msp = doc.modelspace()
+def sheet_drawing(sheet: SheetLayout, profiles: dict[str, Profile], kerf: float, clearance: float
+                  ) -> tuple[list[Contour], list[np.ndarray]]:
+    """Every placed part's cut contours and label loops, moved to their place on the sheet."""
+    cuts: list[Contour] = []
+    labels: list[np.ndarray] = []
     for rid, ang, dx, dy in sheet.placements:
         prof = profiles[rid]
         contours = prof.contours(kerf, clearance)
-        labels = _label_for(prof, contours) if prof.kind != "gear" else []
-        moved = [_transform(c, ang, dx, dy) for c in contours]
+        lab = _label_for(prof, contours) if prof.kind != "gear" else []
+        cuts += [_transform(c, ang, dx, dy) for c in contours]
         ca, sa = math.cos(ang), math.sin(ang)
-        lab = [np.column_stack([ca * p[:, 0] - sa * p[:, 1] + dx, sa * p[:, 0] + ca * p[:, 1] + dy]) for p in labels]
-        _add(msp, moved, lab)
+        labels += [np.column_stack([ca * p[:, 0] - sa * p[:, 1] + dx, sa * p[:, 0] + ca * p[:, 1] + dy]) for p in lab]
+    return cuts, labels
+
+
+def write_sheet(sheet: SheetLayout, profiles: dict[str, Profile], path: Path, kerf: float, clearance: float,
+                drawing: tuple[list[Contour], list[np.ndarray]] | None = None) -> None:
+    """One sheet's DXF: every placed part's contours and label (``drawing``: from :func:`sheet_drawing`)."""
+    doc = _new_doc()
+    cuts, labels = drawing or sheet_drawing(sheet, profiles, kerf, clearance)
+    _add(doc.modelspace(), cuts, labels)
     doc.saveas(path)
 
 
-def render_sheet(path_dxf: Path, path_png: Path, width: float, height: float) -> None:
-    """A PNG of a sheet DXF (cut in red, engrave in blue), for the report."""
+def render_sheet(drawing: tuple[list[Contour], list[np.ndarray]], path_png: Path, width: float, height: float,
+                 title: str) -> None:
+    """A PNG of a sheet (cut in red, engrave in blue), for the report; drawn from what its DXF holds."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    doc = ezdxf.readfile(path_dxf)
-    fig, ax = plt.subplots(figsize=(10, 10 * height / width))
-    ax.add_patch(plt.Rectangle((0, 0), width, height, fill=False, color="0.5", lw=1))
     from matplotlib.collections import LineCollection
 
-    lines, colors = [], []
-    for e in doc.modelspace().query("LWPOLYLINE"):
-        pts = [(v.x, v.y) for v in ezdxf.path.make_path(e).flattening(0.1)]
-        lines.append(np.array(pts + pts[:1]))
-        colors.append("red" if e.dxf.layer == CUT else "blue")
+    cuts, labels = drawing
+    fig, ax = plt.subplots(figsize=(10, 10 * height / width))
+    ax.add_patch(plt.Rectangle((0, 0), width, height, fill=False, color="0.5", lw=1))
+    lines = [np.vstack([pts, pts[:1]]) for pts in (contour_points(c, 5.0) for c in cuts)]
+    lines += [np.vstack([p, p[:1]]) for p in labels]
+    colors = ["red"] * len(cuts) + ["blue"] * len(labels)
     ax.add_collection(LineCollection(lines, colors=colors, linewidths=0.5))  # one artist: fast to draw
     ax.set_aspect("equal")
     ax.set_xlim(-5, width + 5)
     ax.set_ylim(-5, height + 5)
-    ax.set_title(f"{path_dxf.name}: {width:.0f} x {height:.0f} mm")
+    ax.set_title(f"{title}: {width:.0f} x {height:.0f} mm")
     fig.tight_layout()
     fig.savefig(path_png, dpi=80)
     plt.close(fig)

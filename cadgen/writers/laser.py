@@ -7,7 +7,7 @@ from pathlib import Path
 from cadgen.fabrication import Fabrication
 from cadgen.profiles import Profile
 from cadgen.writers import part_file_name
-from cadgen.writers.dxf import SheetLayout, nest, render_sheet, write_part, write_sheet
+from cadgen.writers.dxf import SheetLayout, nest, render_sheet, sheet_drawing, write_part, write_sheet
 
 
 def write_laser(profiles: dict[str, Profile], sheet_w: float, sheet_h: float, fab: Fabrication,
@@ -20,6 +20,7 @@ def write_laser(profiles: dict[str, Profile], sheet_w: float, sheet_h: float, fa
     sheets = nest(list(profiles.values()), sheet_w, sheet_h, gap_mm, fab.kerf_mm, fab.clearance_mm)
     for sh in sheets:
         p = folder / "sheets" / f"sheet_{sh.index + 1}.dxf"
-        write_sheet(sh, profiles, p, fab.kerf_mm, fab.clearance_mm)
-        render_sheet(p, p.with_suffix(".png"), sh.width, sh.height)
+        drawing = sheet_drawing(sh, profiles, fab.kerf_mm, fab.clearance_mm)
+        write_sheet(sh, profiles, p, fab.kerf_mm, fab.clearance_mm, drawing)
+        render_sheet(drawing, p.with_suffix(".png"), sh.width, sh.height, p.name)
     return sheets

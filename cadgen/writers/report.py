@@ -64,8 +64,8 @@ def report_markdown(mech: Mechanism, fig: dict[str, Any], bom: list[dict[str, An
     lines += ["", f"## Sheets ({len(sheets)})", ""]
     for sh in sheets:
         lines.append(f"![sheet {sh.index + 1}](sheets/sheet_{sh.index + 1}.png)")
-    lines += ["", "## Timings", "", "DXF/sheets and the preview run in a second process beside the solids, STEP, "
-              "meshes, picture and check.", ""] + [f"- {k}: {v:.2f} s" for k, v in fig["timings"].items()]
+    lines += ["", "## Timings", "", "DXF/sheets and the preview run in a second process beside the solids; the STEP "
+              "in a third beside the meshes, picture and check.", ""] + [f"- {k}: {v:.2f} s" for k, v in fig["timings"].items()]
     col = fig.get("collision")
     lines += ["", "## Collisions", ""]
     if col is None:

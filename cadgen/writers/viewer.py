@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from solver.errors import CadgenError
+from cadgen_base.errors import CadgenError
 
 _ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER = 34962, 34963
 _FLOAT, _UINT = 5126, 5125

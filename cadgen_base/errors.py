@@ -4,8 +4,9 @@ Every error a user can cause derives from :class:`CadgenError`. Each carries
 where it is about (a file and line, or a field path in a design file), so the
 CLI can print one line and exit with code 2 instead of a traceback.
 
-The tree lives in ``solver/`` because the solver raises most of these and must
-not import the CAD layer; ``cadgen`` re-exports it.
+The tree lives in the bottom layer (``cadgen_base``) so that the catalogue,
+the solver and the CAD layer all raise from it without importing upward;
+``cadgen`` re-exports it.
 """
 
 from __future__ import annotations

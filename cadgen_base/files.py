@@ -17,7 +17,7 @@ import os
 import stat
 from pathlib import Path
 
-from solver.errors import InputError
+from cadgen_base.errors import InputError
 
 _PSEUDO = ("/proc", "/sys", "/dev")
 
