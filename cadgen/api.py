@@ -128,6 +128,7 @@ def solve(design: Any, *, progress: Progress = None, layout: bool = True, fit_wo
         t0 = time.perf_counter()
         analysis = analyze(clip, d.analysis)
         timings["analysis_s"] = time.perf_counter() - t0
+    _refuse_unusable(analysis, d)
     t0 = time.perf_counter()
     try:
         fit = fit_motion(analysis, d.fit, progress, workers=fit_workers)
@@ -154,6 +155,21 @@ def solve(design: Any, *, progress: Progress = None, layout: bool = True, fit_wo
     mech = attach_fidelity(mech, fit, final)
     timings["mechanism_s"] = time.perf_counter() - t0
     return Solution(d, analysis, fit, lay, mech, final, timings)
+
+
+def _refuse_unusable(analysis: Any, d: Any) -> None:
+    """A clip with no motion cycle, or in which nothing moves, makes no automaton: say so instead of fitting."""
+    from cadgen_base.errors import CycleError
+    from solver.analysis import AnalysisStatus
+
+    if analysis.status is AnalysisStatus.NOT_PERIODIC:
+        raise CycleError(f"no repeating motion cycle found in {d.bvh.name} (closure over the whole clip "
+                         f"{analysis.cycle.closure_deg:.0f} deg): choose one with motion.frames [start, end]",
+                         file=d.path, field="motion.frames")
+    if analysis.status is AnalysisStatus.NO_MOTION:
+        raise CycleError(f"no bone of {d.bvh.name} moves more than "
+                         f"{math.degrees(d.analysis.fixed_threshold_rad):.0f} deg over its cycle: there is no "
+                         "motion to replay", file=d.path, field="motion")
 
 
 def _preload_cad() -> None:

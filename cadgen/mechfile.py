@@ -22,7 +22,20 @@ import jsonschema
 
 from cadgen.inputs import check_name, field_path, load_json_file, snippet, strict_validator
 from cadgen_base.errors import MechanismError
-from solver.mechanism import FourBar, Mechanism
+from solver.mechanism import (
+    Axle,
+    Belt,
+    BeltDrive,
+    BevelPair,
+    CouplerBar,
+    FourBar,
+    LinkPlate,
+    Mechanism,
+    Mesh,
+    Part,
+    Pulley,
+    SpurGear,
+)
 
 MAX_MECHANISM_BYTES = 16 << 20  # the examples' are 55-70 KB
 
@@ -63,11 +76,11 @@ def validate_mechanism(doc: Any, source: str | Path | None = None) -> Mechanism:
             err = best
         msg = err.message if len(err.message) <= 160 else err.message[:160] + "..."
         raise MechanismError(msg, file=source, field=field_path(err.absolute_path))
-    _check_references(doc, source)
     try:
         mech = Mechanism.from_json(doc)
     except (KeyError, TypeError, ValueError) as exc:  # the schema should have refused it first
         raise MechanismError(f"not a well-formed mechanism: {snippet(str(exc))}", file=source) from None
+    _check_references(mech, source)
     _check_kinematics(mech, source)
     return mech
 
@@ -96,82 +109,83 @@ def _check_kinematics(mech: Mechanism, source: str | Path | None) -> None:
                                  "of its crank", file=source, field=f"joints[{i}].bars_mm")
 
 
-def _check_references(doc: dict[str, Any], source: str | Path | None) -> None:
+def _check_references(mech: Mechanism, source: str | Path | None) -> None:
+    """Every id a part, joint or limb names exists and is of the right type (fields as in the document)."""
     def fail(msg: str, field: str) -> None:
         raise MechanismError(msg, file=source, field=field)
 
-    parts: dict[str, dict[str, Any]] = {}
-    for i, p in enumerate(doc["parts"]):
-        if p["id"] in parts:
-            fail(f"part id {p['id']!r} is used twice", f"parts[{i}].id")
-        parts[p["id"]] = p
-    links: dict[str, dict[str, Any]] = {}
-    for i, lk in enumerate(doc["links"]):
-        if lk["id"] in links or lk["id"] in parts:
-            fail(f"link id {lk['id']!r} is used twice", f"links[{i}].id")
-        links[lk["id"]] = lk
+    parts: dict[str, Part] = {}
+    for i, p in enumerate(mech.parts):
+        if p.id in parts:
+            fail(f"part id {p.id!r} is used twice", f"parts[{i}].id")
+        parts[p.id] = p
+    links: set[str] = set()
+    for i, lk in enumerate(mech.links):
+        if lk.id in links or lk.id in parts:
+            fail(f"link id {lk.id!r} is used twice", f"links[{i}].id")
+        links.add(lk.id)
     if "body" not in links:
         fail("there is no 'body' link", "links")
-    limbs: dict[str, dict[str, Any]] = {}
-    for i, lb in enumerate(doc["limbs"]):
-        if lb["name"] in limbs:
-            fail(f"limb {lb['name']!r} appears twice", f"limbs[{i}].name")
-        limbs[lb["name"]] = lb
-    axles = {k for k, p in parts.items() if p["kind"] == "axle"}
-    for i, p in enumerate(doc["parts"]):
+    limbs: set[str] = set()
+    for i, lb in enumerate(mech.limbs):
+        if lb.name in limbs:
+            fail(f"limb {lb.name!r} appears twice", f"limbs[{i}].name")
+        limbs.add(lb.name)
+    axles = {k for k, p in parts.items() if isinstance(p, Axle)}
+    for i, p in enumerate(mech.parts):
         f = f"parts[{i}]"
-        if p.get("limb") is not None and p["limb"] not in limbs:
-            fail(f"limb {p['limb']!r} is not in 'limbs'", f + ".limb")
-        if p["carrier"] not in links:
-            fail(f"carrier {p['carrier']!r} is not a link", f + ".carrier")
-        ax = p.get("axle")
-        if ax is not None and ax not in axles:
-            fail(f"axle {ax!r} is not an axle part", f + ".axle")
-        if p["kind"] == "axle" and ax != p["id"]:
+        if p.limb is not None and p.limb not in limbs:
+            fail(f"limb {p.limb!r} is not in 'limbs'", f + ".limb")
+        if p.carrier not in links:
+            fail(f"carrier {p.carrier!r} is not a link", f + ".carrier")
+        if p.axle is not None and p.axle not in axles:
+            fail(f"axle {p.axle!r} is not an axle part", f + ".axle")
+        if isinstance(p, Axle) and p.axle != p.id:
             fail("an axle's 'axle' must be its own id", f + ".axle")
-        if p["kind"] == "link_plate" and p["link"] not in links:
-            fail(f"link {p['link']!r} is not a link", f + ".link")
-        if p["kind"] == "belt":
-            for q in p["pulleys"]:
-                if parts.get(q, {}).get("kind") != "pulley":
+        if isinstance(p, LinkPlate) and p.link not in links:
+            fail(f"link {p.link!r} is not a link", f + ".link")
+        if isinstance(p, Belt):
+            for q in p.pulleys:
+                if not isinstance(parts.get(q), Pulley):
                     fail(f"{q!r} is not a pulley", f + ".pulleys")
-            if p["pulleys"][0] == p["pulleys"][1]:
+            if p.pulleys[0] == p.pulleys[1]:
                 fail("a belt needs two different pulleys", f + ".pulleys")
-        if p["kind"] == "bevel_pair" and p["shaft"] not in axles:
-            fail(f"shaft {p['shaft']!r} is not an axle part", f + ".shaft")
-        lo, hi = p.get("z_mm", (0.0, 1.0))
+        if isinstance(p, BevelPair) and p.shaft not in axles:
+            fail(f"shaft {p.shaft!r} is not an axle part", f + ".shaft")
+        lo, hi = p.z_mm if p.z_mm is not None else (0.0, 1.0)
         if not lo < hi:
             fail(f"z_mm [{lo}, {hi}] is empty (the first must be below the second)", f + ".z_mm")
     if "crank/shaft" not in axles:
         fail("there is no crank shaft (axle 'crank/shaft')", "parts")
-    nodes = set(parts) | set(links) | {"crank"}
+    nodes = set(parts) | links | {"crank"}
     children: set[str] = set()
-    for i, j in enumerate(doc["joints"]):
+    for i, j in enumerate(mech.joints):
         f = f"joints[{i}]"
         for end in ("parent", "child"):
-            if j[end] not in nodes:
-                fail(f"{end} {j[end]!r} is neither a part, a link nor the crank", f"{f}.{end}")
-        if j["child"] == j["parent"]:
+            if getattr(j, end) not in nodes:
+                fail(f"{end} {getattr(j, end)!r} is neither a part, a link nor the crank", f"{f}.{end}")
+        if j.child == j.parent:
             fail("a joint cannot join a part to itself", f + ".child")
-        if j["child"] in children:
-            fail(f"{j['child']!r} is driven by two joints", f + ".child")
-        if j["child"] == "crank":
+        if j.child in children:
+            fail(f"{j.child!r} is driven by two joints", f + ".child")
+        if j.child == "crank":
             fail("the crank drives; it cannot be driven", f + ".child")
-        children.add(j["child"])
-        if j["kind"] == "fourbar" and parts.get(j["coupler"], {}).get("kind") != "coupler_bar":
-            fail(f"coupler {j['coupler']!r} is not a coupler bar", f + ".coupler")
-        if j["kind"] == "belt" and parts.get(j["belt"], {}).get("kind") != "belt":
-            fail(f"belt {j['belt']!r} is not a belt", f + ".belt")
-        if j["kind"] == "mesh":
+        children.add(j.child)
+        if isinstance(j, FourBar) and not isinstance(parts.get(j.coupler), CouplerBar):
+            fail(f"coupler {j.coupler!r} is not a coupler bar", f + ".coupler")
+        if isinstance(j, BeltDrive) and not isinstance(parts.get(j.belt), Belt):
+            fail(f"belt {j.belt!r} is not a belt", f + ".belt")
+        if isinstance(j, Mesh):
             for end in ("parent", "child"):
-                if parts.get(j[end], {}).get("kind") not in ("spur_gear",):
-                    fail(f"{j[end]!r} is not a spur gear", f"{f}.{end}")
-        if j.get("carrier") is not None and j["carrier"] not in links:
-            fail(f"carrier {j['carrier']!r} is not a link", f + ".carrier")
-    for i, lb in enumerate(doc["limbs"]):
-        for k in lb["links"]:
-            if f"{lb['name']}/{k}" not in links:
-                fail(f"link {lb['name']}/{k} is not in 'links'", f"limbs[{i}].links")
+                if not isinstance(parts.get(getattr(j, end)), SpurGear):
+                    fail(f"{getattr(j, end)!r} is not a spur gear", f"{f}.{end}")
+        carrier = getattr(j, "carrier", None)
+        if carrier is not None and carrier not in links:
+            fail(f"carrier {carrier!r} is not a link", f + ".carrier")
+    for i, lb in enumerate(mech.limbs):
+        for k in lb.links:
+            if f"{lb.name}/{k}" not in links:
+                fail(f"link {lb.name}/{k} is not in 'links'", f"limbs[{i}].links")
 
 
 def load_mechanism(path: str | Path) -> Mechanism:

@@ -27,8 +27,8 @@ from cadgen.writers.laser import write_laser
 from cadgen.writers.pictures import write_assembly_png, write_motion
 from cadgen.writers.report import write_report_md
 from cadgen.writers.step import write_step
-from parts_catalog import load_catalog
 from cadgen_base.errors import InfeasibleDesignError
+from parts_catalog import load_catalog
 from solver.mechanism import Mechanism
 
 

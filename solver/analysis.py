@@ -167,6 +167,8 @@ class Cycle:
             perfect repeat; ``nan`` when the frames were given).
         source: ``auto`` (found), ``design`` (given) or ``whole`` (no cycle
             found, the whole clip is used).
+        searched: File frames ``[first, last)`` the cycle was searched in: from the first to the last
+            moment a limb moves (None: given, not searched).
     """
 
     start: int
@@ -176,6 +178,7 @@ class Cycle:
     closure_deg: float
     correlation: float
     source: Literal["auto", "design", "whole"]
+    searched: tuple[int, int] | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -237,6 +240,7 @@ class MotionAnalysis:
                 "closure_deg": self.cycle.closure_deg,
                 "correlation": None if np.isnan(self.cycle.correlation) else self.cycle.correlation,
                 "source": self.cycle.source,
+                "searched": None if self.cycle.searched is None else list(self.cycle.searched),
             },
             "mp": self.mp,
             "chains": [
@@ -430,6 +434,38 @@ def lagged_correlation(z: np.ndarray, lags: np.ndarray) -> np.ndarray:
     return (prod[lags] / (c * overlap)) / den
 
 
+def active_span(x: np.ndarray, frame_time: float, level: float = 0.15) -> tuple[int, int]:
+    """Frames ``[lo, hi)`` from the first to the last moment the limbs move.
+
+    Activity is the RMS over channels of the angular speed, smoothed over a quarter second; a frame is
+    active above ``level`` times the clip's 90th percentile of it. A clip that moves throughout keeps
+    every frame; a still start or end (standing before a walk, an idle second) is cut off.
+    """
+    n = x.shape[1]
+    if n < 8:
+        return 0, n
+    speed = np.sqrt(np.mean(np.gradient(x, axis=1) ** 2, axis=0))
+    k = max(1, int(round(0.25 / frame_time)))
+    smooth = np.convolve(speed, np.ones(k) / k, mode="same")
+    ref = float(np.percentile(smooth, 90))
+    if ref <= 0:
+        return 0, n
+    active = np.flatnonzero(smooth > level * ref)
+    if active.size == 0:
+        return 0, n
+    pad = k // 2
+    return max(0, int(active[0]) - pad), min(n, int(active[-1]) + 1 + pad)
+
+
+def _window_motion(x: np.ndarray, period: int) -> np.ndarray:
+    """RMS over channels of each ``period``-frame window's standard deviation, for every window start."""
+    c = np.concatenate([np.zeros((x.shape[0], 1)), np.cumsum(x, axis=1)], axis=1)
+    c2 = np.concatenate([np.zeros((x.shape[0], 1)), np.cumsum(x * x, axis=1)], axis=1)
+    s1 = (c[:, period:] - c[:, :-period]) / period
+    s2 = (c2[:, period:] - c2[:, :-period]) / period
+    return np.sqrt(np.mean(np.maximum(s2 - s1 * s1, 0.0), axis=0))
+
+
 def find_cycle(angles: np.ndarray, frame_time: float, first_frame: int, min_period_s: float = 0.3) -> Cycle | None:
     """Period by autocorrelation and the window that best closes on itself.
 
@@ -446,14 +482,18 @@ def find_cycle(angles: np.ndarray, frame_time: float, first_frame: int, min_peri
         CycleError: The clip is too short to hold two periods of
             ``min_period_s`` (the caller adds file and line).
     """
-    n = angles.shape[1]
     span = np.ptp(angles, axis=1)
     use = span > np.radians(5.0)
     if not use.any():
         use = span > 0
     if not use.any():
         use = np.ones(angles.shape[0], dtype=bool)
-    x = angles[use]
+    # Only the stretch where the limbs move: a clip that stands still first (or last) would otherwise
+    # dilute the correlation and offer its still frames as a perfectly closing "cycle".
+    lo, hi = active_span(angles[use], frame_time)
+    first_frame += lo
+    x = angles[use][:, lo:hi]
+    n = x.shape[1]
     z = (x - x.mean(axis=1, keepdims=True)) / np.maximum(x.std(axis=1, keepdims=True), 1e-12)
     lmin = max(3, int(np.ceil(min_period_s / frame_time)))
     # Need some overlap left at the longest lag to trust the correlation.
@@ -469,15 +509,19 @@ def find_cycle(angles: np.ndarray, frame_time: float, first_frame: int, min_peri
     best = float(r[peaks].max())
     i = int(peaks[np.argmax(r[peaks] >= 0.85 * best)])
     period = int(lags[i])
-    # Window start that best closes: compare poses (and their neighbours) a period apart.
+    # Window start that best closes: compare poses (and their neighbours) a period apart, among the windows
+    # that move at least half as much as the liveliest one (a walk's fade-in closes well too, on less motion).
     diff = x[:, period:] - x[:, :-period]  # (C, n - period)
     cost = np.sqrt(np.mean(diff**2, axis=0))
     if cost.size >= 5:
         cost = np.convolve(cost, np.ones(3) / 3, mode="same")
+    motion = _window_motion(x, period)[: cost.size]
+    cost = np.where(motion >= 0.5 * motion.max(), cost, np.inf)
     s = int(np.argmin(cost))
     closure = float(np.degrees(np.sqrt(np.mean((x[:, s + period] - x[:, s]) ** 2))))
     return Cycle(
-        first_frame + s, first_frame + s + period, period, period * frame_time, closure, float(r[i]), "auto"
+        first_frame + s, first_frame + s + period, period, period * frame_time, closure, float(r[i]), "auto",
+        (first_frame, first_frame + n),
     )
 
 
@@ -554,6 +598,11 @@ def analyze(clip: Clip, options: AnalysisOptions | None = None, pose: Pose | Non
                 "give motion.frames in design.json to choose a cycle"
             )
         cycle = found
+        if cycle.searched is not None and cycle.searched != (first, clip.n_frames):
+            a, b = cycle.searched
+            still = [f"{first}-{a - 1}"] * (a > first) + [f"{b}-{clip.n_frames - 1}"] * (b < clip.n_frames)
+            warnings.append(f"frames {' and '.join(still)} are still (no limb moves): the cycle was searched in "
+                            f"frames {a}-{b - 1}")
         if cycle.closure_deg > 10:
             warnings.append(f"cycle closes with {cycle.closure_deg:.1f} deg RMS error; the motion is not very periodic")
 

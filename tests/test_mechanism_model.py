@@ -101,3 +101,8 @@ def test_an_unknown_kind_or_field_is_refused():
 def test_every_part_kind_has_one_class():
     assert all(issubclass(c, Part) and c.KIND == k for k, c in PART_TYPES.items())
     assert len(set(PART_TYPES.values())) == len(PART_TYPES)
+
+
+def test_solving_the_walker_gives_the_stored_bytes(walker_solution):
+    """cadgen.solve of the shipped walker writes exactly the stored mechanism.json (the solve is deterministic)."""
+    assert walker_solution.mechanism.dumps() == (DATA / "walker.json").read_text()

@@ -65,9 +65,9 @@ def write_preview(mech: Mechanism, targets: dict[str, tuple[np.ndarray, np.ndarr
     drawn on a copy of that picture with Pillow, in the panels' own pixel coordinates (fifteen times faster
     than redrawing the figure per frame, same picture).
     """
-    from PIL import Image, ImageDraw, ImageFont
     from matplotlib import font_manager
     from matplotlib.lines import Line2D
+    from PIL import Image, ImageDraw, ImageFont
 
     data = preview_frames(mech, targets, frames)
     names = [lb.name for lb in mech.limbs]
