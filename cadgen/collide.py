@@ -25,7 +25,7 @@ import numpy as np
 
 from cadgen.cad import Fabrication, Instance, part_instances
 from solver.kinematics import simulate
-from solver.mechanism import Axle, Belt, FourBar, Mechanism, Mesh, Mount
+from solver.mechanism import Axle, Belt, FourBar, Mechanism, Mesh, Mount, Rigid
 
 VOLUME_EPS_MM3 = 1e-3
 
@@ -160,12 +160,14 @@ def intended_contacts(mech: Mechanism, inst: list[Instance]) -> set[frozenset[st
     for i in inst:
         if i.kind in ("body_plate", "bevel_pair"):
             pairs.add(frozenset((i.id, "crank/shaft")))
-    # Axles pass through the plates that carry them.
+    # Axles pass through the plates that carry them; a fixed root bone's link is rigid on the body, so the
+    # axles it carries turn in the body plate's hole at the joint too.
+    on_body = {"body"} | {j.child for j in mech.joints_of(Rigid) if j.parent == "body"}
     for i in inst:
         if i.kind in ("body_plate", "link_plate"):
-            carrier = i.id.rsplit("/", 1)[0] if i.kind == "link_plate" else "body"
+            carriers = {i.id.rsplit("/", 1)[0]} if i.kind == "link_plate" else on_body
             for p in mech.parts_of(Axle, i.limb):
-                if p.carrier == carrier:
+                if p.carrier in carriers:
                     pairs.add(frozenset((i.id, p.id)))
             if i.kind == "link_plate":
                 # A link plate carries the axles of the module mounted on it.

@@ -117,7 +117,10 @@ def build_mechanism(
                 joints.append({"kind": "rigid", "parent": "body" if k == 0 else pid("l1"), "child": pid(lname),
                                "offset_rad": _r(float(np.mean(bone.target[:-1])))})
         psi = math.radians(lay.root_direction_deg)
-        z = 0.0  # running layer offset along out_normal
+        # A fixed root bone: its link is a rigid plate on the body plate, and the next module is built on it
+        # (its carrier layer), not on the body plate's layer.
+        root_fixed = bool(moving_idx) and moving_idx[0] == 1
+        z = T if root_fixed else 0.0  # running layer offset along out_normal
         for j, k in enumerate(moving_idx):
             bone = bone_fits[k]
             mod = bone.module
@@ -265,13 +268,15 @@ def build_mechanism(
             z += T  # past the last link plate
         for k, lname in enumerate(("l1", "l2")):
             if not any(p["id"] == pid(lname, "plate") for p in parts):
+                at = T if (root_fixed and k == 0) else z  # the fixed root plate: the layer its module sits on
                 parts.append({"id": pid(lname, "plate"), "kind": "link_plate", "link": pid(lname), "source": "laser",
-                              "thickness_mm": T, "width_mm": 14.0, "length_mm": _r(lay.link_mm[k]),
+                              "thickness_mm": T, "width_mm": 14.0, "length_mm": _r(limb["links"][lname]),
                               "limb": cf.name, "module": None, "carrier": pid(lname), "axle": None,
-                              "position_mm": [0.0, 0.0], "z_mm": [_r(z), _r(z + T)]})
+                              "position_mm": [0.0, 0.0], "z_mm": [_r(at), _r(at + T)]})
                 joints.append({"kind": "fixed", "parent": pid(lname), "child": pid(lname, "plate"),
                                "offset_rad": 0.0})
-                z += T
+                if at == z:
+                    z += T
         limb["modules"] = [f"m{k + 1}" for k in moving_idx]
         limb["fit"] = {b.name: (None if b.module is None else {
             "b": _r(b.module.b), "c": _r(b.module.c), "g": _r(b.module.g), "h": _r(b.module.h),

@@ -1,0 +1,89 @@
+"""The generalisation set: variants of the shipped clips, each solved and checked, and a table of outcomes.
+
+    python benchmarks/bench_generalisation.py [CLIP ...] [--samples N]
+
+Per clip: played 0.6x and 1.6x as fast; the thigh and upper arm at 0.5x and 1.5x amplitude; each of the
+eight limb joints frozen in turn; a still second first; a walk-in and walk-out (0.4 s fades). Each case is
+solved (``cadgen.solve``) and its mechanism turned through ``--samples`` crank angles by the collision check.
+Outcomes: ``clean`` (no collision), ``refused`` (a one-line CadgenError: the reason is printed), ``collides``
+or ``crashed`` (a traceback: a bug). Prints one row per case and the totals.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import sys
+import tempfile
+import time
+import traceback
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "tests"))
+
+
+def cases(clip: Path) -> list:  # noqa: ANN001
+    from variants import amplitude, frozen, idle_start, speed, walk_in_out
+
+    from solver.analysis import analyze
+    from solver.bvh import read_bvh
+
+    a = analyze(read_bvh(clip))
+    joints = {c.name: c.joints for c in a.chains}  # (root joint, middle joint, end) per limb
+    out = [speed(0.6), speed(1.6)]
+    for limb in ("left_leg", "left_arm"):
+        out += [amplitude(joints[limb][0], 0.5), amplitude(joints[limb][0], 1.5)]
+    for limb in ("left_leg", "right_leg", "left_arm", "right_arm"):
+        out += [frozen(joints[limb][0]), frozen(joints[limb][1])]
+    return out + [idle_start(1.0), walk_in_out(0.4)]
+
+
+def main(argv: list[str] | None = None) -> int:
+    from variants import write_variant
+
+    from cadgen.api import solve
+    from cadgen.collide import check_collisions
+    from cadgen.design import load_design
+    from cadgen.fabrication import Fabrication
+    from cadgen_base.errors import CadgenError
+
+    ap = argparse.ArgumentParser()
+    ap.add_argument("clips", nargs="*", default=["07_01", "002_01", "09_01", "23_15"])
+    ap.add_argument("--samples", type=int, default=24)
+    args = ap.parse_args(argv)
+    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, CPython {platform.python_version()}")
+    print(f"{'clip':<7} {'variant':<28} {'outcome':<9} {'RMS med/worst':>13} {'clear mm':>8} {'s':>5}  reason")
+    totals: dict[str, int] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in args.clips:
+            clip = ROOT / "examples" / "clips" / f"{name}.bvh"
+            for v in cases(clip):
+                t0 = time.perf_counter()
+                rms = clear = ""
+                reason = ""
+                try:
+                    sol = solve(load_design(write_variant(clip, v, Path(tmp) / name)))
+                    rep = check_collisions(sol.mechanism, Fabrication(), args.samples)
+                    vals = sorted(x for bones in sol.final.values() for x in bones.values())
+                    rms = f"{statistics.median(vals):.2f}/{vals[-1]:.2f}"
+                    clear = f"{rep.min_clearance_mm:.2f}"
+                    outcome = "clean" if rep.ok else "collides"
+                    if not rep.ok:
+                        reason = ", ".join(f"{c.a} x {c.b}" for c in rep.collisions[:3])
+                except CadgenError as exc:
+                    outcome, reason = "refused", str(exc).replace(tmp, "")
+                except Exception:  # noqa: BLE001 - a bug: counted and shown
+                    outcome, reason = "crashed", traceback.format_exc().strip().splitlines()[-1]
+                totals[outcome] = totals.get(outcome, 0) + 1
+                print(f"{name:<7} {v.name:<28} {outcome:<9} {rms:>13} {clear:>8} {time.perf_counter() - t0:5.0f}  "
+                      f"{reason[:110]}", flush=True)
+    n = sum(totals.values())
+    print(f"\n{n} cases: " + ", ".join(f"{k} {v}" for k, v in sorted(totals.items())))
+    return 0 if totals.get("crashed", 0) == 0 and totals.get("collides", 0) == 0 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
