@@ -74,10 +74,11 @@ def contour_points(c: Contour, seg_deg: float = 10.0) -> np.ndarray:
                 continue
             r = chord / (2 * math.sin(abs(theta) / 2))
             mx, my = (x0 + x1) / 2, (y0 + y1) / 2
-            d = r * math.cos(abs(theta) / 2)
+            # Signed distance of the centre along the chord's left normal: left of a counter-clockwise
+            # minor arc, right of a major one; mirrored for clockwise arcs.
+            d = math.copysign(1.0, theta) * r * math.cos(abs(theta) / 2)
             nx, ny = -(y1 - y0) / chord, (x1 - x0) / chord
-            sgn = 1.0 if (theta > 0) == (abs(theta) < math.pi) else -1.0
-            cx, cy = mx + sgn * d * nx, my + sgn * d * ny
+            cx, cy = mx + d * nx, my + d * ny
             a0 = math.atan2(y0 - cy, x0 - cx)
             k = max(2, int(abs(math.degrees(theta)) / seg_deg))
             for j in range(1, k):

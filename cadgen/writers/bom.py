@@ -1,4 +1,7 @@
-"""``bom.csv``: what to buy (stock parts by catalogue id, with quantities) and what to cut (laser parts)."""
+"""``bom.csv``: what to buy (stock parts by catalogue id, with quantities) and what to cut (laser parts).
+
+Laser parts carry the short label engraved on them (``LL m1B`` for ``left_leg/m1/B``).
+"""
 
 from __future__ import annotations
 
@@ -9,10 +12,11 @@ from typing import Any
 
 from cadgen.fabrication import Fabrication
 from cadgen.writers import part_file_name
+from cadgen.writers.dxf import short_label
 from parts_catalog import load_catalog
 from solver.mechanism import Mechanism, StockPart
 
-FIELDS = ("item", "kind", "source", "catalog_id", "material", "thickness_mm", "quantity", "note")
+FIELDS = ("item", "kind", "source", "catalog_id", "material", "thickness_mm", "quantity", "note", "label")
 
 
 def bill_of_materials(mech: Mechanism, profiles: dict, fab: Fabrication) -> list[dict[str, Any]]:
@@ -26,11 +30,11 @@ def bill_of_materials(mech: Mechanism, profiles: dict, fab: Fabrication) -> list
     rows = []
     for (kind, cid), qty in sorted(stock.items()):
         rows.append({"item": cid, "kind": kind, "source": "catalog", "catalog_id": cid, "material": "",
-                     "thickness_mm": "", "quantity": qty, "note": _describe(cat.get(cid))})
+                     "thickness_mm": "", "quantity": qty, "note": _describe(cat.get(cid)), "label": ""})
     for pid, prof in sorted(profiles.items()):
         rows.append({"item": pid, "kind": prof.kind, "source": "laser", "catalog_id": sheet.catalog_id,
                      "material": sheet.material, "thickness_mm": sheet.thickness_mm, "quantity": 1,
-                     "note": f"parts/{part_file_name(pid)}.dxf"})
+                     "note": f"parts/{part_file_name(pid)}.dxf", "label": short_label(pid)})
     return rows
 
 

@@ -73,21 +73,148 @@ def _bbox(contours: list[Contour]) -> tuple[float, float, float, float]:
     return float(pts[:, 0].min()), float(pts[:, 1].min()), float(pts[:, 0].max()), float(pts[:, 1].max())
 
 
-def _label_for(profile: Profile, contours: list[Contour]) -> list[np.ndarray]:
-    """A small label placed on the part: centred on its bounding box, sized to fit."""
-    x0, y0, x1, y1 = _bbox(contours)
-    text = profile.label or profile.name
-    h = min(2.5, 0.3 * (y1 - y0))
-    loops = _label_polylines(text, h)
+LABEL_MARGIN_MM = 1.0  # every label stays this far from every cut contour
+LABEL_HEIGHTS_MM = (2.5, 2.0, 1.6, 1.3)  # tried in turn; below 1.3 mm a laser's engraving is not readable
+
+
+def short_label(pid: str) -> str:
+    """A short engraved label for a part id: ``left_leg/m1/B`` -> ``LL m1B``, ``right_arm/l2/plate`` -> ``RA l2``."""
+    limb, _, rest = pid.partition("/")
+    code = {"left_leg": "LL", "right_leg": "RL", "left_arm": "LA", "right_arm": "RA"}.get(limb)
+    if code is None:
+        return pid.replace("/", " ")
+    rest = rest.replace("/plate", "").replace("body_plate", "body").replace("drive/", "")
+    return f"{code} {rest.replace('/', '')}"
+
+
+def _label_box_fits(pts: np.ndarray, x0: float, y0: float, x1: float, y1: float, margin: float) -> bool:
+    """No contour point within ``margin`` of the box [x0, x1] x [y0, y1]."""
+    dx = np.maximum(np.maximum(x0 - pts[:, 0], pts[:, 0] - x1), 0.0)
+    dy = np.maximum(np.maximum(y0 - pts[:, 1], pts[:, 1] - y1), 0.0)
+    return bool(np.min(dx * dx + dy * dy) >= margin * margin)
+
+
+def _inside(poly: np.ndarray, x: float, y: float) -> bool:
+    """Even-odd point in polygon."""
+    xs, ys = poly[:, 0], poly[:, 1]
+    xn, yn = np.roll(xs, -1), np.roll(ys, -1)
+    cross = (ys > y) != (yn > y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xi = xs + (y - ys) * (xn - xs) / (yn - ys)
+    return bool(np.count_nonzero(cross & (x < xi)) % 2)
+
+
+def label_on_part(text: str, contours: list[Contour], margin: float = LABEL_MARGIN_MM) -> list[np.ndarray] | None:
+    """The label's outline loops placed on the part, at least ``margin`` from every contour, or None.
+
+    The largest of :data:`LABEL_HEIGHTS_MM` that fits is used, horizontal or turned 90 degrees, at the
+    place nearest the part's centre: every candidate box is checked against the contours sampled every
+    0.2 mm (so the margin holds to that), and its centre must lie inside the outline and outside the holes.
+    """
+    outer = contour_points(contours[0], 2.0)
+    holes = [contour_points(c, 2.0) for c in contours[1:]]
+    dense = np.vstack([_densify(p, 0.2) for p in [outer] + holes])
+    x0, y0 = outer.min(axis=0)
+    x1, y1 = outer.max(axis=0)
+    cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+    for h in LABEL_HEIGHTS_MM:
+        loops = _label_polylines(text, h)
+        if not loops:
+            return []
+        allp = np.vstack(loops)
+        lo, hi = allp.min(axis=0), allp.max(axis=0)
+        w, th = float(hi[0] - lo[0]), float(hi[1] - lo[1])
+        best = None
+        for turned in (False, True):
+            bw, bh = (th, w) if turned else (w, th)
+            if bw + 2 * margin > x1 - x0 or bh + 2 * margin > y1 - y0:
+                continue
+            step = max(0.5, min(x1 - x0, y1 - y0) / 40)
+            xs = np.arange(x0 + margin + bw / 2, x1 - margin - bw / 2 + 1e-9, step)
+            ys = np.arange(y0 + margin + bh / 2, y1 - margin - bh / 2 + 1e-9, step)
+            gx, gy = np.meshgrid(xs, ys)
+            cand = np.column_stack([gx.ravel(), gy.ravel()])
+            cand = cand[np.argsort((cand[:, 0] - cx) ** 2 + (cand[:, 1] - cy) ** 2, kind="stable")]
+            for chunk in range(0, len(cand), 256):
+                c = cand[chunk:chunk + 256]
+                if best is not None and (c[0, 0] - cx) ** 2 + (c[0, 1] - cy) ** 2 >= best[0]:
+                    break
+                # Distance from every contour point to every candidate box, (candidates, points).
+                ddx = np.maximum(np.abs(dense[None, :, 0] - c[:, None, 0]) - bw / 2, 0.0)
+                ddy = np.maximum(np.abs(dense[None, :, 1] - c[:, None, 1]) - bh / 2, 0.0)
+                ok = np.min(ddx * ddx + ddy * ddy, axis=1) >= margin * margin
+                found = False
+                for px, py in c[ok]:
+                    if not _inside(outer, px, py) or any(_inside(hp, px, py) for hp in holes):
+                        continue
+                    d2 = (px - cx) ** 2 + (py - cy) ** 2
+                    if best is None or d2 < best[0]:
+                        best = (d2, float(px), float(py), turned)
+                    found = True
+                    break
+                if found:
+                    break
+        if best is not None:
+            _, px, py, turned = best
+            mid = (lo + hi) / 2
+            out = []
+            for p in loops:
+                q = p - mid
+                if turned:
+                    q = np.column_stack([-q[:, 1], q[:, 0]])
+                out.append(q + (px, py))
+            return out
+    return None
+
+
+def label_beside(text: str, contours: list[Contour], gap: float = LABEL_MARGIN_MM) -> list[np.ndarray]:
+    """The label below the part's outline (for parts too small to carry it): engraved on the sheet."""
+    outer = contour_points(contours[0], 2.0)
+    x0, y0 = outer.min(axis=0)
+    x1 = outer[:, 0].max()
+    loops = _label_polylines(text, LABEL_HEIGHTS_MM[-1])
     if not loops:
         return []
     allp = np.vstack(loops)
-    w = allp[:, 0].max() - allp[:, 0].min()
-    scale = min(1.0, 0.8 * (x1 - x0) / max(w, 1e-9))
-    cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
-    mx, my = (allp[:, 0].max() + allp[:, 0].min()) / 2, (allp[:, 1].max() + allp[:, 1].min()) / 2
-    # Keep the label off the holes: put it between the first hole and the middle for bars.
-    return [np.column_stack([(p[:, 0] - mx) * scale + cx, (p[:, 1] - my) * scale + cy - 0.0]) for p in loops]
+    lo, hi = allp.min(axis=0), allp.max(axis=0)
+    shift = np.array([(x0 + x1) / 2 - (lo[0] + hi[0]) / 2, y0 - gap - hi[1]])
+    return [p + shift for p in loops]
+
+
+def _densify(pts: np.ndarray, step: float) -> np.ndarray:
+    """Points every ``step`` mm or closer along the closed polyline."""
+    a, b = pts, np.roll(pts, -1, axis=0)
+    k = np.maximum(1, np.ceil(np.linalg.norm(b - a, axis=1) / step).astype(int))
+    seg = np.repeat(np.arange(len(pts)), k)
+    t = (np.arange(k.sum()) - np.repeat(np.cumsum(k) - k, k)) / np.repeat(k, k)
+    return a[seg] + t[:, None] * (b[seg] - a[seg])
+
+
+_PLACED: dict[tuple, list[np.ndarray] | None] = {}
+
+
+def _placed_label(text: str, contours: list[Contour]) -> list[np.ndarray] | None:
+    # The same part is labelled for its own DXF, for nesting and for its sheet: place it once.
+    key = (text, tuple(tuple(c) for c in contours))
+    if key not in _PLACED:
+        if len(_PLACED) > 4096:
+            _PLACED.clear()
+        _PLACED[key] = label_on_part(text, contours)
+    return _PLACED[key]
+
+
+def _label_for(profile: Profile, contours: list[Contour]) -> list[np.ndarray]:
+    """The part's label: on it, clear of holes and edges, or (too small) beside it."""
+    text = short_label(profile.name)
+    on = _placed_label(text, contours)
+    return on if on is not None else label_beside(text, contours)
+
+
+def label_room_mm(profile: Profile, kerf: float, clearance: float) -> float:
+    """Extra height below the part that its label needs on the sheet (0 when it fits on the part)."""
+    if _placed_label(short_label(profile.name), profile.contours(kerf, clearance)) is not None:
+        return 0.0
+    return LABEL_MARGIN_MM + 1.2 * LABEL_HEIGHTS_MM[-1]
 
 
 @dataclass(frozen=True)
@@ -104,7 +231,7 @@ def write_part(profile: Profile, path: Path, kerf: float, clearance: float) -> N
     """One part's DXF: its cut contours (kerf-compensated) and its engraved label."""
     doc = _new_doc()
     contours = profile.contours(kerf, clearance)
-    _add(doc.modelspace(), contours, _label_for(profile, contours) if profile.kind != "gear" else [])
+    _add(doc.modelspace(), contours, _label_for(profile, contours))
     doc.saveas(path)
 
 
@@ -120,6 +247,7 @@ def nest(profiles: list[Profile], width: float, height: float, gap: float, kerf:
     sizes = {}
     for p in profiles:
         x0, y0, x1, y1 = _bbox(p.contours(kerf, clearance))
+        y0 -= label_room_mm(p, kerf, clearance)  # a label that does not fit on the part goes below it
         w, h = x1 - x0 + gap, y1 - y0 + gap
         if min(w, h) > min(width, height) or max(w, h) > max(width, height):
             raise InfeasibleDesignError(f"laser part {p.name} ({w - gap:.0f} x {h - gap:.0f} mm) does not fit the "
@@ -159,7 +287,7 @@ def sheet_drawing(sheet: SheetLayout, profiles: dict[str, Profile], kerf: float,
     for rid, ang, dx, dy in sheet.placements:
         prof = profiles[rid]
         contours = prof.contours(kerf, clearance)
-        lab = _label_for(prof, contours) if prof.kind != "gear" else []
+        lab = _label_for(prof, contours)
         cuts += [_transform(c, ang, dx, dy) for c in contours]
         ca, sa = math.cos(ang), math.sin(ang)
         labels += [np.column_stack([ca * p[:, 0] - sa * p[:, 1] + dx, sa * p[:, 0] + ca * p[:, 1] + dy]) for p in lab]

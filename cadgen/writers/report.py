@@ -58,9 +58,11 @@ def report_markdown(mech: Mechanism, fig: dict[str, Any], bom: list[dict[str, An
     for g in fig["gear_pairs"]:
         lines.append(f"| {g['pair']} | {g['teeth'][0]}/{g['teeth'][1]} | {g['center_mm']:.3f} | "
                      f"{g['center_error_mm']:.2e} | {g['contact_ratio']:.3f} |")
-    lines += ["", "## Bill of materials", "", "| item | kind | source | quantity | note |", "|---|---|---|---|---|"]
+    lines += ["", "## Bill of materials", "", "| item | label | kind | source | quantity | note |",
+              "|---|---|---|---|---|---|"]
     for r in bom:
-        lines.append(f"| {r['item']} | {r['kind']} | {r['source']} | {r['quantity']} | {r['note']} |")
+        lines.append(f"| {r['item']} | {r.get('label', '')} | {r['kind']} | {r['source']} | {r['quantity']} | "
+                     f"{r['note']} |")
     lines += ["", f"## Sheets ({len(sheets)})", ""]
     for sh in sheets:
         lines.append(f"![sheet {sh.index + 1}](sheets/sheet_{sh.index + 1}.png)")
