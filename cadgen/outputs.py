@@ -163,7 +163,8 @@ def build_outputs(
             t = {}
             t0 = time.perf_counter()
             say("DXF parts and sheets ...")
-            sheets = write_laser(profiles, sheet.width_mm, sheet.height_mm, fab, tmp)
+            sheets = write_laser(profiles, sheet.width_mm, sheet.height_mm, fab, tmp, material=sheet.material,
+                                 thickness_mm=sheet.thickness_mm)
             t["dxf_s"] = time.perf_counter() - t0
             visuals: list[str] = []
             if fit is not None:

@@ -128,3 +128,18 @@ def test_contour_points_follow_every_arc(make):
     r = np.hypot(x - 1.0, y + 2.0)
     assert r.max() == pytest.approx(max(2.5, 2.6) if len(c) == 2 and c[0][2] else 2.6, abs=0.11)
     assert np.all(r <= 2.6 + 1e-9)
+
+
+def test_every_dxf_says_the_kerf_is_applied_and_the_material(tmp_path):
+    from cadgen.writers.laser import write_laser
+
+    fab = Fabrication()
+    profiles = laser_profiles(load_mechanism(DATA / "walker.json"), fab)
+    sheets = write_laser(profiles, 600, 400, fab, tmp_path, material="birch_plywood", thickness_mm=3.0)
+    files = sorted((tmp_path / "parts").glob("*.dxf")) + sorted((tmp_path / "sheets").glob("*.dxf"))
+    assert len(files) == len(profiles) + len(sheets)
+    for f in files:
+        props = dict(ezdxf.readfile(f).header.custom_vars)
+        assert f"kerf {fab.kerf_mm:g} mm ALREADY APPLIED" in props["cadgen_kerf"], f.name
+        assert props["cadgen_material"] == "birch_plywood, 3 mm"
+        assert "CUT" in props["cadgen_layers"] and "ENGRAVE" in props["cadgen_layers"]

@@ -28,8 +28,23 @@ CUT, ENGRAVE = "CUT", "ENGRAVE"
 RED, BLUE = 1, 5
 
 
-def _new_doc() -> ezdxf.document.Drawing:
+def fabrication_notes(kerf: float, material: str | None = None, thickness_mm: float | None = None
+                      ) -> dict[str, str]:
+    """What the laser operator must know, written into every DXF's header (custom properties)."""
+    notes = {
+        "cadgen_kerf": f"kerf {kerf:g} mm ALREADY APPLIED: cut on the line, the laser program must not offset again",
+        "cadgen_layers": f"layer {CUT} (red, colour 1): cut through; layer {ENGRAVE} (blue, colour 5): engrave",
+        "cadgen_units": "millimetres",
+    }
+    if material is not None and thickness_mm is not None:
+        notes["cadgen_material"] = f"{material}, {thickness_mm:g} mm"
+    return notes
+
+
+def _new_doc(notes: dict[str, str] | None = None) -> ezdxf.document.Drawing:
     doc = ezdxf.new("R2010", setup=False)
+    for tag, value in (notes or {}).items():
+        doc.header.custom_vars.append(tag, value)
     doc.units = ezdxf.units.MM
     doc.header["$INSUNITS"] = 4
     doc.header["$MEASUREMENT"] = 1
@@ -227,9 +242,10 @@ class SheetLayout:
     placements: tuple[tuple[str, float, float, float], ...]
 
 
-def write_part(profile: Profile, path: Path, kerf: float, clearance: float) -> None:
+def write_part(profile: Profile, path: Path, kerf: float, clearance: float,
+               notes: dict[str, str] | None = None) -> None:
     """One part's DXF: its cut contours (kerf-compensated) and its engraved label."""
-    doc = _new_doc()
+    doc = _new_doc(notes if notes is not None else fabrication_notes(kerf))
     contours = profile.contours(kerf, clearance)
     _add(doc.modelspace(), contours, _label_for(profile, contours))
     doc.saveas(path)
@@ -295,9 +311,10 @@ def sheet_drawing(sheet: SheetLayout, profiles: dict[str, Profile], kerf: float,
 
 
 def write_sheet(sheet: SheetLayout, profiles: dict[str, Profile], path: Path, kerf: float, clearance: float,
-                drawing: tuple[list[Contour], list[np.ndarray]] | None = None) -> None:
+                drawing: tuple[list[Contour], list[np.ndarray]] | None = None,
+                notes: dict[str, str] | None = None) -> None:
     """One sheet's DXF: every placed part's contours and label (``drawing``: from :func:`sheet_drawing`)."""
-    doc = _new_doc()
+    doc = _new_doc(notes if notes is not None else fabrication_notes(kerf))
     cuts, labels = drawing or sheet_drawing(sheet, profiles, kerf, clearance)
     _add(doc.modelspace(), cuts, labels)
     doc.saveas(path)
