@@ -88,8 +88,7 @@ def _link_plate(mech: Mechanism, p: LinkPlate, fab: Fabrication) -> Profile:
     """A link plate along +x from its joint: holes for every axle fixed in it."""
     L = float(p.length_mm)
     xs = [0.0, L]
-    own = mech.get_part(p.axle)
-    holes = [Hole(0.0, 0.0, float(own.diameter_mm) if isinstance(own, Axle) else 5.0, keyed=own is not None)]
+    holes = [Hole(0.0, 0.0, _axle_diameter(mech, p), keyed=p.axle is not None)]
     for q in mech.parts_of(Axle):
         if q.carrier == p.link:
             x, y = q.position_mm

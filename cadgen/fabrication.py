@@ -7,9 +7,12 @@ build123d and OCP (seconds), which ``cadgen build`` imports beside the fit.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from cadgen_base.errors import DesignError
-from solver.mechanism import Mechanism, SpurGear
+
+if TYPE_CHECKING:  # the model is imported where it is used: loading a design needs only these numbers
+    from solver.mechanism import Mechanism
 
 
 @dataclass(frozen=True)
@@ -46,6 +49,8 @@ class Fabrication:
         if self.pin_diameter_mm + 2 >= self.bar_width_mm:
             raise DesignError(f"pins of {self.pin_diameter_mm} mm do not fit {self.bar_width_mm} mm bars",
                               file=source, field="fabrication.pin_diameter_mm")
+        from solver.mechanism import SpurGear
+
         for p in mech.parts_of(SpurGear):
             if self.backlash_mm >= 0.5 * p.module_mm:
                 raise DesignError(f"backlash {self.backlash_mm} mm is too large for module {p.module_mm} gears",

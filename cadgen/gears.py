@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from cadgen.fabrication import Fabrication
 from solver.mechanism import Mechanism, Mesh
 
 
@@ -174,13 +175,13 @@ def involute_deviation(points: np.ndarray, spec: GearSpec) -> float:
     return worst
 
 
-def gear_pairs(mech: Mechanism, pressure_angle_deg: float, backlash_mm: float) -> list[dict[str, Any]]:
+def gear_pairs(mech: Mechanism, fab: Fabrication) -> list[dict[str, Any]]:
     """Every meshing pair of the mechanism: centre distance as placed, its error and the contact ratio."""
     out = []
     for j in mech.joints_of(Mesh):
         a, b = mech.part(j.parent), mech.part(j.child)
-        sa = GearSpec(a.teeth, a.module_mm, a.thickness_mm, pressure_angle_deg, backlash_mm)
-        sb = GearSpec(b.teeth, b.module_mm, b.thickness_mm, pressure_angle_deg, backlash_mm)
+        sa = GearSpec(a.teeth, a.module_mm, a.thickness_mm, fab.pressure_angle_deg, fab.backlash_mm)
+        sb = GearSpec(b.teeth, b.module_mm, b.thickness_mm, fab.pressure_angle_deg, fab.backlash_mm)
         pa, pb = mech.part(a.axle).position_mm, mech.part(b.axle).position_mm
         actual = ((pa[0] - pb[0]) ** 2 + (pa[1] - pb[1]) ** 2) ** 0.5
         out.append({"pair": f"{a.id} / {b.id}", "teeth": [a.teeth, b.teeth],

@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from cadgen.cad import Fabrication, laser_profiles
-from cadgen.gears import gear_pairs as _gear_pairs
+from cadgen.gears import gear_pairs
 from cadgen.outdir import Staging, check_target
 from cadgen.writers.bom import bill_of_materials, write_bom
 from cadgen.writers.laser import write_laser
@@ -101,11 +101,6 @@ class Background:
 
 
 VIEWER_FRAMES = 36  # crank angles in the glTF animation (10 degrees apart; the viewer interpolates)
-
-
-def gear_pairs(mech: Mechanism, fab: Fabrication) -> list[dict[str, Any]]:
-    """Every meshing pair: centre distance error and contact ratio (:func:`cadgen.gears.gear_pairs`)."""
-    return _gear_pairs(mech, fab.pressure_angle_deg, fab.backlash_mm)
 
 
 def build_outputs(

@@ -102,13 +102,6 @@ def short_label(pid: str) -> str:
     return f"{code} {rest.replace('/', '')}"
 
 
-def _label_box_fits(pts: np.ndarray, x0: float, y0: float, x1: float, y1: float, margin: float) -> bool:
-    """No contour point within ``margin`` of the box [x0, x1] x [y0, y1]."""
-    dx = np.maximum(np.maximum(x0 - pts[:, 0], pts[:, 0] - x1), 0.0)
-    dy = np.maximum(np.maximum(y0 - pts[:, 1], pts[:, 1] - y1), 0.0)
-    return bool(np.min(dx * dx + dy * dy) >= margin * margin)
-
-
 def _inside(poly: np.ndarray, x: float, y: float) -> bool:
     """Even-odd point in polygon."""
     xs, ys = poly[:, 0], poly[:, 1]

@@ -118,19 +118,16 @@ def write_preview(mech: Mechanism, targets: dict[str, tuple[np.ndarray, np.ndarr
     for k in range(frames):
         im = background.copy()
         for clip, name in zip(clips, names):
-            panel = Image.new("RGBA", im.size, (0, 0, 0, 0))
+            # Drawn on the panel's own crop, so each limb stays inside its panel as the axes clip it.
+            panel = im.crop(clip)
             draw = ImageDraw.Draw(panel)
             for key, colour, lw, ms in styles:
-                line = [tuple(map(float, p)) for p in pix[name, key][k]]
+                line = [(float(x) - clip[0], float(y) - clip[1]) for x, y in pix[name, key][k]]
                 draw.line(line, fill=colour, width=max(1, round(lw * px)), joint="curve")
                 r = ms * px / 2
                 for x, y in line:
                     draw.ellipse((x - r, y - r, x + r, y + r), fill=colour)
-            # Keep each limb inside its panel, as the axes clip it.
-            mask = Image.new("L", im.size, 0)
-            ImageDraw.Draw(mask).rectangle(clip, fill=255)
-            alpha = Image.fromarray(np.minimum(np.asarray(panel)[:, :, 3], np.asarray(mask)))
-            im.paste(panel.convert("RGB"), (0, 0), alpha)
+            im.paste(panel, clip[:2])
         title = f"{mech.name}: crank angle {360 * k / frames:5.1f} deg"
         ImageDraw.Draw(im).text((im.width / 2, 0.03 * height), title, fill=(0, 0, 0), font=font, anchor="mt")
         images.append(im.reduce(2))

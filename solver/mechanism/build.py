@@ -92,7 +92,6 @@ def build_mechanism(
     limbs_doc = []
     for cf in fit.chains:
         lay = layout.limb(cf.name)
-        ca = analysis.chain(cf.name)
         n, e1, e2 = (np.asarray(v, dtype=float) for v in _PLANE_BASIS[lay.plane])
         side = 1.0 if cf.name.startswith("left") else -1.0
         # Plane normal pointing away from the body's midline for this limb.
@@ -268,14 +267,15 @@ def build_mechanism(
             z += T  # past the last link plate
         for k, lname in enumerate(("l1", "l2")):
             if not any(p["id"] == pid(lname, "plate") for p in parts):
-                at = T if (root_fixed and k == 0) else z  # the fixed root plate: the layer its module sits on
+                on_body = root_fixed and k == 0  # the fixed root plate: on the layer its module sits on
+                at = T if on_body else z
                 parts.append({"id": pid(lname, "plate"), "kind": "link_plate", "link": pid(lname), "source": "laser",
                               "thickness_mm": T, "width_mm": 14.0, "length_mm": _r(limb["links"][lname]),
                               "limb": cf.name, "module": None, "carrier": pid(lname), "axle": None,
                               "position_mm": [0.0, 0.0], "z_mm": [_r(at), _r(at + T)]})
                 joints.append({"kind": "fixed", "parent": pid(lname), "child": pid(lname, "plate"),
                                "offset_rad": 0.0})
-                if at == z:
+                if not on_body:
                     z += T
         limb["modules"] = [f"m{k + 1}" for k in moving_idx]
         limb["fit"] = {b.name: (None if b.module is None else {
