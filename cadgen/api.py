@@ -86,9 +86,9 @@ class BuildResult:
 
     @property
     def ok(self) -> bool:
-        """No collision was found (or none was looked for)."""
+        """The assembly check passed (no overlap, every fit and joint real), or none was asked for."""
         col = self.figures.get("collision")
-        return not (col and col["collisions"])
+        return col is None or bool(col["ok"])
 
     def assembly(self) -> Any:
         """The assembly read back from ``assembly.step`` as a build123d shape (to ``show()`` or measure)."""

@@ -20,19 +20,23 @@ import numpy as np
 
 from cadgen.fabrication import Fabrication
 from cadgen.gears import GearSpec, gear_outline, gear_solid
-from cadgen.profiles import Hole, Profile, bar, hull_plate
+from cadgen.profiles import D_FLAT, Hole, Profile, bar, hull_of_circles, hull_plate
 from parts_catalog import load_catalog
-from solver.kinematics import Poses
+from solver.kinematics import Poses, simulate
 from solver.mechanism import (
-    Axle, Belt, BevelPair, CouplerBar, CrankBar, CrankHandle, LaserPart, Limb, LinkPlate, Mechanism, Part, Pulley,
-    RockerBar, SpurGear)
+    Axle, Belt, BevelPair, CouplerBar, CrankBar, CrankHandle, LaserPart, Limb, LinkPlate, Mechanism, Mesh, Part,
+    Pin, Pulley, RockerBar, SpurGear)
 
 
 COLORS = {
     "spur_gear": "orange", "crank_bar": "royalblue", "rocker_bar": "royalblue", "coupler_bar": "deepskyblue",
     "link_plate": "burlywood", "body_plate": "tan", "pulley": "silver", "belt": "black", "axle": "gray",
-    "bevel_pair": "gold", "crank_handle": "sienna", "shoulder_plate": "wheat",
+    "bevel_pair": "gold", "crank_handle": "sienna", "shoulder_plate": "wheat", "pin": "gray",
 }
+
+
+# A stock part's bore is this much over the rod's nominal diameter (a slip fit: the set screw holds it).
+STOCK_BORE_ALLOWANCE_MM = 0.05
 
 
 def _plane_coords(limb: Limb, point: np.ndarray) -> tuple[float, float]:
@@ -54,8 +58,101 @@ def _axle_diameter(mech: Mechanism, p: Part) -> float:
     return float(ax.diameter_mm) if isinstance(ax, Axle) else 5.0
 
 
-def laser_profiles(mech: Mechanism, fab: Fabrication) -> dict[str, Profile]:
-    """2D profiles of every laser-cut part, by part id."""
+def keyed(p: Part) -> bool:
+    """True when the part turns with its axle by a D-hole on the axle's flat.
+
+    Gears fixed to their axle and crank bars are keyed; a rocker and its link plate turn free on the pivot
+    (the next module's hub) and are bonded to each other by pins; set-screw pulleys need no flat.
+    """
+    if isinstance(p, SpurGear):
+        return bool(p.fixed_to_axle)
+    return isinstance(p, (CrankBar, CrankHandle))
+
+
+def _angle(poses: Poses, p: Part) -> np.ndarray:
+    """A part's absolute in-plane angle at each sampled crank angle."""
+    return poses.link_angle[p.link] if isinstance(p, LinkPlate) else poses.part_angle[p.id]
+
+
+def _center(poses: Poses, p: Part) -> np.ndarray:
+    """The in-plane origin of a part's own frame at each sampled crank angle."""
+    return poses.link_origin[p.link] if isinstance(p, LinkPlate) else poses.part_center[p.id]
+
+
+def _to_frame(poses: Poses, src: Part, dst: Part, pts: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """Points in ``src``'s frame to ``dst``'s frame at the first sampled angle (they are fixed to each other)."""
+    cs, a_s = _center(poses, src)[0], float(_angle(poses, src)[0])
+    cd, a_d = _center(poses, dst)[0], float(_angle(poses, dst)[0])
+    out = []
+    for x, y in pts:
+        px = cs[0] + math.cos(a_s) * x - math.sin(a_s) * y - cd[0]
+        py = cs[1] + math.sin(a_s) * x + math.cos(a_s) * y - cd[1]
+        out.append((math.cos(a_d) * px + math.sin(a_d) * py, -math.sin(a_d) * px + math.cos(a_d) * py))
+    return out
+
+
+def _boss(hole_d: float, width: float, fab: Fabrication) -> float:
+    """Radius of a bar's end round a hole: half the bar's width, or more to keep ``min_wall_mm`` of wood."""
+    return max(width / 2, (hole_d + fab.clearance_mm) / 2 + fab.min_wall_mm)
+
+
+def boss_radius(fab: Fabrication) -> float:
+    """Radius of the boss round a rocker's and a link plate's joint: the bond pins with wood round them."""
+    from solver.mechanism.build import BOND_PIN_RADIUS_MM
+
+    return BOND_PIN_RADIUS_MM + (fab.pin_diameter_mm + fab.clearance_mm) / 2 + fab.min_wall_mm
+
+
+@dataclass(frozen=True)
+class Keys:
+    """How keyed parts sit on their D-shafts, and how gears' teeth sit on their hubs.
+
+    Attributes:
+        flat: Part id -> direction of its keyed hole's flat in the part's own frame (radians).
+        reference: Axle id -> the keyed part it turns with (its flat is at that part's angle).
+        phase: Gear id -> rotation of its teeth about its hub, so that meshing pairs interleave.
+    """
+
+    flat: dict[str, float]
+    reference: dict[str, str]
+    phase: dict[str, float]
+    poses: Poses
+
+
+def keys(mech: Mechanism) -> Keys:
+    """The keyed holes' flats and the gears' tooth phases, from the kinematic model at crank angle 0.
+
+    Every keyed part on a D-shaft has its flat where the shaft's is: the shaft turns with its first keyed
+    part, and each other part's hole is cut at the angle between them. A gear's teeth are turned about its
+    hub so that at the mesh one gear's tooth points at the other's gap (the kinematic model keeps them so
+    at every angle: equal gears, ratio -1 about axles fixed in one carrier).
+    """
+    poses = simulate(mech, np.zeros(1))
+    flat: dict[str, float] = {}
+    reference: dict[str, str] = {}
+    two_pi = 2 * math.pi
+    for p in mech.parts:
+        if p.limb is None or p.axle is None or not keyed(p):
+            continue
+        if p.axle not in reference:
+            reference[p.axle] = p.id
+        ref = mech.part(reference[p.axle])
+        flat[p.id] = float((_angle(poses, ref)[0] - _angle(poses, p)[0]) % two_pi)
+    phase: dict[str, float] = {}
+    for j in mech.joints_of(Mesh):
+        a, b = mech.part(j.parent), mech.part(j.child)
+        ca, cb = poses.part_center[a.id][0], poses.part_center[b.id][0]
+        beta = math.atan2(cb[1] - ca[1], cb[0] - ca[0])
+        # Gear a: a tooth centre (on +x of its outline) towards b; gear b: a gap towards a.
+        pa, pb = two_pi / a.teeth, two_pi / b.teeth
+        phase[a.id] = float((beta - poses.part_angle[a.id][0]) % pa)
+        phase[b.id] = float((beta + math.pi - poses.part_angle[b.id][0] - pb / 2) % pb)
+    return Keys(flat, reference, phase, poses)
+
+
+def laser_profiles(mech: Mechanism, fab: Fabrication, key: Keys | None = None) -> dict[str, Profile]:
+    """2D profiles of every laser-cut part, by part id (keyed holes and gear teeth as :func:`keys` sets)."""
+    key = key or keys(mech)
     out: dict[str, Profile] = {}
     pin = fab.pin_diameter_mm
     w = fab.bar_width_mm
@@ -64,18 +161,28 @@ def laser_profiles(mech: Mechanism, fab: Fabrication) -> dict[str, Profile]:
         axle_d = _axle_diameter(mech, p)
         if isinstance(p, SpurGear):
             spec = GearSpec(p.teeth, p.module_mm, p.thickness_mm, fab.pressure_angle_deg, fab.backlash_mm)
+            ph = key.phase.get(pid, 0.0)
+            c, s = math.cos(ph), math.sin(ph)
             pts = gear_outline(spec)
-            out[pid] = Profile(pid, [(float(x), float(y), 0.0) for x, y in pts],
-                               (Hole(0.0, 0.0, axle_d, keyed=bool(p.fixed_to_axle)),), "gear", True,
-                               f"{pid} z{p.teeth}")
+            out[pid] = Profile(pid, [(float(c * x - s * y), float(s * x + c * y), 0.0) for x, y in pts],
+                               (Hole(0.0, 0.0, axle_d, keyed=keyed(p), angle=key.flat.get(pid, 0.0)),), "gear",
+                               True, f"{pid} z{p.teeth}")
         elif isinstance(p, LinkPlate):
-            out[pid] = _link_plate(mech, p, fab)
-        elif isinstance(p, (CrankBar, RockerBar)):
+            out[pid] = _link_plate(mech, p, fab, _pin_holes(mech, p, key.poses))
+        elif isinstance(p, CrankBar):
             L = float(p.length_mm)
-            out[pid] = bar(pid, L, w, [Hole(0.0, 0.0, axle_d, keyed=True), Hole(L, 0.0, pin)])
+            holes = [Hole(0.0, 0.0, axle_d, keyed=True, angle=key.flat.get(pid, 0.0)), Hole(L, 0.0, pin)]
+            out[pid] = hull_of_circles(pid, [(0.0, 0.0, _boss(axle_d, w, fab)), (L, 0.0, _boss(pin, w, fab))],
+                                       holes, "bar")
+        elif isinstance(p, RockerBar):
+            L = float(p.length_mm)
+            holes = [Hole(0.0, 0.0, axle_d), Hole(L, 0.0, pin)] + _pin_holes(mech, p, key.poses)
+            out[pid] = hull_of_circles(pid, [(0.0, 0.0, boss_radius(fab)), (L, 0.0, _boss(pin, w, fab))], holes,
+                                       "bar")
         elif isinstance(p, CouplerBar):
             L = float(p.length_mm)
-            out[pid] = bar(pid, L, w, [Hole(0.0, 0.0, pin), Hole(L, 0.0, pin)])
+            out[pid] = hull_of_circles(pid, [(0.0, 0.0, _boss(pin, w, fab)), (L, 0.0, _boss(pin, w, fab))],
+                                       [Hole(0.0, 0.0, pin), Hole(L, 0.0, pin)], "bar")
         elif isinstance(p, CrankHandle):
             L = float(p.length_mm)
             out[pid] = bar(pid, L, float(p.width_mm), [Hole(0.0, 0.0, 5.0, keyed=True), Hole(L, 0.0, 5.0)])
@@ -84,19 +191,31 @@ def laser_profiles(mech: Mechanism, fab: Fabrication) -> dict[str, Profile]:
     return out
 
 
-def _link_plate(mech: Mechanism, p: LinkPlate, fab: Fabrication) -> Profile:
-    """A link plate along +x from its joint: holes for every axle fixed in it."""
+def _pin_holes(mech: Mechanism, p: Part, poses: Poses) -> list[Hole]:
+    """Holes for the pins of a bond through ``p`` (a rocker and its link plate), in ``p``'s frame."""
+    holes = []
+    for pin in mech.parts_of(Pin, p.limb):
+        if pin.fit == "bond" and p.id in pin.joins:
+            src = mech.part(pin.joins[0])
+            for x, y in _to_frame(poses, src, p, [tuple(a) for a in pin.at_mm]):
+                holes.append(Hole(x, y, float(pin.diameter_mm)))
+    return holes
+
+
+def _link_plate(mech: Mechanism, p: LinkPlate, fab: Fabrication, bond: list[Hole] | None = None) -> Profile:
+    """A link plate along +x from its joint: holes for every axle fixed in it, a boss for the bond pins."""
     L = float(p.length_mm)
-    xs = [0.0, L]
-    holes = [Hole(0.0, 0.0, _axle_diameter(mech, p), keyed=p.axle is not None)]
+    half = max(fab.bar_width_mm, 2 * fab.plate_margin_mm) / 2
+    circles = [(0.0, 0.0, boss_radius(fab) if bond else half), (L, 0.0, half)]
+    holes = [Hole(0.0, 0.0, _axle_diameter(mech, p))] + list(bond or [])
     for q in mech.parts_of(Axle):
         if q.carrier == p.link:
             x, y = q.position_mm
             if math.hypot(x, y) < 1e-6:
                 continue  # the link's own joint (already a hole)
             holes.append(Hole(float(x), float(y), float(q.diameter_mm)))
-            xs.append(float(x))
-    return bar(p.id, max(xs), max(fab.bar_width_mm, 2 * fab.plate_margin_mm), holes, kind="plate")
+            circles.append((float(x), float(y), half))
+    return hull_of_circles(p.id, circles, holes, "plate")
 
 
 def _body_plate(mech: Mechanism, limb: Limb, fab: Fabrication) -> Profile:
@@ -135,16 +254,32 @@ def profile_solid(profile: Profile, thickness: float, kerf: float = 0.0, clearan
                 edges.append(bd.Edge.make_three_point_arc((x0, y0), mid, (x1, y1)))
         wires.append(bd.Wire(edges))
     face = bd.Face(wires[0], wires[1:])
-    return bd.extrude(face, thickness)
+    # Along +z whichever way the outer contour runs (extrude follows the face normal otherwise).
+    return bd.extrude(face, thickness, dir=(0, 0, 1))
 
 
-def gear_part(spec: GearSpec, hole: Hole, clearance: float) -> bd.Part:
-    """A gear solid with its bore (round, or D-shaped when keyed)."""
+def gear_part(spec: GearSpec, hole: Hole, clearance: float, phase: float = 0.0) -> bd.Part:
+    """A gear solid with its bore (round, or D-shaped when keyed), its teeth turned by ``phase`` (radians)."""
     solid = copy.deepcopy(gear_solid(spec))
+    if phase:
+        solid = solid.rotate(bd.Axis.Z, math.degrees(phase))
     bore = Profile("bore", [(0, 0, 0)], (hole,), "hole").contours(0.0, clearance)[1]
     # The hole's contour extruded is the cutter (OCC orients a face from a wire either way).
     cutter = profile_solid(Profile("bore", bore), spec.thickness_mm + 2).moved(bd.Location((0, 0, -1)))
     return solid - cutter
+
+
+def axle_solid(diameter: float, length: float, d_shaft: bool = False) -> bd.Part:
+    """A rod along +z from 0; a D-shaft has its flat (:data:`cadgen.profiles.D_FLAT` of the radius out) on +x."""
+    r = diameter / 2
+    if not d_shaft:
+        return bd.Cylinder(r, length, align=(bd.Align.CENTER, bd.Align.CENTER, bd.Align.MIN))
+    # The D section extruded (no boolean: a shaft of each length costs one extrusion).
+    half = math.acos(D_FLAT)
+    p0 = (r * math.cos(half), r * math.sin(half))
+    p1 = (p0[0], -p0[1])
+    wire = bd.Wire([bd.Edge.make_three_point_arc(p0, (-r, 0.0), p1), bd.Edge.make_line(p1, p0)])
+    return bd.extrude(bd.Face(wire), length, dir=(0, 0, 1))
 
 
 def _arc_mid(x0: float, y0: float, x1: float, y1: float, b: float) -> tuple[float, float]:
@@ -167,12 +302,18 @@ def _pulley_solid(cat_part) -> bd.Part:  # noqa: ANN001
     hub_len = max(cat_part.width_mm - body_w - 2 * fl, 1.0)
     s += bd.Pos(0, 0, 2 * fl + body_w) * bd.Cylinder(cat_part.hub_diameter_mm / 2, hub_len,
                                                      align=(bd.Align.CENTER, bd.Align.CENTER, bd.Align.MIN))
-    s -= bd.Cylinder(cat_part.bore_mm / 2, 100)
+    s -= bd.Cylinder(cat_part.bore_mm / 2 + STOCK_BORE_ALLOWANCE_MM / 2, 100)
     return s
 
 
-def _belt_solid(c1: tuple[float, float], r1: float, c2: tuple[float, float], r2: float, width: float) -> bd.Part:
-    """A closed belt round two pulleys: the ring between two tangent hulls, in plane coordinates."""
+def _belt_solid(c1: tuple[float, float], r1: float, c2: tuple[float, float], r2: float, width: float,
+                land: float = 0.254) -> bd.Part:
+    """A closed belt round two pulleys: the ring between two tangent hulls, in plane coordinates.
+
+    ``r1``, ``r2`` are pitch radii. The belt's teeth sit in the pulleys' grooves, and neither is modelled:
+    the ring's inside is the belt's land, ``land`` inside the pitch line, where it rests on the pulleys'
+    outer diameter (GT2: pitch diameter minus 0.508 mm), with a hair of room so the fit is not an overlap.
+    """
     def hull(d: float) -> bd.Face:
         pts = []
         for (cx, cy), r in ((c1, r1 + d), (c2, r2 + d)):
@@ -183,11 +324,11 @@ def _belt_solid(c1: tuple[float, float], r1: float, c2: tuple[float, float], r2:
         h = _convex_hull(np.array(pts))
         return bd.Face(bd.Wire.make_polygon([bd.Vector(x, y, 0) for x, y in h], close=True))
 
-    ring = hull(0.63) - hull(-0.75)  # GT2: belt back 0.63 mm outside the pitch line, teeth 0.75 inside
+    ring = hull(0.63) - hull(-land + 0.03)  # GT2: the belt's back is 0.63 mm outside the pitch line
     return bd.extrude(ring, width)
 
 
-def _bevel_solid(g, side: int = -1) -> bd.Part:  # noqa: ANN001
+def _bevel_solid(g, side: int = -1, out_bore: float = 5.0, shaft_bore: float = 5.0) -> bd.Part:  # noqa: ANN001
     """A mitre pair as two 45-degree cones meeting at right angles (catalogue sizes).
 
     Frame: origin at the common apex, on the crank shaft, which runs along local y; the output gear
@@ -201,6 +342,10 @@ def _bevel_solid(g, side: int = -1) -> bd.Part:  # noqa: ANN001
     out = cone.moved(bd.Location((0, 0, r)))
     # Base at y = side * r, narrowing towards the apex.
     shaft_gear = (bd.Rot(-90 * side, 0, 0) * cone).moved(bd.Location((0, side * r, 0)))
+    # Bores: the output axle along z and the crank shaft along y (neither axis meets the other gear).
+    long = 4 * r + 20
+    out -= bd.Cylinder(out_bore / 2 + STOCK_BORE_ALLOWANCE_MM / 2, long)
+    shaft_gear -= bd.Rot(90, 0, 0) * bd.Cylinder(shaft_bore / 2 + STOCK_BORE_ALLOWANCE_MM / 2, long)
     return out + shaft_gear
 
 
@@ -228,6 +373,7 @@ class Instance:
         matrices: ``(n, 4, 4)`` placements in body axes, one per crank angle.
         z_range: Extent along its limb's plane normal (None for the crank's parts).
         axle: The axle it sits on, if any.
+        sections: For shafts (axles, pins): the round sections ``(x, y, radius)`` in its own frame.
     """
 
     id: str
@@ -238,16 +384,32 @@ class Instance:
     matrices: np.ndarray
     z_range: tuple[float, float] | None
     axle: str | None
+    sections: tuple[tuple[float, float, float], ...] = ()
 
 
-def _frames(limb: Limb, uv: np.ndarray, ang: np.ndarray, z: float) -> np.ndarray:
-    """(n, 4, 4) placements: in-plane positions ``uv`` (n, 2), angles (n,), layer height z."""
+def _frames(limb: Limb, uv: np.ndarray, ang: np.ndarray, z: float, height: float | None) -> np.ndarray:
+    """(n, 4, 4) placements: in-plane positions ``uv`` (n, 2), angles (n,), layer height z.
+
+    The part's own x and y axes are its limb's plane axes turned by ``ang``, so a point at (x, y) on a part
+    lands where the kinematic model puts it. A limb whose (e1, e2, normal) is left-handed (the figure's
+    right side mirrors its left) then has its parts' z axis against the normal: a solid of ``height`` along
+    its own z is placed from its top face, so it still fills z .. z + height along the normal. ``height``
+    None keeps z along the normal and mirrors y instead (the mitre pair's solid is drawn that way).
+    """
     o, e1, e2, nrm = (np.asarray(v, dtype=float) for v in (limb.origin_mm, limb.e1, limb.e2, limb.normal))
     n = ang.shape[0]
-    x = np.cos(ang)[:, None] * e1 + np.sin(ang)[:, None] * e2
-    zc = np.broadcast_to(nrm, (n, 3))
-    y = np.cross(zc, x)
-    origin = o + uv[:, :1] * e1 + uv[:, 1:2] * e2 + z * nrm
+    c, s = np.cos(ang)[:, None], np.sin(ang)[:, None]
+    x = c * e1 + s * e2
+    if height is None:
+        zc = np.broadcast_to(nrm, (n, 3))
+        y = np.cross(zc, x)
+        lift = z
+    else:
+        y = -s * e1 + c * e2
+        hand = float(np.sign(np.cross(e1, e2) @ nrm))
+        zc = np.broadcast_to(hand * nrm, (n, 3))
+        lift = z if hand > 0 else z + height
+    origin = o + uv[:, :1] * e1 + uv[:, 1:2] * e2 + lift * nrm
     m = np.zeros((n, 4, 4))
     m[:, :3, 0], m[:, :3, 1], m[:, :3, 2], m[:, :3, 3] = x, y, zc, origin
     m[:, 3, 3] = 1.0
@@ -258,15 +420,12 @@ def part_instances(mech: Mechanism, fab: Fabrication, poses: Poses) -> list[Inst
     """Every part as one solid in its own frame, with its placement at each crank angle of ``poses``."""
     cat = load_catalog(fab.catalog)
     T = float(mech.sheet.thickness_mm)
-    profiles = laser_profiles(mech, fab)
+    kz = keys(mech)
+    profiles = laser_profiles(mech, fab, kz)
     n = poses.crank.shape[0]
     out: list[Instance] = []
     cache: dict[Any, Any] = {}
     zero = np.zeros(n)
-
-    def hand(limb: Limb) -> float:
-        e1, e2, nrm = (np.asarray(v, dtype=float) for v in (limb.e1, limb.e2, limb.normal))
-        return float(np.sign(np.cross(e1, e2) @ nrm))
 
     def fixed_uv(uv: tuple[float, float]) -> np.ndarray:
         return np.broadcast_to(np.asarray(uv, dtype=float), (n, 2))
@@ -285,9 +444,10 @@ def part_instances(mech: Mechanism, fab: Fabrication, poses: Poses) -> list[Inst
             prof = profiles[pid]
             if isinstance(p, SpurGear):
                 spec = GearSpec(p.teeth, p.module_mm, T, fab.pressure_angle_deg, fab.backlash_mm)
-                key = ("gear", spec, prof.holes[0])
+                ph = kz.phase.get(pid, 0.0)
+                key = ("gear", spec, prof.holes[0], ph)
                 if key not in cache:
-                    cache[key] = gear_part(spec, prof.holes[0], fab.clearance_mm)
+                    cache[key] = gear_part(spec, prof.holes[0], fab.clearance_mm, ph)
             else:
                 key = ("laser", pid)
                 if key not in cache:
@@ -310,8 +470,8 @@ def part_instances(mech: Mechanism, fab: Fabrication, poses: Poses) -> list[Inst
             ca = tuple(poses.part_center[a.id][0]) if a.id in poses.part_center else crank_trace(mech, limb)
             cb = tuple(poses.part_center[b.id][0]) if b.id in poses.part_center else crank_trace(mech, limb)
             ra, rb = cat.get(a.catalog_id).pitch_radius_mm, cat.get(b.catalog_id).pitch_radius_mm
-            h = hand(limb)
-            solid = _belt_solid((ca[0], h * ca[1]), ra, (cb[0], h * cb[1]), rb, cat.get(p.catalog_id).width_mm)
+            land = min(r - cat.get(q.catalog_id).outer_diameter_mm / 2 for q, r in ((a, ra), (b, rb)))
+            solid = _belt_solid(ca, ra, cb, rb, cat.get(p.catalog_id).width_mm, land)
             # A belt's pulleys sit on axles fixed in one carrier: the loop moves with that carrier.
             carrier = p.carrier or "body"
             uv = poses.link_origin.get(carrier, np.zeros((n, 2)))
@@ -320,25 +480,45 @@ def part_instances(mech: Mechanism, fab: Fabrication, poses: Poses) -> list[Inst
             zr = (z0, z0 + cat.get(p.catalog_id).width_mm)
         elif isinstance(p, Axle):
             zlo, zhi = (float(v) for v in p.z_mm)
-            key = ("axle", p.diameter_mm, zhi - zlo)
+            ref = kz.reference.get(pid)
+            key = ("axle", p.diameter_mm, zhi - zlo, ref is not None)
             if key not in cache:
-                cache[key] = bd.Cylinder(p.diameter_mm / 2, zhi - zlo,
-                                         align=(bd.Align.CENTER, bd.Align.CENTER, bd.Align.MIN))
+                cache[key] = axle_solid(float(p.diameter_mm), zhi - zlo, d_shaft=ref is not None)
             solid = cache[key]
-            uv, ang, z0 = poses.part_center[pid], zero, zlo
+            # A D-shaft turns with the parts keyed to it; a plain rod is drawn still (it is round).
+            uv, z0 = poses.part_center[pid], zlo
+            ang = _angle(poses, mech.part(ref)) if ref is not None else zero
         elif isinstance(p, BevelPair):
             g = cat.get(p.catalog_id)
-            solid = _bevel_solid(g, int(p.shaft_side if p.shaft_side is not None else -1))
+            solid = _bevel_solid(g, int(p.shaft_side if p.shaft_side is not None else -1),
+                                 float(mech.part(p.axle).diameter_mm), float(mech.part(p.shaft).diameter_mm))
             uv, ang, z0 = poses.part_center[pid], zero, float(p.shaft_z_mm)
             zr = (z0 - g.outer_diameter_mm / 2, z0 + g.pitch_diameter_mm / 2)
         if solid is None:
             continue
-        out.append(Instance(pid, p.limb, group, p.kind, solid, _frames(limb, np.asarray(uv), np.asarray(ang), z0),
-                            zr, p.axle))
+        # A pulley and a mitre pair are round about their axle: drawn along the normal as they are.
+        height = None if isinstance(p, (BevelPair, Pulley)) else (zr[1] - zr[0] if zr else T)
+        out.append(Instance(pid, p.limb, group, p.kind, solid,
+                            _frames(limb, np.asarray(uv), np.asarray(ang), z0, height),
+                            zr, p.axle, ((0.0, 0.0, float(p.diameter_mm) / 2),) if isinstance(p, Axle) else ()))
+    # Pins ride in the frame of the first part they join (a crank bar, a rocker).
+    for pin in mech.parts_of(Pin):
+        limb = mech.limb(pin.limb)
+        src = mech.part(pin.joins[0])
+        zlo, zhi = (float(v) for v in pin.z_mm)
+        key = ("pin", pin.diameter_mm, zhi - zlo, tuple(map(tuple, pin.at_mm)))
+        if key not in cache:
+            rods = [bd.Pos(float(x), float(y), 0) * axle_solid(float(pin.diameter_mm), zhi - zlo)
+                    for x, y in pin.at_mm]
+            cache[key] = rods[0] if len(rods) == 1 else bd.Compound(children=rods)
+        r = float(pin.diameter_mm) / 2
+        out.append(Instance(pin.id, pin.limb, pin.module or "links", pin.kind, cache[key],
+                            _frames(limb, _center(poses, src), _angle(poses, src), zlo, zhi - zlo), (zlo, zhi), None,
+                            tuple((float(x), float(y), r) for x, y in pin.at_mm)))
     for limb in mech.limbs:
         pid = f"{limb.name}/body_plate"
         solid = profile_solid(profiles[pid], T, 0.0, fab.clearance_mm)
-        out.append(Instance(pid, limb.name, "body", "body_plate", solid, _frames(limb, np.zeros((n, 2)), zero, 0.0),
+        out.append(Instance(pid, limb.name, "body", "body_plate", solid, _frames(limb, np.zeros((n, 2)), zero, 0.0, T),
                             (0.0, T), None))
     # The crank shaft along the body's left axis through every limb's stack, and its handle outside them all.
     crank = np.asarray(mech.crank.position_mm, dtype=float)
@@ -348,20 +528,20 @@ def part_instances(mech: Mechanism, fab: Fabrication, poses: Poses) -> list[Inst
     ys += [float(lb.origin_mm[1]) + s * cat.get(p.catalog_id).outer_diameter_mm
            for lb in mech.limbs for p in mech.parts_of(BevelPair, lb.name) for s in (-1.0, 1.0)]
     y0, y1 = min(ys) - 4.0, max(ys) + 4.0
-    shaft = bd.Cylinder(2.5, y1 - y0, align=(bd.Align.CENTER, bd.Align.CENTER, bd.Align.MIN))
-    m = np.zeros((n, 4, 4))
-    m[:, :3, 0], m[:, :3, 1], m[:, :3, 2] = (1, 0, 0), (0, 0, -1), (0, 1, 0)
-    m[:, :3, 3] = (crank[0], y0, crank[2])
-    m[:, 3, 3] = 1
-    out.append(Instance("crank/shaft", None, "crank", "axle", shaft, m, None, "crank/shaft"))
-    handle = profile_solid(profiles["crank/handle"], T, 0.0, fab.clearance_mm)
+    shaft_d = float(mech.part("crank/shaft").diameter_mm)
+    shaft = axle_solid(shaft_d, y1 - y0, d_shaft=True)
+    # The shaft and the handle keyed to it turn together about +y; at crank 0 their x is the body's +x.
     c = poses.crank * mech.crank.sense
     mh = np.zeros((n, 4, 4))
     mh[:, 0, 0], mh[:, 2, 0] = np.cos(c), -np.sin(c)
     mh[:, 0, 1], mh[:, 2, 1] = -np.sin(c), -np.cos(c)  # y = z x x: a proper rotation
     mh[:, 1, 2] = 1.0
-    mh[:, :3, 3] = (crank[0], y1 - T, crank[2])
     mh[:, 3, 3] = 1
+    m = mh.copy()
+    m[:, :3, 3] = (crank[0], y0, crank[2])
+    out.append(Instance("crank/shaft", None, "crank", "axle", shaft, m, None, "crank/shaft", ((0.0, 0.0, shaft_d / 2),)))
+    handle = profile_solid(profiles["crank/handle"], T, 0.0, fab.clearance_mm)
+    mh[:, :3, 3] = (crank[0], y1 - T, crank[2])
     out.append(Instance("crank/handle", None, "crank", "crank_handle", handle, mh, None, "crank/shaft"))
     return out
 
@@ -388,10 +568,12 @@ def assembly_compound(name: str, placed: list[Placed]) -> bd.Compound:
     """
     tree: dict[str, dict[str, list]] = {}
     for pl in placed:
-        solid = pl.solid
-        solid.label = pl.id.replace("/", "_")
-        solid.color = bd.Color(COLORS.get(pl.kind, "gray"))
-        tree.setdefault(pl.limb or "body", {}).setdefault(pl.group, []).append(solid)
+        # One leaf per physical piece: a bond's two pins are one part of the model and two leaves, _1 and _2.
+        pieces = pl.solid.solids() if len(pl.solid.solids()) > 1 else [pl.solid]
+        for k, solid in enumerate(pieces):
+            solid.label = pl.id.replace("/", "_") + (f"_{k + 1}" if len(pieces) > 1 else "")
+            solid.color = bd.Color(COLORS.get(pl.kind, "gray"))
+            tree.setdefault(pl.limb or "body", {}).setdefault(pl.group, []).append(solid)
     limbs = []
     for limb, groups in tree.items():
         mods = []

@@ -233,8 +233,12 @@ def _cmd_check(args: argparse.Namespace) -> int:
     if args.json:
         print(strict_json(report.to_dict(), indent=1))
     else:
-        state = "clear" if report.ok else f"{len(report.collisions)} colliding pairs"
-        print(f"{mech.name}: {state} at {report.samples} crank angles ({report.pairs_checked} pairs, "
+        state = "clear" if report.ok else ", ".join(
+            f"{n} {what}" for n, what in ((len(report.collisions), "overlapping pairs"),
+                                          (len(report.unsupported), "fits without their holder"),
+                                          (len(report.unrealised), "joints with no feature")) if n)
+        print(f"{mech.name}: {state} at {report.samples} crank angles ({len(report.fits)} fits verified, "
+              f"{report.pairs_checked} pairs, "
               f"{report.pairs_after_broad_phase} after the broad phase, {report.time_s:.1f} s); "
               f"smallest clearance {report.min_clearance_mm:.2f} mm")
         if report.closest:
@@ -243,7 +247,12 @@ def _cmd_check(args: argparse.Namespace) -> int:
                                                         if c.get("fixed_relative") else
                                                         f"at crank angle {c['angle_deg']:.0f} deg"))
         for c in report.collisions[:10]:
-            print(f"  {c.a} x {c.b}: {len(c.angles_deg)} angles, depth {c.max_depth_mm:.2f} mm")
+            print(f"  {c.a} x {c.b}{f' ({c.fit} fit)' if c.fit else ''}: {len(c.angles_deg)} angles, "
+                  f"depth {c.max_depth_mm:.2f} mm")
+        for u in report.unsupported[:10]:
+            print(f"  {u['a']} in {u['b']} ({u['kind']}): only {u['support']:.0%} of the holder round it")
+        for u in report.unrealised[:10]:
+            print(f"  {u['joint']} {u['parent']} -> {u['child']}: {u['why']}")
         if len(report.collisions) > 10:
             print(f"  ... {len(report.collisions) - 10} more in {res.files[1]}")
         print(f"report: {res.files[1]}")
@@ -285,7 +294,12 @@ def _cmd_build(args: argparse.Namespace) -> int:
         return EXIT_OK if res.ok else EXIT_FAILED
     out = res.out_dir
     print(f"built {res.mechanism.name} in {timings['total_s']:.1f} s -> {out}/")
-    print(f"  assembly.step      {fig['parts']} solids (open in FreeCAD)")
+    print(f"  assembly.step      {fig['solids']} solids, {fig['parts']} parts (open in FreeCAD)")
+    if fig.get("statics"):
+        st = fig["statics"]
+        print(f"  statics            {st['mass_kg'] * 1000:.0f} g; peak crank torque "
+              f"{st['peak_crank_torque_nmm']:.0f} N mm (statics.png)")
+    print("  cutlist.csv        rod cuts and the stock rods they come from")
     print(f"  parts/*.dxf        {fig['laser_parts']} laser parts; sheets/*.dxf: {fig['sheets']} sheet(s), PNG beside each")
     print(f"  bom.csv            {fig['stock_items']} stock items + {fig['laser_parts']} laser parts")
     print("  report.md          fidelity, layout, gear pairs, BOM, sheets, collisions, with the pictures:")
@@ -301,9 +315,10 @@ def _cmd_build(args: argparse.Namespace) -> int:
     if col is None:
         print(f"  collisions         not checked (--check-samples 0); run: cadgen check {out}")
         return EXIT_OK
-    state = "none" if col["collisions"] == 0 else f"{col['collisions']} colliding pairs (see collision.md)"
-    print(f"  collisions         {state} at {col['samples']} crank angles; smallest clearance "
-          f"{col['min_clearance_mm']:.2f} mm")
+    state = "clear" if col["ok"] else (f"{col['collisions']} overlapping pairs, {col['unsupported']} fits without "
+                                       f"their holder, {col['unrealised']} joints with no feature (see collision.md)")
+    print(f"  assembly check     {state} at {col['samples']} crank angles, {col['fits']} fits verified; "
+          f"smallest clearance {col['min_clearance_mm']:.2f} mm")
     return EXIT_OK if res.ok else EXIT_FAILED
 
 

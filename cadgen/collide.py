@@ -1,15 +1,26 @@
-"""Collision check of the assembly over a crank turn (manifold3d).
+"""Assembly check over a crank turn (manifold3d): overlaps, fits and support.
 
 Every part becomes one manifold3d ``Manifold`` in its own frame (OCC
 tessellation, vertices merged so the mesh is closed); at each sampled crank
-angle it is moved by its pose from the kinematic model. Pairs that are meant
-to touch are skipped: parts on one axle, a gear mesh, a belt and its
-pulleys, the pins of a four-bar (crank, coupler, rocker), a link plate and
-the rocker it is fixed to, a part and the plate it rests on (adjacent
-layers of one limb). For the rest: a broad phase on axis-aligned boxes (and,
-for two parts of one limb, on their layers along the plane normal: parallel
-layers that do not overlap cannot meet), then the intersection volume.
-Pairs in one layer closer than the minimum clearance are near misses.
+angle it is moved by its pose from the kinematic model. Then:
+
+1. **No two solids overlap**, intended contacts included: every pair is
+   measured. Gears mesh at their tooth phase with backlash, axles turn in
+   free holes with clearance, D-shafts sit in keyed holes with their flats,
+   belts ride on the pulleys' outer diameter, pins pass through their holes.
+2. **Every fit is real** (:func:`fits`): each joint of the model that is a
+   shaft in a part (an axle in the gears, bars and plates on it and in the
+   plate that carries it, the crank shaft in the body plates and the
+   handle, a pin in the two parts it joins) is verified on the solids: a
+   ring of the holder's material round the shaft must be there, so a plate
+   cut mirrored, a missing hole's boss or a pin beside its part fail.
+3. Pairs in relative motion that are not fits keep ``min_clearance_mm``
+   apart (near misses otherwise).
+
+A broad phase on axis-aligned boxes (and, within a limb, on layers along the
+plane normal) skips pairs that cannot meet. Pairs that keep one pose to each
+other are measured once; a shaft turning in its holder about its own axis
+(the holder's hole is round) at a few angles.
 """
 
 from __future__ import annotations
@@ -25,20 +36,26 @@ import numpy as np
 
 from cadgen.cad import Fabrication, Instance, part_instances
 from solver.kinematics import simulate
-from solver.mechanism import Axle, Belt, FourBar, Mechanism, Mesh, Mount, Rigid
+from solver.mechanism import (
+    Axle, Belt, BeltDrive, BevelPair, Fixed, FourBar, LaserPart, Mechanism, Mesh, Mount, Pin, Pulley, Rigid)
 
 VOLUME_EPS_MM3 = 1e-3
+# Tessellation: a chord of a 2.5 mm hole or rod then sags 0.0125 mm, a quarter of the tightest fit modelled
+# (a stock bore 0.025 mm over its rod, each side), so fits do not show as overlaps of the meshes.
+MESH_LINEAR_MM = 0.02
+MESH_ANGULAR_RAD = 0.2
 
 
 @dataclass(frozen=True)
 class Collision:
-    """Two parts that intersect at some crank angles."""
+    """Two parts that intersect at some crank angles (``fit``: the intended contact that failed, if one)."""
 
     a: str
     b: str
     angles_deg: tuple[float, ...]
     max_depth_mm: float
     max_volume_mm3: float
+    fit: str | None = None
 
 
 @dataclass(frozen=True)
@@ -55,11 +72,14 @@ class CollisionReport:
     clearance_by_angle: tuple[float, ...] = field(repr=False)
     time_s: float = 0.0
     closest: dict[str, Any] | None = None  # the pair with the smallest clearance: a, b, angle_deg, clearance_mm
+    fits: tuple[dict[str, Any], ...] = ()  # every intended contact: a, b, kind, overlap and (rings) support
+    unsupported: tuple[dict[str, Any], ...] = ()  # fits whose holder has no material round the shaft
+    unrealised: tuple[dict[str, Any], ...] = ()  # joints of the model with no feature (a pin, a key, a belt)
 
     @property
     def ok(self) -> bool:
-        """True when nothing collides."""
-        return not self.collisions
+        """True when nothing overlaps (intended contacts included), every fit is there and every joint real."""
+        return not self.collisions and not self.unsupported and not self.unrealised
 
     def to_dict(self) -> dict[str, Any]:
         """The collision.json document."""
@@ -67,9 +87,10 @@ class CollisionReport:
             "samples": self.samples, "parts": self.parts, "pairs_checked": self.pairs_checked,
             "pairs_after_broad_phase": self.pairs_after_broad_phase,
             "collisions": [{"a": c.a, "b": c.b, "angles_deg": list(c.angles_deg), "max_depth_mm": c.max_depth_mm,
-                            "max_volume_mm3": c.max_volume_mm3} for c in self.collisions],
+                            "max_volume_mm3": c.max_volume_mm3, "fit": c.fit} for c in self.collisions],
             "near_misses": list(self.near_misses), "min_clearance_mm": self.min_clearance_mm,
             "time_s": self.time_s, "ok": self.ok, "closest": self.closest,
+            "fits": list(self.fits), "unsupported": list(self.unsupported), "unrealised": list(self.unrealised),
         }
 
 
@@ -79,7 +100,7 @@ _STL_RECORD = np.dtype([("normal", "<f4", 3), ("v", "<f4", (3, 3)), ("attr", "<u
 def _manifold(solid: Any, folder: str | None = None):  # noqa: ANN202
     """A solid's closed triangle mesh as a ``manifold3d.Manifold``.
 
-    OCC meshes the solid (0.05 mm chordal error: a tenth of the clearance asked, 0.5 rad angular) and
+    OCC meshes the solid (MESH_LINEAR_MM chordal error, MESH_ANGULAR_RAD angular) and
     writes binary STL, read back with numpy: three times faster than walking the triangulation from
     Python. Shared corners are made one vertex, then ``merge`` joins the seams between faces.
 
@@ -96,7 +117,7 @@ def _manifold(solid: Any, folder: str | None = None):  # noqa: ANN202
     from OCP.BRepMesh import BRepMesh_IncrementalMesh
     from OCP.StlAPI import StlAPI_Writer
 
-    BRepMesh_IncrementalMesh(solid.wrapped, 0.05, False, 0.5, True)
+    BRepMesh_IncrementalMesh(solid.wrapped, MESH_LINEAR_MM, False, MESH_ANGULAR_RAD, True)
     writer = StlAPI_Writer()
     writer.ASCIIMode = False
     path = os.path.join(folder, "part.stl")
@@ -115,79 +136,112 @@ def _manifold(solid: Any, folder: str | None = None):  # noqa: ANN202
     return m
 
 
-def intended_contacts(mech: Mechanism, inst: list[Instance]) -> set[frozenset[str]]:
-    """Pairs meant to touch: same axle, gear mesh, belt on pulley, four-bar pins, plate on rocker, stacked layers."""
-    ids = {i.id for i in inst}
-    pairs: set[frozenset[str]] = set()
-    by_axle: dict[str, list[str]] = {}
+@dataclass(frozen=True)
+class Fit:
+    """An intended contact, verified rather than skipped.
+
+    Attributes:
+        a: The shaft (axle, crank shaft, pin) or the first part of the pair.
+        b: The holder (the part with the hole) or the second part.
+        kind: ``keyed`` (a D-hole on a D-shaft), ``free`` (turns in a clearance hole), ``bearing`` (the
+            plate carrying an axle), ``set_screw`` (a stock pulley's hub), ``pivot`` / ``bond`` (pins),
+            ``mesh`` (gears), ``belt`` (a belt on its pulley), ``bevel``.
+        ring: True when the holder's material round the shaft is verified (laser parts).
+    """
+
+    a: str
+    b: str
+    kind: str
+    ring: bool
+
+
+def fits(mech: Mechanism, inst: list[Instance]) -> list[Fit]:
+    """Every intended contact of the assembly, from the mechanism's joints and axles."""
+    from cadgen.cad import keyed
+
+    by_id = {i.id: i for i in inst}
+    laser = {p.id for p in mech.parts_of(LaserPart)} | {i.id for i in inst if i.kind == "body_plate"}
+    out: dict[frozenset[str], Fit] = {}
+
+    def add(a: str, b: str, kind: str) -> None:
+        if a in by_id and b in by_id and a != b:
+            out.setdefault(frozenset((a, b)), Fit(a, b, kind, b in laser))
+
     for i in inst:
-        if i.axle:
-            by_axle.setdefault(i.axle, []).append(i.id)
-            if i.axle in ids:
-                pairs.add(frozenset((i.id, i.axle)))
-    for group in by_axle.values():
-        for a in group:
-            for b in group:
-                if a != b:
-                    pairs.add(frozenset((a, b)))
-    for j in mech.joints:
-        if isinstance(j, Mesh):
-            pairs.add(frozenset((j.parent, j.child)))
-        if isinstance(j, FourBar):
-            pairs |= {frozenset((j.parent, j.coupler)), frozenset((j.child, j.coupler))}
-        if isinstance(j, Mount):
-            pairs.add(frozenset((j.parent, f"{j.child}/plate")))
+        if i.axle and i.axle != i.id and i.kind not in ("pin", "belt"):
+            p = mech.get_part(i.id)
+            kind = ("keyed" if p is not None and keyed(p) else
+                    "set_screw" if isinstance(p, Pulley) and p.fixed_to_axle is not False else
+                    "bevel" if isinstance(p, BevelPair) else "free")
+            add(i.axle, i.id, kind)
+    # An axle turns in the plate that carries it: the body plate, or a link plate. A fixed root bone's link
+    # plate lies on the body plate, and the axle at its joint passes through the body plate's joint hole.
+    on_body = {j.child for j in mech.joints_of(Rigid) if j.parent == "body"}
+    for ax in mech.parts_of(Axle):
+        if ax.limb is None:
+            continue
+        at_joint = ax.position_mm is not None and math.hypot(*ax.position_mm) < 1e-6
+        if ax.carrier == "body" or (ax.carrier in on_body and at_joint):
+            add(ax.id, f"{ax.limb}/body_plate", "bearing")
+        if ax.carrier != "body":
+            add(ax.id, f"{ax.carrier}/plate", "bearing")
+    for pin in mech.parts_of(Pin):
+        for q in pin.joins:
+            add(pin.id, q, pin.fit)
+    for j in mech.joints_of(Mesh):
+        out.setdefault(frozenset((j.parent, j.child)), Fit(j.parent, j.child, "mesh", False))
     for belt in mech.parts_of(Belt):
         for q in belt.pulleys:
-            pairs.add(frozenset((belt.id, q)))
-    # Coaxial axles (gear D_2 turns on the joint J_1's axis): they and their parts share one axis.
-    axles = [p for p in mech.parts_of(Axle) if p.limb]
-    centers = _axle_centers(mech)
-    for a in axles:
-        for b in axles:
-            if a.id < b.id and a.limb == b.limb and _coaxial(centers, a, b):
-                on_a = [a.id] + by_axle.get(a.id, [])
-                on_b = [b.id] + by_axle.get(b.id, [])
-                pairs |= {frozenset((x, y)) for x in on_a for y in on_b if x != y}
-    # Stacked layers of one limb rest on each other (faces touch, no volume): not a collision.
-    for a in inst:
-        for b in inst:
-            if a.id < b.id and a.limb and a.limb == b.limb and a.z_range and b.z_range:
-                if abs(a.z_range[1] - b.z_range[0]) < 1e-6 or abs(b.z_range[1] - a.z_range[0]) < 1e-6:
-                    pairs.add(frozenset((a.id, b.id)))
-    # The crank shaft passes through every body plate (a hole at the crank's trace) and carries the handle
-    # and the mitre pairs' shaft gears.
+            out.setdefault(frozenset((belt.id, q)), Fit(belt.id, q, "belt", False))
+    bevel_limbs = {p.limb for p in mech.parts_of(BevelPair)}
     for i in inst:
-        if i.kind in ("body_plate", "bevel_pair"):
-            pairs.add(frozenset((i.id, "crank/shaft")))
-    # Axles pass through the plates that carry them; a fixed root bone's link is rigid on the body, so the
-    # axles it carries turn in the body plate's hole at the joint too.
-    on_body = {"body"} | {j.child for j in mech.joints_of(Rigid) if j.parent == "body"}
-    for i in inst:
-        if i.kind in ("body_plate", "link_plate"):
-            carriers = {i.id.rsplit("/", 1)[0]} if i.kind == "link_plate" else on_body
-            for p in mech.parts_of(Axle, i.limb):
-                if p.carrier in carriers:
-                    pairs.add(frozenset((i.id, p.id)))
-            if i.kind == "link_plate":
-                # A link plate carries the axles of the module mounted on it.
-                link = i.id.rsplit("/", 1)[0]
-                for p in mech.parts_of(Axle):
-                    if p.carrier == link:
-                        pairs.add(frozenset((i.id, p.id)))
-    return pairs
+        if i.kind == "body_plate" and i.limb not in bevel_limbs:  # a mitre pair's limb has its output axle there
+            add("crank/shaft", i.id, "free")
+        if i.kind == "bevel_pair":
+            add("crank/shaft", i.id, "bevel")
+    return list(out.values())
 
 
-def _axle_centers(mech: Mechanism) -> dict[str, np.ndarray]:
-    from solver.kinematics import simulate
+def unrealised_joints(mech: Mechanism) -> list[dict[str, str]]:
+    """Joints of the kinematic graph with no physical feature of their kind.
 
-    return simulate(mech, np.array([0.0, 1.0, 2.0])).part_center
+    A four-bar needs a pivot pin at each end of its coupler; a rocker's mount, bond pins to the link plate; a
+    belt drive, a belt round both pulleys; a ``fixed`` joint between two parts, one axle that both turn with
+    (keyed, or a pulley's set screw).
+    """
+    from cadgen.cad import keyed
+
+    pins = {frozenset(p.joins): p.fit for p in mech.parts_of(Pin)}
+    belts = {frozenset(b.pulleys) for b in mech.parts_of(Belt)}
+
+    def turns_with_axle(p: Any) -> bool:
+        return keyed(p) or (isinstance(p, Pulley) and p.fixed_to_axle is not False)
+
+    bad = []
+    for j in mech.joints:
+        why = ""
+        if isinstance(j, FourBar):
+            for end in (j.parent, j.child):
+                if pins.get(frozenset((end, j.coupler))) != "pivot":
+                    why = f"no pivot pin joins {end} and {j.coupler}"
+        elif isinstance(j, Mount):
+            if pins.get(frozenset((j.parent, f"{j.child}/plate"))) != "bond":
+                why = f"nothing bonds {j.parent} to {j.child}/plate"
+        elif isinstance(j, BeltDrive):
+            if frozenset((j.parent, j.child)) not in belts:
+                why = f"no belt runs on {j.parent} and {j.child}"
+        elif isinstance(j, Fixed) and not mech.has_link(j.parent):
+            a, b = mech.part(j.parent), mech.part(j.child)
+            if a.axle is None or a.axle != b.axle or not (turns_with_axle(a) and turns_with_axle(b)):
+                why = f"{j.parent} and {j.child} do not turn with one axle"
+        if why:
+            bad.append({"joint": j.kind, "parent": j.parent, "child": j.child, "why": why})
+    return bad
 
 
-def _coaxial(centers: dict[str, np.ndarray], a: Axle, b: Axle) -> bool:
-    """Two axles on one axis at three crank angles (and so always: coaxial axles are joined at a joint)."""
-    pa, pb = centers.get(a.id), centers.get(b.id)
-    return pa is not None and pb is not None and bool(np.all(np.linalg.norm(pa - pb, axis=1) < 1e-6))
+def intended_contacts(mech: Mechanism, inst: list[Instance]) -> set[frozenset[str]]:
+    """The pairs of :func:`fits` (measured like any other pair, but exempt from the clearance rule)."""
+    return {frozenset((f.a, f.b)) for f in fits(mech, inst)}
 
 
 def _boxes(inst: Instance, local_box: np.ndarray) -> np.ndarray:
@@ -234,15 +288,14 @@ def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: i
     mans = manifolds if manifolds is not None else part_manifolds(inst)
     local = [np.array(m.bounding_box()).reshape(2, 3) for m in mans]
     boxes = [_boxes(i, b) for i, b in zip(inst, local)]
-    skip = intended_contacts(mech, inst)
+    fit_list = fits(mech, inst)
+    fit_of = {frozenset((f.a, f.b)): f for f in fit_list}
     pairs_checked = 0
     candidates: list[tuple[int, int, np.ndarray]] = []
     margin = min_clearance_mm
     for a in range(len(inst)):
         for b in range(a + 1, len(inst)):
             ia, ib = inst[a], inst[b]
-            if frozenset((ia.id, ib.id)) in skip:
-                continue
             pairs_checked += 1
             if ia.limb and ia.limb == ib.limb and ia.z_range and ib.z_range:
                 if ia.z_range[1] <= ib.z_range[0] + 1e-9 or ib.z_range[1] <= ia.z_range[0] + 1e-9:
@@ -265,6 +318,11 @@ def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: i
     # Pairs whose relative pose never changes (two parts on one link, a belt and the shaft beside it) have
     # the same gap at every angle: measured once. min_gap is the costly call, booleans are cheap.
     rigid = {ci for ci, (a, b, idx) in enumerate(candidates) if len(idx) > 1 and _rigid(inst[a], inst[b], idx)}
+    # A fit whose shaft only turns about its own axis in its holder (the hole is round): the same overlap at
+    # every angle, measured at a few.
+    fitted = {ci for ci, (a, b, _) in enumerate(candidates) if frozenset((inst[a].id, inst[b].id)) in fit_of}
+    spin = {ci for ci in fitted - rigid if _spins(inst[candidates[ci][0]], inst[candidates[ci][1]])}
+    few = {int(k) for k in np.linspace(0, samples - 1, min(samples, SPIN_SAMPLES)).round()}
     done: dict[int, tuple[float, float, float]] = {}
     for k, cis in sorted(by_angle.items()):
         moved: dict[int, Any] = {}
@@ -276,6 +334,8 @@ def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: i
 
         for ci in cis:
             a, b, _ = candidates[ci]
+            if ci in spin and k not in few:
+                continue
             if ci in done:
                 v, d, gap = done[ci]
             else:
@@ -285,6 +345,8 @@ def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: i
                 if v > VOLUME_EPS_MM3:
                     bbx = np.array(inter.bounding_box()).reshape(2, 3)
                     d, gap = float(np.min(bbx[1] - bbx[0])), -math.inf
+                elif ci in fitted:
+                    d, gap = 0.0, math.inf  # a fit's gap is its clearance by design, not a near miss
                 else:
                     d, gap = 0.0, ma.min_gap(mb, margin * 4)
                 if ci in rigid:
@@ -305,7 +367,8 @@ def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: i
                     near.append((inst[a].id, inst[b].id, float(np.degrees(angles[k])), float(gap)))
     for ci, hh in hits.items():
         a, b, _ = candidates[ci]
-        collisions.append(Collision(inst[a].id, inst[b].id, tuple(hh), depth[ci], vmax[ci]))
+        f = fit_of.get(frozenset((inst[a].id, inst[b].id)))
+        collisions.append(Collision(inst[a].id, inst[b].id, tuple(hh), depth[ci], vmax[ci], f.kind if f else None))
     collisions.sort(key=lambda c: -c.max_volume_mm3)
     near_by_pair: dict[tuple[str, str], dict[str, Any]] = {}
     for a, b, ang, gap in near:
@@ -313,12 +376,72 @@ def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: i
         d["angles_deg"].append(ang)
         d["min_gap_mm"] = min(d["min_gap_mm"], gap)
     finite = clearance_by_angle[np.isfinite(clearance_by_angle)]
+    # A ring is round its shaft's axis and a fit's shaft keeps its axis in its holder (rigid, or turning about
+    # it: the overlaps above say so), so the ring's share is the same at every angle: measured at the first.
+    fit_rows, unsupported = _verify_rings(fit_list, inst, mans, hits, fit_of, candidates, [0])
     return CollisionReport(samples, len(inst), pairs_checked, len(candidates), tuple(collisions),
                            tuple(near_by_pair.values()), float(finite.min()) if finite.size else float("inf"),
                            tuple(float(x) for x in clearance_by_angle), time.perf_counter() - t0,
                            None if not math.isfinite(closest[3]) else
                            {"a": closest[0], "b": closest[1], "angle_deg": closest[2], "clearance_mm": closest[3],
-                            "fixed_relative": closest[4]})
+                            "fixed_relative": closest[4]}, tuple(fit_rows), tuple(unsupported),
+                           tuple(unrealised_joints(mech)))
+
+
+SPIN_SAMPLES = 8
+# A ring of the holder's material round a shaft: from just outside the hole's clearance to this far out.
+RING_INNER_MM, RING_OUTER_MM = 0.4, 1.5
+# Share of that ring that must be the holder's material (the rest: a keyed hole's flat, polygon facets).
+RING_MIN_SHARE = 0.8
+
+
+def _spins(shaft: Instance, holder: Instance) -> bool:
+    """True when ``shaft``'s own z axis stays put in ``holder``'s frame (it can only turn about it)."""
+    rel = np.linalg.solve(holder.matrices, shaft.matrices)
+    origin, axis = rel[:, :3, 3], rel[:, :3, 2]
+    return bool(np.abs(origin - origin[0]).max() < 1e-6 and np.abs(axis - axis[0]).max() < 1e-9)
+
+
+def _rings(sections: tuple[tuple[float, float, float], ...], length: float):  # noqa: ANN202
+    """Rings round a shaft's round sections ``(x, y, r)``, in its frame, from z = 0, as one manifold."""
+    import manifold3d
+
+    out = None
+    for x, y, r in sections:
+        ring = (manifold3d.Manifold.cylinder(length, r + RING_OUTER_MM, circular_segments=96)
+                - manifold3d.Manifold.cylinder(length, r + RING_INNER_MM, circular_segments=96))
+        ring = ring.translate((float(x), float(y), 0.0))
+        out = ring if out is None else out + ring
+    return out
+
+
+def _verify_rings(fit_list: list[Fit], inst: list[Instance], mans: list[Any], hits: dict[int, list[float]],
+                  fit_of: dict, candidates: list, angles: list[int]) -> tuple[list[dict], list[dict]]:
+    """Each fit's row, and the fits whose holder lacks material round the shaft at some of ``angles``.
+
+    The share of a ring round the shaft that lies in the holder must be at least :data:`RING_MIN_SHARE` of
+    the ring's cross-section times the holder's thickness where the shaft passes.
+    """
+    index = {i.id: n for n, i in enumerate(inst)}
+    overlapping = {frozenset((inst[candidates[ci][0]].id, inst[candidates[ci][1]].id)) for ci in hits}
+    rows, bad = [], []
+    for f in fit_list:
+        row: dict[str, Any] = {"a": f.a, "b": f.b, "kind": f.kind, "overlap": frozenset((f.a, f.b)) in overlapping}
+        if f.ring and inst[index[f.a]].sections:
+            sa, hb = inst[index[f.a]], inst[index[f.b]]
+            lo, hi = (np.array(mans[index[f.a]].bounding_box()).reshape(2, 3)[:, 2])
+            ring = _rings(sa.sections, float(hi - lo)).translate((0.0, 0.0, float(lo)))
+            hz = np.array(mans[index[f.b]].bounding_box()).reshape(2, 3)[:, 2]
+            thickness = float(hz[1] - hz[0])
+            full = sum(math.pi * ((r + RING_OUTER_MM) ** 2 - (r + RING_INNER_MM) ** 2) for _, _, r in sa.sections)
+            full *= thickness
+            share = min(float((ring.transform(sa.matrices[k][:3, :]) ^ mans[index[f.b]].transform(
+                hb.matrices[k][:3, :])).volume()) / full for k in angles)
+            row["support"] = round(share, 3)
+            if share < RING_MIN_SHARE:
+                bad.append({"a": f.a, "b": f.b, "kind": f.kind, "support": round(share, 3)})
+        rows.append(row)
+    return rows, bad
 
 
 def _rigid(a: Instance, b: Instance, idx: np.ndarray) -> bool:
@@ -362,16 +485,35 @@ def write_report(report: CollisionReport, out_dir: Path) -> list[Path]:
     plt.close(fig)
     write_atomic(png, buf.getvalue())
     md = out_dir / "collision.md"
-    lines = ["# Collision check", "",
-             f"{report.samples} crank angles, {report.parts} parts, {report.pairs_checked} pairs checked, "
-             f"{report.pairs_after_broad_phase} after the broad phase, {report.time_s:.1f} s.", "",
-             f"**{'clear' if report.ok else f'{len(report.collisions)} colliding pairs'}**; smallest clearance "
-             f"{report.min_clearance_mm:.2f} mm{_closest(report)}.", "", "![clearance](collision.png)", ""]
+    from collections import Counter
+
+    kinds = Counter(f["kind"] for f in report.fits)
+    state = "clear" if report.ok else ", ".join(
+        f"{n} {what}" for n, what in ((len(report.collisions), "overlapping pairs"),
+                                      (len(report.unsupported), "fits without their holder"),
+                                      (len(report.unrealised), "joints with no feature")) if n)
+    lines = ["# Assembly check", "",
+             f"{report.samples} crank angles, {report.parts} parts, {report.pairs_checked} pairs checked "
+             f"(intended contacts included), {report.pairs_after_broad_phase} after the broad phase, "
+             f"{report.time_s:.1f} s.", "",
+             f"**{state}**; smallest clearance between parts in relative motion "
+             f"{report.min_clearance_mm:.2f} mm{_closest(report)}.", "",
+             f"Fits verified on the solids ({len(report.fits)}): "
+             + ", ".join(f"{n} {k}" for k, n in sorted(kinds.items())) + ". Each is measured for overlap like "
+             "any other pair; for shafts in laser-cut parts, the holder's material round the shaft is checked too.",
+             "", "![clearance](collision.png)", ""]
     if report.collisions:
-        lines += ["| part A | part B | angles (deg) | max depth mm | max volume mm^3 |", "|---|---|---|---|---|"]
+        lines += ["| part A | part B | fit | angles (deg) | max depth mm | max volume mm^3 |",
+                  "|---|---|---|---|---|---|"]
         for c in report.collisions:
-            lines.append(f"| {c.a} | {c.b} | {_ranges(c.angles_deg, 360.0 / report.samples)} | "
-                         f"{c.max_depth_mm:.2f} | {c.max_volume_mm3:.1f} |")
+            lines.append(f"| {c.a} | {c.b} | {c.fit or '-'} | {_ranges(c.angles_deg, 360.0 / report.samples)} | "
+                         f"{c.max_depth_mm:.2f} | {c.max_volume_mm3:.2f} |")
+    if report.unsupported:
+        lines += ["", "Fits whose holder has no material round the shaft (share of a ring round it):", ""]
+        lines += [f"- {u['a']} in {u['b']} ({u['kind']}): {u['support']:.2f}" for u in report.unsupported]
+    if report.unrealised:
+        lines += ["", "Joints of the kinematic model with no physical feature:", ""]
+        lines += [f"- {u['joint']} {u['parent']} -> {u['child']}: {u['why']}" for u in report.unrealised]
     if report.near_misses:
         lines += ["", "Near misses (same layer, closer than the minimum clearance):", ""]
         for nm in report.near_misses:

@@ -27,6 +27,8 @@ class Fabrication:
         bar_width_mm: Width of four-bar bars.
         plate_margin_mm: Material round the holes of link and body plates.
         pin_diameter_mm: Pins joining coupler to cranks.
+        min_wall_mm: Least wood between a hole and an edge (sets the bosses round holes).
+        min_tooth_tip_mm: Least tooth tip land of a gear as cut.
         catalog: Catalogue folder (None: shipped).
         sheet: Catalogue id of the sheet (None: the catalogue's first).
     """
@@ -38,6 +40,8 @@ class Fabrication:
     bar_width_mm: float = 8.0
     plate_margin_mm: float = 9.0
     pin_diameter_mm: float = 3.0
+    min_wall_mm: float = 2.5
+    min_tooth_tip_mm: float = 1.0
     catalog: str | None = None
     sheet: str | None = None
 

@@ -13,6 +13,8 @@ everything succeeded, so a failed run leaves the previous outputs untouched.
 
 from __future__ import annotations
 
+import dataclasses
+
 import os
 import time
 from collections.abc import Callable
@@ -22,7 +24,7 @@ from typing import Any
 from cadgen.cad import Fabrication, laser_profiles
 from cadgen.gears import gear_pairs
 from cadgen.outdir import Staging, check_target
-from cadgen.writers.bom import bill_of_materials, write_bom
+from cadgen.writers.bom import bill_of_materials, rods_in_bom, write_bom
 from cadgen.writers.laser import write_laser
 from cadgen.writers.pictures import write_assembly_png, write_motion
 from cadgen.writers.report import write_report_md
@@ -148,9 +150,9 @@ def build_outputs(
         if bad:
             raise InfeasibleDesignError(f"gear pair {bad[0]['pair']} has contact ratio {bad[0]['contact_ratio']:.2f}"
                                         " (at most 1.2)")
+        material = _check_strength(mech, profiles, fab)
         timings["profiles_s"] = time.perf_counter() - t0
         rows = bill_of_materials(mech, profiles, fab)
-        write_bom(rows, tmp / "bom.csv")
         (tmp / "mechanism.json").write_text(mech.dumps())
 
         def flat_outputs() -> dict[str, Any]:
@@ -189,6 +191,14 @@ def build_outputs(
         if invalid:
             raise InfeasibleDesignError(f"invalid solids: {', '.join(invalid[:5])}")
         timings["solids_s"] = time.perf_counter() - t0
+        # The rods as cut (lengths off the solids), packed into stock: the BOM buys rods, not axles.
+        from cadgen.cad import keys
+        from cadgen.writers.cutlist import axle_cuts, cut_list, rods_needed, write_cut_list
+
+        cuts = cut_list(axle_cuts(instances, set(keys(mech).reference) | {"crank/shaft"}), cat)
+        write_cut_list(cuts, tmp / "cutlist.csv")
+        rows = rods_in_bom(rows, rods_needed(cuts), cat)
+        write_bom(rows, tmp / "bom.csv")
 
         def step_output() -> dict[str, float]:
             t0 = time.perf_counter()
@@ -217,15 +227,17 @@ def build_outputs(
         (tmp / "assembly.glb").write_bytes(glb)
         write_viewer(glb, tmp / "viewer.html", f"{mech.name}: one crank turn")
         timings["gltf_s"] = time.perf_counter() - t0
-        collision = None
+        collision = stat = None
         if check_samples > 0:
             t0 = time.perf_counter()
             say(f"collision check at {check_samples} crank angles ...")
-            sampled = [Instance(i.id, i.limb, i.group, i.kind, i.solid, i.matrices[1:1 + check_samples], i.z_range,
-                                i.axle)
-                       for i in instances]
+            sampled = [dataclasses.replace(i, matrices=i.matrices[1:1 + check_samples]) for i in instances]
             collision = check_collisions(mech, fab, check_samples, instances=sampled, manifolds=manifolds)
             write_report(collision, tmp)
+            from cadgen.statics import plot as plot_statics, statics
+
+            stat = statics(mech, sampled, manifolds, mech.sheet.material, fab.catalog)
+            plot_statics(stat, tmp / "statics.png")
             timings["check_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         timings.update(step.result())
@@ -236,11 +248,15 @@ def build_outputs(
         visuals = ["assembly.png"] + flat_done["visuals"]
         t0 = time.perf_counter()
         figures = {
-            "parts": len(placed), "laser_parts": len(profiles), "sheets": len(sheets),
+            # Solids, as the STEP holds them (a bond's two pins are one part of the model, two solids).
+            "parts": len(placed), "solids": sum(len(pl.solid.solids()) for pl in placed), "laser_parts": len(profiles), "sheets": len(sheets),
             "stock_items": sum(r["quantity"] for r in rows if r["source"] == "catalog"),
-            "gear_pairs": pairs, "timings": timings, "visuals": visuals,
+            "gear_pairs": pairs, "timings": timings, "visuals": visuals, "material": material,
+            "statics": None if stat is None else stat.to_dict(),
             "collision": None if collision is None else {
-                "samples": collision.samples, "collisions": len(collision.collisions),
+                "samples": collision.samples, "collisions": len(collision.collisions), "ok": collision.ok,
+                "fits": len(collision.fits), "unsupported": len(collision.unsupported),
+                "unrealised": len(collision.unrealised),
                 "near_misses": len(collision.near_misses), "min_clearance_mm": collision.min_clearance_mm,
                 "closest": collision.closest,
                 "pairs": [(c.a, c.b) for c in collision.collisions[:20]]},
@@ -256,3 +272,28 @@ def build_outputs(
                 child.cancel()
         staging.__exit__(None, None, None)
         raise
+
+
+def _check_strength(mech: Any, profiles: dict, fab: Fabrication) -> dict[str, Any]:
+    """The thinnest wall and tooth tip of the laser parts; a part weaker than the settings is refused."""
+    from cadgen.material import strengths
+    from solver.mechanism import SpurGear
+
+    gears = {p.id: (p.teeth, p.module_mm * (p.teeth + 2) / 2) for p in mech.parts_of(SpurGear)}
+    st = strengths(profiles, gears, fab)
+    walls = [s for s in st if s.wall_mm is not None]
+    tips = [s for s in st if s.tip_mm is not None]
+    wall = min(walls, key=lambda s: s.wall_mm) if walls else None
+    tip = min(tips, key=lambda s: s.tip_mm) if tips else None
+    if wall is not None and wall.wall_mm < fab.min_wall_mm - 1e-6:
+        raise InfeasibleDesignError(f"{wall.part} has {wall.wall_mm:.2f} mm of wood round a hole, less than "
+                                    f"fabrication.min_wall_mm = {fab.min_wall_mm:g} mm (wider bars or plates, "
+                                    "or a smaller pin, would keep it)", field="fabrication.min_wall_mm")
+    if tip is not None and tip.tip_mm < fab.min_tooth_tip_mm - 1e-6:
+        g = mech.part(tip.part)
+        raise InfeasibleDesignError(f"{tip.part} ({g.teeth} teeth, module {g.module_mm:g}) has a {tip.tip_mm:.2f} mm "
+                                    f"tooth tip, less than fabrication.min_tooth_tip_mm = {fab.min_tooth_tip_mm:g} mm"
+                                    "; a larger fabrication.gear_module_mm makes stronger teeth",
+                                    field="fabrication.gear_module_mm")
+    return {"thinnest_wall_mm": None if wall is None else wall.wall_mm, "thinnest_wall_part": wall and wall.part,
+            "smallest_tooth_tip_mm": None if tip is None else tip.tip_mm, "smallest_tooth_tip_gear": tip and tip.part}

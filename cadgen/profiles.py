@@ -20,6 +20,9 @@ import numpy as np
 
 Contour = list[tuple[float, float, float]]
 
+# A D-shaft's flat and a keyed hole's flat are this fraction of their radius from the centre.
+D_FLAT = 0.8
+
 
 def circle(cx: float, cy: float, r: float, ccw: bool = True) -> Contour:
     """A circle as two half-circle bulges."""
@@ -106,12 +109,17 @@ def offset_polygon(points: np.ndarray, d: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Hole:
-    """A hole: round (free) or D-shaped (keyed), at (x, y), for an axle or pin of diameter ``d``."""
+    """A hole: round (free) or D-shaped (keyed), at (x, y), for an axle or pin of diameter ``d``.
+
+    A keyed hole's flat faces ``angle`` (radians, in the part's frame), where the axle's flat is when the
+    part is on it.
+    """
 
     x: float
     y: float
     d: float
     keyed: bool = False
+    angle: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -154,7 +162,7 @@ class Profile:
             d = h.d + (clearance / 2 if h.keyed else clearance) - kerf
             r = d / 2
             if h.keyed:
-                out.append(d_hole(h.x, h.y, r, 0.8 * r))
+                out.append(d_hole(h.x, h.y, r, D_FLAT * r, h.angle))
             else:
                 out.append(circle(h.x, h.y, r, ccw=False))
         return out
@@ -204,6 +212,23 @@ def hull_plate(name: str, centers: list[tuple[float, float]], margin: float, hol
             pts.append((cx + margin * math.cos(a), cy + margin * math.sin(a)))
     hull = _convex_hull(np.array(pts))
     return Profile(name, [(float(x), float(y), 0.0) for x, y in hull], tuple(holes), "plate", True, label or name)
+
+
+def hull_of_circles(name: str, circles: list[tuple[float, float, float]], holes: list[Hole], kind: str = "plate",
+                    label: str = "") -> Profile:
+    """A part shaped as the convex hull of circles ``(x, y, r)`` (a lever with a boss, a plate round holes).
+
+    The hull is a polygon on the circles (48 sides each), drawn round them (circumscribed), so no point of a
+    circle is outside the part.
+    """
+    pts = []
+    sides = 48
+    for cx, cy, r in circles:
+        rr = r / math.cos(math.pi / sides)
+        for a in np.linspace(0, 2 * np.pi, sides, endpoint=False):
+            pts.append((cx + rr * math.cos(a), cy + rr * math.sin(a)))
+    hull = _convex_hull(np.array(pts))
+    return Profile(name, [(float(x), float(y), 0.0) for x, y in hull], tuple(holes), kind, True, label or name)
 
 
 def _convex_hull(p: np.ndarray) -> np.ndarray:

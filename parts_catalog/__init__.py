@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import csv
 import math
-from dataclasses import dataclass, fields
+from dataclasses import MISSING, dataclass, fields
 from functools import lru_cache
 from pathlib import Path
 from typing import Any, TypeVar, get_type_hints
@@ -83,12 +83,13 @@ class BevelGear:
 
 @dataclass(frozen=True)
 class Axle:
-    """Round steel rod, cut to length."""
+    """Steel rod stock, cut to length: ``round``, or ``d_shaft`` (one flat along it, for keyed parts)."""
 
     id: str
     diameter_mm: float
     material: str
     stock_length_mm: float
+    profile: str = "round"
 
 
 @dataclass(frozen=True)
@@ -114,6 +115,14 @@ class Fastener:
 
 
 @dataclass(frozen=True)
+class Material:
+    """A material's density (the id is the name the sheets and the statics use)."""
+
+    id: str
+    density_kg_m3: float
+
+
+@dataclass(frozen=True)
 class Sheet:
     """Sheet stock for the laser cutter."""
 
@@ -130,6 +139,8 @@ T = TypeVar("T")
 def _checks(record: Any) -> list[tuple[str, str]]:
     """Family-specific checks: (column, problem) pairs."""
     out: list[tuple[str, str]] = []
+    if isinstance(record, Axle) and record.profile not in ("round", "d_shaft"):
+        out.append(("profile", f"is {record.profile!r}; round or d_shaft"))
     if isinstance(record, Pulley):
         pd = record.teeth * GT2_PITCH_MM / math.pi
         if abs(record.pitch_diameter_mm - pd) > 0.01:
@@ -175,8 +186,11 @@ def load_table(path: Path, cls: type[T]) -> tuple[T, ...]:
     except StopIteration:
         raise CatalogError("table is empty", file=path, line=1) from None
     header = [h.strip() for h in header]
-    if header != names:
+    # Trailing columns with a default may be left out (an older table stays readable).
+    optional = {f.name for f in fields(cls) if f.default is not MISSING}  # type: ignore[arg-type]
+    if header != names and not (header == names[:len(header)] and set(names[len(header):]) <= optional):
         raise CatalogError(f"header must be {','.join(names)}, found {','.join(header)}", file=path, line=1)
+    names = header
     records: list[T] = []
     seen: set[str] = set()
     for line_no, row in enumerate(reader, start=2):
@@ -224,6 +238,12 @@ class Catalog:
     collars: tuple[Collar, ...]
     fasteners: tuple[Fastener, ...]
     sheets: tuple[Sheet, ...]
+    materials: tuple[Material, ...] = ()
+
+    @property
+    def densities(self) -> dict[str, float]:
+        """Material name -> density, kg/m^3."""
+        return {m.id: m.density_kg_m3 for m in self.materials}
 
     def get(self, part_id: str) -> Any:
         """The part with this id, from any table.
@@ -262,6 +282,7 @@ TABLES: dict[str, tuple[str, type]] = {
     "collars": ("collars.csv", Collar),
     "fasteners": ("fasteners.csv", Fastener),
     "sheets": ("sheets.csv", Sheet),
+    "materials": ("materials.csv", Material),
 }
 
 

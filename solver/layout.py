@@ -79,7 +79,7 @@ class LayoutSettings:
         solver: ``cbc`` (PuLP's bundled CBC) or ``highs`` (needs highspy).
     """
 
-    gear_module_mm: float = 1.0
+    gear_module_mm: float = 1.75
     min_teeth: int = 14
     max_teeth: int = 80
     min_bar_mm: float = 8.0
@@ -462,8 +462,12 @@ def solve_layout(analysis: MotionAnalysis, fit: MotionFit, settings: LayoutSetti
             ratio = abs(moving[1][1].module.turns / moving[0][1].module.turns)
             g1 = moving[0][1].module.g
             d1_min = m * s.min_teeth + rec["w"][0].lowBound * g1
+            # P_1 shares D_1's axle with the drive's pulley; a sagittal limb's 1:1 drive has the crank
+            # shaft's bore at both ends, so P_1 must have it too (a pulley fits only a rod of its bore).
+            same_bore = ca.plane == "sagittal" and abs(abs(moving[0][1].module.turns) - 1) < 1e-9
             window = [c for c in _combos(catalog, ratio, s, s.max_belt_center_mm)
-                      if c.hi >= d1_min and c.lo <= d1_min + s.belt_window_mm]
+                      if c.hi >= d1_min and c.lo <= d1_min + s.belt_window_mm
+                      and (not same_bore or abs(c.driver.bore_mm - CRANK_SHAFT_MM) < 1e-9)]
             if not window:
                 raise InfeasibleDesignError(
                     f"{cf.name}: no stock belt with the {ratio:g}:1 pulleys spans {d1_min:.0f}.."
@@ -482,8 +486,9 @@ def solve_layout(analysis: MotionAnalysis, fit: MotionFit, settings: LayoutSetti
         rec["dist"] = float(np.linalg.norm(trace - ca.root_position))
         rec["drive_ratio"] = float(abs(moving[0][1].module.turns))
         if moving[0][0] == 1:
-            center, slack, combos, nb = _disjunction(
-                prob, f"{cf.name}_drive", _combos(catalog, rec["drive_ratio"], s, s.max_belt_center_mm), s)
+            drives = [c for c in _combos(catalog, rec["drive_ratio"], s, s.max_belt_center_mm)
+                      if ca.plane != "sagittal" or abs(c.driver.bore_mm - CRANK_SHAFT_MM) < 1e-9]
+            center, slack, combos, nb = _disjunction(prob, f"{cf.name}_drive", drives, s)
             prob += center == rec["dist"] * lam
             obj_belt.append(slack)
             rec["combos"]["drive"] = combos
@@ -533,7 +538,11 @@ def solve_layout(analysis: MotionAnalysis, fit: MotionFit, settings: LayoutSetti
         if moving and moving[0][0] == 0:
             d = mods[0].gear_center_mm + mods[0].ground_mm
             span = rec["dist"] * lam_v
-            drive = _drive_belt(catalog, rec["drive_ratio"], s, span - d, span + d, cf.name)
+            # The crank pulley goes on the 5 mm crank shaft (a mitre pair's output axle takes any bore); the
+            # driven pulley shares D_1's axle with P_1, so it takes P_1's bore.
+            drive = _drive_belt(catalog, rec["drive_ratio"], s, span - d, span + d, cf.name,
+                                None if ca.plane != "sagittal" else CRANK_SHAFT_MM,
+                                catalog.get(chain_belt.driver).bore_mm if chain_belt else None)
             trace = crank_trace(ca.plane, ca.root_position, crank) * lam_v
             direction = _root_direction(ca.plane, joint, trace, d, drive.center_mm)
         needs_bevel = ca.plane != "sagittal"
@@ -584,11 +593,22 @@ def _disjunction(prob: pulp.LpProblem, name: str, combos: list[_Combo], s: Layou
     return center, slack, list(zip(combos, ys, us)), len(ys)
 
 
-def _drive_belt(catalog: Catalog, ratio: float, s: LayoutSettings, lo: float, hi: float, limb: str) -> BeltChoice:
-    """The cheapest drive belt whose span can be made exact within ``[lo, hi]`` (zero slack)."""
+CRANK_SHAFT_MM = 5.0  # the crank shaft's diameter (solver.mechanism.build makes it)
+
+
+def _drive_belt(catalog: Catalog, ratio: float, s: LayoutSettings, lo: float, hi: float, limb: str,
+                driver_bore: float | None = None, driven_bore: float | None = None) -> BeltChoice:
+    """The cheapest drive belt whose span can be made exact within ``[lo, hi]`` (zero slack).
+
+    ``driver_bore`` and ``driven_bore``: the pulleys' bores must be these (the crank shaft's diameter, the
+    bore of the pulley already on the root gear's axle), or a pulley would not fit its shaft.
+    """
     best = None
     for c in _combos(catalog, ratio, s, max(s.max_belt_center_mm, hi)):
         if c.hi < lo or c.hi > hi:
+            continue
+        if (driver_bore is not None and abs(c.driver.bore_mm - driver_bore) > 1e-9) or \
+                (driven_bore is not None and abs(c.driven.bore_mm - driven_bore) > 1e-9):
             continue
         key = (_combo_cost(c), c.belt.pitch_length_mm)
         if best is None or key < best[0]:
@@ -596,7 +616,8 @@ def _drive_belt(catalog: Catalog, ratio: float, s: LayoutSettings, lo: float, hi
     if best is None:
         raise InfeasibleDesignError(
             f"{limb}: no stock belt with {ratio:g}:1 pulleys spans {max(lo, 0):.0f}..{hi:.0f} mm from the crank "
-            "to the root gear")
+            "to the root gear" + (f" with pulley bores {driver_bore:g} / {driven_bore:g} mm"
+                                  if driver_bore is not None and driven_bore is not None else ""))
     c = best[1]
     return BeltChoice(c.driver.id, c.driven.id, c.belt.id, c.driver.teeth, c.driven.teeth, c.hi, 0.0)
 

@@ -24,7 +24,7 @@ def test_script_a_build(tmp_path):
     assert res.out_dir == tmp_path / "out" and (res.out_dir / "assembly.step").is_file()
     assert res.figures["parts"] > 50 and res.ok
     assembly = res.assembly()
-    assert len(assembly.solids()) == res.figures["parts"]
+    assert len(assembly.solids()) == res.figures["solids"]
     chk = cadgen.check(res.out_dir, samples=8)
     assert chk.out_dir == res.out_dir and (res.out_dir / "collision.json").is_file()
     assert chk.report.samples == 8 and chk.ok == chk.report.ok

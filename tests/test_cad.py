@@ -133,7 +133,7 @@ def test_step_reads_back_with_names_and_volumes(built):
 
     for i in range(1, tops.Length() + 1):
         walk(tops.Value(i), 0, [])
-    assert len(leaves) == fig["parts"]
+    assert len(leaves) == fig["solids"]
     assert "left_leg_m1_D" in leaves and leaves["left_leg_m1_D"][1][:2] == ["walker", "left_leg"]
     profiles = laser_profiles(mech, Fabrication())
     T = mech.sheet.thickness_mm
@@ -217,7 +217,7 @@ def test_freecad_opens_the_step(built):
     line = next((ln for ln in run.stdout.splitlines() if ln.startswith("CADGEN_RESULT ")), None)
     assert line is not None, run.stdout[-2000:] + run.stderr[-2000:]
     res = json.loads(line.split(" ", 1)[1])
-    assert res["solids"] == fig["parts"]
+    assert res["solids"] == fig["solids"]
     assert {"walker", "left_leg", "right_arm"} <= set(res["groups"])
 
 

@@ -40,11 +40,15 @@ def test_no_part_collides_with_another_of_its_own_limb(report):
     assert same == []
 
 
-def test_intended_contacts_are_not_reported(report):
+def test_intended_contacts_are_verified_fits_and_clear(report):
     pairs = {frozenset((c.a, c.b)) for c in report.collisions}
+    fits = {frozenset((f["a"], f["b"])): f["kind"] for f in report.fits}
     for limb in ("left_leg", "right_arm"):
-        for a, b in (("m1/D", "m1/A"), ("m1/B", "m1/H"), ("m1/C", "m1/H"), ("m1/P", "m1/Q"), ("m1/A", "m1/axle_A")):
-            assert frozenset((f"{limb}/{a}", f"{limb}/{b}")) not in pairs
+        for a, b, kind in (("m1/D", "m1/A", "mesh"), ("m1/pin_B", "m1/H", "pivot"), ("m1/pin_C", "m1/H", "pivot"),
+                           ("m1/P", "m1/Q", "belt"), ("m1/axle_A", "m1/A", "keyed"), ("m1/bond", "l1/plate", "bond"),
+                           ("m1/pivot_J", "m2/D", "keyed"), ("m1/pivot_J", "m1/C", "free")):
+            pair = frozenset((f"{limb}/{a}", f"{limb}/{b}"))
+            assert fits.get(pair) == kind and pair not in pairs
 
 
 def test_a_forced_collision_is_caught(mech):

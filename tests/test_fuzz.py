@@ -362,9 +362,15 @@ def test_fuzz_mechanism_validation(doc):
         assert "\n" not in str(exc)
 
 
+# A number of the walker's file made NaN or out of range (the text must be there, or the file stays valid).
+_MECH_TEXT = json.dumps(_MECH)
+_MODULE = f'"gear_module_mm": {json.dumps(_MECH["gear_module_mm"])}'
+assert _MODULE in _MECH_TEXT
+
+
 @settings(FUZZ, max_examples=11)
-@given(raw=st.sampled_from(["", "{", "[]", "NaN", json.dumps(_MECH).replace("8.13", "NaN", 1),
-                            json.dumps(_MECH).replace("8.13", "1e400", 1), "[" * 3000 + "]" * 3000,
+@given(raw=st.sampled_from(["", "{", "[]", "NaN", _MECH_TEXT.replace(_MODULE, '"gear_module_mm": NaN', 1),
+                            _MECH_TEXT.replace(_MODULE, '"gear_module_mm": 1e400', 1), "[" * 3000 + "]" * 3000,
                             json.dumps(_MECH)[:5000], json.dumps({**_MECH, "name": "../../escape"}),
                             json.dumps({**_MECH, "name": "walker\n"}), json.dumps({**_MECH, "version": 2})]))
 def test_fuzz_mechanism_files_cli(raw, tmp_path_factory):

@@ -78,7 +78,8 @@ def test_layout_respects_every_bound(walker):
 
 def test_every_part_is_stock_or_laser_cut(walker):
     *_, mech = walker
-    ids = {p.id for t in (CAT.pulleys, CAT.belts, CAT.bevel_gears, CAT.axles, CAT.collars) for p in t}
+    ids = {p.id for t in (CAT.pulleys, CAT.belts, CAT.bevel_gears, CAT.axles, CAT.collars, CAT.fasteners)
+           for p in t}
     assert mech.parts
     for p in mech.parts:
         assert isinstance(p, (LaserPart, StockPart)) and p.source in ("laser", "catalog"), p.id

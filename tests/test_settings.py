@@ -30,6 +30,8 @@ def test_non_default_sheet_sets_thickness_everywhere(tmp_path):
     # bounding-box side is its thickness), none 3 mm.
     import build123d as bd
 
-    mins = [round(min(s.bounding_box().size), 2) for s in bd.import_step(str(out / "assembly.step")).solids()]
+    # (Pins, 3 mm across, are thin in two directions: not sheets.)
+    sizes = [sorted(s.bounding_box().size) for s in bd.import_step(str(out / "assembly.step")).solids()]
+    mins = [round(s[0], 2) for s in sizes if s[1] > 3.5]
     assert mins.count(4.0) >= len(laser) and 3.0 not in mins
     assert "PLY-4-600x400 (birch_plywood, 4 mm)" in (out / "report.md").read_text()

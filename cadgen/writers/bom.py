@@ -38,6 +38,15 @@ def bill_of_materials(mech: Mechanism, profiles: dict, fab: Fabrication) -> list
     return rows
 
 
+def rods_in_bom(rows: list[dict[str, Any]], rods: dict[str, int], cat: Any) -> list[dict[str, Any]]:
+    """The rows with the axles replaced by the stock rods they are cut from (``cutlist.csv`` says which)."""
+    out = [r for r in rows if r["kind"] != "axle"]
+    stock = [{"item": sid, "kind": "rod", "source": "catalog", "catalog_id": sid, "material": "", "thickness_mm": "",
+              "quantity": n, "note": _describe(cat.get(sid)) + " (cuts: cutlist.csv)", "label": ""}
+             for sid, n in sorted(rods.items())]
+    return stock + out
+
+
 def write_bom(rows: list[dict[str, Any]], path: Path) -> None:
     """Write the rows as CSV with a header."""
     with open(path, "w", newline="") as f:
@@ -53,9 +62,14 @@ def _describe(rec: Any) -> str:
     if name == "Belt":
         return f"GT2 closed belt {rec.pitch_length_mm:g} mm ({rec.teeth} teeth), {rec.width_mm:g} mm wide"
     if name == "Axle":
-        return f"steel rod {rec.diameter_mm:g} mm, cut to length"
+        shape = "D-shaft (one flat, 0.5 mm deep)" if rec.profile == "d_shaft" else "round rod"
+        return f"steel {shape} {rec.diameter_mm:g} mm x {rec.stock_length_mm:g} mm"
     if name == "Collar":
         return f"shaft collar, bore {rec.bore_mm:g} mm, {rec.set_screw} set screw"
+    if name == "Fastener":
+        return (f"{rec.kind.replace('_', ' ')} {rec.diameter_mm:g} x {rec.length_mm:g} mm" +
+                (" (glued: four-bar pivots sit in the crank or rocker, bonds lock a rocker to its link plate)"
+                 if rec.kind == "dowel_pin" else ""))
     if name == "BevelGear":
         return f"mitre gear m{rec.module_mm:g} {rec.teeth} teeth (quantity counts gears)"
     return ""

@@ -58,6 +58,25 @@ def report_markdown(mech: Mechanism, fig: dict[str, Any], bom: list[dict[str, An
     for g in fig["gear_pairs"]:
         lines.append(f"| {g['pair']} | {g['teeth'][0]}/{g['teeth'][1]} | {g['center_mm']:.3f} | "
                      f"{g['center_error_mm']:.2e} | {g['contact_ratio']:.3f} |")
+    st = fig.get("statics")
+    if st:
+        lines += ["", "## Mass and crank torque", "",
+                  f"Mass {st['mass_kg'] * 1000:.0f} g (volumes of the solids times the densities in "
+                  "`parts_catalog/materials.csv`). Centre of mass over a turn, body axes (forward, left, up): "
+                  + " to ".join("(" + ", ".join(f"{v:.0f}" for v in st["com_range_mm"][k]) + ") mm"
+                                for k in ("min", "max")) + ".",
+                  f"Crank torque against gravity {st['gravity_torque_nmm']['min']:.0f} to "
+                  f"{st['gravity_torque_nmm']['max']:.0f} N mm; with a friction estimate "
+                  f"({st['friction_estimate_nmm']:.0f} N mm, 30 % of gravity's peak: a rough figure) the hand "
+                  f"must give at most {st['peak_crank_torque_nmm']:.0f} N mm.", "", "![statics](statics.png)"]
+    mat = fig.get("material")
+    if mat:
+        lines += ["", "## Strength in the sheet", ""]
+        if mat["thinnest_wall_mm"] is not None:
+            lines.append(f"Thinnest wood round a hole: {mat['thinnest_wall_mm']:.2f} mm ({mat['thinnest_wall_part']}).")
+        if mat["smallest_tooth_tip_mm"] is not None:
+            lines.append(f"Smallest gear tooth tip: {mat['smallest_tooth_tip_mm']:.2f} mm "
+                         f"({mat['smallest_tooth_tip_gear']}).")
     lines += ["", "## Bill of materials", "", "| item | label | kind | source | quantity | note |",
               "|---|---|---|---|---|---|"]
     for r in bom:

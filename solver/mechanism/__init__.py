@@ -16,6 +16,7 @@ from solver.mechanism.model import (
     Body,
     BoneFidelity,
     Collar,
+    Pin,
     CouplerBar,
     Crank,
     CrankBar,
@@ -63,7 +64,7 @@ def dumps(mech: Mechanism) -> str:
 
 
 __all__ = [
-    "SCHEMA_VERSION", "Axle", "Bar", "Belt", "BeltDrive", "BevelPair", "Body", "BoneFidelity", "Collar",
+    "SCHEMA_VERSION", "Axle", "Bar", "Belt", "BeltDrive", "BevelPair", "Body", "BoneFidelity", "Collar", "Pin",
     "CouplerBar", "Crank", "CrankBar", "CrankHandle", "Cycle", "Drive", "Fixed", "FourBar", "Joint", "LaserPart",
     "LayoutSummary", "Limb", "LimbLink", "Link", "LinkPlate", "Mechanism", "Mesh", "ModuleFit", "Mount", "Part",
     "Pulley", "Rigid", "RockerBar", "Sheet", "SpurGear", "SpurGearPair", "StockPart", "attach_fidelity",

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from cadgen_base.errors import DesignError
 from parts_catalog import Catalog, load_catalog
 from solver.analysis import _PLANE_BASIS, MotionAnalysis
 from solver.layout import Layout, LayoutSettings
@@ -38,6 +39,13 @@ from solver.mechanism.model import (
     _canonical,
 )
 from solver.motion import MotionFit
+
+
+# Pins: the four-bar's pivots and the bond of rocker C to its link plate (two pins on a circle round the
+# joint, either side of the rocker's axis; the CAD puts a boss on both parts to hold them).
+PIN_DIAMETER_MM = 3.0
+BOND_PIN_RADIUS_MM = 7.0
+BOND_PIN_ANGLE_DEG = 50.0
 
 
 def _r(x: float) -> float:
@@ -120,6 +128,7 @@ def build_mechanism(
         # (its carrier layer), not on the body plate's layer.
         root_fixed = bool(moving_idx) and moving_idx[0] == 1
         z = T if root_fixed else 0.0  # running layer offset along out_normal
+        hub_axle = None  # the previous module's pivot, when it carries R and this module's D
         for j, k in enumerate(moving_idx):
             bone = bone_fits[k]
             mod = bone.module
@@ -152,10 +161,20 @@ def build_mechanism(
             coupler_z = [base + 3 * T, base + 4 * T]
             rocker_z = [base + 4 * T, base + 5 * T]
             link_z = [base + 5 * T, base + 6 * T]
-            ax_d, ax_a, ax_j = pid(mname, "axle_D"), pid(mname, "axle_A"), pid(mname, "pivot_J")
-            axle_d = _axle_for(catalog, [lay.chain_belt if (k == 0 and len(moving_idx) == 2) else None,
-                                         lay.drive if j == 0 else None])
-            for axle_id, pos, dia in ((ax_d, pos_d, axle_d), (ax_a, pos_a, 5.0), (ax_j, pos_j, 5.0)):
+            ax_a, ax_j = pid(mname, "axle_A"), pid(mname, "pivot_J")
+            chained = k == 0 and len(moving_idx) == 2  # belt Q_1 from D_1's axle to R_1 on J_1
+            axle_d = _axle_for(catalog, [lay.chain_belt if chained else None, lay.drive if j == 0 else None])
+            # Pivot J_1 is the hub of the next module: R_1 and D_2 are keyed to it, so it takes R_1's bore.
+            axle_j = max(5.0, catalog.get(lay.chain_belt.driven).bore_mm) if chained else 5.0
+            axles = [(ax_a, pos_a, 5.0), (ax_j, pos_j, axle_j)]
+            if hub_axle is None:
+                ax_d = pid(mname, "axle_D")
+                axles.insert(0, (ax_d, pos_d, axle_d))
+            else:
+                # D_i turns with R_{i-1} on the parent's pivot: one rod, no second axle in the same hole.
+                ax_d = hub_axle
+            hub_axle = ax_j if chained else None
+            for axle_id, pos, dia in axles:
                 parts.append({"id": axle_id, "kind": "axle", "source": "catalog", "catalog_id": _axle_id(catalog, dia),
                               "diameter_mm": dia, "limb": cf.name, "module": mname, "carrier": carrier,
                               "axle": axle_id, "position_mm": [_r(pos[0]), _r(pos[1])],
@@ -180,6 +199,22 @@ def build_mechanism(
             parts.append({**bar, "id": pid(lname, "plate"), "kind": "link_plate", "link": pid(lname),
                           "length_mm": limb["links"][lname], "width_mm": 14.0, "axle": ax_j, "carrier": pid(lname),
                           "position_mm": [0.0, 0.0], "z_mm": [_r(link_z[0]), _r(link_z[1])]})
+            # Pins: the four-bar's two pivots (in crank B and rocker C, the coupler turning on them), and two
+            # pins bonding rocker C to the link plate (both turn free on the pivot, which is the next
+            # module's hub, so the pins are what fixes the link to the rocker).
+            pin = _pin_id(catalog, PIN_DIAMETER_MM, 2 * T)
+            pin_doc = {"kind": "pin", "source": "catalog", "catalog_id": pin, "diameter_mm": PIN_DIAMETER_MM,
+                       "limb": cf.name, "module": mname, "carrier": carrier}
+            parts.append({**pin_doc, "id": pid(mname, "pin_B"), "joins": [pid(mname, "B"), pid(mname, "H")],
+                          "at_mm": [[crank_l, 0.0]], "fit": "pivot", "quantity": 1,
+                          "z_mm": [_r(bar_z[0]), _r(coupler_z[1])]})
+            parts.append({**pin_doc, "id": pid(mname, "pin_C"), "joins": [pid(mname, "C"), pid(mname, "H")],
+                          "at_mm": [[rocker_l, 0.0]], "fit": "pivot", "quantity": 1,
+                          "z_mm": [_r(coupler_z[0]), _r(rocker_z[1])]})
+            bond = [[_r(BOND_PIN_RADIUS_MM * math.cos(a)), _r(BOND_PIN_RADIUS_MM * math.sin(a))]
+                    for a in (math.radians(BOND_PIN_ANGLE_DEG), -math.radians(BOND_PIN_ANGLE_DEG))]
+            parts.append({**pin_doc, "id": pid(mname, "bond"), "joins": [pid(mname, "C"), pid(lname, "plate")],
+                          "at_mm": bond, "fit": "bond", "quantity": 2, "z_mm": [_r(rocker_z[0]), _r(link_z[1])]})
             gear_ratio = 1.0
             # Kinematic edges of this module.
             joints.append({"kind": "mesh", "parent": pid(mname, "D"), "child": pid(mname, "A"), "carrier": carrier,
@@ -251,7 +286,7 @@ def build_mechanism(
                 parts.append({"id": pid(mname, "R"), "kind": "pulley", "source": "catalog", "catalog_id": q.driven,
                               "teeth": q.driven_teeth, "limb": cf.name, "module": mname, "carrier": carrier,
                               "axle": ax_j, "position_mm": [_r(pos_j[0]), _r(pos_j[1])], "z_mm": pulley_z,
-                              "fixed_to_axle": False})
+                              "fixed_to_axle": True})
                 parts.append({"id": pid(mname, "Q"), "kind": "belt", "source": "catalog", "catalog_id": q.belt,
                               "limb": cf.name, "module": mname, "carrier": carrier, "center_mm": _r(q.center_mm),
                               "slack_teeth": _r(q.slack_teeth), "pulleys": [pid(mname, "P"), pid(mname, "R")],
@@ -481,6 +516,15 @@ def _axle_for(catalog: Catalog, belts: list) -> float:
         for pid in (b.driver, b.driven):
             bores.append(catalog.get(pid).bore_mm)
     return max(bores)
+
+
+def _pin_id(catalog: Catalog, diameter: float, length: float) -> str:
+    """The catalogue's dowel pin of this diameter and length (through two layers, flush)."""
+    for f in catalog.fasteners:
+        if f.kind == "dowel_pin" and abs(f.diameter_mm - diameter) < 1e-9 and abs(f.length_mm - length) < 1e-9:
+            return f.id
+    raise DesignError(f"the catalogue has no {diameter:g} x {length:g} mm dowel pin (two layers of the sheet)",
+                      file="fasteners.csv", field="length_mm")
 
 
 def _axle_id(catalog: Catalog, diameter: float) -> str | None:

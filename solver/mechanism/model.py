@@ -236,6 +236,30 @@ class Collar(StockPart):
 
 
 @dataclass(frozen=True, kw_only=True)
+class Pin(StockPart):
+    """Stock pins through two parts in adjacent layers.
+
+    A ``pivot`` pin is a four-bar's joint: it sits in the first part and the second turns on it. A ``bond``
+    makes two parts one (a rocker and the link plate it drives): two pins lock their angle.
+
+    Attributes:
+        joins: The two parts it passes through; ``at_mm`` is in the first one's frame.
+        at_mm: Each pin's centre, in the first part's frame (in its limb's plane).
+        fit: ``pivot`` or ``bond``.
+        diameter_mm: Pin diameter.
+        quantity: Number of pins (one per ``at_mm``).
+    """
+
+    KIND: ClassVar[str] = "pin"
+    axle: None = field(default=None, metadata=_NEVER)
+    joins: tuple[str, str]
+    at_mm: tuple[Vec2, ...]
+    fit: str
+    diameter_mm: float
+    quantity: int
+
+
+@dataclass(frozen=True, kw_only=True)
 class BevelPair(StockPart):
     """A mitre pair turning the crank shaft's motion into a coronal limb's plane.
 
@@ -488,7 +512,7 @@ P = TypeVar("P", bound=Part)
 
 PART_TYPES: dict[str, type[Part]] = {c.KIND: c for c in (
     Axle, CrankHandle, SpurGear, CrankBar, RockerBar, CouplerBar, LinkPlate, SpurGearPair, Pulley, Belt, Collar,
-    BevelPair)}
+    BevelPair, Pin)}
 JOINT_TYPES: dict[str, type[Joint]] = {c.KIND: c for c in (Drive, BeltDrive, Mesh, Fixed, FourBar, Mount, Rigid)}
 LINK_TYPES: dict[str, type[Link]] = {c.KIND: c for c in (Body, LimbLink)}
 
