@@ -117,17 +117,18 @@ def test_rigid_pairs_are_told_apart_from_moving_ones():
     assert _rigid(mk(still), mk(still), idx)
 
 
-def test_turning_shafts_measured_at_a_few_angles_give_the_same_report(mech, report, monkeypatch):
+def test_turning_shafts_measured_at_a_few_angles_give_the_same_report(mech, monkeypatch):
     import cadgen.collide as collide
 
-    # The shortcut is taken (shafts turning in their holes), else this would prove nothing.
+    # The shortcut is taken (shafts turning in their holes), else this would prove nothing. 12 angles: more
+    # than the shortcut's 8, so some are skipped.
     seen = []
     real = collide._spins
     monkeypatch.setattr(collide, "_spins", lambda a, b: seen.append(real(a, b)) or seen[-1])
-    check_collisions(mech, Fabrication(), SAMPLES)
+    fast = check_collisions(mech, Fabrication(), 12)
     assert sum(seen) > 20
     # Measuring those pairs at every angle finds the same overlaps (none) and the same fits.
     monkeypatch.setattr(collide, "_spins", lambda a, b: False)
-    slow = check_collisions(mech, Fabrication(), SAMPLES)
-    assert [(c.a, c.b, c.angles_deg) for c in slow.collisions] == [(c.a, c.b, c.angles_deg) for c in report.collisions]
-    assert slow.fits == report.fits and slow.min_clearance_mm == pytest.approx(report.min_clearance_mm, abs=1e-9)
+    slow = check_collisions(mech, Fabrication(), 12)
+    assert [(c.a, c.b, c.angles_deg) for c in slow.collisions] == [(c.a, c.b, c.angles_deg) for c in fast.collisions]
+    assert slow.fits == fast.fits and slow.min_clearance_mm == pytest.approx(fast.min_clearance_mm, abs=1e-9)
