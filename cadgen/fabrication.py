@@ -53,7 +53,14 @@ class Fabrication:
         if self.pin_diameter_mm + 2 >= self.bar_width_mm:
             raise DesignError(f"pins of {self.pin_diameter_mm} mm do not fit {self.bar_width_mm} mm bars",
                               file=source, field="fabrication.pin_diameter_mm")
-        from solver.mechanism import SpurGear
+        from solver.mechanism import Pin, SpurGear
+
+        for pin in mech.parts_of(Pin):
+            # The pins' holes are cut for this setting; the solver makes the pins from the catalogue.
+            if abs(float(pin.diameter_mm) - self.pin_diameter_mm) > 1e-9:
+                raise DesignError(f"the mechanism's pins ({pin.catalog_id}) are {pin.diameter_mm:g} mm; holes for "
+                                  f"{self.pin_diameter_mm:g} mm pins would not hold them", file=source,
+                                  field="fabrication.pin_diameter_mm")
 
         for p in mech.parts_of(SpurGear):
             if self.backlash_mm >= 0.5 * p.module_mm:

@@ -51,3 +51,13 @@ def test_weak_parts_are_refused_naming_the_setting(walker_solution):
     thin = Fabrication(min_wall_mm=1.0)  # bosses sized for 1 mm, then asked for 2.5 mm
     with pytest.raises(InfeasibleDesignError, match="min_wall_mm"):
         _check_strength(mech, laser_profiles(mech, thin), Fabrication(min_wall_mm=2.5))
+
+
+def test_a_pin_setting_the_pins_do_not_have_is_refused(walker_solution):
+    from cadgen_base.errors import DesignError
+
+    mech = walker_solution.mechanism
+    Fabrication().check(mech)
+    with pytest.raises(DesignError, match="pins") as e:
+        Fabrication(pin_diameter_mm=4.0).check(mech)
+    assert e.value.field == "fabrication.pin_diameter_mm"
