@@ -35,6 +35,7 @@ COLORS = {
 }
 
 
+CRANK_SHAFT = "crank/shaft"
 # A stock part's bore is this much over the rod's nominal diameter (a slip fit: the set screw holds it).
 STOCK_BORE_ALLOWANCE_MM = 0.05
 
@@ -96,11 +97,9 @@ def _boss(hole_d: float, width: float, fab: Fabrication) -> float:
     return max(width / 2, (hole_d + fab.clearance_mm) / 2 + fab.min_wall_mm)
 
 
-def boss_radius(fab: Fabrication) -> float:
-    """Radius of the boss round a rocker's and a link plate's joint: the bond pins with wood round them."""
-    from solver.mechanism.build import BOND_PIN_RADIUS_MM
-
-    return BOND_PIN_RADIUS_MM + (fab.pin_diameter_mm + fab.clearance_mm) / 2 + fab.min_wall_mm
+def _bond_boss(bond: list[Hole], fab: Fabrication) -> float:
+    """Radius of the boss round a rocker's or link plate's joint: its bond pins' holes with wood round them."""
+    return max(math.hypot(h.x, h.y) + (h.d + fab.clearance_mm) / 2 + fab.min_wall_mm for h in bond)
 
 
 @dataclass(frozen=True)
@@ -117,6 +116,11 @@ class Keys:
     reference: dict[str, str]
     phase: dict[str, float]
     poses: Poses
+
+    @property
+    def d_shafts(self) -> set[str]:
+        """Axles that are D-shafts: those a part is keyed to, and the crank shaft (its handle is keyed)."""
+        return set(self.reference) | {CRANK_SHAFT}
 
 
 def keys(mech: Mechanism) -> Keys:
@@ -176,9 +180,10 @@ def laser_profiles(mech: Mechanism, fab: Fabrication, key: Keys | None = None) -
                                        holes, "bar")
         elif isinstance(p, RockerBar):
             L = float(p.length_mm)
-            holes = [Hole(0.0, 0.0, axle_d), Hole(L, 0.0, pin)] + _pin_holes(mech, p, key.poses)
-            out[pid] = hull_of_circles(pid, [(0.0, 0.0, boss_radius(fab)), (L, 0.0, _boss(pin, w, fab))], holes,
-                                       "bar")
+            bond = _pin_holes(mech, p, key.poses)
+            hub = _bond_boss(bond, fab) if bond else _boss(axle_d, w, fab)
+            out[pid] = hull_of_circles(pid, [(0.0, 0.0, hub), (L, 0.0, _boss(pin, w, fab))],
+                                       [Hole(0.0, 0.0, axle_d), Hole(L, 0.0, pin)] + bond, "bar")
         elif isinstance(p, CouplerBar):
             L = float(p.length_mm)
             out[pid] = hull_of_circles(pid, [(0.0, 0.0, _boss(pin, w, fab)), (L, 0.0, _boss(pin, w, fab))],
@@ -206,7 +211,7 @@ def _link_plate(mech: Mechanism, p: LinkPlate, fab: Fabrication, bond: list[Hole
     """A link plate along +x from its joint: holes for every axle fixed in it, a boss for the bond pins."""
     L = float(p.length_mm)
     half = max(fab.bar_width_mm, 2 * fab.plate_margin_mm) / 2
-    circles = [(0.0, 0.0, boss_radius(fab) if bond else half), (L, 0.0, half)]
+    circles = [(0.0, 0.0, _bond_boss(bond, fab) if bond else half), (L, 0.0, half)]
     holes = [Hole(0.0, 0.0, _axle_diameter(mech, p))] + list(bond or [])
     for q in mech.parts_of(Axle):
         if q.carrier == p.link:
@@ -481,9 +486,9 @@ def part_instances(mech: Mechanism, fab: Fabrication, poses: Poses) -> list[Inst
         elif isinstance(p, Axle):
             zlo, zhi = (float(v) for v in p.z_mm)
             ref = kz.reference.get(pid)
-            key = ("axle", p.diameter_mm, zhi - zlo, ref is not None)
+            key = ("axle", p.diameter_mm, zhi - zlo, pid in kz.d_shafts)
             if key not in cache:
-                cache[key] = axle_solid(float(p.diameter_mm), zhi - zlo, d_shaft=ref is not None)
+                cache[key] = axle_solid(float(p.diameter_mm), zhi - zlo, d_shaft=pid in kz.d_shafts)
             solid = cache[key]
             # A D-shaft turns with the parts keyed to it; a plain rod is drawn still (it is round).
             uv, z0 = poses.part_center[pid], zlo
@@ -528,8 +533,8 @@ def part_instances(mech: Mechanism, fab: Fabrication, poses: Poses) -> list[Inst
     ys += [float(lb.origin_mm[1]) + s * cat.get(p.catalog_id).outer_diameter_mm
            for lb in mech.limbs for p in mech.parts_of(BevelPair, lb.name) for s in (-1.0, 1.0)]
     y0, y1 = min(ys) - 4.0, max(ys) + 4.0
-    shaft_d = float(mech.part("crank/shaft").diameter_mm)
-    shaft = axle_solid(shaft_d, y1 - y0, d_shaft=True)
+    shaft_d = float(mech.part(CRANK_SHAFT).diameter_mm)
+    shaft = axle_solid(shaft_d, y1 - y0, d_shaft=CRANK_SHAFT in kz.d_shafts)
     # The shaft and the handle keyed to it turn together about +y; at crank 0 their x is the body's +x.
     c = poses.crank * mech.crank.sense
     mh = np.zeros((n, 4, 4))

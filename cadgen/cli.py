@@ -233,11 +233,7 @@ def _cmd_check(args: argparse.Namespace) -> int:
     if args.json:
         print(strict_json(report.to_dict(), indent=1))
     else:
-        state = "clear" if report.ok else ", ".join(
-            f"{n} {what}" for n, what in ((len(report.collisions), "overlapping pairs"),
-                                          (len(report.unsupported), "fits without their holder"),
-                                          (len(report.unrealised), "joints with no feature")) if n)
-        print(f"{mech.name}: {state} at {report.samples} crank angles ({len(report.fits)} fits verified, "
+        print(f"{mech.name}: {report.state} at {report.samples} crank angles ({len(report.fits)} fits verified, "
               f"{report.pairs_checked} pairs, "
               f"{report.pairs_after_broad_phase} after the broad phase, {report.time_s:.1f} s); "
               f"smallest clearance {report.min_clearance_mm:.2f} mm")
@@ -315,8 +311,7 @@ def _cmd_build(args: argparse.Namespace) -> int:
     if col is None:
         print(f"  collisions         not checked (--check-samples 0); run: cadgen check {out}")
         return EXIT_OK
-    state = "clear" if col["ok"] else (f"{col['collisions']} overlapping pairs, {col['unsupported']} fits without "
-                                       f"their holder, {col['unrealised']} joints with no feature (see collision.md)")
+    state = col["state"] if col["ok"] else f"{col['state']} (see collision.md)"
     print(f"  assembly check     {state} at {col['samples']} crank angles, {col['fits']} fits verified; "
           f"smallest clearance {col['min_clearance_mm']:.2f} mm")
     return EXIT_OK if res.ok else EXIT_FAILED

@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from cadgen.cad import Fabrication, Instance, part_instances
+from cadgen.cad import Fabrication, Instance, keyed, part_instances
 from solver.kinematics import simulate
 from solver.mechanism import (
     Axle, Belt, BeltDrive, BevelPair, Fixed, FourBar, LaserPart, Mechanism, Mesh, Mount, Pin, Pulley, Rigid)
@@ -80,6 +80,15 @@ class CollisionReport:
     def ok(self) -> bool:
         """True when nothing overlaps (intended contacts included), every fit is there and every joint real."""
         return not self.collisions and not self.unsupported and not self.unrealised
+
+    @property
+    def state(self) -> str:
+        """``clear``, or what failed: ``2 overlapping pairs, 1 fits without their holder``."""
+        if self.ok:
+            return "clear"
+        return ", ".join(f"{n} {what}" for n, what in ((len(self.collisions), "overlapping pairs"),
+                                                        (len(self.unsupported), "fits without their holder"),
+                                                        (len(self.unrealised), "joints with no feature")) if n)
 
     def to_dict(self) -> dict[str, Any]:
         """The collision.json document."""
@@ -155,10 +164,13 @@ class Fit:
     ring: bool
 
 
+def _turns_with_axle(p: Any) -> bool:
+    """A part keyed to its axle, or a stock pulley held on it by its set screw."""
+    return keyed(p) or (isinstance(p, Pulley) and p.fixed_to_axle is not False)
+
+
 def fits(mech: Mechanism, inst: list[Instance]) -> list[Fit]:
     """Every intended contact of the assembly, from the mechanism's joints and axles."""
-    from cadgen.cad import keyed
-
     by_id = {i.id: i for i in inst}
     laser = {p.id for p in mech.parts_of(LaserPart)} | {i.id for i in inst if i.kind == "body_plate"}
     out: dict[frozenset[str], Fit] = {}
@@ -171,7 +183,7 @@ def fits(mech: Mechanism, inst: list[Instance]) -> list[Fit]:
         if i.axle and i.axle != i.id and i.kind not in ("pin", "belt"):
             p = mech.get_part(i.id)
             kind = ("keyed" if p is not None and keyed(p) else
-                    "set_screw" if isinstance(p, Pulley) and p.fixed_to_axle is not False else
+                    "set_screw" if p is not None and _turns_with_axle(p) else
                     "bevel" if isinstance(p, BevelPair) else "free")
             add(i.axle, i.id, kind)
     # An axle turns in the plate that carries it: the body plate, or a link plate. A fixed root bone's link
@@ -209,13 +221,8 @@ def unrealised_joints(mech: Mechanism) -> list[dict[str, str]]:
     belt drive, a belt round both pulleys; a ``fixed`` joint between two parts, one axle that both turn with
     (keyed, or a pulley's set screw).
     """
-    from cadgen.cad import keyed
-
     pins = {frozenset(p.joins): p.fit for p in mech.parts_of(Pin)}
     belts = {frozenset(b.pulleys) for b in mech.parts_of(Belt)}
-
-    def turns_with_axle(p: Any) -> bool:
-        return keyed(p) or (isinstance(p, Pulley) and p.fixed_to_axle is not False)
 
     bad = []
     for j in mech.joints:
@@ -232,16 +239,11 @@ def unrealised_joints(mech: Mechanism) -> list[dict[str, str]]:
                 why = f"no belt runs on {j.parent} and {j.child}"
         elif isinstance(j, Fixed) and not mech.has_link(j.parent):
             a, b = mech.part(j.parent), mech.part(j.child)
-            if a.axle is None or a.axle != b.axle or not (turns_with_axle(a) and turns_with_axle(b)):
+            if a.axle is None or a.axle != b.axle or not (_turns_with_axle(a) and _turns_with_axle(b)):
                 why = f"{j.parent} and {j.child} do not turn with one axle"
         if why:
             bad.append({"joint": j.kind, "parent": j.parent, "child": j.child, "why": why})
     return bad
-
-
-def intended_contacts(mech: Mechanism, inst: list[Instance]) -> set[frozenset[str]]:
-    """The pairs of :func:`fits` (measured like any other pair, but exempt from the clearance rule)."""
-    return {frozenset((f.a, f.b)) for f in fits(mech, inst)}
 
 
 def _boxes(inst: Instance, local_box: np.ndarray) -> np.ndarray:
@@ -378,7 +380,7 @@ def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: i
     finite = clearance_by_angle[np.isfinite(clearance_by_angle)]
     # A ring is round its shaft's axis and a fit's shaft keeps its axis in its holder (rigid, or turning about
     # it: the overlaps above say so), so the ring's share is the same at every angle: measured at the first.
-    fit_rows, unsupported = _verify_rings(fit_list, inst, mans, hits, fit_of, candidates, [0])
+    fit_rows, unsupported = _verify_rings(fit_list, inst, mans, hits, candidates, 0)
     return CollisionReport(samples, len(inst), pairs_checked, len(candidates), tuple(collisions),
                            tuple(near_by_pair.values()), float(finite.min()) if finite.size else float("inf"),
                            tuple(float(x) for x in clearance_by_angle), time.perf_counter() - t0,
@@ -416,8 +418,8 @@ def _rings(sections: tuple[tuple[float, float, float], ...], length: float):  # 
 
 
 def _verify_rings(fit_list: list[Fit], inst: list[Instance], mans: list[Any], hits: dict[int, list[float]],
-                  fit_of: dict, candidates: list, angles: list[int]) -> tuple[list[dict], list[dict]]:
-    """Each fit's row, and the fits whose holder lacks material round the shaft at some of ``angles``.
+                  candidates: list, k: int) -> tuple[list[dict], list[dict]]:
+    """Each fit's row, and the fits whose holder lacks material round the shaft at sampled angle ``k``.
 
     The share of a ring round the shaft that lies in the holder must be at least :data:`RING_MIN_SHARE` of
     the ring's cross-section times the holder's thickness where the shaft passes.
@@ -435,8 +437,8 @@ def _verify_rings(fit_list: list[Fit], inst: list[Instance], mans: list[Any], hi
             thickness = float(hz[1] - hz[0])
             full = sum(math.pi * ((r + RING_OUTER_MM) ** 2 - (r + RING_INNER_MM) ** 2) for _, _, r in sa.sections)
             full *= thickness
-            share = min(float((ring.transform(sa.matrices[k][:3, :]) ^ mans[index[f.b]].transform(
-                hb.matrices[k][:3, :])).volume()) / full for k in angles)
+            share = float((ring.transform(sa.matrices[k][:3, :]) ^ mans[index[f.b]].transform(
+                hb.matrices[k][:3, :])).volume()) / full
             row["support"] = round(share, 3)
             if share < RING_MIN_SHARE:
                 bad.append({"a": f.a, "b": f.b, "kind": f.kind, "support": round(share, 3)})
@@ -488,15 +490,11 @@ def write_report(report: CollisionReport, out_dir: Path) -> list[Path]:
     from collections import Counter
 
     kinds = Counter(f["kind"] for f in report.fits)
-    state = "clear" if report.ok else ", ".join(
-        f"{n} {what}" for n, what in ((len(report.collisions), "overlapping pairs"),
-                                      (len(report.unsupported), "fits without their holder"),
-                                      (len(report.unrealised), "joints with no feature")) if n)
     lines = ["# Assembly check", "",
              f"{report.samples} crank angles, {report.parts} parts, {report.pairs_checked} pairs checked "
              f"(intended contacts included), {report.pairs_after_broad_phase} after the broad phase, "
              f"{report.time_s:.1f} s.", "",
-             f"**{state}**; smallest clearance between parts in relative motion "
+             f"**{report.state}**; smallest clearance between parts in relative motion "
              f"{report.min_clearance_mm:.2f} mm{_closest(report)}.", "",
              f"Fits verified on the solids ({len(report.fits)}): "
              + ", ".join(f"{n} {k}" for k, n in sorted(kinds.items())) + ". Each is measured for overlap like "

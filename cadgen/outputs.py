@@ -14,7 +14,6 @@ everything succeeded, so a failed run leaves the previous outputs untouched.
 from __future__ import annotations
 
 import dataclasses
-
 import os
 import time
 from collections.abc import Callable
@@ -195,7 +194,7 @@ def build_outputs(
         from cadgen.cad import keys
         from cadgen.writers.cutlist import axle_cuts, cut_list, rods_needed, write_cut_list
 
-        cuts = cut_list(axle_cuts(instances, set(keys(mech).reference) | {"crank/shaft"}), cat)
+        cuts = cut_list(axle_cuts(instances, keys(mech).d_shafts), cat)
         write_cut_list(cuts, tmp / "cutlist.csv")
         rows = rods_in_bom(rows, rods_needed(cuts), cat)
         write_bom(rows, tmp / "bom.csv")
@@ -248,13 +247,15 @@ def build_outputs(
         visuals = ["assembly.png"] + flat_done["visuals"]
         t0 = time.perf_counter()
         figures = {
-            # Solids, as the STEP holds them (a bond's two pins are one part of the model, two solids).
-            "parts": len(placed), "solids": sum(len(pl.solid.solids()) for pl in placed), "laser_parts": len(profiles), "sheets": len(sheets),
+            # Parts placed, and solids as the STEP holds them (a bond's two pins: one part, two solids).
+            "parts": len(placed), "solids": sum(len(pl.solid.solids()) for pl in placed),
+            "laser_parts": len(profiles), "sheets": len(sheets),
             "stock_items": sum(r["quantity"] for r in rows if r["source"] == "catalog"),
             "gear_pairs": pairs, "timings": timings, "visuals": visuals, "material": material,
             "statics": None if stat is None else stat.to_dict(),
             "collision": None if collision is None else {
                 "samples": collision.samples, "collisions": len(collision.collisions), "ok": collision.ok,
+                "state": collision.state,
                 "fits": len(collision.fits), "unsupported": len(collision.unsupported),
                 "unrealised": len(collision.unrealised),
                 "near_misses": len(collision.near_misses), "min_clearance_mm": collision.min_clearance_mm,

@@ -75,7 +75,7 @@ def statics(mech: Any, instances: list, manifolds: list, sheet_material: str, ca
     masses: dict[str, float] = {}
     com = np.zeros((n, 3))
     total = 0.0
-    heights = np.zeros(n)
+    centroids: dict[int, np.ndarray] = {}  # parts of one size share a mesh
     for inst, man in zip(instances, manifolds):
         material = STOCK_MATERIAL.get(inst.kind, sheet_material)
         rho = dens.get(material)
@@ -84,15 +84,15 @@ def statics(mech: Any, instances: list, manifolds: list, sheet_material: str, ca
         vol = float(man.volume())  # mm^3
         m = vol * 1e-9 * rho  # kg
         masses[inst.id] = m
-        c_local = _centroid(man)
-        w = np.einsum("nij,j->ni", inst.matrices, np.append(c_local, 1.0))[:, :3]
+        if id(man) not in centroids:
+            centroids[id(man)] = _centroid(man)
+        w = np.einsum("nij,j->ni", inst.matrices, np.append(centroids[id(man)], 1.0))[:, :3]
         com += m * w
-        heights += m * w[:, 2]
         total += m
     com /= max(total, 1e-12)
     angles = 2 * math.pi * np.arange(n) / n
-    # Potential energy m g z (N mm with z in mm); torque = dE/dc, central differences on the periodic samples.
-    energy = G * heights
+    # Potential energy M g z_com (N mm with z in mm); torque = dE/dc, central differences on the periodic samples.
+    energy = G * total * com[:, 2]
     d = (np.roll(energy, -1) - np.roll(energy, 1)) / (2 * (2 * math.pi / n))
     torque = d * float(mech.crank.sense)
     friction = FRICTION_SHARE * float(np.max(np.abs(torque)))

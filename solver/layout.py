@@ -55,6 +55,8 @@ from solver.fourbar import coupler_pivot_clearance
 from solver.motion import FitStatus, MotionFit
 
 
+CRANK_SHAFT_MM = 5.0  # the crank shaft's diameter (solver.mechanism.build makes it; its pulleys take this bore)
+
 @dataclass(frozen=True)
 class LayoutSettings:
     """Settings of the layout.
@@ -591,9 +593,6 @@ def _disjunction(prob: pulp.LpProblem, name: str, combos: list[_Combo], s: Layou
     slack = pulp.lpSum((s.max_slack_teeth + 0.1 * _combo_cost(c)) * y
                        - u * (s.max_slack_teeth / max(c.hi - c.lo, 1e-9)) for c, y, u in zip(combos, ys, us))
     return center, slack, list(zip(combos, ys, us)), len(ys)
-
-
-CRANK_SHAFT_MM = 5.0  # the crank shaft's diameter (solver.mechanism.build makes it)
 
 
 def _drive_belt(catalog: Catalog, ratio: float, s: LayoutSettings, lo: float, hi: float, limb: str,

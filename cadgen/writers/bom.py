@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from cadgen.fabrication import Fabrication
+from cadgen.profiles import D_FLAT
 from cadgen.writers import part_file_name
 from cadgen.writers.dxf import short_label
 from parts_catalog import load_catalog
@@ -62,7 +63,8 @@ def _describe(rec: Any) -> str:
     if name == "Belt":
         return f"GT2 closed belt {rec.pitch_length_mm:g} mm ({rec.teeth} teeth), {rec.width_mm:g} mm wide"
     if name == "Axle":
-        shape = "D-shaft (one flat, 0.5 mm deep)" if rec.profile == "d_shaft" else "round rod"
+        depth = (1 - D_FLAT) * rec.diameter_mm / 2
+        shape = f"D-shaft (one flat, {depth:.2g} mm deep)" if rec.profile == "d_shaft" else "round rod"
         return f"steel {shape} {rec.diameter_mm:g} mm x {rec.stock_length_mm:g} mm"
     if name == "Collar":
         return f"shaft collar, bore {rec.bore_mm:g} mm, {rec.set_screw} set screw"

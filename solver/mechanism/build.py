@@ -23,7 +23,7 @@ import numpy as np
 from cadgen_base.errors import DesignError
 from parts_catalog import Catalog, load_catalog
 from solver.analysis import _PLANE_BASIS, MotionAnalysis
-from solver.layout import Layout, LayoutSettings
+from solver.layout import CRANK_SHAFT_MM, Layout, LayoutSettings
 from solver.mechanism.model import (
     Axle,
     BevelPair,
@@ -92,7 +92,8 @@ def build_mechanism(
     crank = {"id": "crank", "axis": [0.0, 1.0, 0.0], "position_mm": [_r(v) for v in layout.crank_mm],
              "sense": crank_sense, "turns_per_cycle": 1}
     parts.append({"id": "crank/shaft", "kind": "axle", "source": "catalog",
-                  "catalog_id": _axle_id(catalog, 5.0), "diameter_mm": 5.0, "limb": None, "module": None,
+                  "catalog_id": _axle_id(catalog, CRANK_SHAFT_MM), "diameter_mm": CRANK_SHAFT_MM, "limb": None,
+                  "module": None,
                   "carrier": "body", "axle": "crank/shaft"})
     parts.append({"id": "crank/handle", "kind": "crank_handle", "source": "laser", "limb": None, "module": None,
                   "carrier": "body", "axle": "crank/shaft", "length_mm": 40.0, "width_mm": 12.0})
