@@ -24,15 +24,17 @@ from cadgen.profiles import D_FLAT, Hole, Profile, bar, hull_of_circles, hull_pl
 from parts_catalog import load_catalog
 from solver.kinematics import Poses, simulate
 from solver.mechanism import (
-    Axle, Belt, BevelPair, CouplerBar, CrankBar, CrankHandle, LaserPart, Limb, LinkPlate, Mechanism, Mesh, Part,
-    Pin, Pulley, RockerBar, SpurGear)
+    Axle, BasePlate, Belt, BevelPair, CouplerBar, CrankBar, CrankHandle, LaserPart, Limb, LinkPlate, Mechanism, Mesh,
+    Nut, Part, Pin, Pulley, RockerBar, RodFitting, SpurGear, TieRod)
 
 
 COLORS = {
     "spur_gear": "orange", "crank_bar": "royalblue", "rocker_bar": "royalblue", "coupler_bar": "deepskyblue",
     "link_plate": "burlywood", "body_plate": "tan", "pulley": "silver", "belt": "black", "axle": "gray",
     "bevel_pair": "gold", "crank_handle": "sienna", "shoulder_plate": "wheat", "pin": "gray",
+    "tie_rod": "dimgray", "hex_nut": "lightgray", "washer": "silver", "base_plate": "peru",
 }
+UP = np.array([0.0, 0.0, 1.0])
 
 
 CRANK_SHAFT = "crank/shaft"
@@ -191,8 +193,41 @@ def laser_profiles(mech: Mechanism, fab: Fabrication, key: Keys | None = None) -
         elif isinstance(p, CrankHandle):
             L = float(p.length_mm)
             out[pid] = bar(pid, L, float(p.width_mm), [Hole(0.0, 0.0, 5.0, keyed=True), Hole(L, 0.0, 5.0)])
+        elif isinstance(p, BasePlate):
+            out[pid] = _base_profile(p)
     for limb in mech.limbs:
         out[f"{limb.name}/body_plate"] = _body_plate(mech, limb, fab)
+    return out
+
+
+def _base_profile(p: BasePlate) -> Profile:
+    """The stand's base: a rectangle with a slot for each tab of the feet."""
+    X, Y = (float(v) for v in p.size_mm)
+    return Profile(p.id, [(0.0, 0.0, 0.0), (X, 0.0, 0.0), (X, Y, 0.0), (0.0, Y, 0.0)], (), "plate", True, p.id,
+                   tuple(tuple(float(v) for v in sl) for sl in p.slots_mm))
+
+
+def frame_profiles(mech: Mechanism, fab: Fabrication) -> dict[str, Profile]:
+    """The profiles the frame shapes: every body plate (its tie rods' holes, its foot) and the base."""
+    out = {f"{lb.name}/body_plate": _body_plate(mech, lb, fab) for lb in mech.limbs}
+    out.update({b.id: _base_profile(b) for b in mech.parts_of(BasePlate)})
+    return out
+
+
+def frame_instances(mech: Mechanism, fab: Fabrication, n: int) -> list[Instance]:
+    """The body plates and the frame's parts alone, for ``n`` sampled angles (they do not move)."""
+    profiles = frame_profiles(mech, fab)
+    return _body_plate_instances(mech, fab, profiles, n) + _frame_instances(mech, fab, profiles, n)
+
+
+def _body_plate_instances(mech: Mechanism, fab: Fabrication, profiles: dict[str, Profile], n: int) -> list[Instance]:
+    T = float(mech.sheet.thickness_mm)
+    out = []
+    for limb in mech.limbs:
+        pid = f"{limb.name}/body_plate"
+        solid = profile_solid(profiles[pid], T, 0.0, fab.clearance_mm)
+        out.append(Instance(pid, limb.name, "body", "body_plate", solid,
+                            _frames(limb, np.zeros((n, 2)), np.zeros(n), 0.0, T), (0.0, T), None))
     return out
 
 
@@ -238,7 +273,50 @@ def _body_plate(mech: Mechanism, limb: Limb, fab: Fabrication) -> Profile:
         holes.append(Hole(tx, ty, 5.0))
     if not any(math.hypot(h.x, h.y) < 1e-6 for h in holes):
         holes.append(Hole(0.0, 0.0, 5.0))
-    return hull_plate(f"{limb.name}/body_plate", centers, fab.plate_margin_mm, holes)
+    for rod in mech.parts_of(TieRod):  # the frame's tie rods pass through it
+        if limb.name in rod.plates:
+            x, y = _plane_coords(limb, np.asarray(rod.start_mm, dtype=float))
+            centers.append((x, y))
+            holes.append(Hole(x, y, float(rod.diameter_mm)))
+    name = f"{limb.name}/body_plate"
+    base = next((b for b in mech.parts_of(BasePlate) if limb.name in b.feet), None)
+    if base is None:
+        return hull_plate(name, centers, fab.plate_margin_mm, holes)
+    return _standing_plate(name, limb, centers, fab.plate_margin_mm, holes, base, float(mech.sheet.thickness_mm))
+
+
+def _standing_plate(name: str, limb: Limb, centers: list[tuple[float, float]], margin: float, holes: list[Hole],
+                    base: BasePlate, T: float) -> Profile:
+    """A body plate grown down to the base: a foot on the base's top with a tab into each of its slots."""
+    from cadgen.profiles import _convex_hull
+
+    corner, ea = np.asarray(base.corner_mm, dtype=float), np.asarray(base.x_dir, dtype=float)
+
+    from cadgen.frame import FOOT_HEIGHT_MM, SEAT_GAP_MM, _tabs
+
+    def at(a: float, h: float) -> np.ndarray:  # a point of the foot's plane, ``h`` above where it stands
+        return np.asarray(_plane_coords(limb, corner + a * ea + (T + SEAT_GAP_MM + h) * UP))
+
+    f0, f1 = (float(v) for v in base.foot_mm)
+
+    pts = [(cx + margin * math.cos(t), cy + margin * math.sin(t))
+           for cx, cy in centers for t in np.linspace(0, 2 * np.pi, 24, endpoint=False)]
+    bottom = [at(f0, 0.0), at(f1, 0.0)]
+    pts += [tuple(bottom[0]), tuple(bottom[1]), tuple(at(f0, FOOT_HEIGHT_MM)), tuple(at(f1, FOOT_HEIGHT_MM))]
+    hull = [tuple(v) for v in _convex_hull(np.array(pts))]
+    k = next(i for i, v in enumerate(hull) if np.hypot(*(np.asarray(v) - bottom[0])) < 1e-6)
+    n = len(hull)
+    # The bottom edge runs from one foot corner to the other; the tabs hang below it, in the order met.
+    forward = np.hypot(*(np.asarray(hull[(k + 1) % n]) - bottom[1])) < 1e-6
+    tabs = _tabs((f0, f1)) if forward else [(t1, t0) for t0, t1 in reversed(_tabs((f0, f1)))]
+    notch = []
+    for t0, t1 in tabs:
+        # A tab as deep as the base, less the seat's gap twice: flush with its underside, not through it.
+        depth = -(T - SEAT_GAP_MM)
+        notch += [tuple(at(t0, 0.0)), tuple(at(t0, depth)), tuple(at(t1, depth)), tuple(at(t1, 0.0))]
+    start = k if forward else (k - 1) % n  # the edge's first vertex in the hull's order
+    outer = hull[:start + 1] + notch + hull[start + 1:]
+    return Profile(name, [(float(x), float(y), 0.0) for x, y in outer], tuple(holes), "plate", True, name)
 
 
 def profile_solid(profile: Profile, thickness: float, kerf: float = 0.0, clearance: float = 0.0) -> bd.Part:
@@ -520,11 +598,7 @@ def part_instances(mech: Mechanism, fab: Fabrication, poses: Poses) -> list[Inst
         out.append(Instance(pin.id, pin.limb, pin.module or "links", pin.kind, cache[key],
                             _frames(limb, _center(poses, src), _angle(poses, src), zlo, zhi - zlo), (zlo, zhi), None,
                             tuple((float(x), float(y), r) for x, y in pin.at_mm)))
-    for limb in mech.limbs:
-        pid = f"{limb.name}/body_plate"
-        solid = profile_solid(profiles[pid], T, 0.0, fab.clearance_mm)
-        out.append(Instance(pid, limb.name, "body", "body_plate", solid, _frames(limb, np.zeros((n, 2)), zero, 0.0, T),
-                            (0.0, T), None))
+    out += _body_plate_instances(mech, fab, profiles, n) + _frame_instances(mech, fab, profiles, n)
     # The crank shaft along the body's left axis through every limb's stack, and its handle outside them all.
     crank = np.asarray(mech.crank.position_mm, dtype=float)
     ys = [float(lb.origin_mm[1]) + float(lb.normal[1]) * float(z)
@@ -548,6 +622,54 @@ def part_instances(mech: Mechanism, fab: Fabrication, poses: Poses) -> list[Inst
     handle = profile_solid(profiles["crank/handle"], T, 0.0, fab.clearance_mm)
     mh[:, :3, 3] = (crank[0], y1 - T, crank[2])
     out.append(Instance("crank/handle", None, "crank", "crank_handle", handle, mh, None, "crank/shaft"))
+    return out
+
+
+def _rod_frame(rod: TieRod, n: int) -> np.ndarray:
+    """A tie rod's placement: its own z along the rod from its start (it stays put as the crank turns)."""
+    z = np.asarray(rod.axis, dtype=float)
+    x = np.cross(z, UP)
+    x = x / np.linalg.norm(x) if np.linalg.norm(x) > 1e-9 else np.array([1.0, 0.0, 0.0])
+    m = np.eye(4)
+    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = x, np.cross(z, x), z, rod.start_mm
+    return np.broadcast_to(m, (n, 4, 4)).copy()
+
+
+def _fitting_solid(f: RodFitting, rod_d: float) -> bd.Part:
+    """Nuts (hex) or washers (rings) along a rod's own z, each on its side of its ``at_mm``."""
+    t = float(f.thickness_mm)
+    if isinstance(f, Nut):
+        piece = bd.extrude(bd.RegularPolygon(float(f.outer_mm) / 2, 6), t)
+        bore = (rod_d + 0.1) / 2  # the thread as a slip fit: a nut on its rod is a fit, not an overlap
+    else:
+        piece = bd.Cylinder(float(f.outer_mm) / 2, t, align=(bd.Align.CENTER, bd.Align.CENTER, bd.Align.MIN))
+        bore = (rod_d + 0.3) / 2  # ISO 7089: an M4 washer's hole is 4.3 mm
+    piece = piece - bd.Cylinder(bore, 3 * t)
+    pieces = [bd.Pos(0, 0, float(a) if sd > 0 else float(a) - t) * copy.deepcopy(piece)
+              for a, sd in zip(f.at_mm, f.sides)]
+    return pieces[0] if len(pieces) == 1 else bd.Compound(children=pieces)
+
+
+def _frame_instances(mech: Mechanism, fab: Fabrication, profiles: dict[str, Profile], n: int) -> list[Instance]:
+    """The frame's tie rods with their washers and nuts, and the stand's base plate."""
+    out = []
+    T = float(mech.sheet.thickness_mm)
+    for rod in mech.parts_of(TieRod):
+        m = _rod_frame(rod, n)
+        r = float(rod.diameter_mm) / 2
+        out.append(Instance(rod.id, None, "frame", rod.kind, axle_solid(2 * r, float(rod.length_mm)), m, None,
+                            rod.id, ((0.0, 0.0, r),)))
+    for f in mech.parts_of(RodFitting):
+        rod = mech.part(f.rod)
+        out.append(Instance(f.id, None, "frame", f.kind, _fitting_solid(f, float(rod.diameter_mm)), _rod_frame(rod, n),
+                            None, rod.id))
+    for b in mech.parts_of(BasePlate):
+        x = np.asarray(b.x_dir, dtype=float)
+        y = np.asarray(mech.crank.axis, dtype=float)
+        m = np.eye(4)
+        m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = x, y, np.cross(x, y), b.corner_mm
+        out.append(Instance(b.id, None, "frame", b.kind, profile_solid(profiles[b.id], T, 0.0, fab.clearance_mm),
+                            np.broadcast_to(m, (n, 4, 4)).copy(), None, None))
     return out
 
 

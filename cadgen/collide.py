@@ -37,7 +37,8 @@ import numpy as np
 from cadgen.cad import Fabrication, Instance, keyed, part_instances
 from solver.kinematics import simulate
 from solver.mechanism import (
-    Axle, Belt, BeltDrive, BevelPair, Fixed, FourBar, LaserPart, Mechanism, Mesh, Mount, Pin, Pulley, Rigid)
+    Axle, BasePlate, Belt, BeltDrive, BevelPair, Fixed, FourBar, LaserPart, Mechanism, Mesh, Mount, Nut, Pin, Pulley,
+    Rigid, RodFitting, TieRod)
 
 VOLUME_EPS_MM3 = 1e-3
 # Tessellation: a chord of a 2.5 mm hole or rod then sags 0.0125 mm, a quarter of the tightest fit modelled
@@ -154,7 +155,8 @@ class Fit:
         b: The holder (the part with the hole) or the second part.
         kind: ``keyed`` (a D-hole on a D-shaft), ``free`` (turns in a clearance hole), ``bearing`` (the
             plate carrying an axle), ``set_screw`` (a stock pulley's hub), ``pivot`` / ``bond`` (pins),
-            ``mesh`` (gears), ``belt`` (a belt on its pulley), ``bevel``.
+            ``mesh`` (gears), ``belt`` (a belt on its pulley), ``bevel``, ``frame`` (a tie rod through a
+            body plate), ``thread`` (a nut on its tie rod), ``tab`` (a foot's tabs in the base's slots).
         ring: True when the holder's material round the shaft is verified (laser parts).
     """
 
@@ -211,6 +213,16 @@ def fits(mech: Mechanism, inst: list[Instance]) -> list[Fit]:
             add("crank/shaft", i.id, "free")
         if i.kind == "bevel_pair":
             add("crank/shaft", i.id, "bevel")
+    # The frame: a tie rod passes free through each plate it joins, its nuts are on its thread; the base's
+    # slots hold the feet's tabs.
+    for rod in mech.parts_of(TieRod):
+        for limb in rod.plates:
+            add(rod.id, f"{limb}/body_plate", "frame")
+    for f in mech.parts_of(RodFitting):
+        add(f.rod, f.id, "thread" if isinstance(f, Nut) else "free")
+    for b in mech.parts_of(BasePlate):
+        for limb in b.feet:
+            add(f"{limb}/body_plate", b.id, "tab")
     return list(out.values())
 
 

@@ -29,6 +29,7 @@ class Fabrication:
         pin_diameter_mm: Pins joining coupler to cranks.
         min_wall_mm: Least wood between a hole and an edge (sets the bosses round holes).
         min_tooth_tip_mm: Least tooth tip land of a gear as cut.
+        frame: Join the body plates into a frame with tie rods and stand it on a base (:mod:`cadgen.frame`).
         catalog: Catalogue folder (None: shipped).
         sheet: Catalogue id of the sheet (None: the catalogue's first).
     """
@@ -42,6 +43,7 @@ class Fabrication:
     pin_diameter_mm: float = 3.0
     min_wall_mm: float = 2.5
     min_tooth_tip_mm: float = 1.0
+    frame: bool = True
     catalog: str | None = None
     sheet: str | None = None
 

@@ -135,6 +135,7 @@ def build_outputs(
     tmp = staging.path
     flat: Background | None = None
     step: Background | None = None
+    dxf: Background | None = None
     try:
         cat = load_catalog(fab.catalog)
         sheet = cat.sheet(mech.sheet.catalog_id)  # the mechanism's sheet: its thickness is the parts'
@@ -149,28 +150,18 @@ def build_outputs(
         if bad:
             raise InfeasibleDesignError(f"gear pair {bad[0]['pair']} has contact ratio {bad[0]['contact_ratio']:.2f}"
                                         " (at most 1.2)")
-        material = _check_strength(mech, profiles, fab)
         timings["profiles_s"] = time.perf_counter() - t0
-        rows = bill_of_materials(mech, profiles, fab)
-        (tmp / "mechanism.json").write_text(mech.dumps())
 
-        def flat_outputs() -> dict[str, Any]:
-            """DXF, sheets and the motion pictures: no solids needed, so they run beside the CAD work."""
-            t = {}
+        def motion_outputs() -> dict[str, Any]:
+            """The motion pictures need no solids: they run beside the CAD work."""
             t0 = time.perf_counter()
-            say("DXF parts and sheets ...")
-            sheets = write_laser(profiles, sheet.width_mm, sheet.height_mm, fab, tmp, material=sheet.material,
-                                 thickness_mm=sheet.thickness_mm)
-            t["dxf_s"] = time.perf_counter() - t0
             visuals: list[str] = []
             if fit is not None:
-                t0 = time.perf_counter()
                 say("preview and fidelity plots ...")
                 visuals += write_motion(mech, fit, tmp)
-                t["preview_s"] = time.perf_counter() - t0
-            return {"sheets": sheets, "visuals": visuals, "timings": t}
+            return {"visuals": visuals, "timings": {"preview_s": time.perf_counter() - t0}}
 
-        flat = Background(flat_outputs)
+        flat = Background(motion_outputs)
         t0 = time.perf_counter()
         say(f"solids and assembly at crank angle {angle_deg:g} deg ...")
         # One set of solids serves the STEP (first angle), the picture and the collision check (the others).
@@ -178,20 +169,50 @@ def build_outputs(
 
         import numpy as np
 
-        from cadgen.cad import Instance, part_instances, place
+        from cadgen.cad import frame_instances, frame_profiles, keys, part_instances, place
+        from cadgen.collide import check_collisions, part_manifolds, write_report
         from solver.kinematics import simulate
 
         check_angles = 2 * math.pi * np.arange(check_samples) / max(check_samples, 1)
         view_angles = 2 * math.pi * np.arange(VIEWER_FRAMES) / VIEWER_FRAMES
         poses = simulate(mech, np.concatenate([[math.radians(angle_deg)], check_angles, view_angles]))
         instances = part_instances(mech, fab, poses)
+        timings["solids_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        say("meshes ...")
+        manifolds = part_manifolds(instances)
+        timings["tessellate_s"] = time.perf_counter() - t0
+        frame_plan = None
+        if fab.frame:
+            # The frame where the moving parts leave room for it; its plates and parts replace the loose plates.
+            from cadgen.frame import plan_frame
+
+            t0 = time.perf_counter()
+            say("frame and stand ...")
+            mech, frame_plan = plan_frame(mech, fab, instances, manifolds)
+            keep = [k for k, i in enumerate(instances) if i.kind != "body_plate"]
+            framed = frame_instances(mech, fab, len(poses.crank))
+            instances = [instances[k] for k in keep] + framed
+            manifolds = [manifolds[k] for k in keep] + part_manifolds(framed)
+            profiles = {**profiles, **frame_profiles(mech, fab)}
+            timings["frame_s"] = time.perf_counter() - t0
+        material = _check_strength(mech, profiles, fab)
+        rows = bill_of_materials(mech, profiles, fab)
+        (tmp / "mechanism.json").write_text(mech.dumps())
+
+        def laser_outputs() -> dict[str, Any]:
+            t0 = time.perf_counter()
+            say("DXF parts and sheets ...")
+            sheets = write_laser(profiles, sheet.width_mm, sheet.height_mm, fab, tmp, material=sheet.material,
+                                 thickness_mm=sheet.thickness_mm)
+            return {"sheets": sheets, "timings": {"dxf_s": time.perf_counter() - t0}}
+
+        dxf = Background(laser_outputs)
         placed = place(instances, 0)
         invalid = [p.id for p in placed if not p.solid.is_valid]
         if invalid:
             raise InfeasibleDesignError(f"invalid solids: {', '.join(invalid[:5])}")
-        timings["solids_s"] = time.perf_counter() - t0
         # The rods as cut (lengths off the solids), packed into stock: the BOM buys rods, not axles.
-        from cadgen.cad import keys
         from cadgen.writers.cutlist import axle_cuts, cut_list, rods_needed, write_cut_list
 
         cuts = cut_list(axle_cuts(instances, keys(mech).d_shafts), cat)
@@ -208,13 +229,8 @@ def build_outputs(
         # this process meshes, draws and checks them.
         say("STEP ...")
         step = Background(step_output)
-        from cadgen.collide import check_collisions, part_manifolds, write_report
-
         t0 = time.perf_counter()
-        say("meshes and assembly picture ...")
-        manifolds = part_manifolds(instances)
-        timings["tessellate_s"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
+        say("assembly picture and viewer ...")
         write_assembly_png(instances, manifolds, tmp / "assembly.png",
                            f"{mech.name}: crank angle {angle_deg:g} deg, {len(placed)} parts")
         timings["render_s"] = time.perf_counter() - t0
@@ -233,7 +249,8 @@ def build_outputs(
             sampled = [dataclasses.replace(i, matrices=i.matrices[1:1 + check_samples]) for i in instances]
             collision = check_collisions(mech, fab, check_samples, instances=sampled, manifolds=manifolds)
             write_report(collision, tmp)
-            from cadgen.statics import plot as plot_statics, statics
+            from cadgen.statics import plot as plot_statics
+            from cadgen.statics import statics
 
             stat = statics(mech, sampled, manifolds, mech.sheet.material, fab.catalog)
             plot_statics(stat, tmp / "statics.png")
@@ -241,9 +258,11 @@ def build_outputs(
         t0 = time.perf_counter()
         timings.update(step.result())
         flat_done = flat.result()
+        laser_done = dxf.result()
         timings["wait_s"] = time.perf_counter() - t0
         timings.update(flat_done["timings"])
-        sheets = flat_done["sheets"]
+        timings.update(laser_done["timings"])
+        sheets = laser_done["sheets"]
         visuals = ["assembly.png"] + flat_done["visuals"]
         t0 = time.perf_counter()
         figures = {
@@ -253,6 +272,7 @@ def build_outputs(
             "stock_items": sum(r["quantity"] for r in rows if r["source"] == "catalog"),
             "gear_pairs": pairs, "timings": timings, "visuals": visuals, "material": material,
             "statics": None if stat is None else stat.to_dict(),
+            "frame": None if frame_plan is None else {**frame_plan.to_dict(), "stands": _stands(mech, stat)},
             "collision": None if collision is None else {
                 "samples": collision.samples, "collisions": len(collision.collisions), "ok": collision.ok,
                 "state": collision.state,
@@ -268,11 +288,27 @@ def build_outputs(
         figures["out_dir"] = str(out_dir)
         return figures
     except BaseException:
-        for child in (flat, step):
+        for child in (flat, step, dxf):
             if child is not None:
                 child.cancel()
         staging.__exit__(None, None, None)
         raise
+
+
+def _stands(mech: Mechanism, stat: Any) -> bool | None:
+    """Whether the centre of mass stays over the base plate at every sampled angle (None: no base or statics)."""
+    from solver.mechanism import BasePlate
+
+    base = next(mech.parts_of(BasePlate), None)
+    if base is None or stat is None:
+        return None
+    import numpy as np
+
+    c = np.asarray(base.corner_mm, dtype=float)
+    x, y = np.asarray(base.x_dir, dtype=float), np.asarray(mech.crank.axis, dtype=float)
+    rel = np.asarray(stat.com_mm, dtype=float) - c
+    u, v = rel @ x, rel @ y
+    return bool(((u > 0) & (u < base.size_mm[0]) & (v > 0) & (v < base.size_mm[1])).all())
 
 
 def _check_strength(mech: Any, profiles: dict, fab: Fabrication) -> dict[str, Any]:

@@ -133,6 +133,7 @@ class Profile:
         kind: ``bar``, ``plate``, ``gear`` ...
         polygon: True when ``outer`` is a dense polygon (offset by vertex normals).
         label: Text engraved on the part.
+        slots: Rectangular holes ``(x0, y0, x1, y1)`` as they must come out (a tab's slot, its clearance in).
     """
 
     name: str
@@ -141,6 +142,7 @@ class Profile:
     kind: str = "plate"
     polygon: bool = False
     label: str = ""
+    slots: tuple[tuple[float, float, float, float], ...] = ()
 
     def contours(self, kerf: float = 0.0, clearance: float = 0.0) -> list[Contour]:
         """Cut contours with kerf compensation: the outer one out, holes in, by half the kerf.
@@ -165,6 +167,10 @@ class Profile:
                 out.append(d_hole(h.x, h.y, r, D_FLAT * r, h.angle))
             else:
                 out.append(circle(h.x, h.y, r, ccw=False))
+        for x0, y0, x1, y1 in self.slots:
+            # The beam's half kerf outside the line makes the slot: the line runs that much inside it.
+            x0, y0, x1, y1 = x0 + half, y0 + half, x1 - half, y1 - half
+            out.append([(x0, y0, 0.0), (x0, y1, 0.0), (x1, y1, 0.0), (x1, y0, 0.0)])
         return out
 
     def area(self, kerf: float = 0.0, clearance: float = 0.0) -> float:

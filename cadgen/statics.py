@@ -23,7 +23,7 @@ G = 9.81
 FRICTION_SHARE = 0.3
 # Material of stock parts by kind (laser parts take the sheet's material).
 STOCK_MATERIAL = {"axle": "steel", "pin": "steel", "collar": "steel", "pulley": "aluminium", "belt": "rubber",
-                  "bevel_pair": "brass"}
+                  "bevel_pair": "brass", "tie_rod": "steel", "hex_nut": "steel", "washer": "steel"}
 
 
 @dataclass(frozen=True)
@@ -77,7 +77,11 @@ def statics(mech: Any, instances: list, manifolds: list, sheet_material: str, ca
     total = 0.0
     centroids: dict[int, np.ndarray] = {}  # parts of one size share a mesh
     for inst, man in zip(instances, manifolds):
-        material = STOCK_MATERIAL.get(inst.kind, sheet_material)
+        part = mech.get_part(inst.id)
+        laser = inst.kind == "body_plate" or (part is not None and part.source == "laser")
+        if not laser and inst.kind not in STOCK_MATERIAL:  # a bought part weighed as plywood would go unseen
+            raise KeyError(f"no material for {inst.kind} parts ({inst.id}): add it to STOCK_MATERIAL")
+        material = sheet_material if laser else STOCK_MATERIAL[inst.kind]
         rho = dens.get(material)
         if rho is None:
             raise KeyError(f"materials.csv has no density for {material!r} ({inst.id})")

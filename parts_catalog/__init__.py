@@ -83,7 +83,8 @@ class BevelGear:
 
 @dataclass(frozen=True)
 class Axle:
-    """Steel rod stock, cut to length: ``round``, or ``d_shaft`` (one flat along it, for keyed parts)."""
+    """Steel rod stock, cut to length: ``round``, ``d_shaft`` (one flat along it, for keyed parts) or
+    ``threaded`` (metric threaded rod, for the frame's tie rods)."""
 
     id: str
     diameter_mm: float
@@ -139,8 +140,8 @@ T = TypeVar("T")
 def _checks(record: Any) -> list[tuple[str, str]]:
     """Family-specific checks: (column, problem) pairs."""
     out: list[tuple[str, str]] = []
-    if isinstance(record, Axle) and record.profile not in ("round", "d_shaft"):
-        out.append(("profile", f"is {record.profile!r}; round or d_shaft"))
+    if isinstance(record, Axle) and record.profile not in ("round", "d_shaft", "threaded"):
+        out.append(("profile", f"is {record.profile!r}; round, d_shaft or threaded"))
     if isinstance(record, Pulley):
         pd = record.teeth * GT2_PITCH_MM / math.pi
         if abs(record.pitch_diameter_mm - pd) > 0.01:

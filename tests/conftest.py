@@ -25,6 +25,38 @@ def walker_solution():
     return solve(ROOT / "examples" / "walker" / "design.json")
 
 
+FRAMED_SAMPLES = 6  # crank angles of the framed walker's solids (the frame is planned on six times as many)
+
+
+@pytest.fixture(scope="session")
+def framed_walker(walker_solution):
+    """The walker's solids with its frame and stand, as ``cadgen build`` makes them.
+
+    Returns ``(mechanism, instances, meshes, plan)`` at :data:`FRAMED_SAMPLES` crank angles, evenly over a
+    turn; the frame is planned on the parts' motion at six times as many.
+    """
+    import dataclasses
+    import math
+
+    from cadgen.cad import Fabrication, frame_instances, part_instances
+    from cadgen.collide import part_manifolds
+    from cadgen.frame import plan_frame
+    from solver.kinematics import simulate
+
+    fab = Fabrication()
+    mech = walker_solution.mechanism
+    dense = 6 * FRAMED_SAMPLES
+    inst = part_instances(mech, fab, simulate(mech, 2 * math.pi * np.arange(dense) / dense))
+    mans = part_manifolds(inst)
+    framed, plan = plan_frame(mech, fab, inst, mans)
+    keep = [k for k, i in enumerate(inst) if i.kind != "body_plate"]
+    extra = frame_instances(framed, fab, dense)
+    inst = [inst[k] for k in keep] + extra
+    mans = [mans[k] for k in keep] + part_manifolds(extra)
+    inst = [dataclasses.replace(i, matrices=i.matrices[::6]) for i in inst]
+    return framed, inst, mans, plan
+
+
 def clip_path(name: str) -> Path:
     return CLIPS / f"{name}.bvh"
 

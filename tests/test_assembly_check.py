@@ -12,21 +12,21 @@ import math
 
 import numpy as np
 import pytest
+from conftest import FRAMED_SAMPLES
 
-from cadgen.cad import Fabrication, _frames, axle_solid, part_instances
-from cadgen.collide import check_collisions, part_manifolds, unrealised_joints
-from solver.kinematics import simulate
+from cadgen.cad import Fabrication, _frames, axle_solid
+from cadgen.collide import check_collisions, unrealised_joints
 from solver.mechanism import Axle, CrankBar, Mesh, Pin
 
-SAMPLES = 6
+SAMPLES = FRAMED_SAMPLES
 
 
 @pytest.fixture(scope="module")
-def built(walker_solution):
-    mech = walker_solution.mechanism
-    angles = 2 * math.pi * np.arange(SAMPLES) / SAMPLES
-    inst = part_instances(mech, Fabrication(), simulate(mech, angles))
-    return mech, inst, part_manifolds(inst)
+def built(framed_walker):
+    """The walker as built: its frame and stand included."""
+    mech, inst, mans, _ = framed_walker
+    assert len(inst[0].matrices) == SAMPLES
+    return mech, inst, mans
 
 
 def _check(mech, inst, mans):

@@ -41,7 +41,7 @@ def bill_of_materials(mech: Mechanism, profiles: dict, fab: Fabrication) -> list
 
 def rods_in_bom(rows: list[dict[str, Any]], rods: dict[str, int], cat: Any) -> list[dict[str, Any]]:
     """The rows with the axles replaced by the stock rods they are cut from (``cutlist.csv`` says which)."""
-    out = [r for r in rows if r["kind"] != "axle"]
+    out = [r for r in rows if r["kind"] not in ("axle", "tie_rod")]
     stock = [{"item": sid, "kind": "rod", "source": "catalog", "catalog_id": sid, "material": "", "thickness_mm": "",
               "quantity": n, "note": _describe(cat.get(sid)) + " (cuts: cutlist.csv)", "label": ""}
              for sid, n in sorted(rods.items())]
@@ -64,6 +64,8 @@ def _describe(rec: Any) -> str:
         return f"GT2 closed belt {rec.pitch_length_mm:g} mm ({rec.teeth} teeth), {rec.width_mm:g} mm wide"
     if name == "Axle":
         depth = (1 - D_FLAT) * rec.diameter_mm / 2
+        if rec.profile == "threaded":
+            return f"steel threaded rod M{rec.diameter_mm:g} x {rec.stock_length_mm:g} mm"
         shape = f"D-shaft (one flat, {depth:.2g} mm deep)" if rec.profile == "d_shaft" else "round rod"
         return f"steel {shape} {rec.diameter_mm:g} mm x {rec.stock_length_mm:g} mm"
     if name == "Collar":

@@ -1,7 +1,7 @@
 """``cutlist.csv``: which rod cuts come from which stock rod.
 
 Every axle of the assembly, the crank shaft included, is cut from catalogue rod stock of its diameter and
-profile (a D-shaft where a part is keyed to it, round rod otherwise). Cuts are packed into stock lengths
+profile (a D-shaft where a part is keyed to it, threaded rod for the frame's tie rods, round rod otherwise). Cuts are packed into stock lengths
 first-fit decreasing, a saw kerf apart; a cut longer than every stock rod of its kind is refused.
 """
 
@@ -33,11 +33,11 @@ def axle_cuts(instances: list, d_shafts: set[str]) -> list[Cut]:
     """Each axle instance's cut, its length read off the solid (the rod runs along its own z)."""
     out = []
     for i in instances:
-        if i.kind != "axle" or not i.sections:
+        if i.kind not in ("axle", "tie_rod") or not i.sections:
             continue
         bb = i.solid.bounding_box()
-        out.append(Cut(i.id, round(float(bb.max.Z - bb.min.Z), 1), 2 * i.sections[0][2],
-                       "d_shaft" if i.id in d_shafts else "round"))
+        profile = "threaded" if i.kind == "tie_rod" else "d_shaft" if i.id in d_shafts else "round"
+        out.append(Cut(i.id, round(float(bb.max.Z - bb.min.Z), 1), 2 * i.sections[0][2], profile))
     return out
 
 

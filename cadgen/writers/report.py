@@ -69,6 +69,20 @@ def report_markdown(mech: Mechanism, fig: dict[str, Any], bom: list[dict[str, An
                   f"{st['gravity_torque_nmm']['max']:.0f} N mm; with a friction estimate "
                   f"({st['friction_estimate_nmm']:.0f} N mm, 30 % of gravity's peak: a rough figure) the hand "
                   f"must give at most {st['peak_crank_torque_nmm']:.0f} N mm.", "", "![statics](statics.png)"]
+    fr = fig.get("frame")
+    if fr:
+        lines += ["", "## Frame and stand", ""]
+        if fr["rods"]:
+            lines.append(f"Body plates of {', '.join(fr['plates'])} joined by {len(fr['rods'])} M4 tie rods "
+                         "(a washer and nut on each face of each plate; `cutlist.csv` gives their lengths).")
+        if fr["feet"]:
+            lines.append(f"The plates of {', '.join(fr['feet'])} stand by two tabs each in the slots of the base "
+                         "(`frame/base`); glue the tabs.")
+        if fr.get("stands") is not None:
+            lines.append("The centre of mass stays over the base all through the turn." if fr["stands"] else
+                         "**The centre of mass leaves the base's footprint during the turn: weigh the base down "
+                         "or screw it to a board.**")
+        lines += [f"- {n}" for n in fr["notes"]]
     mat = fig.get("material")
     if mat:
         lines += ["", "## Strength in the sheet", ""]

@@ -10,6 +10,7 @@ from solver.mechanism.model import (
     SCHEMA_VERSION,
     Axle,
     Bar,
+    BasePlate,
     Belt,
     BeltDrive,
     BevelPair,
@@ -36,14 +37,18 @@ from solver.mechanism.model import (
     Mesh,
     ModuleFit,
     Mount,
+    Nut,
     Part,
     Pulley,
     Rigid,
+    RodFitting,
     RockerBar,
     Sheet,
     SpurGear,
     SpurGearPair,
     StockPart,
+    TieRod,
+    Washer,
 )
 
 _LAZY = {"build_mechanism": "build", "attach_fidelity": "fidelity", "final_fidelity": "fidelity"}
@@ -64,7 +69,7 @@ def dumps(mech: Mechanism) -> str:
 
 
 __all__ = [
-    "SCHEMA_VERSION", "Axle", "Bar", "Belt", "BeltDrive", "BevelPair", "Body", "BoneFidelity", "Collar", "Pin",
+    "SCHEMA_VERSION", "Axle", "Bar", "BasePlate", "Nut", "RodFitting", "TieRod", "Washer", "Belt", "BeltDrive", "BevelPair", "Body", "BoneFidelity", "Collar", "Pin",
     "CouplerBar", "Crank", "CrankBar", "CrankHandle", "Cycle", "Drive", "Fixed", "FourBar", "Joint", "LaserPart",
     "LayoutSummary", "Limb", "LimbLink", "Link", "LinkPlate", "Mechanism", "Mesh", "ModuleFit", "Mount", "Part",
     "Pulley", "Rigid", "RockerBar", "Sheet", "SpurGear", "SpurGearPair", "StockPart", "attach_fidelity",

@@ -277,6 +277,91 @@ class BevelPair(StockPart):
     shaft_side: int | None = field(default=None, metadata=_OPTIONAL)
 
 
+@dataclass(frozen=True, kw_only=True)
+class TieRod(StockPart):
+    """A threaded rod through parallel body plates, clamped by a washer and nut on each face of each: the frame.
+
+    Attributes:
+        start_mm: Its first end, in body coordinates.
+        axis: Its direction (unit; the crank's axis).
+        length_mm: Length as cut.
+        diameter_mm: Thread diameter.
+        plates: The limbs whose body plates it passes through.
+        faces_mm: Distances from ``start_mm`` of every face of those plates (a washer and nut outside each).
+    """
+
+    KIND: ClassVar[str] = "tie_rod"
+    axle: None = field(default=None, metadata=_NEVER)
+    start_mm: Vec3
+    axis: Vec3
+    length_mm: float
+    diameter_mm: float
+    plates: tuple[str, ...]
+    faces_mm: tuple[float, ...]
+
+
+@dataclass(frozen=True, kw_only=True)
+class RodFitting(StockPart):
+    """Nuts or washers on a tie rod, one against each face of the plates it clamps.
+
+    Attributes:
+        rod: The tie rod.
+        at_mm: Each one's near face, as a distance along the rod from its start; ``side`` says which way it
+            extends (+1 along the rod, -1 back).
+        sides: +1 or -1 for each.
+        thickness_mm: Its thickness.
+        outer_mm: Across corners (nut) or outer diameter (washer).
+        quantity: How many (one per ``at_mm``).
+    """
+
+    axle: None = field(default=None, metadata=_NEVER)
+    rod: str
+    at_mm: tuple[float, ...]
+    sides: tuple[int, ...]
+    thickness_mm: float
+    outer_mm: float
+    quantity: int
+
+
+@dataclass(frozen=True, kw_only=True)
+class Nut(RodFitting):
+    """Hex nuts on a tie rod."""
+
+    KIND: ClassVar[str] = "hex_nut"
+
+
+@dataclass(frozen=True, kw_only=True)
+class Washer(RodFitting):
+    """Flat washers on a tie rod, between a plate and its nut."""
+
+    KIND: ClassVar[str] = "washer"
+
+
+@dataclass(frozen=True, kw_only=True)
+class BasePlate(LaserPart):
+    """The stand's base: a horizontal plate the frame's outer plates stand in by tabs through its slots.
+
+    Attributes:
+        corner_mm: Its lower corner (body coordinates): the base spans ``size_mm`` along ``x_dir`` and the
+            crank's axis from there, and the sheet's thickness up.
+        x_dir: Its first side's direction (unit, horizontal, across the crank's axis).
+        size_mm: Its size along ``x_dir`` and along the crank's axis.
+        feet: The limbs whose body plates stand on it.
+        foot_mm: Each foot's span along ``x_dir`` (from ``corner_mm``); every foot has a tab at each end.
+        tab_mm: Each tab's width along ``x_dir``.
+        slots_mm: Its slots ``(x0, y0, x1, y1)`` in its own frame (x along ``x_dir``, y along the axis).
+    """
+
+    KIND: ClassVar[str] = "base_plate"
+    corner_mm: Vec3
+    x_dir: Vec3
+    size_mm: Vec2
+    feet: tuple[str, ...]
+    foot_mm: Span
+    tab_mm: float
+    slots_mm: tuple[tuple[float, float, float, float], ...]
+
+
 # ---------------------------------------------------------------------------------------------- joints
 
 
@@ -512,7 +597,7 @@ P = TypeVar("P", bound=Part)
 
 PART_TYPES: dict[str, type[Part]] = {c.KIND: c for c in (
     Axle, CrankHandle, SpurGear, CrankBar, RockerBar, CouplerBar, LinkPlate, SpurGearPair, Pulley, Belt, Collar,
-    BevelPair, Pin)}
+    BevelPair, Pin, TieRod, Nut, Washer, BasePlate)}
 JOINT_TYPES: dict[str, type[Joint]] = {c.KIND: c for c in (Drive, BeltDrive, Mesh, Fixed, FourBar, Mount, Rigid)}
 LINK_TYPES: dict[str, type[Link]] = {c.KIND: c for c in (Body, LimbLink)}
 

@@ -1,0 +1,361 @@
+"""The frame and stand: the body plates joined into one rigid frame by tie rods, standing on a base.
+
+The paper's torso is the stationary link; here it is the body plates of the limbs whose planes are
+parallel (the plates normal to the crank's axis), joined by M4 threaded tie rods with a washer and nut
+clamping each face of each plate. The two outermost plates that can reach the table grow feet whose tabs
+stand in slots of a horizontal base plate below everything that moves.
+
+Where the rods and feet may go is found on the solids as the mechanism moves: every part (and its
+motion over the sampled crank angles) is projected along the crank's axis onto a raster, and a rod is put
+where its washers and nuts clear every part it passes by ``clearance_mm`` plus a sweep allowance, and where
+the plates grown to reach it (and to reach the floor) clear every part in their own layer. The planned
+parts go into the mechanism (:class:`solver.mechanism.TieRod`, :class:`~solver.mechanism.Nut`,
+:class:`~solver.mechanism.Washer`, :class:`~solver.mechanism.BasePlate`), so the STEP, BOM, cut list and
+the assembly check see them like every other part; :func:`cadgen.collide.check_collisions` then verifies the
+plan at every sampled angle.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from cadgen.fabrication import Fabrication
+from parts_catalog import load_catalog
+from solver.mechanism import BasePlate, Mechanism, Nut, TieRod, Washer
+
+ROD_NUT = "M4-NUT"
+ROD_WASHER = "M4-WASHER"
+ROD_STOCK_PROFILE = "threaded"
+RASTER_MM = 0.5
+# Between sampled crank angles a part moves on; the plan keeps this much more room than the clearance.
+SWEEP_ALLOWANCE_MM = 2.0
+ROD_SPACING_MM = 50.0  # the two rods at least this far apart (with the crank shaft: three bearing points)
+FLOOR_GAP_MM = 8.0  # the lowest moving point above the base
+FOOT_HEIGHT_MM = 12.0
+FOOT_WIDTH_MM = 120.0
+TAB_WIDTH_MM = 10.0
+BASE_MARGIN_MM = 10.0
+WASHER_GAP_MM = 0.05  # drawn a hair off the plate's face: a clamp, not an overlap
+SEAT_GAP_MM = 0.05  # a foot drawn a hair above the base it stands on (and its tabs as far from the slots' ends)
+UP = np.array([0.0, 0.0, 1.0])
+
+
+@dataclass(frozen=True)
+class FramePlan:
+    """What the frame planner did.
+
+    Attributes:
+        status: ``joined`` (every plate of the group on the rods, standing), ``partial`` (some plates or the
+            stand missing: ``notes`` say why) or ``none`` (no two parallel body plates).
+        rods: The tie rods' ids.
+        plates: Limbs whose body plates are on the rods.
+        unjoined: Limbs whose body plates are not part of the frame (not parallel to it).
+        feet: Limbs whose body plates stand on the base.
+        notes: Why something is missing.
+    """
+
+    status: str
+    rods: tuple[str, ...]
+    plates: tuple[str, ...]
+    unjoined: tuple[str, ...]
+    feet: tuple[str, ...]
+    notes: tuple[str, ...]
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data for the report and the build figures."""
+        return {"status": self.status, "rods": list(self.rods), "plates": list(self.plates),
+                "unjoined": list(self.unjoined), "feet": list(self.feet), "notes": list(self.notes)}
+
+
+def _hull2(p: np.ndarray) -> np.ndarray:
+    """Convex hull of 2D points (counter-clockwise), tolerant of degenerate sets."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    if len(p) < 3:
+        return p
+    try:
+        return p[ConvexHull(p).vertices]
+    except QhullError:
+        return p
+
+
+class _Raster:
+    """A grid over the frame's projection plane (a along ``ea``, b up) for filling convex polygons."""
+
+    def __init__(self, lo: np.ndarray, hi: np.ndarray, res: float = RASTER_MM):
+        self.lo, self.res = lo, res
+        self.shape = (math.ceil((hi[1] - lo[1]) / res) + 1, math.ceil((hi[0] - lo[0]) / res) + 1)
+
+    def fill(self, polys: list[np.ndarray]) -> np.ndarray:
+        from PIL import Image, ImageDraw
+
+        img = Image.new("1", (self.shape[1], self.shape[0]), 0)
+        draw = ImageDraw.Draw(img)
+        for p in polys:
+            q = (p - self.lo) / self.res
+            if len(q) >= 3:
+                draw.polygon(q.ravel().tolist(), fill=1, outline=1)
+            else:
+                draw.point(q.ravel().tolist(), fill=1)
+        return np.asarray(img, dtype=bool)
+
+    def free_distance(self, occupied: np.ndarray) -> np.ndarray:
+        """Distance (mm) from every cell to the nearest occupied one."""
+        from scipy.ndimage import distance_transform_edt
+
+        if not occupied.any():
+            return np.full(occupied.shape, np.inf)
+        return distance_transform_edt(~occupied) * self.res
+
+    def cell(self, ab: np.ndarray) -> tuple[int, int]:
+        q = np.round((np.asarray(ab) - self.lo) / self.res).astype(int)
+        return int(q[1]), int(q[0])
+
+
+def _circle(c: np.ndarray, r: float, n: int = 24) -> np.ndarray:
+    t = np.linspace(0, 2 * math.pi, n, endpoint=False)
+    return np.stack([c[0] + r * np.cos(t), c[1] + r * np.sin(t)], axis=1)
+
+
+def _poly_distance(pts: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    """Distance of each point to a convex counter-clockwise polygon (0 inside)."""
+    a = poly
+    b = np.roll(poly, -1, axis=0)
+    ab = b - a
+    ap = pts[:, None, :] - a[None, :, :]
+    t = np.clip(np.einsum("nkj,kj->nk", ap, ab) / np.maximum(np.einsum("kj,kj->k", ab, ab), 1e-12), 0, 1)
+    d = np.linalg.norm(ap - t[..., None] * ab[None], axis=2).min(axis=1)
+    cross = ab[None, :, 0] * ap[..., 1] - ab[None, :, 1] * ap[..., 0]
+    inside = (cross >= 0).all(axis=1)
+    return np.where(inside, 0.0, d)
+
+
+def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: list,
+               clearance_mm: float = 1.0) -> tuple[Mechanism, FramePlan]:
+    """Add tie rods, their nuts and washers, and the stand's base to the mechanism.
+
+    Args:
+        mech: The mechanism without a frame (a frame already in it is replaced).
+        fab: Fabrication settings (plate margin, clearances).
+        instances: Its parts (:func:`cadgen.cad.part_instances`) at the sampled crank angles.
+        manifolds: Their meshes (:func:`cadgen.collide.part_manifolds`), in the same order.
+        clearance_mm: Room kept between the frame and every part that moves.
+
+    Returns:
+        The mechanism with the frame's parts, and what the planner did.
+    """
+    cat = load_catalog(fab.catalog)
+    mech = mech.replace(parts=tuple(p for p in mech.parts if not isinstance(p, (TieRod, Nut, Washer, BasePlate))))
+    T = float(mech.sheet.thickness_mm)
+    axis = np.asarray(mech.crank.axis, dtype=float)
+    axis /= np.linalg.norm(axis)
+    notes: list[str] = []
+    group = [lb.name for lb in mech.limbs if abs(float(np.asarray(lb.normal, dtype=float) @ axis)) > 0.999]
+    unjoined = tuple(lb.name for lb in mech.limbs if lb.name not in group)
+    if unjoined:
+        notes.append(f"body plates of {', '.join(unjoined)} are not parallel to the frame's and are not joined to it")
+    if abs(float(axis @ UP)) > 1e-6:
+        return mech, FramePlan("none", (), (), unjoined, (), tuple(notes + ["the crank's axis is not horizontal"]))
+    ea = np.cross(axis, UP)
+    ea /= np.linalg.norm(ea)
+
+    # Every part's convex outline in (a, b) and its extent s along the axis, at every sampled angle. A part
+    # turning about the axis (every part of a limb in a plane across it) projects to its own outline
+    # turned: hulled once in its own frame. Others are hulled at each angle.
+    from scipy.spatial import ConvexHull, QhullError
+
+    verts: dict[int, np.ndarray] = {}
+    flat: dict[int, np.ndarray] = {}
+    polys: list[tuple[Any, np.ndarray, float, float]] = []
+    plates: dict[str, tuple[np.ndarray, float, float]] = {}
+    basis = np.stack([ea, UP])
+    for inst, man in zip(instances, manifolds):
+        key = id(man)
+        if key not in verts:
+            v = np.asarray(man.to_mesh().vert_properties, dtype=float)[:, :3]
+            try:
+                verts[key] = v[ConvexHull(v).vertices]
+            except QhullError:  # a flat or degenerate mesh: all its points
+                verts[key] = v
+            flat[key] = _hull2(verts[key][:, :2])
+        h = verts[key]
+        z_lo, z_hi = float(h[:, 2].min()), float(h[:, 2].max())
+        mats = inst.matrices[::max(1, len(inst.matrices) // 72)]
+        across = np.abs(mats[:, :3, 2] @ axis) > 1 - 1e-9
+        for k, m in enumerate(mats):
+            if across[k]:
+                ab = flat[key] @ (basis @ m[:3, :2]).T + basis @ m[:3, 3]
+                zs = float(m[:3, 3] @ axis) + np.array([z_lo, z_hi]) * float(m[:3, 2] @ axis)
+                s0, s1 = float(zs.min()), float(zs.max())
+            else:
+                world = h @ m[:3, :3].T + m[:3, 3]
+                ab = _hull2(world @ basis.T)
+                s0, s1 = float((world @ axis).min()), float((world @ axis).max())
+            if inst.kind == "body_plate" and k == 0:
+                plates[inst.limb] = (ab, s0, s1)
+            polys.append((inst, ab, s0, s1))
+    group = [g for g in group if g in plates]
+    all_pts = np.concatenate([p for _, p, _, _ in polys])
+    floor = float(all_pts[:, 1].min()) - FLOOR_GAP_MM
+    lo = all_pts.min(axis=0) - 40.0
+    hi = all_pts.max(axis=0) + 40.0
+    lo[1] = floor - 2 * T - 5.0
+    ras = _Raster(lo, hi)
+    margin = float(fab.plate_margin_mm)
+    washer = cat.get(ROD_WASHER)
+    nut = cat.get(ROD_NUT)
+    rod_d = float(nut.diameter_mm)
+    stack = washer.length_mm + WASHER_GAP_MM + nut.length_mm
+    need_rod = washer.head_diameter_mm / 2 + clearance_mm + SWEEP_ALLOWANCE_MM
+
+    def layer_free(limb: str) -> np.ndarray:
+        """Distance to the nearest part in a plate's own layer (shafts through its holes excepted)."""
+        _, s0, s1 = plates[limb]
+        mine = [p for inst, p, a0, a1 in polys
+                if inst.kind not in ("body_plate", "axle") and a1 > s0 + 0.01 and a0 < s1 - 0.01]
+        return ras.free_distance(ras.fill(mine))
+
+    def fits_layer(limb: str, free: np.ndarray, extra: np.ndarray) -> bool:
+        """True when the plate grown to the hull of itself and ``extra`` clears its layer's parts."""
+        grown = _hull2(np.concatenate([plates[limb][0], extra]))
+        mask = ras.fill([grown])
+        return bool(free[mask].min() >= clearance_mm) if mask.any() else True
+
+    rods: list[TieRod] = []
+    fittings: list[Any] = []
+    joined: tuple[str, ...] = ()
+    free_of = {g: layer_free(g) for g in group}
+    if len(group) >= 2:
+        s_lo = min(plates[g][1] for g in group) - stack - 1.0
+        s_hi = max(plates[g][2] for g in group) + stack + 1.0
+        along = [p for inst, p, a0, a1 in polys if inst.kind != "body_plate" and a1 > s_lo and a0 < s_hi]
+        rod_free = ras.free_distance(ras.fill(along))
+        # Candidate centres every 2 mm where the washers clear everything the rod passes.
+        step = max(1, round(2.0 / ras.res))
+        iy, ix = np.nonzero(rod_free[::step, ::step] >= need_rod)
+        cand = np.stack([ix * step, iy * step], axis=1) * ras.res + ras.lo
+        # Only near the plates: a rod far from all of them would need plates grown across the figure.
+        near = np.concatenate([plates[g][0] for g in group])
+        keep = ((cand >= near.min(axis=0) - 2 * margin) & (cand <= near.max(axis=0) + 2 * margin)).all(axis=1)
+        cand = cand[keep]
+        crank_ab = np.array([np.asarray(mech.crank.position_mm) @ ea, np.asarray(mech.crank.position_mm) @ UP])
+        cost = sum(_poly_distance(cand, plates[g][0]) for g in group) if len(cand) else np.zeros(0)
+        order = np.argsort(cost, kind="stable")
+        chosen: list[np.ndarray] = []
+        tried = 0
+        for idx in order:
+            c = cand[idx]
+            if any(np.linalg.norm(c - q) < ROD_SPACING_MM for q in chosen):
+                continue
+            if np.linalg.norm(c - crank_ab) < ROD_SPACING_MM / 2:
+                continue
+            tried += 1
+            if tried > 400:
+                break
+            circ = _circle(c, margin)
+            if all(fits_layer(g, free_of[g], np.concatenate([circ] + [_circle(q, margin) for q in chosen]))
+                   for g in group):
+                chosen.append(c)
+                if len(chosen) == 2:
+                    break
+        if len(chosen) < 2:
+            notes.append(f"room for {len(chosen)} of 2 tie rods: the body plates are not joined")
+        else:
+            joined = tuple(group)
+            faces = sorted(s for g in group for s in plates[g][1:])
+            for k, c in enumerate(chosen):
+                rid = f"frame/rod_{k + 1}"
+                start = c[0] * ea + c[1] * UP + s_lo * axis
+                length = s_hi - s_lo
+                rel = [f - s_lo for f in faces]
+                rods.append(TieRod(id=rid, limb=None, module=None, carrier="body", catalog_id=_stock(cat, rod_d),
+                                   start_mm=tuple(float(v) for v in start), axis=tuple(float(v) for v in axis),
+                                   length_mm=float(length), diameter_mm=rod_d, plates=joined,
+                                   faces_mm=tuple(float(f) for f in rel)))
+                # Washer then nut outside each face: faces alternate low, high per plate.
+                sides = tuple(-1 if i % 2 == 0 else 1 for i in range(len(rel)))
+                w_at = tuple(f + sd * WASHER_GAP_MM for f, sd in zip(rel, sides))
+                n_at = tuple(f + sd * (WASHER_GAP_MM + washer.length_mm) for f, sd in zip(rel, sides))
+                fittings.append(Washer(id=f"{rid}/washers", limb=None, module=None, carrier="body",
+                                       catalog_id=washer.id, rod=rid, at_mm=w_at, sides=sides,
+                                       thickness_mm=washer.length_mm, outer_mm=washer.head_diameter_mm,
+                                       quantity=len(rel)))
+                fittings.append(Nut(id=f"{rid}/nuts", limb=None, module=None, carrier="body", catalog_id=nut.id,
+                                    rod=rid, at_mm=n_at, sides=sides, thickness_mm=nut.length_mm,
+                                    outer_mm=nut.head_diameter_mm, quantity=len(rel)))
+
+    # The stand: the outermost plates that can reach the floor in their own layer grow a foot each.
+    base: list[BasePlate] = []
+    feet: list[str] = []
+    rod_ab = [np.array([np.asarray(r.start_mm) @ ea, np.asarray(r.start_mm) @ UP]) for r in rods]
+    extra = [_circle(c, margin) for c in rod_ab]
+    if group:
+        a_all = all_pts[:, 0]
+        # One foot span for all: under the middle of the frame's plates, inside the figure's footprint.
+        span = np.concatenate([plates[g][0][:, 0] for g in group])
+        a_c = float(np.clip((span.min() + span.max()) / 2, a_all.min() + FOOT_WIDTH_MM / 2,
+                            a_all.max() - FOOT_WIDTH_MM / 2))
+        foot = _foot(a_c, floor)
+        ordered = sorted(group, key=lambda g: plates[g][1])
+        for side in (ordered, ordered[::-1]):
+            for g in side:
+                if g in feet:
+                    break
+                hull = plates[g][0]
+                if fits_layer(g, free_of[g], np.concatenate(extra + [foot])) and \
+                        _fits_sheet(np.concatenate([hull, foot] + extra), mech, cat):
+                    feet.append(g)
+                    break
+        if not feet:
+            notes.append("no body plate can reach the floor clear of the parts in its layer: no stand")
+        else:
+            a_lo = float(a_all.min()) - BASE_MARGIN_MM
+            a_hi = float(a_all.max()) + BASE_MARGIN_MM
+            s0 = min(plates[g][1] for g in group) - BASE_MARGIN_MM
+            s1 = max(plates[g][2] for g in group) + BASE_MARGIN_MM
+            f0, f1 = a_c - FOOT_WIDTH_MM / 2, a_c + FOOT_WIDTH_MM / 2
+            slots = []
+            c = fab.clearance_mm / 2
+            for g in feet:
+                for t0, t1 in _tabs((f0, f1)):
+                    slots.append((t0 - a_lo - c, plates[g][1] - s0 - c, t1 - a_lo + c, plates[g][2] - s0 + c))
+            corner = a_lo * ea + s0 * axis + (floor - T) * UP
+            base.append(BasePlate(id="frame/base", limb=None, module=None, carrier="body",
+                                  corner_mm=tuple(float(v) for v in corner), x_dir=tuple(float(v) for v in ea),
+                                  size_mm=(a_hi - a_lo, s1 - s0), feet=tuple(feet),
+                                  foot_mm=(f0 - a_lo, f1 - a_lo), tab_mm=TAB_WIDTH_MM,
+                                  slots_mm=tuple(tuple(float(v) for v in s) for s in slots)))
+    status = "none" if len(group) < 2 and not base else (
+        "joined" if len(joined) == len(group) and base and not unjoined else "partial")
+    plan = FramePlan(status, tuple(r.id for r in rods), joined, unjoined, tuple(feet), tuple(notes))
+    return mech.replace(parts=mech.parts + tuple(rods) + tuple(fittings) + tuple(base)), plan
+
+
+def _stock(cat: Any, d: float) -> str | None:
+    rods = [a for a in cat.axles if a.profile == ROD_STOCK_PROFILE and abs(a.diameter_mm - d) < 1e-9]
+    return rods[0].id if rods else None
+
+
+def _foot(a_c: float, floor: float) -> np.ndarray:
+    """The foot's rectangle in (a, b): ``FOOT_WIDTH_MM`` wide, from the base's top up."""
+    h = FOOT_WIDTH_MM / 2
+    return np.array([[a_c - h, floor], [a_c + h, floor], [a_c + h, floor + FOOT_HEIGHT_MM],
+                     [a_c - h, floor + FOOT_HEIGHT_MM]])
+
+
+def _tabs(span: tuple[float, float]) -> list[tuple[float, float]]:
+    """A tab near each end of a foot (along ``a``)."""
+    a0, a1 = span
+    inset = TAB_WIDTH_MM / 2
+    return [(a0 + inset, a0 + inset + TAB_WIDTH_MM), (a1 - inset - TAB_WIDTH_MM, a1 - inset)]
+
+
+def _fits_sheet(pts: np.ndarray, mech: Mechanism, cat: Any) -> bool:
+    """Whether a plate of this outline (plus its margin) fits the sheet either way round."""
+    sheet = cat.sheet(mech.sheet.catalog_id)
+    w, h = pts.max(axis=0) - pts.min(axis=0) + 2 * 10.0
+    return (w <= sheet.width_mm and h <= sheet.height_mm) or (h <= sheet.width_mm and w <= sheet.height_mm)

@@ -1,0 +1,128 @@
+"""The frame and stand: the walker's body plates on tie rods, standing on a base, checked on the solids.
+
+The framed walker (``framed_walker`` in conftest) is made as ``cadgen build`` makes it. The good frame must
+pass the assembly check with its contacts as fits; a rod in a moving part's way, a plate without its rod
+holes and a base shifted off the feet's tabs must each fail it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from conftest import FRAMED_SAMPLES
+
+from cadgen.cad import Fabrication, frame_profiles, profile_solid
+from cadgen.collide import _manifold, check_collisions
+from cadgen.frame import FLOOR_GAP_MM
+from solver.mechanism import BasePlate, Nut, TieRod, Washer
+
+
+def _check(mech, inst, mans):
+    return check_collisions(mech, Fabrication(), FRAMED_SAMPLES, instances=inst, manifolds=mans)
+
+
+def _world_points(inst, man) -> np.ndarray:
+    """Every vertex of a part at every sampled angle, in body axes."""
+    v = np.asarray(man.to_mesh().vert_properties, dtype=float)[:, :3]
+    return np.concatenate([v @ m[:3, :3].T + m[:3, 3] for m in inst.matrices])
+
+
+@pytest.fixture(scope="module")
+def good(framed_walker):
+    mech, inst, mans, _ = framed_walker
+    return _check(mech, inst, mans)
+
+
+def test_every_parallel_body_plate_is_on_two_tie_rods_and_the_frame_stands(framed_walker, good):
+    mech, inst, mans, plan = framed_walker
+    assert plan.status == "joined", plan
+    rods = list(mech.parts_of(TieRod))
+    assert len(rods) == 2
+    assert all(set(r.plates) == {lb.name for lb in mech.limbs} for r in rods)
+    # Two faces per plate, a washer and a nut on each.
+    for r in rods:
+        assert len(r.faces_mm) == 2 * len(r.plates)
+        for kind in (Nut, Washer):
+            f = next(p for p in mech.parts_of(kind) if p.rod == r.id)
+            assert f.quantity == len(r.faces_mm)
+    assert good.ok, (good.collisions[:3], good.unsupported[:3])
+    fits = {frozenset((f["a"], f["b"])): f for f in good.fits}
+    for r in rods:
+        for limb in r.plates:
+            f = fits[frozenset((r.id, f"{limb}/body_plate"))]
+            assert f["kind"] == "frame" and f["support"] > 0.95  # wood all round the rod in every plate
+    base = next(mech.parts_of(BasePlate))
+    assert len(base.feet) == 2
+    assert sum(f["kind"] == "tab" for f in good.fits) == 2
+    # The base is below everything that moves by at least the floor gap (planned on 6x these angles: the
+    # lowest point among these may be a little higher), and not far below.
+    by_id = {i.id: (i, m) for i, m in zip(inst, mans)}
+    top = float(base.corner_mm[2]) + float(mech.sheet.thickness_mm)
+    lowest = min(float(_world_points(i, m)[:, 2].min()) for i, m in by_id.values()
+                 if i.kind not in ("base_plate", "body_plate"))
+    assert FLOOR_GAP_MM - 0.01 <= lowest - top < FLOOR_GAP_MM + 15.0
+    # The feet stand on it: every foot plate reaches down to the base's top (its tabs into it).
+    for limb in base.feet:
+        i, m = by_id[f"{limb}/body_plate"]
+        assert float(_world_points(i, m)[:, 2].min()) < top - 1.0
+
+
+def test_the_figure_stands_on_its_base(framed_walker):
+    from cadgen.statics import statics
+
+    mech, inst, mans, _ = framed_walker
+    stat = statics(mech, inst, mans, mech.sheet.material, None)
+    base = next(mech.parts_of(BasePlate))
+    x0, y0 = float(base.corner_mm[0]), float(base.corner_mm[1])
+    x1, y1 = x0 + float(base.size_mm[0]), y0 + float(base.size_mm[1])
+    com = np.asarray(stat.com_mm)
+    assert com.ndim == 2
+    assert (com[:, 0] > x0).all() and (com[:, 0] < x1).all() and (com[:, 1] > y0).all() and (com[:, 1] < y1).all()
+
+
+def test_a_tie_rod_in_a_moving_parts_way_fails(framed_walker):
+    mech, inst, mans, _ = framed_walker
+    # Move rod 1 (with its nuts and washers) onto the left leg's drive pulley axle's line.
+    pulley = next(i for i in inst if i.id == "left_leg/drive/pulley")
+    target = pulley.matrices[0][:3, 3]
+    rod = next(i for i in inst if i.id == "frame/rod_1")
+    shift = np.zeros((4, 4))
+    d = target - rod.matrices[0][:3, 3]
+    axis = rod.matrices[0][:3, 2]
+    shift[:3, 3] = d - (d @ axis) * axis
+    moved = [dataclasses.replace(i, matrices=i.matrices + shift) if i.id.startswith("frame/rod_1") else i
+             for i in inst]
+    rep = _check(mech, moved, mans)
+    assert not rep.ok
+    assert any("frame/rod_1" in (c.a, c.b) or "frame/rod_1" in c.a + c.b for c in rep.collisions)
+
+
+def test_a_body_plate_without_its_rod_holes_fails(framed_walker):
+    mech, inst, mans, _ = framed_walker
+    pid = "right_leg/body_plate"
+    # The plate as built, its outline reaching the rods, but the two rod holes not cut.
+    full = frame_profiles(mech, Fabrication())[pid]
+    rod_d = {float(r.diameter_mm) for r in mech.parts_of(TieRod)}
+    prof = dataclasses.replace(full, holes=tuple(h for h in full.holes if h.d not in rod_d))
+    assert len(prof.holes) == len(full.holes) - 2
+    solid = profile_solid(prof, float(mech.sheet.thickness_mm), 0.0, Fabrication().clearance_mm)
+    k = next(n for n, i in enumerate(inst) if i.id == pid)
+    inst2 = list(inst)
+    inst2[k] = dataclasses.replace(inst[k], solid=solid)
+    mans2 = list(mans)
+    mans2[k] = _manifold(solid)
+    rep = _check(mech, inst2, mans2)
+    assert not rep.ok
+    assert {frozenset((c.a, c.b)) for c in rep.collisions} >= {frozenset(("frame/rod_1", pid))}
+
+
+def test_a_base_off_the_feet_fails(framed_walker):
+    mech, inst, mans, _ = framed_walker
+    shift = np.zeros((4, 4))
+    shift[0, 3] = 6.0  # the slots 6 mm along: the tabs are 10 mm wide
+    moved = [dataclasses.replace(i, matrices=i.matrices + shift) if i.id == "frame/base" else i for i in inst]
+    rep = _check(mech, moved, mans)
+    assert not rep.ok
+    assert any("frame/base" in (c.a, c.b) for c in rep.collisions)
