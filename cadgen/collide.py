@@ -156,7 +156,8 @@ class Fit:
         kind: ``keyed`` (a D-hole on a D-shaft), ``free`` (turns in a clearance hole), ``bearing`` (the
             plate carrying an axle), ``set_screw`` (a stock pulley's hub), ``pivot`` / ``bond`` (pins),
             ``mesh`` (gears), ``belt`` (a belt on its pulley), ``bevel``, ``frame`` (a tie rod through a
-            body plate), ``thread`` (a nut on its tie rod), ``tab`` (a foot's tabs in the base's slots).
+            body plate), ``thread`` (a nut on its tie rod), ``clamp`` (a washer between a plate and its nut),
+            ``tab`` (a foot's tabs in the base's slots).
         ring: True when the holder's material round the shaft is verified (laser parts).
     """
 
@@ -220,6 +221,11 @@ def fits(mech: Mechanism, inst: list[Instance]) -> list[Fit]:
             add(rod.id, f"{limb}/body_plate", "frame")
     for f in mech.parts_of(RodFitting):
         add(f.rod, f.id, "thread" if isinstance(f, Nut) else "free")
+        # A plate is clamped between its washers and nuts, a washer between the plate's face and its nut.
+        if not isinstance(f, Nut):
+            add(f.id, f"{f.rod}/nuts", "clamp")
+        for limb in mech.part(f.rod).plates:
+            add(f.id, f"{limb}/body_plate", "clamp")
     for b in mech.parts_of(BasePlate):
         for limb in b.feet:
             add(f"{limb}/body_plate", b.id, "tab")

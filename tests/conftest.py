@@ -25,17 +25,17 @@ def walker_solution():
     return solve(ROOT / "examples" / "walker" / "design.json")
 
 
-FRAMED_SAMPLES = 6  # crank angles of the framed walker's solids (the frame is planned on six times as many)
+FRAMED_SAMPLES = 6  # crank angles of the framed walker's solids for the planted-defect tests
+CHECK_SAMPLES = 24  # and for the collision-check tests (the frame is planned on these)
 
 
 @pytest.fixture(scope="session")
-def framed_walker(walker_solution):
-    """The walker's solids with its frame and stand, as ``cadgen build`` makes them.
+def framed_walker_24(walker_solution):
+    """The walker's solids with its frame and stand, as ``cadgen build`` makes them, at 24 crank angles.
 
-    Returns ``(mechanism, instances, meshes, plan)`` at :data:`FRAMED_SAMPLES` crank angles, evenly over a
-    turn; the frame is planned on the parts' motion at six times as many.
+    Returns ``(mechanism, instances, meshes, plan)``, the angles evenly over a turn from 0; made once per test
+    process and shared by every test that checks the walker as built.
     """
-    import dataclasses
     import math
 
     from cadgen.cad import Fabrication, frame_instances, part_instances
@@ -45,16 +45,36 @@ def framed_walker(walker_solution):
 
     fab = Fabrication()
     mech = walker_solution.mechanism
-    dense = 6 * FRAMED_SAMPLES
-    inst = part_instances(mech, fab, simulate(mech, 2 * math.pi * np.arange(dense) / dense))
+    inst = part_instances(mech, fab, simulate(mech, 2 * math.pi * np.arange(CHECK_SAMPLES) / CHECK_SAMPLES))
     mans = part_manifolds(inst)
     framed, plan = plan_frame(mech, fab, inst, mans)
     keep = [k for k, i in enumerate(inst) if i.kind != "body_plate"]
-    extra = frame_instances(framed, fab, dense)
-    inst = [inst[k] for k in keep] + extra
-    mans = [mans[k] for k in keep] + part_manifolds(extra)
-    inst = [dataclasses.replace(i, matrices=i.matrices[::6]) for i in inst]
-    return framed, inst, mans, plan
+    extra = frame_instances(framed, fab, CHECK_SAMPLES)
+    return framed, [inst[k] for k in keep] + extra, [mans[k] for k in keep] + part_manifolds(extra), plan
+
+
+@pytest.fixture(scope="session")
+def framed_walker(framed_walker_24):
+    """:func:`framed_walker_24` at :data:`FRAMED_SAMPLES` of its angles (every fourth)."""
+    import dataclasses
+
+    mech, inst, mans, plan = framed_walker_24
+    step = CHECK_SAMPLES // FRAMED_SAMPLES
+    return mech, [dataclasses.replace(i, matrices=i.matrices[::step]) for i in inst], mans, plan
+
+
+def one_limb(mech, limb: str = "left_leg"):
+    """The mechanism cut down to one limb and the crank: a whole, small machine for tests of the plumbing."""
+    from solver.mechanism import BasePlate, RodFitting, TieRod
+
+    parts = tuple(p for p in mech.parts
+                  if p.limb in (None, limb) and not isinstance(p, (BasePlate, RodFitting, TieRod)))
+    ids = {p.id for p in parts}
+    links = tuple(lk for lk in mech.links if getattr(lk, "limb", None) in (None, limb))
+    ends = ids | {lk.id for lk in links} | {"crank"}
+    joints = tuple(j for j in mech.joints if j.parent in ends and j.child in ends)
+    return mech.replace(limbs=tuple(lb for lb in mech.limbs if lb.name == limb), parts=parts, links=links,
+                        joints=joints)
 
 
 def clip_path(name: str) -> Path:

@@ -12,12 +12,13 @@ from pathlib import Path
 import ezdxf
 import numpy as np
 import pytest
-from conftest import ROOT
+from conftest import ROOT, one_limb
 
 from cadgen.outputs import build_outputs, gear_pairs
 from cadgen.cad import Fabrication, laser_profiles, profile_solid
 from cadgen.cli import main
 from cadgen.design import load_design
+from cadgen.mechfile import load_mechanism
 from cadgen.gears import GearSpec, center_distance, contact_ratio, gear_outline, gear_solid, involute_deviation
 
 WALKER = ROOT / "examples" / "walker" / "design.json"
@@ -31,7 +32,8 @@ def built(tmp_path_factory, walker_solution):
     mech = sol.mechanism
     fig = build_outputs(mech, Fabrication(), out / "walker", fit=sol.fit)
     _FIT["walker"] = sol.fit
-    return mech, fig, out / "walker"
+    # The mechanism as built (its frame added): what the outputs hold.
+    return load_mechanism(out / "walker" / "mechanism.json"), fig, out / "walker"
 
 
 @pytest.mark.parametrize("z", [14, 16, 20, 40, 80])
@@ -221,8 +223,8 @@ def test_freecad_opens_the_step(built):
     assert {"walker", "left_leg", "right_arm"} <= set(res["groups"])
 
 
-def test_build_is_atomic(tmp_path, monkeypatch, built):
-    mech, _, _ = built
+def test_build_is_atomic(tmp_path, monkeypatch, walker_solution):
+    mech = one_limb(walker_solution.mechanism)  # a whole machine, small: the plumbing is what is tested
     out = tmp_path / "keep"
     out.mkdir()
     (out / ".cadgen-output").write_text("{}")  # an earlier cadgen output: the only kind build replaces
@@ -254,8 +256,11 @@ def test_bad_fabrication_values(tmp_path, capsys):
 
 def test_build_from_mechanism_json(built, tmp_path, capsys):
     mech, _, out = built
-    assert main(["build", str(out / "mechanism.json"), "--out", str(tmp_path / "again"), "--quiet"]) == 0
-    assert (tmp_path / "again" / "assembly.step").stat().st_size > 100_000
+    # A mechanism.json as cadgen writes it (one limb of the walker's: the reading is what is tested).
+    small = tmp_path / "mechanism.json"
+    small.write_text(one_limb(load_mechanism(out / "mechanism.json")).dumps())
+    assert main(["build", str(small), "--out", str(tmp_path / "again"), "--quiet"]) == 0
+    assert (tmp_path / "again" / "assembly.step").stat().st_size > 50_000
     assert "built walker" in capsys.readouterr().out
     assert gear_pairs(mech, Fabrication())
     assert contact_ratio(GearSpec(14), GearSpec(14)) > 1.2

@@ -7,24 +7,30 @@ import json
 
 import build123d as bd
 import pytest
-from conftest import ROOT
+from conftest import CHECK_SAMPLES, ROOT
 
 from cadgen.cad import Fabrication
 from cadgen.cli import main
 from cadgen.collide import _manifold, check_collisions, write_report
 from cadgen.design import load_design
 
-SAMPLES = 24
+SAMPLES = CHECK_SAMPLES
 
 
 @pytest.fixture(scope="module")
-def mech(walker_solution):
-    return walker_solution.mechanism
+def mech(framed_walker_24):
+    return framed_walker_24[0]
 
 
 @pytest.fixture(scope="module")
-def report(mech):
-    return check_collisions(mech, Fabrication(), SAMPLES)
+def solids(framed_walker_24):
+    """The walker as built (frame included) at SAMPLES crank angles: instances and meshes."""
+    return {"instances": framed_walker_24[1], "manifolds": framed_walker_24[2]}
+
+
+@pytest.fixture(scope="module")
+def report(mech, solids):
+    return check_collisions(mech, Fabrication(), SAMPLES, **solids)
 
 
 def test_a_known_clearance_is_measured():
@@ -80,18 +86,18 @@ def test_report_files_and_cli(report, mech, tmp_path, capsys):
     assert main(["check", str(tmp_path), "--samples", "0", "--quiet"]) == 2
 
 
-def test_fixed_pairs_measured_once_give_the_same_report(mech, report, monkeypatch):
+def test_fixed_pairs_measured_once_give_the_same_report(mech, solids, report, monkeypatch):
     import cadgen.collide as collide
 
     # The walker has pairs fixed to each other among the candidates (else this test would prove nothing).
     found = []
     real = collide._rigid
     monkeypatch.setattr(collide, "_rigid", lambda a, b, idx: found.append(real(a, b, idx)) or found[-1])
-    check_collisions(mech, Fabrication(), SAMPLES)
+    check_collisions(mech, Fabrication(), SAMPLES, **solids)
     assert any(found) and not all(found)
     # Measuring every pair at every angle (no shortcut for pairs fixed to each other) changes nothing.
     monkeypatch.setattr(collide, "_rigid", lambda a, b, idx: False)
-    slow = check_collisions(mech, Fabrication(), SAMPLES)
+    slow = check_collisions(mech, Fabrication(), SAMPLES, **solids)
     assert slow.clearance_by_angle == pytest.approx(report.clearance_by_angle, abs=1e-9)
     assert [(c.a, c.b, c.angles_deg) for c in slow.collisions] == [(c.a, c.b, c.angles_deg) for c in report.collisions]
     assert slow.min_clearance_mm == pytest.approx(report.min_clearance_mm, abs=1e-9)
@@ -117,18 +123,18 @@ def test_rigid_pairs_are_told_apart_from_moving_ones():
     assert _rigid(mk(still), mk(still), idx)
 
 
-def test_turning_shafts_measured_at_a_few_angles_give_the_same_report(mech, monkeypatch):
+def test_turning_shafts_measured_at_a_few_angles_give_the_same_report(mech, solids, monkeypatch):
     import cadgen.collide as collide
 
-    # The shortcut is taken (shafts turning in their holes), else this would prove nothing. 12 angles: more
-    # than the shortcut's 8, so some are skipped.
+    # The shortcut is taken (shafts turning in their holes), else this would prove nothing. SAMPLES angles:
+    # more than the shortcut's 8, so some are skipped.
     seen = []
     real = collide._spins
     monkeypatch.setattr(collide, "_spins", lambda a, b: seen.append(real(a, b)) or seen[-1])
-    fast = check_collisions(mech, Fabrication(), 12)
+    fast = check_collisions(mech, Fabrication(), SAMPLES, **solids)
     assert sum(seen) > 20
     # Measuring those pairs at every angle finds the same overlaps (none) and the same fits.
     monkeypatch.setattr(collide, "_spins", lambda a, b: False)
-    slow = check_collisions(mech, Fabrication(), 12)
+    slow = check_collisions(mech, Fabrication(), SAMPLES, **solids)
     assert [(c.a, c.b, c.angles_deg) for c in slow.collisions] == [(c.a, c.b, c.angles_deg) for c in fast.collisions]
     assert slow.fits == fast.fits and slow.min_clearance_mm == pytest.approx(fast.min_clearance_mm, abs=1e-9)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from types import SimpleNamespace
 
@@ -26,7 +27,7 @@ def _turning_weight(n: int = 72, arm: float = 50.0):
 
 def test_a_weight_on_a_crank_needs_m_g_r_cos():
     inst, man, c = _turning_weight()
-    mech = SimpleNamespace(crank=SimpleNamespace(sense=1))
+    mech = SimpleNamespace(crank=SimpleNamespace(sense=1), get_part=lambda _pid: None)
     st = statics(mech, [inst], [man], "birch_plywood")
     m = 1000.0 * 1e-9 * 7850  # a steel 'pin' of 1000 mm^3
     assert st.mass_kg == pytest.approx(m, rel=1e-3)
@@ -51,3 +52,11 @@ def test_the_walker_weighs_what_its_parts_do(walker_solution):
     assert abs(st.torque_nmm.mean()) < 0.05 * np.abs(st.torque_nmm).max()
     doc = st.to_dict()
     assert doc["peak_crank_torque_nmm"] > 0 and doc["mass_kg"] == pytest.approx(sum(st.masses_kg.values()))
+
+
+def test_a_bought_part_without_a_material_is_refused():
+    # Weighed as the sheet's plywood, a steel part would make the centre of mass and torque quietly wrong.
+    inst, man, _ = _turning_weight()
+    mech = SimpleNamespace(crank=SimpleNamespace(sense=1), get_part=lambda _pid: None)
+    with pytest.raises(KeyError, match="no material for gadget"):
+        statics(mech, [dataclasses.replace(inst, kind="gadget")], [man], "birch_plywood")

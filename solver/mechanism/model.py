@@ -353,6 +353,7 @@ class BasePlate(LaserPart):
     """
 
     KIND: ClassVar[str] = "base_plate"
+    axle: None = field(default=None, metadata=_NEVER)
     corner_mm: Vec3
     x_dir: Vec3
     size_mm: Vec2
