@@ -20,7 +20,7 @@ import numpy as np
 
 from cadgen.fabrication import Fabrication
 from cadgen.gears import GearSpec, gear_outline, gear_solid
-from cadgen.profiles import D_FLAT, Hole, Profile, bar, hull_of_circles, hull_plate
+from cadgen.profiles import D_FLAT, Hole, Profile, bar, hull_of_circles, hull_plate, timing_mark
 from parts_catalog import load_catalog
 from solver.kinematics import Poses, simulate
 from solver.mechanism import (
@@ -156,9 +156,33 @@ def keys(mech: Mechanism) -> Keys:
     return Keys(flat, reference, phase, poses)
 
 
+def timing(mech: Mechanism, poses: Poses) -> dict[str, list[tuple[float, bool]]]:
+    """Where each gear's engraved timing marks point, in its own frame: ``(angle, arrow)`` per mark.
+
+    At crank angle 0 (the handle pointing forward) the two gears of every meshing pair have a mark on the
+    line between their centres, facing each other (a tooth of one, a gap of the other: :func:`keys`), and
+    each limb's root gear D has an arrow pointing up; so a limb's phase is set by turning its root gear
+    until the arrow points up before its belt goes on, and every mesh by lining up the marks.
+    """
+    out: dict[str, list[tuple[float, bool]]] = {}
+    for j in mech.joints_of(Mesh):
+        a, b = mech.part(j.parent), mech.part(j.child)
+        ca, cb = poses.part_center[a.id][0], poses.part_center[b.id][0]
+        beta = math.atan2(cb[1] - ca[1], cb[0] - ca[0])
+        out.setdefault(a.id, []).append((float((beta - poses.part_angle[a.id][0]) % (2 * math.pi)), False))
+        out.setdefault(b.id, []).append((float((beta + math.pi - poses.part_angle[b.id][0]) % (2 * math.pi)), False))
+    for limb in mech.limbs:
+        root = mech.get_part(f"{limb.name}/m1/D")
+        if isinstance(root, SpurGear):
+            up = math.atan2(float(UP @ np.asarray(limb.e2, dtype=float)), float(UP @ np.asarray(limb.e1, dtype=float)))
+            out.setdefault(root.id, []).append((float((up - poses.part_angle[root.id][0]) % (2 * math.pi)), True))
+    return out
+
+
 def laser_profiles(mech: Mechanism, fab: Fabrication, key: Keys | None = None) -> dict[str, Profile]:
     """2D profiles of every laser-cut part, by part id (keyed holes and gear teeth as :func:`keys` sets)."""
     key = key or keys(mech)
+    gear_marks = timing(mech, key.poses)
     out: dict[str, Profile] = {}
     pin = fab.pin_diameter_mm
     w = fab.bar_width_mm
@@ -170,9 +194,12 @@ def laser_profiles(mech: Mechanism, fab: Fabrication, key: Keys | None = None) -
             ph = key.phase.get(pid, 0.0)
             c, s = math.cos(ph), math.sin(ph)
             pts = gear_outline(spec)
+            r0 = (axle_d + fab.clearance_mm) / 2 + 1.5
+            r1 = float(p.module_mm) * (p.teeth / 2 - 1.25) - 1.0  # inside the root circle
+            marks = tuple(timing_mark(a, r0, r1, arrow) for a, arrow in gear_marks.get(pid, ()) if r1 > r0 + 1.0)
             out[pid] = Profile(pid, [(float(c * x - s * y), float(s * x + c * y), 0.0) for x, y in pts],
                                (Hole(0.0, 0.0, axle_d, keyed=keyed(p), angle=key.flat.get(pid, 0.0)),), "gear",
-                               True, f"{pid} z{p.teeth}")
+                               True, f"{pid} z{p.teeth}", marks=marks)
         elif isinstance(p, LinkPlate):
             out[pid] = _link_plate(mech, p, fab, _pin_holes(mech, p, key.poses))
         elif isinstance(p, CrankBar):

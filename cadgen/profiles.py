@@ -134,6 +134,7 @@ class Profile:
         polygon: True when ``outer`` is a dense polygon (offset by vertex normals).
         label: Text engraved on the part.
         slots: Rectangular holes ``(x0, y0, x1, y1)`` as they must come out (a tab's slot, its clearance in).
+        marks: Engraved timing marks, each a closed outline (a thin line, or an arrow) in the part's frame.
     """
 
     name: str
@@ -143,6 +144,7 @@ class Profile:
     polygon: bool = False
     label: str = ""
     slots: tuple[tuple[float, float, float, float], ...] = ()
+    marks: tuple[tuple[tuple[float, float], ...], ...] = ()
 
     def contours(self, kerf: float = 0.0, clearance: float = 0.0) -> list[Contour]:
         """Cut contours with kerf compensation: the outer one out, holes in, by half the kerf.
@@ -257,3 +259,22 @@ def _convex_hull(p: np.ndarray) -> np.ndarray:
             upper.pop()
         upper.append(q)
     return np.array(lower[:-1] + upper[:-1])
+
+
+MARK_WIDTH_MM = 0.4  # an engraved timing mark's line width
+
+
+def timing_mark(angle: float, r0: float, r1: float, arrow: bool = False) -> tuple[tuple[float, float], ...]:
+    """A radial engraved mark from radius ``r0`` to ``r1`` at ``angle`` (radians), as a closed outline.
+
+    A plain mark is a thin line (two meshing gears' marks face each other); an arrow has a head at ``r1``
+    (it points where the guide says, e.g. up).
+    """
+    c, s = math.cos(angle), math.sin(angle)
+    w = MARK_WIDTH_MM / 2
+    if arrow:
+        head = min(2.0, (r1 - r0) / 2)
+        loc = [(r0, -w), (r1 - head, -w), (r1 - head, -1.0), (r1, 0.0), (r1 - head, 1.0), (r1 - head, w), (r0, w)]
+    else:
+        loc = [(r0, -w), (r1, -w), (r1, w), (r0, w)]
+    return tuple((float(c * x - s * y), float(s * x + c * y)) for x, y in loc)

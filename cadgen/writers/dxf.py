@@ -212,15 +212,19 @@ def _placed_label(text: str, contours: list[Contour]) -> list[np.ndarray] | None
 
 
 def _label_for(profile: Profile, contours: list[Contour]) -> list[np.ndarray]:
-    """The part's label: on it, clear of holes and edges, or (too small) beside it."""
+    """The part's engraving: its timing marks, and its label on it, clear of holes, edges and marks, or (too
+    small) beside it."""
     text = short_label(profile.name)
-    on = _placed_label(text, contours)
-    return on if on is not None else label_beside(text, contours)
+    marks = [[(x, y, 0.0) for x, y in m] for m in profile.marks]
+    on = _placed_label(text, contours + marks)
+    return [np.asarray(m, dtype=float) for m in profile.marks] + (
+        on if on is not None else label_beside(text, contours))
 
 
 def label_room_mm(profile: Profile, kerf: float, clearance: float) -> float:
     """Extra height below the part that its label needs on the sheet (0 when it fits on the part)."""
-    if _placed_label(short_label(profile.name), profile.contours(kerf, clearance)) is not None:
+    marks = [[(x, y, 0.0) for x, y in m] for m in profile.marks]
+    if _placed_label(short_label(profile.name), profile.contours(kerf, clearance) + marks) is not None:
         return 0.0
     return LABEL_MARGIN_MM + 1.2 * LABEL_HEIGHTS_MM[-1]
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from solver.mechanism import Bar, Belt, Mechanism, SpurGear
+from solver.mechanism import Bar, Belt, Mechanism, Mesh, SpurGear
 
 
 def write_report_md(path: Path, mech: Mechanism, fig: dict[str, Any], bom: list[dict[str, Any]], sheets: list,
@@ -69,6 +69,14 @@ def report_markdown(mech: Mechanism, fig: dict[str, Any], bom: list[dict[str, An
                   f"{st['gravity_torque_nmm']['max']:.0f} N mm; with a friction estimate "
                   f"({st['friction_estimate_nmm']:.0f} N mm, 30 % of gravity's peak: a rough figure) the hand "
                   f"must give at most {st['peak_crank_torque_nmm']:.0f} N mm.", "", "![statics](statics.png)"]
+    roots = [p.id for p in mech.parts_of(SpurGear) if p.id.endswith("/m1/D")]
+    if roots:
+        lines += ["", "## Timing (setting the limbs' phases)", "",
+                  "Every gear carries engraved timing marks. Turn the crank handle to point forward (crank angle "
+                  "0, as the STEP shows it). Before each limb's drive belt goes on, turn its root gear "
+                  f"({', '.join(f'`{r}`' for r in roots)}) until its arrow points straight up, then fit the "
+                  "belt and tighten the pulleys' set screws. Mesh every pair of gears "
+                  f"({len(list(mech.joints_of(Mesh)))} pairs) with their plain marks facing each other."]
     fr = fig.get("frame")
     if fr:
         lines += ["", "## Frame and stand", ""]
