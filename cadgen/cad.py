@@ -24,7 +24,7 @@ from cadgen.profiles import D_FLAT, Hole, Profile, bar, hull_of_circles, hull_pl
 from parts_catalog import load_catalog
 from solver.kinematics import Poses, simulate
 from solver.mechanism import (
-    Axle, BasePlate, Belt, BevelPair, CouplerBar, CrankBar, CrankHandle, LaserPart, Limb, LinkPlate, Mechanism, Mesh,
+    Axle, BasePlate, BearingPlate, Belt, BevelPair, CouplerBar, CrankBar, CrankHandle, LaserPart, Limb, LinkPlate, Mechanism, Mesh,
     Nut, Part, Pin, Pulley, RockerBar, RodFitting, SpurGear, TieRod)
 
 
@@ -32,7 +32,7 @@ COLORS = {
     "spur_gear": "orange", "crank_bar": "royalblue", "rocker_bar": "royalblue", "coupler_bar": "deepskyblue",
     "link_plate": "burlywood", "body_plate": "tan", "pulley": "silver", "belt": "black", "axle": "gray",
     "bevel_pair": "gold", "crank_handle": "sienna", "shoulder_plate": "wheat", "pin": "gray",
-    "tie_rod": "dimgray", "hex_nut": "lightgray", "washer": "silver", "base_plate": "peru",
+    "tie_rod": "dimgray", "bearing_plate": "tan", "hex_nut": "lightgray", "washer": "silver", "base_plate": "peru",
 }
 UP = np.array([0.0, 0.0, 1.0])
 
@@ -222,6 +222,8 @@ def laser_profiles(mech: Mechanism, fab: Fabrication, key: Keys | None = None) -
             out[pid] = bar(pid, L, float(p.width_mm), [Hole(0.0, 0.0, 5.0, keyed=True), Hole(L, 0.0, 5.0)])
         elif isinstance(p, BasePlate):
             out[pid] = _base_profile(p)
+        elif isinstance(p, BearingPlate):
+            out[pid] = _bearing_plate(mech, p, fab)
     for limb in mech.limbs:
         out[f"{limb.name}/body_plate"] = _body_plate(mech, limb, fab)
     return out
@@ -235,10 +237,32 @@ def _base_profile(p: BasePlate) -> Profile:
 
 
 def frame_profiles(mech: Mechanism, fab: Fabrication) -> dict[str, Profile]:
-    """The profiles the frame shapes: every body plate (its tie rods' holes, its foot) and the base."""
+    """The profiles the frame shapes: every body plate (its tie rods' holes, its foot), the bearing plates
+    and the base."""
     out = {f"{lb.name}/body_plate": _body_plate(mech, lb, fab) for lb in mech.limbs}
     out.update({b.id: _base_profile(b) for b in mech.parts_of(BasePlate)})
+    out.update({b.id: _bearing_plate(mech, b, fab) for b in mech.parts_of(BearingPlate)})
     return out
+
+
+def _bearing_plate(mech: Mechanism, p: BearingPlate, fab: Fabrication) -> Profile:
+    """A bearing plate: round its axles, the crank shaft and the tie rods, a hole for each."""
+    limb = mech.limb(p.limb)
+    centers, holes = [], []
+    for aid in p.axles:
+        ax = mech.part(aid)
+        x, y = (float(v) for v in ax.position_mm)
+        centers.append((x, y))
+        holes.append(Hole(x, y, float(ax.diameter_mm)))
+    tx, ty = crank_trace(mech, limb)
+    centers.append((tx, ty))
+    holes.append(Hole(tx, ty, float(mech.part(CRANK_SHAFT).diameter_mm)))
+    for rod in mech.parts_of(TieRod):
+        if p.id in rod.plates:
+            x, y = _plane_coords(limb, np.asarray(rod.start_mm, dtype=float))
+            centers.append((x, y))
+            holes.append(Hole(x, y, float(rod.diameter_mm)))
+    return hull_plate(p.id, centers, fab.plate_margin_mm, holes)
 
 
 def frame_instances(mech: Mechanism, fab: Fabrication, n: int) -> list[Instance]:
@@ -248,6 +272,7 @@ def frame_instances(mech: Mechanism, fab: Fabrication, n: int) -> list[Instance]
 
 
 def _body_plate_instances(mech: Mechanism, fab: Fabrication, profiles: dict[str, Profile], n: int) -> list[Instance]:
+    """The body plates and the bearing plates (they stand still, in their limb's plane)."""
     T = float(mech.sheet.thickness_mm)
     out = []
     for limb in mech.limbs:
@@ -255,6 +280,11 @@ def _body_plate_instances(mech: Mechanism, fab: Fabrication, profiles: dict[str,
         solid = profile_solid(profiles[pid], T, 0.0, fab.clearance_mm)
         out.append(Instance(pid, limb.name, "body", "body_plate", solid,
                             _frames(limb, np.zeros((n, 2)), np.zeros(n), 0.0, T), (0.0, T), None))
+    for b in mech.parts_of(BearingPlate):
+        z0 = float(b.z_mm[0])
+        solid = profile_solid(profiles[b.id], T, 0.0, fab.clearance_mm)
+        out.append(Instance(b.id, b.limb, "body", b.kind, solid,
+                            _frames(mech.limb(b.limb), np.zeros((n, 2)), np.zeros(n), z0, T), (z0, z0 + T), None))
     return out
 
 
@@ -301,7 +331,7 @@ def _body_plate(mech: Mechanism, limb: Limb, fab: Fabrication) -> Profile:
     if not any(math.hypot(h.x, h.y) < 1e-6 for h in holes):
         holes.append(Hole(0.0, 0.0, 5.0))
     for rod in mech.parts_of(TieRod):  # the frame's tie rods pass through it
-        if limb.name in rod.plates:
+        if f"{limb.name}/body_plate" in rod.plates:
             x, y = _plane_coords(limb, np.asarray(rod.start_mm, dtype=float))
             centers.append((x, y))
             holes.append(Hole(x, y, float(rod.diameter_mm)))
@@ -526,14 +556,28 @@ def _frames(limb: Limb, uv: np.ndarray, ang: np.ndarray, z: float, height: float
     return m
 
 
-def part_instances(mech: Mechanism, fab: Fabrication, poses: Poses) -> list[Instance]:
-    """Every part as one solid in its own frame, with its placement at each crank angle of ``poses``."""
+def axle_instances(mech: Mechanism, fab: Fabrication, poses: Poses, ids: set[str]) -> list[Instance]:
+    """Just these limb axles' instances (after their lengths changed), as :func:`part_instances` makes them."""
+    return [i for i in part_instances(mech, fab, poses, only=ids) if i.id in ids]
+
+
+def part_instances(mech: Mechanism, fab: Fabrication, poses: Poses, only: set[str] | None = None) -> list[Instance]:
+    """Every part as one solid in its own frame, with its placement at each crank angle of ``poses``.
+
+    Args:
+        only: Make just these limb axles (:func:`axle_instances`).
+    """
     cat = load_catalog(fab.catalog)
     T = float(mech.sheet.thickness_mm)
     kz = keys(mech)
-    profiles = laser_profiles(mech, fab, kz)
     n = poses.crank.shape[0]
     out: list[Instance] = []
+    full = mech  # the keyed parts an axle turns with, when making axles only
+    if only is not None:
+        mech = mech.replace(parts=tuple(p for p in mech.parts if p.id in only and isinstance(p, Axle)))
+        profiles: dict[str, Profile] = {}
+    else:
+        profiles = laser_profiles(mech, fab, kz)
     cache: dict[Any, Any] = {}
     zero = np.zeros(n)
 
@@ -542,7 +586,7 @@ def part_instances(mech: Mechanism, fab: Fabrication, poses: Poses) -> list[Inst
 
     for p in mech.parts:
         pid = p.id
-        if p.limb is None:
+        if p.limb is None or isinstance(p, BearingPlate):  # the frame's parts come below
             continue
         limb = mech.limb(p.limb)
         group = p.module or ("drive" if "/drive/" in pid else "links")
@@ -597,7 +641,7 @@ def part_instances(mech: Mechanism, fab: Fabrication, poses: Poses) -> list[Inst
             solid = cache[key]
             # A D-shaft turns with the parts keyed to it; a plain rod is drawn still (it is round).
             uv, z0 = poses.part_center[pid], zlo
-            ang = _angle(poses, mech.part(ref)) if ref is not None else zero
+            ang = _angle(poses, full.part(ref)) if ref is not None else zero
         elif isinstance(p, BevelPair):
             g = cat.get(p.catalog_id)
             solid = _bevel_solid(g, int(p.shaft_side if p.shaft_side is not None else -1),
@@ -611,6 +655,8 @@ def part_instances(mech: Mechanism, fab: Fabrication, poses: Poses) -> list[Inst
         out.append(Instance(pid, p.limb, group, p.kind, solid,
                             _frames(limb, np.asarray(uv), np.asarray(ang), z0, height),
                             zr, p.axle, ((0.0, 0.0, float(p.diameter_mm) / 2),) if isinstance(p, Axle) else ()))
+    if only is not None:
+        return out
     # Pins ride in the frame of the first part they join (a crank bar, a rocker).
     for pin in mech.parts_of(Pin):
         limb = mech.limb(pin.limb)

@@ -37,7 +37,7 @@ import numpy as np
 from cadgen.cad import Fabrication, Instance, keyed, part_instances
 from solver.kinematics import simulate
 from solver.mechanism import (
-    Axle, BasePlate, Belt, BeltDrive, BevelPair, Fixed, FourBar, LaserPart, Mechanism, Mesh, Mount, Nut, Pin, Pulley,
+    Axle, BasePlate, BearingPlate, Belt, BeltDrive, BevelPair, Fixed, FourBar, LaserPart, Mechanism, Mesh, Mount, Nut, Pin, Pulley,
     Rigid, RodFitting, TieRod)
 
 VOLUME_EPS_MM3 = 1e-3
@@ -217,15 +217,21 @@ def fits(mech: Mechanism, inst: list[Instance]) -> list[Fit]:
     # The frame: a tie rod passes free through each plate it joins, its nuts are on its thread; the base's
     # slots hold the feet's tabs.
     for rod in mech.parts_of(TieRod):
-        for limb in rod.plates:
-            add(rod.id, f"{limb}/body_plate", "frame")
+        for plate in rod.plates:
+            add(rod.id, plate, "frame")
+    for b in mech.parts_of(BearingPlate):  # an axle's second bearing; the crank shaft passes through
+        for aid in b.axles:
+            add(aid, b.id, "bearing")
+        add("crank/shaft", b.id, "free")
+        if b.against:
+            add(b.id, b.against, "clamp")
     for f in mech.parts_of(RodFitting):
         add(f.rod, f.id, "thread" if isinstance(f, Nut) else "free")
         # A plate is clamped between its washers and nuts, a washer between the plate's face and its nut.
         if not isinstance(f, Nut):
             add(f.id, f"{f.rod}/nuts", "clamp")
-        for limb in mech.part(f.rod).plates:
-            add(f.id, f"{limb}/body_plate", "clamp")
+        for plate in mech.part(f.rod).plates:
+            add(f.id, plate, "clamp")
     for b in mech.parts_of(BasePlate):
         for limb in b.feet:
             add(f"{limb}/body_plate", b.id, "tab")

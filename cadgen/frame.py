@@ -18,14 +18,14 @@ plan at every sampled angle.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
 from cadgen.fabrication import Fabrication
 from parts_catalog import load_catalog
-from solver.mechanism import BasePlate, Mechanism, Nut, TieRod, Washer
+from solver.mechanism import Axle, BasePlate, BearingPlate, Mechanism, Nut, TieRod, Washer
 
 ROD_NUT = "M4-NUT"
 ROD_WASHER = "M4-WASHER"
@@ -41,6 +41,10 @@ TAB_WIDTH_MM = 10.0
 BASE_MARGIN_MM = 10.0
 WASHER_GAP_MM = 0.05  # drawn a hair off the plate's face: a clamp, not an overlap
 SEAT_GAP_MM = 0.05  # a foot drawn a hair above the base it stands on (and its tabs as far from the slots' ends)
+# A lengthened axle ends this far inside a laminated bearing plate's far face (the legs' axles, in line, keep
+# twice this between their ends; each still bears on 5/6 of its plate).
+AXLE_END_INSET_MM = 0.5
+BEARING_GAP_MM = 2.0  # a bearing plate this far beyond the inner end of its limb's stack
 UP = np.array([0.0, 0.0, 1.0])
 
 
@@ -56,6 +60,8 @@ class FramePlan:
         unjoined: Limbs whose body plates are not part of the frame (not parallel to it).
         feet: Limbs whose body plates stand on the base.
         notes: Why something is missing.
+        bearings: Body axles that turn in a second plate (a bearing plate) as well as their body plate.
+        single: Body axles with their body plate as their only bearing.
     """
 
     status: str
@@ -64,11 +70,14 @@ class FramePlan:
     unjoined: tuple[str, ...]
     feet: tuple[str, ...]
     notes: tuple[str, ...]
+    bearings: tuple[str, ...] = ()
+    single: tuple[str, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data for the report and the build figures."""
         return {"status": self.status, "rods": list(self.rods), "plates": list(self.plates),
-                "unjoined": list(self.unjoined), "feet": list(self.feet), "notes": list(self.notes)}
+                "unjoined": list(self.unjoined), "feet": list(self.feet), "notes": list(self.notes),
+                "bearings": list(self.bearings), "single": list(self.single)}
 
 
 def _hull2(p: np.ndarray) -> np.ndarray:
@@ -149,7 +158,8 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
         The mechanism with the frame's parts, and what the planner did.
     """
     cat = load_catalog(fab.catalog)
-    mech = mech.replace(parts=tuple(p for p in mech.parts if not isinstance(p, (TieRod, Nut, Washer, BasePlate))))
+    mech = mech.replace(parts=tuple(p for p in mech.parts
+                                     if not isinstance(p, (TieRod, Nut, Washer, BasePlate, BearingPlate))))
     T = float(mech.sheet.thickness_mm)
     axis = np.asarray(mech.crank.axis, dtype=float)
     axis /= np.linalg.norm(axis)
@@ -229,9 +239,82 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
     fittings: list[Any] = []
     joined: tuple[str, ...] = ()
     free_of = {g: layer_free(g) for g in group}
+
+    # Bearing plates: beyond the inner end of each limb's stack, a second plate for every body axle that can
+    # reach it clear of the parts it would pass (and for the crank shaft), so those axles turn in two plates.
+    crank_ab = np.array([np.asarray(mech.crank.position_mm) @ ea, np.asarray(mech.crank.position_mm) @ UP])
+    bearings: list[BearingPlate] = []
+    lengthened: dict[str, tuple[float, float]] = {}
+    unbraced = mech  # without bearing plates: what stays if no tie rods can hold them
+    where: dict[str, list[float]] = {}  # limb -> its bearing plate's span along the axis
+    for g in group:
+        lb = mech.limb(g)
+        o, nrm = np.asarray(lb.origin_mm, dtype=float), np.asarray(lb.normal, dtype=float)
+        zs = [z for q in mech.parts if q.limb == g and q.z_mm is not None for z in q.z_mm]
+        zb1 = min(zs + [0.0]) - BEARING_GAP_MM
+        where[g] = sorted((float(o @ axis + float(nrm @ axis) * (zb1 - T)), float(o @ axis + float(nrm @ axis) * zb1)))
+    # Two bearing plates too close for a washer and nut between them (the legs' at the midline) are moved
+    # to meet: one laminate, clamped by the nuts on its outer faces.
+    order_s = sorted(where, key=lambda g: where[g][0])
+    laminate: dict[str, str] = {}
+    for g0, g1 in zip(order_s, order_s[1:]):
+        if where[g1][0] - where[g0][1] < 2 * stack + 1.0 and g0 not in laminate:
+            mid = (where[g0][1] + where[g1][0]) / 2
+            where[g0], where[g1] = [mid - T, mid], [mid, mid + T]
+            laminate[g0], laminate[g1] = g1, g0
+    for g in group:
+        lb = mech.limb(g)
+        o, e1, e2, nrm = (np.asarray(v, dtype=float) for v in (lb.origin_mm, lb.e1, lb.e2, lb.normal))
+        sgn = float(nrm @ axis)
+        sb = where[g]
+        zb0, zb1 = sorted(((sb[0] - float(o @ axis)) * sgn, (sb[1] - float(o @ axis)) * sgn))
+        kept: list[tuple[Axle, np.ndarray, list[float]]] = []
+        for ax in mech.parts_of(Axle, g):
+            if ax.carrier != "body" or ax.position_mm is None or ax.z_mm is None:
+                continue
+            pt = o + float(ax.position_mm[0]) * e1 + float(ax.position_mm[1]) * e2
+            ab = np.array([pt @ ea, pt @ UP])
+            ends = sorted((float(o @ axis + sgn * zb0), float(o @ axis + sgn * float(ax.z_mm[0]))))
+            passed = [p for inst, p, a0, a1 in polys if inst.kind != "body_plate" and inst.id != ax.id
+                      and a1 > ends[0] + 0.01 and a0 < ends[1] - 0.01]
+            free = ras.free_distance(ras.fill(passed))
+            if free[ras.cell(ab)] >= float(ax.diameter_mm) / 2 + clearance_mm + SWEEP_ALLOWANCE_MM:
+                kept.append((ax, ab, ends))
+        if not kept:
+            notes.append(f"{g}: no body axle can reach a second bearing plate clear of its parts")
+            continue
+        mine = [p for inst, p, a0, a1 in polys if inst.kind not in ("body_plate", "axle")
+                and a1 > sb[0] + 0.01 and a0 < sb[1] - 0.01]
+        free_b = ras.free_distance(ras.fill(mine))
+        hull = _hull2(np.concatenate([_circle(ab, margin) for _, ab, _ in kept] + [_circle(crank_ab, margin)]))
+        mask = ras.fill([hull])
+        if mask.any() and free_b[mask].min() < clearance_mm:
+            notes.append(f"{g}: no room for a second bearing plate beyond its stack")
+            continue
+        pid = f"{g}/bearing_plate"
+        plates[pid] = (hull, sb[0], sb[1])
+        free_of[pid] = free_b
+        bearings.append(BearingPlate(id=pid, limb=g, module=None, carrier="body", z_mm=(zb0, zb1),
+                                     axles=tuple(ax.id for ax, _, _ in kept),
+                                     against=f"{laminate[g]}/bearing_plate" if g in laminate else None))
+        for ax, ab, ends in kept:
+            # Through the plate; in a laminate, to just inside its far face (the partner plate is beyond).
+            inset = AXLE_END_INSET_MM if g in laminate else 0.0
+            lengthened[ax.id] = (zb0 + inset, float(ax.z_mm[1]))
+            # The lengthened rod is in the way of the tie rods too.
+            polys.append((ax, _circle(ab, float(ax.diameter_mm) / 2, 16), ends[0], ends[1]))
+    # A laminate's partner that found no axle to carry: the other plate stands alone.
+    ids = {b.id for b in bearings}
+    bearings = [replace(b, against=None) if b.against not in ids else b for b in bearings]
+    for aid, z in lengthened.items():
+        mech = mech.replace_part(replace(mech.part(aid), z_mm=(float(z[0]), float(z[1]))))
+    mech = mech.replace(parts=mech.parts + tuple(bearings))
+    frame_plates = [f"{g}/body_plate" for g in group] + [b.id for b in bearings]
+    plates.update({f"{g}/body_plate": plates[g] for g in group})
+    free_of.update({f"{g}/body_plate": free_of[g] for g in group})
     if len(group) >= 2:
-        s_lo = min(plates[g][1] for g in group) - stack - 1.0
-        s_hi = max(plates[g][2] for g in group) + stack + 1.0
+        s_lo = min(plates[g][1] for g in frame_plates) - stack - 1.0
+        s_hi = max(plates[g][2] for g in frame_plates) + stack + 1.0
         along = [p for inst, p, a0, a1 in polys if inst.kind != "body_plate" and a1 > s_lo and a0 < s_hi]
         rod_free = ras.free_distance(ras.fill(along))
         # Candidate centres every 2 mm where the washers clear everything the rod passes.
@@ -239,11 +322,10 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
         iy, ix = np.nonzero(rod_free[::step, ::step] >= need_rod)
         cand = np.stack([ix * step, iy * step], axis=1) * ras.res + ras.lo
         # Only near the plates: a rod far from all of them would need plates grown across the figure.
-        near = np.concatenate([plates[g][0] for g in group])
+        near = np.concatenate([plates[g][0] for g in frame_plates])
         keep = ((cand >= near.min(axis=0) - 2 * margin) & (cand <= near.max(axis=0) + 2 * margin)).all(axis=1)
         cand = cand[keep]
-        crank_ab = np.array([np.asarray(mech.crank.position_mm) @ ea, np.asarray(mech.crank.position_mm) @ UP])
-        cost = sum(_poly_distance(cand, plates[g][0]) for g in group) if len(cand) else np.zeros(0)
+        cost = sum(_poly_distance(cand, plates[g][0]) for g in frame_plates) if len(cand) else np.zeros(0)
         order = np.argsort(cost, kind="stable")
         chosen: list[np.ndarray] = []
         tried = 0
@@ -258,26 +340,31 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
                 break
             circ = _circle(c, margin)
             if all(fits_layer(g, free_of[g], np.concatenate([circ] + [_circle(q, margin) for q in chosen]))
-                   for g in group):
+                   for g in frame_plates):
                 chosen.append(c)
                 if len(chosen) == 2:
                     break
         if len(chosen) < 2:
             notes.append(f"room for {len(chosen)} of 2 tie rods: the body plates are not joined")
+            mech, bearings, lengthened = unbraced, [], {}  # nothing would hold the bearing plates
         else:
             joined = tuple(group)
-            faces = sorted(s for g in group for s in plates[g][1:])
+            # A washer and nut outside each face (low faces below, high faces above), but not between two
+            # plates whose faces touch.
+            lows = [plates[g][1] for g in frame_plates]
+            highs = [plates[g][2] for g in frame_plates]
+            faces = sorted([(f, -1) for f in lows if not any(abs(f - h) < 0.01 for h in highs)]
+                           + [(f, 1) for f in highs if not any(abs(f - lo_) < 0.01 for lo_ in lows)])
             for k, c in enumerate(chosen):
                 rid = f"frame/rod_{k + 1}"
                 start = c[0] * ea + c[1] * UP + s_lo * axis
                 length = s_hi - s_lo
-                rel = [f - s_lo for f in faces]
+                rel = [f - s_lo for f, _ in faces]
                 rods.append(TieRod(id=rid, limb=None, module=None, carrier="body", catalog_id=_stock(cat, rod_d),
                                    start_mm=tuple(float(v) for v in start), axis=tuple(float(v) for v in axis),
-                                   length_mm=float(length), diameter_mm=rod_d, plates=joined,
+                                   length_mm=float(length), diameter_mm=rod_d, plates=tuple(frame_plates),
                                    faces_mm=tuple(float(f) for f in rel)))
-                # Washer then nut outside each face: faces alternate low, high per plate.
-                sides = tuple(-1 if i % 2 == 0 else 1 for i in range(len(rel)))
+                sides = tuple(sd for _, sd in faces)
                 w_at = tuple(f + sd * WASHER_GAP_MM for f, sd in zip(rel, sides))
                 n_at = tuple(f + sd * (WASHER_GAP_MM + washer.length_mm) for f, sd in zip(rel, sides))
                 fittings.append(Washer(id=f"{rid}/washers", limb=None, module=None, carrier="body",
@@ -331,7 +418,10 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
                                   slots_mm=tuple(tuple(float(v) for v in s) for s in slots)))
     status = "none" if len(group) < 2 and not base else (
         "joined" if len(joined) == len(group) and base and not unjoined else "partial")
-    plan = FramePlan(status, tuple(r.id for r in rods), joined, unjoined, tuple(feet), tuple(notes))
+    single = tuple(ax.id for ax in mech.parts_of(Axle) if ax.limb is not None and ax.carrier == "body"
+                   and ax.id not in lengthened)
+    plan = FramePlan(status, tuple(r.id for r in rods), joined, unjoined, tuple(feet), tuple(notes),
+                     tuple(sorted(lengthened)), single)
     return mech.replace(parts=mech.parts + tuple(rods) + tuple(fittings) + tuple(base)), plan
 
 
@@ -359,3 +449,25 @@ def _fits_sheet(pts: np.ndarray, mech: Mechanism, cat: Any) -> bool:
     sheet = cat.sheet(mech.sheet.catalog_id)
     w, h = pts.max(axis=0) - pts.min(axis=0) + 2 * 10.0
     return (w <= sheet.width_mm and h <= sheet.height_mm) or (h <= sheet.width_mm and w <= sheet.height_mm)
+
+
+def apply_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: list, poses: Any
+                ) -> tuple[Mechanism, list, list, FramePlan]:
+    """Plan the frame (:func:`plan_frame`) and swap its parts into the assembly.
+
+    The body plates are made again (rod holes, feet), the lengthened axles too; the bearing plates, tie rods,
+    nuts, washers and base are added. ``poses`` are the instances' crank angles.
+
+    Returns:
+        The framed mechanism, its instances and meshes, and the plan.
+    """
+    from cadgen.cad import axle_instances, frame_instances
+    from cadgen.collide import part_manifolds
+
+    framed, plan = plan_frame(mech, fab, instances, manifolds)
+    changed = set(plan.bearings)
+    keep = [k for k, i in enumerate(instances) if i.kind != "body_plate" and i.id not in changed]
+    extra = axle_instances(framed, fab, poses, changed) if changed else []
+    extra += frame_instances(framed, fab, len(poses.crank))
+    return (framed, [instances[k] for k in keep] + extra, [manifolds[k] for k in keep] + part_manifolds(extra),
+            plan)

@@ -169,7 +169,7 @@ def build_outputs(
 
         import numpy as np
 
-        from cadgen.cad import frame_instances, frame_profiles, keys, part_instances, place
+        from cadgen.cad import frame_profiles, keys, part_instances, place
         from cadgen.collide import check_collisions, part_manifolds, write_report
         from solver.kinematics import simulate
 
@@ -185,15 +185,11 @@ def build_outputs(
         frame_plan = None
         if fab.frame:
             # The frame where the moving parts leave room for it; its plates and parts replace the loose plates.
-            from cadgen.frame import plan_frame
+            from cadgen.frame import apply_frame
 
             t0 = time.perf_counter()
             say("frame and stand ...")
-            mech, frame_plan = plan_frame(mech, fab, instances, manifolds)
-            keep = [k for k, i in enumerate(instances) if i.kind != "body_plate"]
-            framed = frame_instances(mech, fab, len(poses.crank))
-            instances = [instances[k] for k in keep] + framed
-            manifolds = [manifolds[k] for k in keep] + part_manifolds(framed)
+            mech, instances, manifolds, frame_plan = apply_frame(mech, fab, instances, manifolds, poses)
             profiles = {**profiles, **frame_profiles(mech, fab)}
             timings["frame_s"] = time.perf_counter() - t0
         material = _check_strength(mech, profiles, fab)

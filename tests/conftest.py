@@ -38,19 +38,16 @@ def framed_walker_24(walker_solution):
     """
     import math
 
-    from cadgen.cad import Fabrication, frame_instances, part_instances
+    from cadgen.cad import Fabrication, part_instances
     from cadgen.collide import part_manifolds
-    from cadgen.frame import plan_frame
+    from cadgen.frame import apply_frame
     from solver.kinematics import simulate
 
     fab = Fabrication()
     mech = walker_solution.mechanism
-    inst = part_instances(mech, fab, simulate(mech, 2 * math.pi * np.arange(CHECK_SAMPLES) / CHECK_SAMPLES))
-    mans = part_manifolds(inst)
-    framed, plan = plan_frame(mech, fab, inst, mans)
-    keep = [k for k, i in enumerate(inst) if i.kind != "body_plate"]
-    extra = frame_instances(framed, fab, CHECK_SAMPLES)
-    return framed, [inst[k] for k in keep] + extra, [mans[k] for k in keep] + part_manifolds(extra), plan
+    poses = simulate(mech, 2 * math.pi * np.arange(CHECK_SAMPLES) / CHECK_SAMPLES)
+    inst = part_instances(mech, fab, poses)
+    return apply_frame(mech, fab, inst, part_manifolds(inst), poses)
 
 
 @pytest.fixture(scope="session")

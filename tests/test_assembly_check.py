@@ -15,8 +15,8 @@ import pytest
 from conftest import FRAMED_SAMPLES
 
 from cadgen.cad import Fabrication, _frames, axle_solid
-from cadgen.collide import check_collisions, unrealised_joints
-from solver.mechanism import Axle, CrankBar, Mesh, Pin
+from cadgen.collide import RING_MIN_SHARE, check_collisions, unrealised_joints
+from solver.mechanism import Axle, BearingPlate, CrankBar, Mesh, Pin
 
 SAMPLES = FRAMED_SAMPLES
 
@@ -60,7 +60,10 @@ def test_the_walker_passes_with_every_contact_verified(good, built):
     for pin in mech.parts_of(Pin):
         assert all(frozenset((pin.id, q)) in pairs for q in pin.joins)
     ringed = [f for f in good.fits if "support" in f]
-    assert len(ringed) > 60 and min(f["support"] for f in ringed) > 0.95
+    # All wood round the shaft, but in a laminated bearing plate (the axle ends 0.5 mm inside: 5/6).
+    laminated = {b.id for b in mech.parts_of(BearingPlate) if b.against}
+    assert len(ringed) > 60 and min(f["support"] for f in ringed if f["b"] not in laminated) > 0.95
+    assert min(f["support"] for f in ringed) >= RING_MIN_SHARE
     assert unrealised_joints(mech) == []
 
 

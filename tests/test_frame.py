@@ -14,9 +14,9 @@ import pytest
 from conftest import FRAMED_SAMPLES
 
 from cadgen.cad import Fabrication, frame_profiles, profile_solid
-from cadgen.collide import _manifold, check_collisions
+from cadgen.collide import RING_MIN_SHARE, _manifold, check_collisions
 from cadgen.frame import FLOOR_GAP_MM
-from solver.mechanism import BasePlate, Nut, TieRod, Washer
+from solver.mechanism import Axle, BasePlate, BearingPlate, Nut, TieRod, Washer
 
 
 def _check(mech, inst, mans):
@@ -40,18 +40,21 @@ def test_every_parallel_body_plate_is_on_two_tie_rods_and_the_frame_stands(frame
     assert plan.status == "joined", plan
     rods = list(mech.parts_of(TieRod))
     assert len(rods) == 2
-    assert all(set(r.plates) == {lb.name for lb in mech.limbs} for r in rods)
-    # Two faces per plate, a washer and a nut on each.
+    body = {f"{lb.name}/body_plate" for lb in mech.limbs}
+    bearing = {b.id for b in mech.parts_of(BearingPlate)}
+    assert all(set(r.plates) == body | bearing for r in rods)
+    # Two faces per plate, a washer and a nut on each, but for the faces where two plates lie together.
+    together = sum(1 for b in mech.parts_of(BearingPlate) if b.against) // 2
     for r in rods:
-        assert len(r.faces_mm) == 2 * len(r.plates)
+        assert len(r.faces_mm) == 2 * len(r.plates) - 2 * together
         for kind in (Nut, Washer):
             f = next(p for p in mech.parts_of(kind) if p.rod == r.id)
             assert f.quantity == len(r.faces_mm)
     assert good.ok, (good.collisions[:3], good.unsupported[:3])
     fits = {frozenset((f["a"], f["b"])): f for f in good.fits}
     for r in rods:
-        for limb in r.plates:
-            f = fits[frozenset((r.id, f"{limb}/body_plate"))]
+        for plate in r.plates:
+            f = fits[frozenset((r.id, plate))]
             assert f["kind"] == "frame" and f["support"] > 0.95  # wood all round the rod in every plate
     base = next(mech.parts_of(BasePlate))
     assert len(base.feet) == 2
@@ -126,3 +129,30 @@ def test_a_base_off_the_feet_fails(framed_walker):
     rep = _check(mech, moved, mans)
     assert not rep.ok
     assert any("frame/base" in (c.a, c.b) for c in rep.collisions)
+
+
+def test_body_axles_turn_in_two_plates_at_least_15_mm_apart(framed_walker, good):
+    mech, inst, mans, plan = framed_walker
+    assert len(list(mech.parts_of(BearingPlate))) == len(mech.limbs)
+    mesh = {i.id: m for i, m in zip(inst, mans)}
+    assert len(plan.bearings) >= 2 * len(mech.limbs)  # each limb's root gear axle and its joint's
+    by_id = {i.id: i for i in inst}
+    fits = {frozenset((f["a"], f["b"])): f for f in good.fits}
+    for b in mech.parts_of(BearingPlate):
+        for aid in b.axles:
+            ax = mech.part(aid)
+            assert isinstance(ax, Axle) and aid in plan.bearings
+            holders = [f"{ax.limb}/body_plate", b.id]
+            for h in holders:
+                f = fits[frozenset((aid, h))]
+                # A laminated plate's axle ends inside it (5/6 of its thickness): above the check's minimum.
+                assert f["kind"] == "bearing" and f["support"] >= RING_MIN_SHARE, (aid, h)
+            # The two bearing points apart along the axle: the plates' mid-planes, read off the solids.
+            axis = by_id[aid].matrices[0][:3, 2]
+            mids = []
+            for h in holders:
+                s_ = _world_points(by_id[h], mesh[h]) @ axis
+                mids.append((s_.min() + s_.max()) / 2)
+            assert abs(mids[0] - mids[1]) >= 15.0, (aid, mids)
+    assert set(plan.single) == {ax.id for ax in mech.parts_of(Axle) if ax.limb and ax.carrier == "body"} - set(
+        plan.bearings)

@@ -90,6 +90,14 @@ def report_markdown(mech: Mechanism, fig: dict[str, Any], bom: list[dict[str, An
             lines.append("The centre of mass stays over the base all through the turn." if fr["stands"] else
                          "**The centre of mass leaves the base's footprint during the turn: weigh the base down "
                          "or screw it to a board.**")
+        if fr.get("bearings"):
+            lines.append(f"{len(fr['bearings'])} body axles turn in two plates (the body plate and a bearing "
+                         "plate beyond the inner end of the limb's stack, on the same tie rods): "
+                         + ", ".join(f"`{a}`" for a in fr["bearings"]) + ".")
+        if fr.get("single"):
+            lines.append(f"{len(fr['single'])} body axles have their body plate as their only bearing (the "
+                         "way to a second plate is not clear of the parts beside them): "
+                         + ", ".join(f"`{a}`" for a in fr["single"]) + ".")
         lines += [f"- {n}" for n in fr["notes"]]
     mat = fig.get("material")
     if mat:

@@ -286,7 +286,7 @@ class TieRod(StockPart):
         axis: Its direction (unit; the crank's axis).
         length_mm: Length as cut.
         diameter_mm: Thread diameter.
-        plates: The limbs whose body plates it passes through.
+        plates: The plates it passes through (part ids: body plates and bearing plates).
         faces_mm: Distances from ``start_mm`` of every face of those plates (a washer and nut outside each).
     """
 
@@ -298,6 +298,22 @@ class TieRod(StockPart):
     diameter_mm: float
     plates: tuple[str, ...]
     faces_mm: tuple[float, ...]
+
+
+@dataclass(frozen=True, kw_only=True)
+class BearingPlate(LaserPart):
+    """A second plate parallel to a limb's body plate, beyond the inner end of its stack: each axle it
+    carries turns in two plates (the body plate and this one), and the crank shaft passes through it.
+
+    Attributes:
+        axles: The body axles whose inner ends it carries (each lengthened to reach it).
+        against: Another bearing plate it lies face to face with (one laminate), if any.
+    """
+
+    KIND: ClassVar[str] = "bearing_plate"
+    axle: None = field(default=None, metadata=_NEVER)
+    axles: tuple[str, ...]
+    against: str | None = field(default=None, metadata=_OPTIONAL)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -598,7 +614,7 @@ P = TypeVar("P", bound=Part)
 
 PART_TYPES: dict[str, type[Part]] = {c.KIND: c for c in (
     Axle, CrankHandle, SpurGear, CrankBar, RockerBar, CouplerBar, LinkPlate, SpurGearPair, Pulley, Belt, Collar,
-    BevelPair, Pin, TieRod, Nut, Washer, BasePlate)}
+    BevelPair, Pin, TieRod, Nut, Washer, BasePlate, BearingPlate)}
 JOINT_TYPES: dict[str, type[Joint]] = {c.KIND: c for c in (Drive, BeltDrive, Mesh, Fixed, FourBar, Mount, Rigid)}
 LINK_TYPES: dict[str, type[Link]] = {c.KIND: c for c in (Body, LimbLink)}
 
