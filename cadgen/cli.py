@@ -299,7 +299,8 @@ def _cmd_build(args: argparse.Namespace) -> int:
     if fr:
         stand = (f"stands on the base by {', '.join(fr['feet'])}" if fr["feet"] else "no stand")
         print(f"  frame              {fr['status']}: {len(fr['rods'])} tie rods through {len(fr['plates'])} body "
-              f"plates, {stand}" + (f"; {fr['notes'][0]}" if fr["notes"] else ""))
+              f"plates, {stand}; {len(fr.get('bearings', []))} body axles in two plates"
+              + (f"; {fr['notes'][0]}" if fr["notes"] else ""))
     print("  cutlist.csv        rod cuts and the stock rods they come from")
     print(f"  parts/*.dxf        {fig['laser_parts']} laser parts; sheets/*.dxf: {fig['sheets']} sheet(s), PNG beside each")
     print(f"  bom.csv            {fig['stock_items']} stock items + {fig['laser_parts']} laser parts")
