@@ -46,6 +46,7 @@ SEAT_GAP_MM = 0.05  # a foot drawn a hair above the base it stands on (and its t
 AXLE_END_INSET_MM = 0.5
 BEARING_GAP_MM = 2.0  # a bearing plate this far beyond the inner end of its limb's stack
 UP = np.array([0.0, 0.0, 1.0])
+FRAMING = {"body_plate", "bearing_plate", "tie_rod", "hex_nut", "washer", "base_plate"}  # kinds the frame makes
 
 
 @dataclass(frozen=True)
@@ -184,6 +185,8 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
     plates: dict[str, tuple[np.ndarray, float, float]] = {}
     basis = np.stack([ea, UP])
     for inst, man in zip(instances, manifolds):
+        if inst.kind in FRAMING - {"body_plate"}:
+            continue  # an earlier plan's frame (a framed mechanism read back) is planned again
         key = id(man)
         if key not in verts:
             v = np.asarray(man.to_mesh().vert_properties, dtype=float)[:, :3]
@@ -250,7 +253,8 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
     for g in group:
         lb = mech.limb(g)
         o, nrm = np.asarray(lb.origin_mm, dtype=float), np.asarray(lb.normal, dtype=float)
-        zs = [z for q in mech.parts if q.limb == g and q.z_mm is not None for z in q.z_mm]
+        # The stack's parts, not its axles: an axle lengthened by an earlier plan must not move the plate.
+        zs = [z for q in mech.parts if q.limb == g and q.z_mm is not None and not isinstance(q, Axle) for z in q.z_mm]
         zb1 = min(zs + [0.0]) - BEARING_GAP_MM
         where[g] = sorted((float(o @ axis + float(nrm @ axis) * (zb1 - T)), float(o @ axis + float(nrm @ axis) * zb1)))
     # Two bearing plates too close for a washer and nut between them (the legs' at the midline) are moved
@@ -464,9 +468,18 @@ def apply_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: l
     from cadgen.cad import axle_instances, frame_instances
     from cadgen.collide import part_manifolds
 
+    if any(i.kind in FRAMING - {"body_plate"} for i in instances):
+        # A framed mechanism read back: plan on its plates as they were before (no rod holes, no feet).
+        bare = mech.replace(parts=tuple(p for p in mech.parts
+                                        if not isinstance(p, (TieRod, Nut, Washer, BasePlate, BearingPlate))))
+        plates = [i for i in frame_instances(bare, fab, len(poses.crank)) if i.kind == "body_plate"]
+        fresh = {i.id: (i, m) for i, m in zip(plates, part_manifolds(plates))}
+        pairs = [fresh.get(i.id, (i, m)) for i, m in zip(instances, manifolds)]
+        instances, manifolds = [i for i, _ in pairs], [m for _, m in pairs]
     framed, plan = plan_frame(mech, fab, instances, manifolds)
     changed = set(plan.bearings)
-    keep = [k for k, i in enumerate(instances) if i.kind != "body_plate" and i.id not in changed]
+    # Everything the frame makes is made again (a framed mechanism read back has its old frame in it).
+    keep = [k for k, i in enumerate(instances) if i.kind not in FRAMING and i.id not in changed]
     extra = axle_instances(framed, fab, poses, changed) if changed else []
     extra += frame_instances(framed, fab, len(poses.crank))
     return (framed, [instances[k] for k in keep] + extra, [manifolds[k] for k in keep] + part_manifolds(extra),

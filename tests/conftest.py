@@ -62,10 +62,10 @@ def framed_walker(framed_walker_24):
 
 def one_limb(mech, limb: str = "left_leg"):
     """The mechanism cut down to one limb and the crank: a whole, small machine for tests of the plumbing."""
-    from solver.mechanism import BasePlate, RodFitting, TieRod
+    from solver.mechanism import BasePlate, BearingPlate, RodFitting, TieRod
 
     parts = tuple(p for p in mech.parts
-                  if p.limb in (None, limb) and not isinstance(p, (BasePlate, RodFitting, TieRod)))
+                  if p.limb in (None, limb) and not isinstance(p, (BasePlate, BearingPlate, RodFitting, TieRod)))
     ids = {p.id for p in parts}
     links = tuple(lk for lk in mech.links if getattr(lk, "limb", None) in (None, limb))
     ends = ids | {lk.id for lk in links} | {"crank"}

@@ -156,3 +156,25 @@ def test_body_axles_turn_in_two_plates_at_least_15_mm_apart(framed_walker, good)
             assert abs(mids[0] - mids[1]) >= 15.0, (aid, mids)
     assert set(plan.single) == {ax.id for ax in mech.parts_of(Axle) if ax.limb and ax.carrier == "body"} - set(
         plan.bearings)
+
+
+def test_planning_a_framed_mechanism_again_gives_the_same_frame(framed_walker_24):
+    # `cadgen build outputs/x/mechanism.json` plans the frame of a mechanism that already has one: its old
+    # frame must neither stay as an obstacle nor move the bearing plates (the lengthened axles).
+    from conftest import CHECK_SAMPLES
+
+    from cadgen.cad import part_instances
+    from cadgen.collide import part_manifolds
+    from cadgen.frame import apply_frame
+    from solver.kinematics import simulate
+
+    mech, inst, _, plan = framed_walker_24
+    poses = simulate(mech, 2 * np.pi * np.arange(CHECK_SAMPLES) / CHECK_SAMPLES)
+    again = part_instances(mech, Fabrication(), poses)
+    mech2, inst2, _, plan2 = apply_frame(mech, Fabrication(), again, part_manifolds(again), poses)
+    assert (plan2.status, plan2.bearings, plan2.feet) == (plan.status, plan.bearings, plan.feet)
+    assert sorted(i.id for i in inst2) == sorted(i.id for i in inst)
+    for b2 in mech2.parts_of(BearingPlate):
+        assert b2.z_mm == pytest.approx(mech.part(b2.id).z_mm, abs=1e-6)
+    for r2 in mech2.parts_of(TieRod):
+        assert np.linalg.norm(np.subtract(r2.start_mm, mech.part(r2.id).start_mm)) < 5.0
