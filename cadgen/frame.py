@@ -46,7 +46,8 @@ SEAT_GAP_MM = 0.05  # a foot drawn a hair above the base it stands on (and its t
 AXLE_END_INSET_MM = 0.5
 BEARING_GAP_MM = 2.0  # a bearing plate this far beyond the inner end of its limb's stack
 UP = np.array([0.0, 0.0, 1.0])
-FRAMING = {"body_plate", "bearing_plate", "tie_rod", "hex_nut", "washer", "base_plate"}  # kinds the frame makes
+FRAME_PARTS = (TieRod, Nut, Washer, BasePlate, BearingPlate)  # the parts a plan adds (and a new plan replaces)
+FRAMING = {c.KIND for c in FRAME_PARTS} | {"body_plate"}  # the instance kinds the frame makes or reshapes
 
 
 @dataclass(frozen=True)
@@ -159,8 +160,7 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
         The mechanism with the frame's parts, and what the planner did.
     """
     cat = load_catalog(fab.catalog)
-    mech = mech.replace(parts=tuple(p for p in mech.parts
-                                     if not isinstance(p, (TieRod, Nut, Washer, BasePlate, BearingPlate))))
+    mech = mech.replace(parts=tuple(p for p in mech.parts if not isinstance(p, FRAME_PARTS)))
     T = float(mech.sheet.thickness_mm)
     axis = np.asarray(mech.crank.axis, dtype=float)
     axis /= np.linalg.norm(axis)
@@ -225,12 +225,17 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
     stack = washer.length_mm + WASHER_GAP_MM + nut.length_mm
     need_rod = washer.head_diameter_mm / 2 + clearance_mm + SWEEP_ALLOWANCE_MM
 
+    def free_in(s0: float, s1: float, skip: tuple[str, ...] = ("body_plate", "axle"), but: str | None = None,
+                eps: float = 0.01) -> np.ndarray:
+        """Distance to the nearest part reaching into the span (s0, s1) along the axis, over the turn; parts of
+        the ``skip`` kinds (by default the plates and the shafts through their holes) and ``but`` left out."""
+        mine = [p for inst, p, a0, a1 in polys
+                if inst.kind not in skip and inst.id != but and a1 > s0 + eps and a0 < s1 - eps]
+        return ras.free_distance(ras.fill(mine))
+
     def layer_free(limb: str) -> np.ndarray:
         """Distance to the nearest part in a plate's own layer (shafts through its holes excepted)."""
-        _, s0, s1 = plates[limb]
-        mine = [p for inst, p, a0, a1 in polys
-                if inst.kind not in ("body_plate", "axle") and a1 > s0 + 0.01 and a0 < s1 - 0.01]
-        return ras.free_distance(ras.fill(mine))
+        return free_in(plates[limb][1], plates[limb][2])
 
     def fits_layer(limb: str, free: np.ndarray, extra: np.ndarray) -> bool:
         """True when the plate grown to the hull of itself and ``extra`` clears its layer's parts."""
@@ -279,17 +284,13 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
             pt = o + float(ax.position_mm[0]) * e1 + float(ax.position_mm[1]) * e2
             ab = np.array([pt @ ea, pt @ UP])
             ends = sorted((float(o @ axis + sgn * zb0), float(o @ axis + sgn * float(ax.z_mm[0]))))
-            passed = [p for inst, p, a0, a1 in polys if inst.kind != "body_plate" and inst.id != ax.id
-                      and a1 > ends[0] + 0.01 and a0 < ends[1] - 0.01]
-            free = ras.free_distance(ras.fill(passed))
+            free = free_in(ends[0], ends[1], skip=("body_plate",), but=ax.id)
             if free[ras.cell(ab)] >= float(ax.diameter_mm) / 2 + clearance_mm + SWEEP_ALLOWANCE_MM:
                 kept.append((ax, ab, ends))
         if not kept:
             notes.append(f"{g}: no body axle can reach a second bearing plate clear of its parts")
             continue
-        mine = [p for inst, p, a0, a1 in polys if inst.kind not in ("body_plate", "axle")
-                and a1 > sb[0] + 0.01 and a0 < sb[1] - 0.01]
-        free_b = ras.free_distance(ras.fill(mine))
+        free_b = free_in(sb[0], sb[1])
         hull = _hull2(np.concatenate([_circle(ab, margin) for _, ab, _ in kept] + [_circle(crank_ab, margin)]))
         mask = ras.fill([hull])
         if mask.any() and free_b[mask].min() < clearance_mm:
@@ -319,8 +320,7 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
     if len(group) >= 2:
         s_lo = min(plates[g][1] for g in frame_plates) - stack - 1.0
         s_hi = max(plates[g][2] for g in frame_plates) + stack + 1.0
-        along = [p for inst, p, a0, a1 in polys if inst.kind != "body_plate" and a1 > s_lo and a0 < s_hi]
-        rod_free = ras.free_distance(ras.fill(along))
+        rod_free = free_in(s_lo, s_hi, skip=("body_plate",), eps=0.0)
         # Candidate centres every 2 mm where the washers clear everything the rod passes.
         step = max(1, round(2.0 / ras.res))
         iy, ix = np.nonzero(rod_free[::step, ::step] >= need_rod)
@@ -470,8 +470,7 @@ def apply_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: l
 
     if any(i.kind in FRAMING - {"body_plate"} for i in instances):
         # A framed mechanism read back: plan on its plates as they were before (no rod holes, no feet).
-        bare = mech.replace(parts=tuple(p for p in mech.parts
-                                        if not isinstance(p, (TieRod, Nut, Washer, BasePlate, BearingPlate))))
+        bare = mech.replace(parts=tuple(p for p in mech.parts if not isinstance(p, FRAME_PARTS)))
         plates = [i for i in frame_instances(bare, fab, len(poses.crank)) if i.kind == "body_plate"]
         fresh = {i.id: (i, m) for i, m in zip(plates, part_manifolds(plates))}
         pairs = [fresh.get(i.id, (i, m)) for i, m in zip(instances, manifolds)]

@@ -62,10 +62,9 @@ def framed_walker(framed_walker_24):
 
 def one_limb(mech, limb: str = "left_leg"):
     """The mechanism cut down to one limb and the crank: a whole, small machine for tests of the plumbing."""
-    from solver.mechanism import BasePlate, BearingPlate, RodFitting, TieRod
+    from cadgen.frame import FRAME_PARTS
 
-    parts = tuple(p for p in mech.parts
-                  if p.limb in (None, limb) and not isinstance(p, (BasePlate, BearingPlate, RodFitting, TieRod)))
+    parts = tuple(p for p in mech.parts if p.limb in (None, limb) and not isinstance(p, FRAME_PARTS))
     ids = {p.id for p in parts}
     links = tuple(lk for lk in mech.links if getattr(lk, "limb", None) in (None, limb))
     ends = ids | {lk.id for lk in links} | {"crank"}
