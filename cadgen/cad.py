@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import copy
 import math
+import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
@@ -20,7 +21,7 @@ import numpy as np
 
 from cadgen.fabrication import Fabrication
 from cadgen.gears import GearSpec, gear_outline, gear_solid
-from cadgen.profiles import D_FLAT, Hole, Profile, bar, hull_of_circles, hull_plate, timing_mark
+from cadgen.profiles import D_FLAT, Hole, Profile, bar, contour_points, hull_of_circles, hull_plate, timing_mark
 from parts_catalog import load_catalog
 from solver.kinematics import Poses, simulate
 from solver.mechanism import (
@@ -161,8 +162,9 @@ def timing(mech: Mechanism, poses: Poses) -> dict[str, list[tuple[float, bool]]]
 
     At crank angle 0 (the handle pointing forward) the two gears of every meshing pair have a mark on the
     line between their centres, facing each other (a tooth of one, a gap of the other: :func:`keys`), and
-    each limb's root gear D has an arrow pointing up; so a limb's phase is set by turning its root gear
-    until the arrow points up before its belt goes on, and every mesh by lining up the marks.
+    every module's input gear D has an arrow pointing up (the root module's first: the next module's carrier
+    is where the first puts it); so each module's phase is set by turning its gear D until the arrow points
+    up before its pulley's set screw is tightened, and every mesh by lining up the marks.
     """
     out: dict[str, list[tuple[float, bool]]] = {}
     for j in mech.joints_of(Mesh):
@@ -172,10 +174,12 @@ def timing(mech: Mechanism, poses: Poses) -> dict[str, list[tuple[float, bool]]]
         out.setdefault(a.id, []).append((float((beta - poses.part_angle[a.id][0]) % (2 * math.pi)), False))
         out.setdefault(b.id, []).append((float((beta + math.pi - poses.part_angle[b.id][0]) % (2 * math.pi)), False))
     for limb in mech.limbs:
-        root = mech.get_part(f"{limb.name}/m1/D")
-        if isinstance(root, SpurGear):
-            up = math.atan2(float(UP @ np.asarray(limb.e2, dtype=float)), float(UP @ np.asarray(limb.e1, dtype=float)))
-            out.setdefault(root.id, []).append((float((up - poses.part_angle[root.id][0]) % (2 * math.pi)), True))
+        up = math.atan2(float(UP @ np.asarray(limb.e2, dtype=float)), float(UP @ np.asarray(limb.e1, dtype=float)))
+        for module in limb.modules:
+            drive = mech.get_part(f"{limb.name}/{module}/D")
+            if isinstance(drive, SpurGear):
+                out.setdefault(drive.id, []).append((float((up - poses.part_angle[drive.id][0]) % (2 * math.pi)),
+                                                     True))
     return out
 
 
@@ -335,11 +339,71 @@ def _body_plate(mech: Mechanism, limb: Limb, fab: Fabrication) -> Profile:
             x, y = _plane_coords(limb, np.asarray(rod.start_mm, dtype=float))
             centers.append((x, y))
             holes.append(Hole(x, y, float(rod.diameter_mm)))
+    # The plate reaches round each gear D's index mark (just outside its teeth, straight up).
+    centers += [((x0 + x1) / 2, (y0 + y1) / 2) for (x0, y0), (x1, y1) in _index_ends(mech, limb)]
     name = f"{limb.name}/body_plate"
     base = next((b for b in mech.parts_of(BasePlate) if limb.name in b.feet), None)
     if base is None:
-        return hull_plate(name, centers, fab.plate_margin_mm, holes)
-    return _standing_plate(name, limb, centers, fab.plate_margin_mm, holes, base, float(mech.sheet.thickness_mm))
+        prof = hull_plate(name, centers, fab.plate_margin_mm, holes)
+    else:
+        prof = _standing_plate(name, limb, centers, fab.plate_margin_mm, holes, base, float(mech.sheet.thickness_mm))
+    return dataclasses.replace(prof, marks=prof.marks + _index_marks(mech, limb, prof))
+
+
+INDEX_GAP_MM = 1.0  # a body plate's index mark starts this far outside its gear's tip circle
+INDEX_LENGTH_MM = 3.0
+
+
+def _index_marks(mech: Mechanism, limb: Limb, prof: Profile) -> tuple[tuple[tuple[float, float], ...], ...]:
+    """Engraved index marks on a body plate: one just outside each body-carried gear D, straight up.
+
+    At crank angle 0 the gear's arrow (:func:`timing`) points at it, so the phase is set on a mark rather than
+    by eye. A mark that would leave the plate or run into a hole (1 mm margin) is left out.
+    """
+    outline = contour_points(prof.outer)
+    out = []
+    for ends in _index_ends(mech, limb):
+        (x0, y0), (x1, y1) = ends
+        up, r0 = math.atan2(y1 - y0, x1 - x0), 0.0
+        mark = tuple((x0 + x, y0 + y) for x, y in timing_mark(up, r0, r0 + INDEX_LENGTH_MM))
+        inside = all(_point_in(outline, x, y) and _edge_distance(outline, x, y) >= 1.0 for x, y in ends)
+        clear = all(math.hypot(x - h.x, y - h.y) >= h.d / 2 + 1.0 for h in prof.holes for x, y in ends)
+        if inside and clear:
+            out.append(mark)
+    return tuple(out)
+
+
+def _index_ends(mech: Mechanism, limb: Limb) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+    """Inner and outer end of the index mark of each body-carried gear D of ``limb``, in plate coordinates."""
+    up = math.atan2(float(UP @ np.asarray(limb.e2, dtype=float)), float(UP @ np.asarray(limb.e1, dtype=float)))
+    out = []
+    for module in limb.modules:
+        gear = mech.get_part(f"{limb.name}/{module}/D")
+        axle = mech.get_part(getattr(gear, "axle", None) or "")
+        if not isinstance(gear, SpurGear) or not isinstance(axle, Axle) or axle.carrier != "body":
+            continue
+        cx, cy = (float(v) for v in axle.position_mm)
+        r0 = float(gear.module_mm) * (gear.teeth / 2 + 1) + INDEX_GAP_MM
+        out.append(tuple((cx + r * math.cos(up), cy + r * math.sin(up)) for r in (r0, r0 + INDEX_LENGTH_MM)))
+    return out
+
+
+def _point_in(poly: np.ndarray, x: float, y: float) -> bool:
+    """Even-odd point in polygon."""
+    xs, ys = poly[:, 0], poly[:, 1]
+    xn, yn = np.roll(xs, -1), np.roll(ys, -1)
+    cross = (ys > y) != (yn > y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xi = xs + (y - ys) * (xn - xs) / (yn - ys)
+    return bool(np.count_nonzero(cross & (x < xi)) % 2)
+
+
+def _edge_distance(poly: np.ndarray, x: float, y: float) -> float:
+    """Distance from a point to a closed polygon's edges."""
+    a, b = poly[:, :2], np.roll(poly[:, :2], -1, axis=0)
+    ab = b - a
+    t = np.clip(((np.array([x, y]) - a) * ab).sum(axis=1) / np.maximum((ab * ab).sum(axis=1), 1e-12), 0, 1)
+    return float(np.min(np.hypot(*(a + t[:, None] * ab - np.array([x, y])).T)))
 
 
 def _standing_plate(name: str, limb: Limb, centers: list[tuple[float, float]], margin: float, holes: list[Hole],

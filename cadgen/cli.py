@@ -263,7 +263,7 @@ def _add_build(sub: argparse._SubParsersAction) -> None:
         description=(
             "From a design file (analysed, fitted and laid out first) or a solved mechanism.json, write "
             "assembly.step, assembly.png, assembly.glb + viewer.html, parts/*.dxf, sheets/*.dxf (+ PNG), "
-            "bom.csv, mechanism.json, preview.gif and fidelity/*.png (from a design), the collision check "
+            "bom.csv, guide.html, mechanism.json, preview.gif and fidelity/*.png (from a design), the collision check "
             "and report.md into outputs/<name>/ (or --out DIR). Files are swapped in only when all succeeded."
         ),
         epilog="example: cadgen build examples/walker/design.json",
@@ -303,7 +303,12 @@ def _cmd_build(args: argparse.Namespace) -> int:
               + (f"; {fr['notes'][0]}" if fr["notes"] else ""))
     print("  cutlist.csv        rod cuts and the stock rods they come from")
     print(f"  parts/*.dxf        {fig['laser_parts']} laser parts; sheets/*.dxf: {fig['sheets']} sheet(s), PNG beside each")
-    print(f"  bom.csv            {fig['stock_items']} stock items + {fig['laser_parts']} laser parts")
+    cost = fig.get("cost") or {"eur": 0.0, "unpriced": []}
+    print(f"  bom.csv            {fig['stock_items']} stock items + {fig['laser_parts']} laser parts; bought items "
+          f"{cost['eur']:.2f} EUR at catalogue prices" + (f" ({len(cost['unpriced'])} unpriced)" if cost["unpriced"] else ""))
+    if fig.get("guide"):
+        print(f"  guide.html         assembly guide: {fig['guide']['steps']} steps with pictures, layer order along "
+              "every axle, checks, shopping list")
     print("  report.md          fidelity, layout, gear pairs, BOM, sheets, collisions, with the pictures:")
     print("  pictures           " + ", ".join(v for v in fig.get("visuals", []) if not v.startswith("fidelity/")) +
           (", fidelity/*.png" if any(v.startswith("fidelity/") for v in fig.get("visuals", [])) else ""))

@@ -23,7 +23,7 @@ from typing import Any
 from cadgen.cad import Fabrication, laser_profiles
 from cadgen.gears import gear_pairs
 from cadgen.outdir import Staging, check_target
-from cadgen.writers.bom import bill_of_materials, rods_in_bom, write_bom
+from cadgen.writers.bom import bill_of_materials, rods_in_bom, sheets_in_bom, write_bom
 from cadgen.writers.laser import write_laser
 from cadgen.writers.pictures import write_assembly_png, write_motion
 from cadgen.writers.report import write_report_md
@@ -101,6 +101,7 @@ class Background:
             self._proc = None
 
 
+GUIDE_POSE = 1  # the guide's pictures: crank angle 0 (the first of the check's angles), as the timing is set
 VIEWER_FRAMES = 36  # crank angles in the glTF animation (10 degrees apart; the viewer interpolates)
 
 
@@ -136,6 +137,7 @@ def build_outputs(
     flat: Background | None = None
     step: Background | None = None
     dxf: Background | None = None
+    guide: Background | None = None
     try:
         cat = load_catalog(fab.catalog)
         sheet = cat.sheet(mech.sheet.catalog_id)  # the mechanism's sheet: its thickness is the parts'
@@ -214,7 +216,6 @@ def build_outputs(
         cuts = cut_list(axle_cuts(instances, keys(mech).d_shafts), cat)
         write_cut_list(cuts, tmp / "cutlist.csv")
         rows = rods_in_bom(rows, rods_needed(cuts), cat)
-        write_bom(rows, tmp / "bom.csv")
 
         def step_output() -> dict[str, float]:
             t0 = time.perf_counter()
@@ -225,6 +226,19 @@ def build_outputs(
         # this process meshes, draws and checks them.
         say("STEP ...")
         step = Background(step_output)
+        # The assembly guide's steps (cheap, here: a part left without a step fails the build) and their
+        # pictures (a few seconds of rasterising) in a child beside the meshes, picture and check.
+        from cadgen.writers.guide import assembly_steps, placed_points, stacks, step_pictures
+
+        steps = assembly_steps(mech, instances)
+
+        def guide_pictures() -> dict[str, Any]:
+            t0 = time.perf_counter()
+            pictures = step_pictures(mech, instances, manifolds, steps, GUIDE_POSE)
+            shafts = stacks(mech, instances, placed_points(instances, manifolds, GUIDE_POSE), steps)
+            return {"pictures": pictures, "stacks": shafts, "timings": {"guide_s": time.perf_counter() - t0}}
+
+        guide = Background(guide_pictures)
         t0 = time.perf_counter()
         say("assembly picture and viewer ...")
         write_assembly_png(instances, manifolds, tmp / "assembly.png",
@@ -259,14 +273,26 @@ def build_outputs(
         timings.update(flat_done["timings"])
         timings.update(laser_done["timings"])
         sheets = laser_done["sheets"]
+        rows = sheets_in_bom(rows, sheet, len(sheets))
+        write_bom(rows, tmp / "bom.csv")
+        guide_done = guide.result()
+        timings.update(guide_done["timings"])
+        from cadgen.writers.dxf import fabrication_notes
+        from cadgen.writers.guide import write_guide
+
+        write_guide(tmp / "guide.html", mech, steps, guide_done["pictures"], guide_done["stacks"], rows, cuts,
+                    len(sheets), fabrication_notes(fab.kerf_mm, sheet.material, sheet.thickness_mm),
+                    cover=(tmp / "assembly.png").read_bytes(), kinds={i.id: i.kind for i in instances})
         visuals = ["assembly.png"] + flat_done["visuals"]
         t0 = time.perf_counter()
         figures = {
             # Parts placed, and solids as the STEP holds them (a bond's two pins: one part, two solids).
             "parts": len(placed), "solids": sum(len(pl.solid.solids()) for pl in placed),
             "laser_parts": len(profiles), "sheets": len(sheets),
-            "stock_items": sum(r["quantity"] for r in rows if r["source"] == "catalog"),
+            "stock_items": sum(r["quantity"] for r in rows if r["source"] == "catalog" and r["kind"] != "sheet"),
+            "cost": _cost(rows),
             "gear_pairs": pairs, "timings": timings, "visuals": visuals, "material": material,
+            "guide": {"steps": len(steps), "parts": sum(len(st.parts) for st in steps)},
             "statics": None if stat is None else stat.to_dict(),
             "frame": None if frame_plan is None else {**frame_plan.to_dict(), "stands": _stands(mech, stat)},
             "collision": None if collision is None else {
@@ -284,11 +310,19 @@ def build_outputs(
         figures["out_dir"] = str(out_dir)
         return figures
     except BaseException:
-        for child in (flat, step, dxf):
+        for child in (flat, step, dxf, guide):
             if child is not None:
                 child.cancel()
         staging.__exit__(None, None, None)
         raise
+
+
+def _cost(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """What the bought rows cost at the catalogue's prices, and what has no price."""
+    from cadgen.writers.bom import total_cost
+
+    eur, unpriced = total_cost(rows)
+    return {"eur": round(eur, 2), "unpriced": unpriced}
 
 
 def _stands(mech: Mechanism, stat: Any) -> bool | None:

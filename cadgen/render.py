@@ -9,6 +9,7 @@ part meets another or the background, like a technical illustration.
 
 from __future__ import annotations
 
+import io
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,11 +36,13 @@ class Mesh:
         vertices: ``(n, 3)`` positions.
         triangles: ``(m, 3)`` vertex indices.
         color: RGB in 0..1 or a name of :data:`_NAMED`.
+        faint: Drawn pale and almost unshaded (context behind the parts a picture is about).
     """
 
     vertices: np.ndarray
     triangles: np.ndarray
     color: tuple[float, float, float] | str
+    faint: bool = False
 
 
 def _rgb(c: tuple[float, float, float] | str) -> np.ndarray:
@@ -61,8 +64,13 @@ def view_basis(azimuth_deg: float, elevation_deg: float) -> np.ndarray:
 
 
 def rasterize(meshes: list[Mesh], width: int, height: int, azimuth_deg: float = -50.0,
-              elevation_deg: float = 22.0, margin: float = 0.04) -> tuple[np.ndarray, np.ndarray]:
+              elevation_deg: float = 22.0, margin: float = 0.04,
+              view_points: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Render to an RGB image and a part-index buffer (-1 where nothing is drawn).
+
+    Args:
+        view_points: Points (n, 3) the picture is framed on (default: the meshes' vertices); a series of
+            pictures framed on the same points shares one scale and centre (the guide's steps).
 
     Returns:
         ``(image (height, width, 3) float in 0..1, ids (height, width) int)``.
@@ -82,8 +90,8 @@ def rasterize(meshes: list[Mesh], width: int, height: int, azimuth_deg: float = 
     xyz = np.concatenate(tri_xyz)  # (T, 3, 3)
     part = np.concatenate(tri_part)
     p = xyz @ basis.T  # screen right, up, depth (larger is nearer)
-    lo = p[..., :2].reshape(-1, 2).min(axis=0)
-    hi = p[..., :2].reshape(-1, 2).max(axis=0)
+    frame = p[..., :2].reshape(-1, 2) if view_points is None else (np.asarray(view_points, float) @ basis.T)[:, :2]
+    lo, hi = frame.min(axis=0), frame.max(axis=0)
     span = np.maximum(hi - lo, 1e-9)
     scale = min(width * (1 - 2 * margin) / span[0], height * (1 - 2 * margin) / span[1])
     off = np.array([width, height]) / 2 - scale * (lo + hi) / 2
@@ -95,7 +103,9 @@ def rasterize(meshes: list[Mesh], width: int, height: int, azimuth_deg: float = 
     nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-12)
     light = basis.T @ np.array([-0.35, 0.5, 0.8])
     light /= np.linalg.norm(light)
-    shade = 0.38 + 0.62 * np.abs(nrm @ light)
+    # A faint part (context drawn behind what a picture is about) is lit almost evenly: pale, not dark.
+    floor = np.array([0.85 if m.faint else 0.38 for m in meshes])[part]
+    shade = floor + (1 - floor) * np.abs(nrm @ light)
     colors = np.stack([_rgb(m.color) for m in meshes])
     tri_rgb = colors[part] * shade[:, None]
 
@@ -157,13 +167,14 @@ def rasterize(meshes: list[Mesh], width: int, height: int, azimuth_deg: float = 
     return img.reshape(height, width, 3), ids.reshape(height, width)
 
 
-def render_png(meshes: list[Mesh], path: Path, width: int = 1000, height: int = 700, title: str | None = None,
-               azimuth_deg: float = -50.0, elevation_deg: float = 22.0) -> Path:
-    """Render ``meshes`` to a PNG (rasterised at twice the size, then averaged down)."""
+def render_png(meshes: list[Mesh], path: Path | io.BytesIO, width: int = 1000, height: int = 700,
+               title: str | None = None, azimuth_deg: float = -50.0, elevation_deg: float = 22.0,
+               view_points: np.ndarray | None = None) -> Path | io.BytesIO:
+    """Render ``meshes`` to a PNG file or buffer (rasterised at twice the size, then averaged down)."""
     from PIL import Image, ImageDraw
 
     ss = 2
-    img, ids = rasterize(meshes, width * ss, height * ss, azimuth_deg, elevation_deg)
+    img, ids = rasterize(meshes, width * ss, height * ss, azimuth_deg, elevation_deg, view_points=view_points)
     # Outlines where the part changes (or the background starts): a dark line one sample wide.
     edge = np.zeros(ids.shape, dtype=bool)
     edge[:, 1:] |= ids[:, 1:] != ids[:, :-1]
@@ -173,6 +184,9 @@ def render_png(meshes: list[Mesh], path: Path, width: int = 1000, height: int = 
     out = Image.fromarray(np.clip(img * 255 + 0.5, 0, 255).astype(np.uint8), "RGB")
     if title:
         ImageDraw.Draw(out).text((12, 10), title, fill=(40, 40, 40))
+    if isinstance(path, io.BytesIO):
+        out.save(path, format="PNG")
+        return path
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     out.save(path, optimize=True)

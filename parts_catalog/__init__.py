@@ -3,7 +3,8 @@
 Each table is one part family (``pulleys_gt2.csv``, ``belts_gt2_closed.csv``,
 ``bevel_gears.csv``, ``axles.csv``, ``collars.csv``, ``fasteners.csv``,
 ``sheets.csv``). Its first column is the part id; every other header carries
-its unit (``pitch_diameter_mm``) or is a plain count or name. A table is read
+its unit (``pitch_diameter_mm``, ``price_eur``) or is a plain count or name. The
+trailing ``price_eur`` column (a unit price) is optional, and may be empty. A table is read
 once into frozen records and every row is checked: a bad row raises
 :class:`~cadgen_base.errors.CatalogError` naming the file, line and column.
 
@@ -47,6 +48,7 @@ class Pulley:
     bore_mm: float
     hub_diameter_mm: float
     hub_length_mm: float
+    price_eur: float | None = None
 
     @property
     def pitch_radius_mm(self) -> float:
@@ -62,6 +64,7 @@ class Belt:
     teeth: int
     pitch_length_mm: float
     width_mm: float
+    price_eur: float | None = None
 
 
 @dataclass(frozen=True)
@@ -79,6 +82,7 @@ class BevelGear:
     bore_mm: float
     hub_diameter_mm: float
     hub_length_mm: float
+    price_eur: float | None = None
 
 
 @dataclass(frozen=True)
@@ -91,6 +95,7 @@ class Axle:
     material: str
     stock_length_mm: float
     profile: str = "round"
+    price_eur: float | None = None
 
 
 @dataclass(frozen=True)
@@ -102,6 +107,7 @@ class Collar:
     outer_diameter_mm: float
     width_mm: float
     set_screw: str
+    price_eur: float | None = None
 
 
 @dataclass(frozen=True)
@@ -113,6 +119,7 @@ class Fastener:
     diameter_mm: float
     length_mm: float
     head_diameter_mm: float
+    price_eur: float | None = None
 
 
 @dataclass(frozen=True)
@@ -132,6 +139,7 @@ class Sheet:
     thickness_mm: float
     width_mm: float
     height_mm: float
+    price_eur: float | None = None
 
 
 T = TypeVar("T")
@@ -203,6 +211,11 @@ def load_table(path: Path, cls: type[T]) -> tuple[T, ...]:
         for name, raw in zip(names, row):
             raw = raw.strip()
             kind = hints[name]
+            if kind == (float | None):  # an optional figure (a price): empty is unknown
+                if not raw:
+                    values[name] = None
+                    continue
+                kind = float
             shown = repr(raw if len(raw) <= 24 else raw[:24] + "...")
             try:
                 if len(raw) > 40:

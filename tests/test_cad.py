@@ -206,6 +206,57 @@ def test_sheets_hold_every_part_without_overlap(built):
     assert sheet.thickness_mm == 3
 
 
+def test_bom_buys_the_sheets_and_prices_every_bought_row(built):
+    import csv
+
+    from parts_catalog import load_catalog
+
+    _, fig, out = built
+    cat = load_catalog()
+    with open(out / "bom.csv") as f:
+        rows = list(csv.DictReader(f))
+    sheets = [r for r in rows if r["kind"] == "sheet"]
+    assert len(sheets) == 1 and int(sheets[0]["quantity"]) == fig["sheets"]
+    total = 0.0
+    for r in rows:
+        if r["source"] != "catalog":
+            assert r["cost_eur"] == "", r
+            continue
+        unit = cat.get(r["catalog_id"]).price_eur
+        assert unit is not None and float(r["unit_price_eur"]) == pytest.approx(unit), r
+        assert float(r["cost_eur"]) == pytest.approx(unit * int(r["quantity"]), abs=0.006), r
+        total += float(r["cost_eur"])
+    assert fig["cost"]["eur"] == pytest.approx(total) and fig["cost"]["unpriced"] == []
+
+
+def test_guide_opens_offline_in_headless_chromium(built, tmp_path):
+    """Every picture of guide.html decodes, one section per step, nothing outside the file is referenced."""
+    import re
+
+    _, fig, out = built
+    html = (out / "guide.html").read_text()
+    srcs = re.findall(r'\b(?:src|href)="([^"]*)"', html)
+    assert srcs and all(s.startswith(("data:image/png;base64,", "#")) for s in srcs), \
+        [s[:60] for s in srcs if not s.startswith(("data:", "#"))]
+    assert not re.search(r"https?://|<link\b|@import|url\(", html)
+    steps = fig["guide"]["steps"]
+    assert html.count('<section class="step"') == steps and steps >= 10
+    assert html.count("<img ") == steps + 1  # one per step and the finished figure
+    exe = _chromium()
+    if exe is None:
+        if os.environ.get("CADGEN_REQUIRE_CHROMIUM"):
+            pytest.fail("chromium is not installed but CI requires the guide test")
+        pytest.skip("chromium not installed (CI installs Debian's chromium)")
+    flags = ["--headless=new", "--no-sandbox", "--window-size=1000,800", "--virtual-time-budget=4000",
+             f"--user-data-dir={tmp_path / 'profile'}"]
+    dom = subprocess.run([exe, *flags, "--dump-dom", (out / "guide.html").as_uri()], capture_output=True, text=True,
+                         timeout=120)
+    body = re.search(r"<body[^>]*>", dom.stdout)
+    assert body, dom.stdout[-1500:] + dom.stderr[-1500:]
+    assert f'data-steps="{steps}"' in body.group(0)
+    assert f'data-images="{steps + 1}"' in body.group(0) and f'data-loaded="{steps + 1}"' in body.group(0), body.group(0)
+
+
 def test_freecad_opens_the_step(built):
     exe = shutil.which("freecadcmd")
     if exe is None:

@@ -7,7 +7,7 @@ import shutil
 
 import pytest
 
-from parts_catalog import DEFAULT_DIR, GT2_PITCH_MM, TABLES, Belt, Pulley, load_catalog, load_table
+from parts_catalog import DEFAULT_DIR, GT2_PITCH_MM, TABLES, Belt, Pulley, Sheet, load_catalog, load_table
 from cadgen_base.errors import CatalogError
 
 CAT = load_catalog()
@@ -77,10 +77,10 @@ def test_user_catalogue_folder(tmp_path):
 
 
 @pytest.mark.parametrize("row,fragment", [
-    ("TINY,birch_plywood,3,1,1", "cannot hold the parts"),
-    ("HUGE,birch_plywood,3,1e400,400", "must be a positive number"),
-    ("BIG,birch_plywood,3," + "9" * 5000 + ",400", "is not a number"),
-    ("THICK,birch_plywood,50,600,400", "at most 20 mm"),
+    ("TINY,birch_plywood,3,1,1,", "cannot hold the parts"),
+    ("HUGE,birch_plywood,3,1e400,400,", "must be a positive number"),
+    ("BIG,birch_plywood,3," + "9" * 5000 + ",400,", "is not a number"),
+    ("THICK,birch_plywood,50,600,400,", "at most 20 mm"),
 ])
 def test_unusable_sheets_are_refused(tmp_path, row, fragment):
     folder = _copy(tmp_path)
@@ -99,3 +99,20 @@ def test_catalogue_table_must_be_a_regular_file(tmp_path):
     os.mkfifo(folder / "sheets.csv")
     with pytest.raises(CatalogError, match="FIFO"):
         load_catalog(folder)
+
+
+def test_prices_are_optional(tmp_path):
+    """A price may be empty (unknown) or its column absent (an older table); a bad one is named."""
+    folder = _copy(tmp_path)
+    f = folder / "sheets.csv"
+    lines = f.read_text().splitlines()
+    assert lines[0].endswith(",price_eur")
+    f.write_text("\n".join([lines[0], lines[1].rsplit(",", 1)[0] + ","] + lines[2:]) + "\n")
+    sheets = load_table(f, Sheet)
+    assert sheets[0].price_eur is None and all(s.price_eur and s.price_eur > 0 for s in sheets[1:])
+    f.write_text("\n".join(line.rsplit(",", 1)[0] for line in lines) + "\n")
+    assert all(s.price_eur is None for s in load_table(f, Sheet))
+    f.write_text("\n".join([lines[0], lines[1].rsplit(",", 1)[0] + ",-3"]) + "\n")
+    with pytest.raises(CatalogError, match="price_eur") as info:
+        load_table(f, Sheet)
+    assert info.value.line == 2

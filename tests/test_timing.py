@@ -45,7 +45,9 @@ def test_meshing_gears_marks_face_each_other_and_root_arrows_point_up(framed_wal
     assert checked == 2 * len(list(mech.joints_of(Mesh))) > 0
     roots = [p for p in mech.parts_of(SpurGear) if p.id.endswith("/m1/D")]
     assert len(roots) == len(mech.limbs)
-    for g in roots:
+    drives = [p for p in mech.parts_of(SpurGear) if p.id.endswith("/D")]
+    assert len(drives) == sum(len(lb.modules) for lb in mech.limbs) > len(roots)  # the knees' and elbows' too
+    for g in drives:
         limb = mech.limb(g.limb)
         # Up as seen in the limb's plane.
         up = np.array([0.0, 0.0, 1.0])
@@ -81,3 +83,51 @@ def test_marks_are_engraved_in_the_dxf(framed_walker_24, tmp_path):
                 for e in ezdxf.readfile(path).modelspace().query("LWPOLYLINE") if e.dxf.layer == "ENGRAVE"]
     for m in prof[gid].marks:
         assert any(len(e) == len(m) and np.allclose(e, np.asarray(m), atol=1e-6) for e in engraved)
+
+
+def _body_indices(mech, inst, prof):
+    """Per body-carried gear D: (its arrow's direction at crank 0, the direction from its centre to each index
+    mark on its body plate), in body axes through the placed solids."""
+    by_id = {i.id: i for i in inst}
+    out = []
+    for g in mech.parts_of(SpurGear):
+        if not g.id.endswith("/D") or mech.part(g.axle).carrier != "body":
+            continue
+        plate = by_id[f"{g.limb}/body_plate"]
+        centre = by_id[g.id].matrices[0][:3, 3]
+        nrm = np.asarray(mech.limb(g.limb).normal, dtype=float)
+        (arrow,) = [m for m in prof[g.id].marks if _arrow(m)]
+        dirs = []
+        for mark in prof[f"{g.limb}/body_plate"].marks:
+            mid = np.asarray(mark, dtype=float).mean(axis=0)
+            p = plate.matrices[0] @ np.array([mid[0], mid[1], 0.0, 1.0])
+            d = p[:3] - centre
+            d -= (d @ nrm) * nrm
+            dirs.append((d / np.linalg.norm(d), float(np.linalg.norm(d))))
+        out.append((g, _world(by_id[g.id], _direction(arrow)), dirs))
+    return out
+
+
+def test_every_body_gear_d_arrow_points_at_an_index_mark_on_its_body_plate(framed_walker_24):
+    mech, inst, _, _ = framed_walker_24
+    prof = laser_profiles(mech, Fabrication())
+    found = _body_indices(mech, inst, prof)
+    assert len(found) >= len(mech.limbs)
+    for g, arrow, dirs in found:
+        tip = float(g.module_mm) * (g.teeth / 2 + 1)
+        hits = [r for d, r in dirs if float(d @ arrow) > 0.9999]
+        assert len(hits) == 1 and tip < hits[0] < tip + 6, (g.id, hits)  # just outside its teeth
+    n = sum(len(prof[f"{lb.name}/body_plate"].marks) for lb in mech.limbs)
+    assert n == len(found)  # one index per body-carried gear D, no other marks
+
+
+def test_an_index_mark_turned_would_be_seen(framed_walker_24):
+    # An index mark 5 degrees off the arrow fails the 0.9999 cosine of the test above.
+    mech, inst, _, _ = framed_walker_24
+    prof = laser_profiles(mech, Fabrication())
+    g, arrow, dirs = _body_indices(mech, inst, prof)[0]
+    d, _ = max(dirs, key=lambda dr: float(dr[0] @ arrow))
+    nrm = np.asarray(mech.limb(g.limb).normal, dtype=float)
+    a = np.radians(5.0)
+    turned = d * np.cos(a) + np.cross(nrm, d) * np.sin(a)
+    assert float(turned @ arrow) < 0.9999

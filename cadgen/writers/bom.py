@@ -1,6 +1,9 @@
 """``bom.csv``: what to buy (stock parts by catalogue id, with quantities) and what to cut (laser parts).
 
-Laser parts carry the short label engraved on them (``LL m1B`` for ``left_leg/m1/B``).
+Laser parts carry the short label engraved on them (``LL m1B`` for ``left_leg/m1/B``). Bought rows (stock
+parts, rods, the sheets the laser parts are nested on) carry the catalogue's unit price and the row's cost
+where the catalogue gives a price (its optional ``price_eur`` column); laser parts cost nothing beyond their
+sheets.
 """
 
 from __future__ import annotations
@@ -17,7 +20,8 @@ from cadgen.writers.dxf import short_label
 from parts_catalog import load_catalog
 from solver.mechanism import Mechanism, StockPart
 
-FIELDS = ("item", "kind", "source", "catalog_id", "material", "thickness_mm", "quantity", "note", "label")
+FIELDS = ("item", "kind", "source", "catalog_id", "material", "thickness_mm", "quantity", "note", "label",
+          "unit_price_eur", "cost_eur")
 
 
 def bill_of_materials(mech: Mechanism, profiles: dict, fab: Fabrication) -> list[dict[str, Any]]:
@@ -31,11 +35,13 @@ def bill_of_materials(mech: Mechanism, profiles: dict, fab: Fabrication) -> list
     rows = []
     for (kind, cid), qty in sorted(stock.items()):
         rows.append({"item": cid, "kind": kind, "source": "catalog", "catalog_id": cid, "material": "",
-                     "thickness_mm": "", "quantity": qty, "note": _describe(cat.get(cid)), "label": ""})
+                     "thickness_mm": "", "quantity": qty, "note": _describe(cat.get(cid)), "label": "",
+                     **_price(cat.get(cid), qty)})
     for pid, prof in sorted(profiles.items()):
         rows.append({"item": pid, "kind": prof.kind, "source": "laser", "catalog_id": sheet.catalog_id,
                      "material": sheet.material, "thickness_mm": sheet.thickness_mm, "quantity": 1,
-                     "note": f"parts/{part_file_name(pid)}.dxf", "label": short_label(pid)})
+                     "note": f"parts/{part_file_name(pid)}.dxf", "label": short_label(pid),
+                     "unit_price_eur": "", "cost_eur": ""})
     return rows
 
 
@@ -43,9 +49,39 @@ def rods_in_bom(rows: list[dict[str, Any]], rods: dict[str, int], cat: Any) -> l
     """The rows with the axles replaced by the stock rods they are cut from (``cutlist.csv`` says which)."""
     out = [r for r in rows if r["kind"] not in ("axle", "tie_rod")]
     stock = [{"item": sid, "kind": "rod", "source": "catalog", "catalog_id": sid, "material": "", "thickness_mm": "",
-              "quantity": n, "note": _describe(cat.get(sid)) + " (cuts: cutlist.csv)", "label": ""}
-             for sid, n in sorted(rods.items())]
+              "quantity": n, "note": _describe(cat.get(sid)) + " (cuts: cutlist.csv)", "label": "",
+              **_price(cat.get(sid), n)} for sid, n in sorted(rods.items())]
     return stock + out
+
+
+def sheets_in_bom(rows: list[dict[str, Any]], sheet: Any, count: int) -> list[dict[str, Any]]:
+    """The rows with the laser sheets the parts are nested on (``sheets/*.dxf``) as one bought row."""
+    row = {"item": sheet.id, "kind": "sheet", "source": "catalog", "catalog_id": sheet.id, "material": sheet.material,
+           "thickness_mm": sheet.thickness_mm, "quantity": count,
+           "note": f"{sheet.material.replace('_', ' ')} sheet {sheet.width_mm:g} x {sheet.height_mm:g} mm "
+                   "(the laser parts are nested on them: sheets/*.dxf)", "label": "", **_price(sheet, count)}
+    return [row] + [r for r in rows if r["kind"] != "sheet"]
+
+
+def total_cost(rows: list[dict[str, Any]]) -> tuple[float, list[str]]:
+    """The bought rows' cost in EUR, and the items the catalogue has no price for."""
+    cost, unpriced = 0.0, []
+    for r in rows:
+        if r["source"] != "catalog":
+            continue
+        if r.get("cost_eur") in ("", None):
+            unpriced.append(r["item"])
+        else:
+            cost += float(r["cost_eur"])
+    return cost, unpriced
+
+
+def _price(rec: Any, quantity: int) -> dict[str, Any]:
+    """``unit_price_eur`` and ``cost_eur`` of a bought row (empty where the catalogue gives no price)."""
+    unit = getattr(rec, "price_eur", None)
+    if unit is None:
+        return {"unit_price_eur": "", "cost_eur": ""}
+    return {"unit_price_eur": f"{unit:.2f}", "cost_eur": f"{unit * quantity:.2f}"}
 
 
 def write_bom(rows: list[dict[str, Any]], path: Path) -> None:

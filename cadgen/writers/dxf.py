@@ -98,7 +98,8 @@ def short_label(pid: str) -> str:
     code = {"left_leg": "LL", "right_leg": "RL", "left_arm": "LA", "right_arm": "RA"}.get(limb)
     if code is None:
         return pid.replace("/", " ")
-    rest = rest.replace("/plate", "").replace("body_plate", "body").replace("drive/", "")
+    for long, short in (("/plate", ""), ("body_plate", "body"), ("bearing_plate", "bearing"), ("drive/", "")):
+        rest = rest.replace(long, short)
     return f"{code} {rest.replace('/', '')}"
 
 

@@ -18,6 +18,9 @@ def report_markdown(mech: Mechanism, fig: dict[str, Any], bom: list[dict[str, An
                     summary: dict[str, Any]) -> str:
     """The report's text: pictures, fidelity, layout, gears, BOM, sheets, timings, collisions."""
     lines = [f"# {mech.name}: build report", ""]
+    if fig.get("guide"):
+        lines += [f"To build it: [guide.html](guide.html), the assembly guide ({fig['guide']['steps']} steps, "
+                  "shopping list, cutting notes).", ""]
     if "assembly.png" in fig.get("visuals", []):
         lines += ["The assembly at crank angle 0. To see it move, open [viewer.html](viewer.html) in a browser "
                   "(drag to turn, slider for the crank); `assembly.glb` opens in any glTF viewer, "
@@ -69,14 +72,15 @@ def report_markdown(mech: Mechanism, fig: dict[str, Any], bom: list[dict[str, An
                   f"{st['gravity_torque_nmm']['max']:.0f} N mm; with a friction estimate "
                   f"({st['friction_estimate_nmm']:.0f} N mm, 30 % of gravity's peak: a rough figure) the hand "
                   f"must give at most {st['peak_crank_torque_nmm']:.0f} N mm.", "", "![statics](statics.png)"]
-    roots = [p.id for p in mech.parts_of(SpurGear) if p.id.endswith("/m1/D")]
+    roots = [p.id for p in mech.parts_of(SpurGear) if p.id.endswith("/D")]
     if roots:
         lines += ["", "## Timing (setting the limbs' phases)", "",
                   "Every gear carries engraved timing marks. Turn the crank handle to point forward (crank angle "
-                  "0, as the STEP shows it). Before each limb's drive belt goes on, turn its root gear "
-                  f"({', '.join(f'`{r}`' for r in roots)}) until its arrow points straight up, then fit the "
-                  "belt and tighten the pulleys' set screws. Mesh every pair of gears "
-                  f"({len(list(mech.joints_of(Mesh)))} pairs) with their plain marks facing each other."]
+                  "0, as the STEP shows it). With the pulleys' set screws loose, turn each module's gear D "
+                  f"({', '.join(f'`{r}`' for r in roots)}), the root module's first, until its arrow points "
+                  "straight up, and tighten the set screw of the pulley on its axle. Mesh every pair of gears "
+                  f"({len(list(mech.joints_of(Mesh)))} pairs) with their plain marks facing each other. "
+                  "`guide.html` walks through it."]
     fr = fig.get("frame")
     if fr:
         lines += ["", "## Frame and stand", ""]
@@ -107,11 +111,16 @@ def report_markdown(mech: Mechanism, fig: dict[str, Any], bom: list[dict[str, An
         if mat["smallest_tooth_tip_mm"] is not None:
             lines.append(f"Smallest gear tooth tip: {mat['smallest_tooth_tip_mm']:.2f} mm "
                          f"({mat['smallest_tooth_tip_gear']}).")
-    lines += ["", "## Bill of materials", "", "| item | label | kind | source | quantity | note |",
-              "|---|---|---|---|---|---|"]
+    lines += ["", "## Bill of materials", "", "| item | label | kind | source | quantity | cost EUR | note |",
+              "|---|---|---|---|---|---|---|"]
     for r in bom:
         lines.append(f"| {r['item']} | {r.get('label', '')} | {r['kind']} | {r['source']} | {r['quantity']} | "
-                     f"{r['note']} |")
+                     f"{r.get('cost_eur', '')} | {r['note']} |")
+    cost = fig.get("cost")
+    if cost:
+        lines += ["", f"Bought items at the catalogue's prices: {cost['eur']:.2f} EUR"
+                  + (f" (no price for {', '.join(cost['unpriced'])})" if cost["unpriced"] else "")
+                  + ". The prices are typical hobby-shop figures, not quotes (`parts_catalog/README.md`)."]
     lines += ["", f"## Sheets ({len(sheets)})", ""]
     for sh in sheets:
         lines.append(f"![sheet {sh.index + 1}](sheets/sheet_{sh.index + 1}.png)")

@@ -1,0 +1,401 @@
+"""``guide.html``: the assembly guide, in build order, with a picture per step and the shopping list.
+
+The steps come from the mechanism and the placed parts, never from a list written per example: the frame
+and stand first, then each limb from its root module outward (the axles and pulleys between the frame's
+plates, then the gears and linkage outside them), then the crank shaft with the drive belts, and last the
+handle with the timing. Every part of the assembly (and every stock part the model buys without a solid,
+such as collars) is in exactly one step; :func:`assembly_steps` raises if one is left over.
+
+Each step's picture shows the parts it adds in colour on what is already built (light grey), parts stacked
+along a limb's axles pulled apart along them (an exploded view); the layer order along every axle is read
+off the solids (their vertices projected on the axle), the checks off the kinematic model (how far each
+link swings over one turn). The page is one self-contained file (pictures as data URIs, no scripts or
+styles fetched), rendered with Jinja2 and printable to PDF from any browser.
+"""
+
+from __future__ import annotations
+
+import base64
+import io
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cadgen.writers.dxf import short_label
+from cadgen_base.errors import CadgenError
+from solver.mechanism import Mechanism, StockPart
+
+# Fit kinds (cadgen.collide.Fit) in a maker's words.
+_FIT_WORDS = {
+    "keyed": "keyed (D-flat on the shaft's flat)", "free": "turns free", "bearing": "bearing hole",
+    "set_screw": "set screw tightened on the shaft", "bevel": "mitre gears", "frame": "rod passes through",
+}
+_FRAME_KINDS = ("body_plate", "bearing_plate", "tie_rod", "washer", "hex_nut")
+GREY = (0.9, 0.9, 0.9)  # parts built in earlier steps
+EXPLODE = 1.0  # an exploded layer moves this many times its height above the body plate, along the axle
+
+
+@dataclass(frozen=True)
+class Layer:
+    """One part on a shaft: where along it (mm from the shaft's first end) and how it is held."""
+
+    part: str
+    label: str
+    start_mm: float
+    end_mm: float
+    fit: str
+    step: int
+
+
+@dataclass(frozen=True)
+class Stack:
+    """The parts along one shaft (axle, crank shaft or tie rod), in order from its first end."""
+
+    shaft: str
+    label: str
+    length_mm: float
+    layers: tuple[Layer, ...]
+
+    @property
+    def face_to_face(self) -> list[tuple[str, str]]:
+        """Labels of neighbouring layers with no gap between them (plates clamped together on a tie rod)."""
+        return [(a.label, b.label) for a, b in zip(self.layers, self.layers[1:]) if b.start_mm - a.end_mm < 0.5]
+
+    @property
+    def free_ends_mm(self) -> tuple[float, float]:
+        """Bare shaft beyond the outermost layers at its first and last end (room for a collar)."""
+        if not self.layers:
+            return self.length_mm, self.length_mm
+        return (max(min(la.start_mm for la in self.layers), 0.0),
+                max(self.length_mm - max(la.end_mm for la in self.layers), 0.0))
+
+
+@dataclass(frozen=True)
+class Step:
+    """One assembly step.
+
+    Attributes:
+        number: 1-based.
+        title: Short heading.
+        text: What to do, in a sentence or three.
+        parts: Ids of the parts this step adds (placed parts, then stock parts without a solid).
+        checks: What to check before going on.
+        explode: Pull its parts apart along its limb's axles in the picture.
+        limb: The limb it builds (None for the frame, stand and crank).
+        focus: The parts its picture is framed on (empty: the whole figure).
+    """
+
+    number: int
+    title: str
+    text: str
+    parts: tuple[str, ...]
+    checks: tuple[str, ...]
+    explode: bool = False
+    limb: str | None = None
+    focus: tuple[str, ...] = ()
+
+
+def assembly_steps(mech: Mechanism, instances: list) -> tuple[Step, ...]:
+    """The build order: frame, stand, each limb root module first, crank and belts, handle and timing.
+
+    Raises:
+        CadgenError: A part fits no step (a new kind of part the guide does not know yet).
+    """
+    from solver.kinematics import simulate
+
+    poses = simulate(mech, 2 * math.pi * np.arange(72) / 72)
+    ids = [i.id for i in instances]
+    by_id = {i.id: i for i in instances}
+    unplaced = [p for p in mech.parts_of(StockPart) if p.id not in by_id]
+    taken: set[str] = set()
+    steps: list[Step] = []
+
+    def add(title: str, text: str, parts: list[str], checks: list[str], explode: bool = False,
+            limb: str | None = None, focus: tuple[str, ...] = ()) -> None:
+        parts = [p for p in parts if p not in taken]
+        if not parts:
+            return
+        # A stock part without a solid (collars) goes with the shaft it sits on.
+        extra = [p.id for p in unplaced if p.id not in taken and getattr(p, "axle", None) in parts]
+        taken.update(parts + extra)
+        if limb is not None and not focus:  # a limb's steps: framed on the whole limb, the same view throughout
+            focus = tuple(i for i in ids if by_id[i].limb == limb and by_id[i].group != "body")
+        steps.append(Step(len(steps) + 1, title, text, tuple(parts + extra), tuple(checks), explode, limb, focus))
+
+    frame = [i for i in ids if by_id[i].kind in _FRAME_KINDS]
+    plates = {i.limb: i for i in instances if i.kind == "body_plate"}
+    bearings = {i.limb: i for i in instances if i.kind == "bearing_plate"}
+    checks = []
+    for limb, b in bearings.items():
+        body = plates.get(limb)
+        if body is not None and body.z_range and b.z_range:
+            gap = min(abs(body.z_range[0] - b.z_range[1]), abs(b.z_range[0] - body.z_range[1]))
+            checks.append(f"{short_label(body.id)} and {short_label(b.id)} are {gap:.1f} mm apart (inner faces), "
+                          "parallel, on every tie rod.")
+    rods = [i for i in frame if by_id[i].kind == "tie_rod"]
+    text = ("Cut the tie rods to the lengths of `cutlist.csv`. Thread each body plate"
+            + (" and its bearing plate" if bearings else "") + " onto the rods with a washer and a nut on both "
+            "faces of every plate, at the positions of the layer list below; tighten the nuts against each "
+            "other so the plates stand square to the rods." if rods else
+            "Lay out the body plates: they carry the limbs' axles and the crank shaft.")
+    add("Frame", text, frame, checks + ["Every plate is square to the rods; nothing wobbles when you press on it."])
+    base = [i for i in ids if by_id[i].kind == "base_plate"]
+    add("Stand", "Push the feet's tabs on the lower edges of the frame plates into the base's slots until they "
+        "sit home, and glue them.", base,
+        ["The tabs are flush with the underside of the base; the figure stands on a table without rocking."])
+    for limb in mech.limbs:
+        name = limb.name
+        root_drive = f"{name}/{limb.modules[0]}/D" if limb.modules else None
+        for module in limb.modules:
+            mine = [i for i in ids if by_id[i].limb == name and by_id[i].group == module and i not in taken]
+            pulleys = [i for i in mine if by_id[i].kind in ("pulley", "belt")]
+            shafts = {by_id[i].axle for i in pulleys if by_id[i].axle}
+            inner = [i for i in mine if i in pulleys or i in shafts]
+            lab = short_label(f"{name}/{module}/x")[:-1]
+            if inner:
+                add(f"{_title(name)}, module {module}: axles and pulleys",
+                    "Slide each axle through its bearing holes, threading its pulleys (and belts) on between "
+                    "the plates in the order of the layer list; leave the pulleys' set screws loose for the "
+                    "timing. Fit a collar on each end where the layer list shows bare shaft for it.", inner,
+                    ["Every axle turns freely by hand in its holes.",
+                     "Each belt sits on the teeth of both its pulleys, centred on them."], limb=name)
+            rest = [i for i in mine if i not in taken]
+            swing = _swing(mech, poses, name, module)
+            turn = "" if root_drive is None else _turns(poses, root_drive)
+            add(f"{_title(name)}, module {module}: gears and linkage",
+                f"Fit the gears, bars and link plate of {lab.strip()} in the layer order below (D-holes on "
+                "the D-flats; pins through the bars' ends, glued only where the parts list says so), the mesh "
+                "marks of every gear pair facing each other.", rest,
+                ([f"Turn gear {short_label(root_drive)} {turn}: {swing}"] if swing and root_drive else []) +
+                ["Nothing rubs: the bars pass each other, the gears mesh without binding."],
+                explode=True, limb=name)
+        rest = [i for i in ids if by_id[i].limb == name and i not in taken and by_id[i].group != "drive"]
+        if rest:
+            add(f"{_title(name)}: remaining parts", "Fit the remaining parts of this limb as the layer list shows.",
+                rest, [], explode=True, limb=name)
+    crank = [i for i in ids if i not in taken and by_id[i].kind != "crank_handle"
+             and (i == "crank/shaft" or by_id[i].group in ("drive", "crank"))]
+    add("Crank shaft and drive belts",
+        "Slide the crank shaft through the frame's plates, threading each limb's crank pulley on with its drive "
+        "belt over it and over the limb's first pulley; collars where the shaft is bare at its ends. Leave every "
+        "set screw loose.",
+        crank, ["The shaft turns freely in every plate.",
+                "Every drive belt runs straight, on the teeth of both its pulleys."])
+    handle = [i for i in ids if i not in taken and by_id[i].kind == "crank_handle"]
+    roots = [f"{short_label(f'{lm.name}/{m}/D')}" for lm in mech.limbs for m in lm.modules]
+    add("Handle and timing",
+        "Fix the handle on the crank shaft and turn it to point forward (crank angle 0). With every pulley's set "
+        "screw loose, turn each module's gear D until its engraved arrow points straight up, at the index mark "
+        "engraved on the body plate just outside its teeth, the root module "
+        f"of each limb first ({', '.join(roots)}), and tighten the set screws of the pulleys on its axles; "
+        "re-check that every gear pair meshes on its plain marks. Then turn the crank slowly through a full turn.",
+        handle, focus=tuple(handle), checks=["Every limb moves as `viewer.html` shows at the same crank angle.",
+                                             "One full turn of the crank needs no force beyond a light even pull; nothing knocks."])
+    left = [i for i in ids if i not in taken] + [p.id for p in unplaced if p.id not in taken]
+    if left:
+        raise CadgenError(f"the assembly guide has no step for {len(left)} parts: {', '.join(left[:5])}")
+    return tuple(steps)
+
+
+def _title(limb: str) -> str:
+    return limb.replace("_", " ").capitalize()
+
+
+def _turns(poses: Any, gear: str) -> str:
+    """How many turns gear ``gear`` makes per crank turn, in words."""
+    a = np.unwrap(poses.part_angle[gear])
+    n = len(a)
+    turns = abs(float(a[-1] - a[0])) * n / (n - 1) / (2 * math.pi)
+    half = round(turns * 2) / 2
+    return "one full turn" if half == 1 else f"{half:g} turns (one crank turn)"
+
+
+def _swing(mech: Mechanism, poses: Any, limb: str, module: str) -> str:
+    """How far the link a module moves swings over one crank turn, relative to the link it hangs from."""
+    idx = int(module[1:]) if module[1:].isdigit() else None
+    if idx is None:
+        return ""
+    link, parent = f"{limb}/l{idx}", "body" if idx == 1 else f"{limb}/l{idx - 1}"
+    if link not in poses.link_angle or parent not in poses.link_angle:
+        return ""
+    rel = np.degrees(np.unwrap(poses.link_angle[link] - poses.link_angle[parent]))
+    return (f"{short_label(link + '/plate')} swings {rel.max() - rel.min():.0f} deg relative to "
+            f"{'the frame' if idx == 1 else short_label(parent + '/plate')}, smoothly and back.")
+
+
+def placed_points(instances: list, manifolds: list, pose: int) -> dict[str, np.ndarray]:
+    """Every part's mesh vertices in body axes at sampled pose ``pose``."""
+    out = {}
+    for inst, man in zip(instances, manifolds):
+        v = np.asarray(man.to_mesh().vert_properties, dtype=float)[:, :3]
+        m = inst.matrices[pose]
+        out[inst.id] = v @ m[:3, :3].T + m[:3, 3]
+    return out
+
+
+def stacks(mech: Mechanism, instances: list, points: dict[str, np.ndarray], steps: tuple[Step, ...]
+           ) -> dict[str, Stack]:
+    """The layer order along every shaft, read off the placed solids."""
+    from cadgen.collide import fits
+
+    step_of = {p: s.number for s in steps for p in s.parts}
+    by_kind = {i.id: i.kind for i in instances}
+    members: dict[str, list[tuple[str, str]]] = {}
+    for f in fits(mech, instances):
+        if f.kind in _FIT_WORDS:
+            members.setdefault(f.a, []).append((f.b, _FIT_WORDS[f.kind]))
+    out = {}
+    for shaft, parts in members.items():
+        pts = points.get(shaft)
+        if pts is None or len(pts) < 2:
+            continue
+        centre = pts.mean(axis=0)
+        axis = np.linalg.svd(pts - centre, full_matrices=False)[2][0]  # a shaft is long and thin
+        s = (pts - centre) @ axis
+        lo, length = float(s.min()), float(s.max() - s.min())
+        layers = []
+        for pid, fit in parts:
+            q = points.get(pid)
+            if q is None or by_kind.get(pid) in ("washer", "hex_nut"):  # a rod's washers and nuts: one solid each
+                continue
+            t = (q - centre) @ axis - lo
+            start, end = (round(float(x), 1) + 0.0 for x in (t.min(), t.max()))  # + 0.0: no "-0.0"
+            layers.append(Layer(pid, short_label(pid), start, end, fit, step_of.get(pid, 0)))
+        layers.sort(key=lambda layer: (layer.start_mm, layer.end_mm))
+        out[shaft] = Stack(shaft, short_label(shaft), length, tuple(layers))
+    return out
+
+
+@dataclass(frozen=True)
+class Scene:
+    """What one step's picture draws: meshes (the step's parts first), how many are the step's, the view."""
+
+    meshes: tuple[Any, ...]
+    new: int
+    azimuth_deg: float
+    view_points: np.ndarray
+
+
+def step_scenes(mech: Mechanism, instances: list, manifolds: list, steps: tuple[Step, ...], pose: int
+                ) -> list[Scene]:
+    """Per step: its parts in colour (pulled apart along the axles where it explodes), earlier parts faint
+    grey, later parts left out; framed on the whole figure, or on the limb the step builds."""
+    from cadgen.render import Mesh, assembly_meshes
+
+    meshes = dict(zip([i.id for i in instances], assembly_meshes(instances, manifolds, pose)))
+    by_id = {i.id: i for i in instances}
+    frame = np.concatenate([m.vertices for m in meshes.values()])
+    normals = {lm.name: np.asarray(lm.normal, dtype=float) for lm in mech.limbs}
+    plates = {i.limb: i.z_range for i in instances if i.kind == "body_plate" and i.z_range}
+    done: set[str] = set()
+    out = []
+    for st in steps:
+        focus = [meshes[p].vertices for p in st.focus if p in meshes]
+        view = [_padded(np.concatenate(focus), least=0.35 * np.ptp(frame, axis=0).max())] if focus else [frame]
+        new, old = [], []
+        for pid, mesh in meshes.items():
+            if pid in done:
+                old.append(Mesh(mesh.vertices, mesh.triangles, GREY, faint=True))
+            elif pid in st.parts:
+                v = mesh.vertices
+                inst = by_id[pid]
+                if st.explode and inst.limb in normals and inst.z_range and inst.kind != "axle":
+                    top = plates.get(inst.limb, (0.0, 0.0))[1]
+                    shift = EXPLODE * max(0.5 * (inst.z_range[0] + inst.z_range[1]) - top, 0.0)
+                    v = v + shift * normals[inst.limb]
+                    view.append(v)
+                new.append(Mesh(v, mesh.triangles, mesh.color))
+        # Look from the side the focus is on (a left limb from the figure's left), else from front right.
+        side = np.concatenate(focus).mean(axis=0)[1] - frame.mean(axis=0)[1] if focus else -1.0
+        az = 50.0 if side > 0 else -50.0
+        out.append(Scene(tuple(new + old), len(new), az, np.concatenate(view)))
+        done.update(st.parts)
+    return out
+
+
+def step_pictures(mech: Mechanism, instances: list, manifolds: list, steps: tuple[Step, ...], pose: int,
+                  width: int = 640, height: int = 430) -> list[bytes]:
+    """One PNG per step (:func:`step_scenes`)."""
+    from cadgen.render import render_png
+
+    return [render_png(list(sc.meshes), io.BytesIO(), width, height, azimuth_deg=sc.azimuth_deg,
+                       view_points=sc.view_points).getvalue()
+            for sc in step_scenes(mech, instances, manifolds, steps, pose)]
+
+
+def _padded(points: np.ndarray, factor: float = 1.2, least: float = 0.0) -> np.ndarray:
+    """The corners of the points' box grown by ``factor`` about its centre, at least ``least`` across (some
+    context round a close-up: a small part is shown with what it sits on)."""
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    c, h = (lo + hi) / 2, np.maximum((hi - lo) / 2 * factor, least / 2)
+    return np.array([[c[0] + sx * h[0], c[1] + sy * h[1], c[2] + sz * h[2]]
+                     for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+
+
+def write_guide(path: Path, mech: Mechanism, steps: tuple[Step, ...], pictures: list[bytes],
+                shafts: dict[str, Stack], rows: list[dict[str, Any]], cuts: list[dict[str, Any]],
+                sheets: int, notes: dict[str, str], cover: bytes | None = None,
+                kinds: dict[str, str] | None = None) -> None:
+    """Render ``guide.html`` (one self-contained file).
+
+    Args:
+        path: The file to write.
+        mech: The mechanism as built (its frame included).
+        steps: :func:`assembly_steps`; ``pictures`` one PNG per step (:func:`step_pictures`).
+        shafts: :func:`stacks`, by shaft id.
+        rows: The BOM rows (``bom.csv``), for what to buy and the parts' labels and files.
+        cuts: The rows of ``cutlist.csv``.
+        sheets: How many laser sheets.
+        notes: The laser notes every DXF carries (:func:`cadgen.writers.dxf.fabrication_notes`).
+        cover: A PNG of the finished figure.
+        kinds: Part kinds by id (the placed instances'), for the parts lists.
+    """
+    from jinja2 import Environment, PackageLoader, StrictUndefined, select_autoescape
+
+    from cadgen.writers.bom import total_cost
+
+    env = Environment(loader=PackageLoader("cadgen", "templates"), autoescape=select_autoescape(["html", "j2"]),
+                      undefined=StrictUndefined, trim_blocks=True, lstrip_blocks=True)
+    by_item = {r["item"]: r for r in rows}
+    cut_of = {c["cut"]: c for c in cuts}
+    stock = {p.id: p for p in mech.parts_of(StockPart)}
+    views = []
+    for st, png in zip(steps, pictures):
+        parts = []
+        for pid in st.parts:
+            parts.append(_part_line(pid, stock.get(pid), by_item, cut_of, (kinds or {}).get(pid)))
+        views.append({"step": st, "img": _data_uri(png), "parts": parts,
+                      "stacks": [shafts[p] for p in st.parts if p in shafts]})
+    eur, unpriced = total_cost(rows)
+    html = env.get_template("guide.html.j2").render(
+        name=mech.name, steps=views, cover=None if cover is None else _data_uri(cover),
+        buy=[r for r in rows if r["source"] == "catalog"], laser=[r for r in rows if r["source"] == "laser"],
+        cuts=cuts, sheets=sheets, total=eur, unpriced=unpriced, notes=notes,
+        thickness=mech.sheet.thickness_mm, material=mech.sheet.material.replace("_", " "))
+    Path(path).write_text(html, encoding="utf-8")
+
+
+def _part_line(pid: str, stock: Any, by_item: dict[str, dict], cut_of: dict[str, dict],
+               kind: str | None = None) -> dict[str, str]:
+    """One row of a step's parts table: label, part, what it is, where it comes from."""
+    if pid in by_item:  # a laser part (its own BOM row)
+        r = by_item[pid]
+        return {"label": r["label"], "part": pid, "what": (kind or r["kind"]).replace("_", " "), "qty": "1",
+                "source": r["note"]}
+    if pid in cut_of:
+        c = cut_of[pid]
+        return {"label": short_label(pid), "part": pid, "what": f"{c['profile'].replace('_', '-')} rod cut",
+                "qty": "1", "source": f"{c['length_mm']:g} mm from rod {c['rod']} ({c['stock_id']}, cutlist.csv)"}
+    if stock is not None and stock.catalog_id:
+        r = by_item.get(stock.catalog_id, {})
+        return {"label": "", "part": pid, "what": r.get("note") or stock.kind.replace("_", " "),
+                "qty": f"{int(stock.quantity)}", "source": stock.catalog_id}
+    return {"label": short_label(pid), "part": pid, "what": (stock.kind if stock else "part").replace("_", " "),
+            "qty": "1", "source": "made by cadgen"}
+
+
+def _data_uri(png: bytes) -> str:
+    return "data:image/png;base64," + base64.b64encode(png).decode("ascii")
