@@ -3,7 +3,9 @@
     python benchmarks/bench_generalisation.py [CLIP ...] [--samples N]
 
 Per clip: played 0.6x and 1.6x as fast; the thigh and upper arm at 0.5x and 1.5x amplitude; each of the
-eight limb joints frozen in turn; a still second first; a walk-in and walk-out (0.4 s fades). Each case is
+eight limb joints frozen in turn; a still second first; a walk-in and walk-out (0.4 s fades); the skeleton at
+0.5x and 2x size; half (or twice) the frame rate; the left hip's swing plane turned 20 deg and the left
+shoulder's 40 deg about the vertical. Each case is
 solved (``cadgen.solve``) and its mechanism turned through ``--samples`` crank angles by the collision check.
 Outcomes: ``clean`` (no collision), ``refused`` (a one-line CadgenError: the reason is printed), ``collides``
 or ``crashed`` (a traceback: a bug). Prints one row per case and the totals.
@@ -26,7 +28,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 
 def cases(clip: Path) -> list:  # noqa: ANN001
-    from variants import amplitude, frozen, idle_start, speed, walk_in_out
+    from variants import amplitude, frozen, idle_start, resampled, scaled, speed, tilted, walk_in_out
 
     from solver.analysis import analyze
     from solver.bvh import read_bvh
@@ -38,7 +40,9 @@ def cases(clip: Path) -> list:  # noqa: ANN001
         out += [amplitude(joints[limb][0], 0.5), amplitude(joints[limb][0], 1.5)]
     for limb in ("left_leg", "right_leg", "left_arm", "right_arm"):
         out += [frozen(joints[limb][0]), frozen(joints[limb][1])]
-    return out + [idle_start(1.0), walk_in_out(0.4)]
+    fps = 1.0 / read_bvh(clip).frame_time
+    out += [idle_start(1.0), walk_in_out(0.4), scaled(0.5), scaled(2.0), resampled(fps / 2 if fps > 50 else fps * 2)]
+    return out + [tilted(joints["left_leg"][0], 20.0), tilted(joints["left_arm"][0], 40.0)]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -53,6 +57,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("clips", nargs="*", default=["07_01", "002_01", "09_01", "23_15"])
     ap.add_argument("--samples", type=int, default=24)
+    ap.add_argument("--only", default="", help="run only the variants whose name contains this text")
     args = ap.parse_args(argv)
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, CPython {platform.python_version()}")
     print(f"{'clip':<7} {'variant':<28} {'outcome':<9} {'RMS med/worst':>13} {'clear mm':>8} {'s':>5}  reason")
@@ -60,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.clips:
             clip = ROOT / "examples" / "clips" / f"{name}.bvh"
-            for v in cases(clip):
+            for v in (v for v in cases(clip) if args.only in v.name):
                 t0 = time.perf_counter()
                 rms = clear = ""
                 reason = ""

@@ -32,3 +32,39 @@ def test_variant_solves_and_turns_without_a_collision(tmp_path, name, variant):
     assert rep.min_clearance_mm >= 0.5
     worst = max(v for bones in sol.final.values() for v in bones.values())
     assert worst < 20.0, sol.final
+
+
+def test_the_new_variants_change_what_they_say():
+    """The skeleton, frame-rate and tilt variants edit the clip as named (read back from their BVH text)."""
+    import tempfile
+    from pathlib import Path
+
+    import numpy as np
+    from scipy.spatial.transform import Rotation
+    from variants import bvh_text, resampled, scaled, tilted
+
+    from solver.bvh import read_bvh
+
+    src = clip_path("07_01")
+    clip = read_bvh(src)
+
+    def back(v):  # noqa: ANN001, ANN202
+        with tempfile.TemporaryDirectory() as d:
+            p = Path(d) / "v.bvh"
+            p.write_text(bvh_text(src, v))
+            return read_bvh(p)
+
+    big = back(scaled(2.0))
+    assert all(np.allclose(np.asarray(a.offset) * 2, b.offset, atol=1e-5) for a, b in zip(clip.joints, big.joints))
+    half = back(resampled(60.0))
+    assert half.frame_time == pytest.approx(1 / 60, rel=1e-5)
+    assert (half.n_frames - 1) * half.frame_time == pytest.approx((clip.n_frames - 2) * clip.frame_time, abs=0.02)
+    joint = next(j for j in clip.joints if j.name == "LeftUpLeg")
+    turned = back(tilted("LeftUpLeg", 20.0))
+    rot = [(k, ch[0]) for k, ch in enumerate(joint.channels) if ch.endswith("rotation")]
+    cols = [joint.first_channel + k for k, _ in rot]
+    seq = "".join(a for _, a in rot)
+    a = Rotation.from_euler(seq, clip.motion[:, cols], degrees=True)
+    b = Rotation.from_euler(seq, turned.motion[:, cols], degrees=True)
+    rel = (b * a.inv()).as_rotvec(degrees=True)  # the same 20 deg turn about y at every frame
+    assert np.allclose(rel, [0.0, 20.0, 0.0], atol=1e-3)

@@ -3,7 +3,9 @@
 Each variant keeps the clip's skeleton (HIERARCHY copied verbatim) and edits its
 motion table: speed (frame time), per-joint amplitude about the clip's mean pose,
 a frozen joint, an idle stretch before the motion, a walk-in and walk-out (the
-motion faded in from, and out to, a still pose). Euler angles are blended
+motion faded in from, and out to, a still pose), a skeleton of another size (its
+offsets scaled), another frame rate (resampled), and a limb's swing plane
+tilted (its root joint turned about the vertical at every frame). Euler angles are blended
 linearly, which is close enough for these small deviations about a pose.
 """
 
@@ -24,6 +26,7 @@ class Variant:
 
     name: str
     edit: Callable[[Clip], tuple[np.ndarray, float]]  # -> (motion rows, frame time)
+    header: Callable[[str], str] | None = None  # edits the HIERARCHY text (the skeleton's offsets)
 
 
 def _rot_columns(clip: Clip, joint: str | None = None) -> np.ndarray:
@@ -100,12 +103,66 @@ def walk_in_out(fade_s: float, still_s: float = 0.5) -> Variant:
     return Variant(f"walk-in/out {fade_s:g} s", edit)
 
 
+def scaled(factor: float) -> Variant:
+    """A skeleton ``factor`` times the size (every OFFSET and the root's translation), moving the same way."""
+    import re
+
+    def edit(c: Clip) -> tuple[np.ndarray, float]:
+        m = c.motion.copy()
+        root = c.joints[0]
+        for k, ch in enumerate(root.channels):
+            if ch.endswith("position"):
+                m[:, root.first_channel + k] *= factor
+        return m, c.frame_time
+
+    def header(text: str) -> str:
+        return re.sub(r"(OFFSET)((?:\s+[-+0-9.eE]+){3})",
+                      lambda mt: mt.group(1) + "".join(f" {float(v) * factor:.6f}" for v in mt.group(2).split()), text)
+    return Variant(f"skeleton {factor:g}x", edit, header)
+
+
+def resampled(fps: float) -> Variant:
+    """The same motion sampled at ``fps`` frames per second (linear in time, angles unwrapped first)."""
+    def edit(c: Clip) -> tuple[np.ndarray, float]:
+        f = _first(c)
+        m = c.motion[f:]
+        t = np.arange(m.shape[0]) * c.frame_time
+        dt = 1.0 / fps
+        tn = np.arange(0.0, t[-1] + 1e-9, dt)
+        cols = _rot_columns(c)
+        src = m.copy()
+        src[:, cols] = np.degrees(np.unwrap(np.radians(src[:, cols]), axis=0))
+        out = np.stack([np.interp(tn, t, src[:, j]) for j in range(src.shape[1])], axis=1)
+        out[:, cols] = (out[:, cols] + 180.0) % 360.0 - 180.0
+        return np.concatenate([c.motion[:f], out]), dt
+    return Variant(f"{fps:.0f} fps", edit)
+
+
+def tilted(joint: str, degrees: float) -> Variant:
+    """One joint's rotation turned by ``degrees`` about its parent's vertical (y) axis at every frame, so the
+    limb below it swings in a plane tilted by that much (towards another body plane)."""
+    from scipy.spatial.transform import Rotation
+
+    def edit(c: Clip) -> tuple[np.ndarray, float]:
+        m = c.motion.copy()
+        j = next(jt for jt in c.joints if jt.name == joint)
+        rot = [(k, ch[0].upper()) for k, ch in enumerate(j.channels) if ch.endswith("rotation")]
+        cols = [j.first_channel + k for k, _ in rot]
+        seq = "".join(axis for _, axis in rot)  # BVH: intrinsic, in channel order
+        r = Rotation.from_euler("y", degrees, degrees=True) * Rotation.from_euler(seq, m[:, cols], degrees=True)
+        m[:, cols] = r.as_euler(seq, degrees=True)
+        return m, c.frame_time
+    return Variant(f"{joint} tilted {degrees:g} deg", edit)
+
+
 def bvh_text(source: Path, variant: Variant) -> str:
     """The variant of the clip at ``source`` as BVH text."""
     clip = read_bvh(source)
     motion, frame_time = variant.edit(clip)
     text = source.read_text()
     head = text[: text.index("MOTION")]
+    if variant.header is not None:
+        head = variant.header(head)
     rows = "\n".join(" ".join(f"{v:.6f}" for v in row) for row in motion)
     return f"{head}MOTION\nFrames: {motion.shape[0]}\nFrame Time: {frame_time:.7f}\n{rows}\n"
 
