@@ -48,7 +48,7 @@ def test_the_new_variants_change_what_they_say():
     src = clip_path("07_01")
     clip = read_bvh(src)
 
-    def back(v):  # noqa: ANN001, ANN202
+    def back(v):
         with tempfile.TemporaryDirectory() as d:
             p = Path(d) / "v.bvh"
             p.write_text(bvh_text(src, v))
