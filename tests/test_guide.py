@@ -23,6 +23,11 @@ def test_every_part_is_in_exactly_one_step(framed_walker):
     assert [st.number for st in steps] == list(range(1, len(steps) + 1))
     titles = [st.title for st in steps]
     assert titles[0] == "Frame" and titles[1] == "Stand" and titles[-1] == "Handle and timing"
+    # Every belt's slack is stated once, in the step that puts it on.
+    from solver.mechanism import Belt
+
+    said = [c for st in steps for c in st.checks if c.startswith("Belt ")]
+    assert len(said) == len(list(mech.parts_of(Belt))) > 0
     for limb in mech.limbs:  # each limb from its root module outward
         first = [next(k for k, st in enumerate(steps) if st.limb == limb.name and f"module {m}" in st.title)
                  for m in limb.modules]

@@ -26,7 +26,8 @@ import numpy as np
 
 from cadgen.writers.dxf import short_label
 from cadgen_base.errors import CadgenError
-from solver.mechanism import Mechanism, StockPart
+from parts_catalog import GT2_PITCH_MM
+from solver.mechanism import Belt, Mechanism, StockPart
 
 # Fit kinds (cadgen.collide.Fit) in a maker's words.
 _FIT_WORDS = {
@@ -123,8 +124,10 @@ def assembly_steps(mech: Mechanism, instances: list) -> tuple[Step, ...]:
         taken.update(parts + extra)
         if limb is not None and not focus:  # a limb's steps: framed on the whole limb, the same view throughout
             focus = tuple(i for i in ids if by_id[i].limb == limb and by_id[i].group != "body")
+        checks = checks + [_belt_check(b) for b in belts if b.id in parts]
         steps.append(Step(len(steps) + 1, title, text, tuple(parts + extra), tuple(checks), explode, limb, focus))
 
+    belts = list(mech.parts_of(Belt))
     frame = [i for i in ids if by_id[i].kind in _FRAME_KINDS]
     plates = {i.limb: i for i in instances if i.kind == "body_plate"}
     bearings = {i.limb: i for i in instances if i.kind == "bearing_plate"}
@@ -198,6 +201,14 @@ def assembly_steps(mech: Mechanism, instances: list) -> tuple[Step, ...]:
     if left:
         raise CadgenError(f"the assembly guide has no step for {len(left)} parts: {', '.join(left[:5])}")
     return tuple(steps)
+
+
+def _belt_check(belt: Belt) -> str:
+    """What to feel for when a belt is on: its designed slack (the layout's), and that nothing tensions it."""
+    slack = float(belt.slack_teeth or 0.0)
+    return (f"Belt {short_label(belt.id)} ({belt.catalog_id}) has {slack:.2f} teeth ({slack * GT2_PITCH_MM:.1f} mm) "
+            "of slack by design: it goes on by hand without forcing and does not jump a tooth when you hold one "
+            "pulley and turn the other. (There is no tensioner yet: a belt that has stretched cannot be taken up.)")
 
 
 def _title(limb: str) -> str:
