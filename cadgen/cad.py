@@ -21,7 +21,8 @@ import numpy as np
 
 from cadgen.fabrication import Fabrication
 from cadgen.gears import GearSpec, gear_outline, gear_solid
-from cadgen.profiles import D_FLAT, Hole, Profile, bar, contour_points, hull_of_circles, hull_plate, timing_mark
+from cadgen.profiles import (
+    D_FLAT, Hole, Profile, bar, contour_points, hull_of_circles, hull_plate, point_in_polygon, timing_mark)
 from parts_catalog import load_catalog
 from solver.kinematics import Poses, simulate
 from solver.mechanism import (
@@ -366,7 +367,7 @@ def _index_marks(mech: Mechanism, limb: Limb, prof: Profile) -> tuple[tuple[tupl
         (x0, y0), (x1, y1) = ends
         up, r0 = math.atan2(y1 - y0, x1 - x0), 0.0
         mark = tuple((x0 + x, y0 + y) for x, y in timing_mark(up, r0, r0 + INDEX_LENGTH_MM))
-        inside = all(_point_in(outline, x, y) and _edge_distance(outline, x, y) >= 1.0 for x, y in ends)
+        inside = all(point_in_polygon(outline, x, y) and _edge_distance(outline, x, y) >= 1.0 for x, y in ends)
         clear = all(math.hypot(x - h.x, y - h.y) >= h.d / 2 + 1.0 for h in prof.holes for x, y in ends)
         if inside and clear:
             out.append(mark)
@@ -386,16 +387,6 @@ def _index_ends(mech: Mechanism, limb: Limb) -> list[tuple[tuple[float, float], 
         r0 = float(gear.module_mm) * (gear.teeth / 2 + 1) + INDEX_GAP_MM
         out.append(tuple((cx + r * math.cos(up), cy + r * math.sin(up)) for r in (r0, r0 + INDEX_LENGTH_MM)))
     return out
-
-
-def _point_in(poly: np.ndarray, x: float, y: float) -> bool:
-    """Even-odd point in polygon."""
-    xs, ys = poly[:, 0], poly[:, 1]
-    xn, yn = np.roll(xs, -1), np.roll(ys, -1)
-    cross = (ys > y) != (yn > y)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        xi = xs + (y - ys) * (xn - xs) / (yn - ys)
-    return bool(np.count_nonzero(cross & (x < xi)) % 2)
 
 
 def _edge_distance(poly: np.ndarray, x: float, y: float) -> float:

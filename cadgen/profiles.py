@@ -90,6 +90,16 @@ def contour_points(c: Contour, seg_deg: float = 10.0) -> np.ndarray:
     return np.array(out)
 
 
+def point_in_polygon(poly: np.ndarray, x: float, y: float) -> bool:
+    """Even-odd point in polygon (``poly``: (n, 2+) vertices, closed implicitly)."""
+    xs, ys = poly[:, 0], poly[:, 1]
+    xn, yn = np.roll(xs, -1), np.roll(ys, -1)
+    cross = (ys > y) != (yn > y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xi = xs + (y - ys) * (xn - xs) / (yn - ys)
+    return bool(np.count_nonzero(cross & (x < xi)) % 2)
+
+
 def offset_polygon(points: np.ndarray, d: float) -> np.ndarray:
     """Offset a counter-clockwise polygon outward by ``d`` (negative: inward), vertex normals."""
     p = np.asarray(points, dtype=float)

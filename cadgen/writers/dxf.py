@@ -21,7 +21,7 @@ from pathlib import Path
 import ezdxf
 import numpy as np
 
-from cadgen.profiles import Contour, Profile, contour_points
+from cadgen.profiles import Contour, Profile, contour_points, point_in_polygon
 from cadgen_base.errors import InfeasibleDesignError
 
 CUT, ENGRAVE = "CUT", "ENGRAVE"
@@ -103,16 +103,6 @@ def short_label(pid: str) -> str:
     return f"{code} {rest.replace('/', '')}"
 
 
-def _inside(poly: np.ndarray, x: float, y: float) -> bool:
-    """Even-odd point in polygon."""
-    xs, ys = poly[:, 0], poly[:, 1]
-    xn, yn = np.roll(xs, -1), np.roll(ys, -1)
-    cross = (ys > y) != (yn > y)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        xi = xs + (y - ys) * (xn - xs) / (yn - ys)
-    return bool(np.count_nonzero(cross & (x < xi)) % 2)
-
-
 def label_on_part(text: str, contours: list[Contour], margin: float = LABEL_MARGIN_MM) -> list[np.ndarray] | None:
     """The label's outline loops placed on the part, at least ``margin`` from every contour, or None.
 
@@ -154,7 +144,7 @@ def label_on_part(text: str, contours: list[Contour], margin: float = LABEL_MARG
                 ok = np.min(ddx * ddx + ddy * ddy, axis=1) >= margin * margin
                 found = False
                 for px, py in c[ok]:
-                    if not _inside(outer, px, py) or any(_inside(hp, px, py) for hp in holes):
+                    if not point_in_polygon(outer, px, py) or any(point_in_polygon(hp, px, py) for hp in holes):
                         continue
                     d2 = (px - cx) ** 2 + (py - cy) ** 2
                     if best is None or d2 < best[0]:
