@@ -257,6 +257,26 @@ def test_guide_opens_offline_in_headless_chromium(built, tmp_path):
     assert f'data-images="{steps + 1}"' in body.group(0) and f'data-loaded="{steps + 1}"' in body.group(0), body.group(0)
 
 
+def test_every_number_written_is_finite(built):
+    """No NaN or infinity in any text the build writes (CSV, JSON, report, guide, DXF headers)."""
+    import re
+
+    _, _, out = built
+    bad = re.compile(r"(?<![A-Za-z0-9_])(nan|[-+]?inf(inity)?)(?![A-Za-z0-9_])", re.IGNORECASE)
+    assert bad.search('{"x": NaN}') and bad.search("1,-inf,2") and not bad.search("information, infill")
+    seen = 0
+    for f in sorted(out.rglob("*")):
+        if f.suffix not in (".csv", ".json", ".md", ".html", ".dxf"):
+            continue
+        text = re.sub(r"data:[a-z/+.-]+;base64,[A-Za-z0-9+/=]+", "", f.read_text(errors="replace"))
+        if f.name == "viewer.html":  # the glTF is embedded as base64 in a script
+            text = re.sub(r"[A-Za-z0-9+/=]{200,}", "", text)
+        hit = bad.search(text)
+        assert hit is None, f"{f.name}: {text[max(hit.start() - 60, 0):hit.end() + 20]!r}"
+        seen += 1
+    assert seen >= 10
+
+
 def test_freecad_opens_the_step(built):
     exe = shutil.which("freecadcmd")
     if exe is None:
