@@ -122,8 +122,9 @@ def assembly_steps(mech: Mechanism, instances: list) -> tuple[Step, ...]:
         # A stock part without a solid (collars) goes with the shaft it sits on.
         extra = [p.id for p in unplaced if p.id not in taken and getattr(p, "axle", None) in parts]
         taken.update(parts + extra)
-        if limb is not None and not focus:  # a limb's steps: framed on the whole limb, the same view throughout
-            focus = tuple(i for i in ids if by_id[i].limb == limb and by_id[i].group != "body")
+        if limb is not None and not focus:
+            # A limb's step is framed on what it adds (its shafts reach across the frame: left out of the box).
+            focus = tuple(p for p in parts if p in by_id and by_id[p].kind != "axle") or tuple(parts)
         checks = checks + [_belt_check(b) for b in belts if b.id in parts]
         steps.append(Step(len(steps) + 1, title, text, tuple(parts + extra), tuple(checks), explode, limb, focus))
 
@@ -293,7 +294,7 @@ class Scene:
 def step_scenes(mech: Mechanism, instances: list, manifolds: list, steps: tuple[Step, ...], pose: int
                 ) -> list[Scene]:
     """Per step: its parts in colour (pulled apart along the axles where it explodes), earlier parts faint
-    grey, later parts left out; framed on the whole figure, or on the limb the step builds."""
+    grey, later parts left out; framed on the step's focus (the parts a limb's step adds), else the figure."""
     from cadgen.render import Mesh, assembly_meshes
 
     meshes = dict(zip([i.id for i in instances], assembly_meshes(instances, manifolds, pose)))
