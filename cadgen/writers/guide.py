@@ -190,10 +190,14 @@ def assembly_steps(mech: Mechanism, instances: list) -> tuple[Step, ...]:
                 "Every drive belt runs straight, on the teeth of both its pulleys."])
     handle = [i for i in ids if i not in taken and by_id[i].kind == "crank_handle"]
     roots = [f"{short_label(f'{lm.name}/{m}/D')}" for lm in mech.limbs for m in lm.modules]
+    # cadgen.cad engraves an index mark on the body plate beside each gear D that turns on a body axle.
+    indexed = [_on_body_axle(mech, f"{lm.name}/{m}/D") for lm in mech.limbs for m in lm.modules]
+    where = ("at the index mark engraved on the body plate just outside its teeth" if all(indexed) else
+             "at the index mark engraved on the body plate beside it where there is one")
     add("Handle and timing",
         "Fix the handle on the crank shaft and turn it to point forward (crank angle 0). With every pulley's set "
-        "screw loose, turn each module's gear D until its engraved arrow points straight up, at the index mark "
-        "engraved on the body plate just outside its teeth, the root module "
+        f"screw loose, turn each module's gear D until its engraved arrow points straight up, {where}, "
+        "the root module "
         f"of each limb first ({', '.join(roots)}), and tighten the set screws of the pulleys on its axles; "
         "re-check that every gear pair meshes on its plain marks. Then turn the crank slowly through a full turn.",
         handle, focus=tuple(handle), checks=["Every limb moves as `viewer.html` shows at the same crank angle.",
@@ -202,6 +206,13 @@ def assembly_steps(mech: Mechanism, instances: list) -> tuple[Step, ...]:
     if left:
         raise CadgenError(f"the assembly guide has no step for {len(left)} parts: {', '.join(left[:5])}")
     return tuple(steps)
+
+
+def _on_body_axle(mech: Mechanism, gear: str) -> bool:
+    """A gear turning on an axle the body carries (its index mark is on the body plate)."""
+    g = mech.get_part(gear)
+    axle = mech.get_part(getattr(g, "axle", None) or "")
+    return axle is not None and getattr(axle, "carrier", None) == "body"
 
 
 def _belt_check(belt: Belt) -> str:
