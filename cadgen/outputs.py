@@ -282,7 +282,8 @@ def build_outputs(
 
         write_guide(tmp / "guide.html", mech, steps, guide_done["pictures"], guide_done["stacks"], rows, cuts,
                     len(sheets), fabrication_notes(fab.kerf_mm, sheet.material, sheet.thickness_mm),
-                    cover=(tmp / "assembly.png").read_bytes(), kinds={i.id: i.kind for i in instances})
+                    cover=(tmp / "assembly.png").read_bytes(), kinds={i.id: i.kind for i in instances},
+                    catalog=fab.catalog)
         visuals = ["assembly.png"] + flat_done["visuals"]
         t0 = time.perf_counter()
         figures = {

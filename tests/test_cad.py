@@ -242,6 +242,7 @@ def test_guide_opens_offline_in_headless_chromium(built, tmp_path):
     steps = fig["guide"]["steps"]
     assert html.count('<section class="step"') == steps and steps >= 10
     assert html.count("<img ") == steps + 1  # one per step and the finished figure
+    assert "hex key 1.5 mm for the M3 set screws" in html and "spanner 7 mm" in html  # collars, pulleys, M4 nuts
     exe = _chromium()
     if exe is None:
         if os.environ.get("CADGEN_REQUIRE_CHROMIUM"):

@@ -99,3 +99,21 @@ def test_step_pictures_are_pngs(framed_walker):
     mech, inst, mans, _ = framed_walker
     pics = step_pictures(mech, inst, mans, assembly_steps(mech, inst)[:2], 0, width=200, height=140)
     assert [Image.open(io.BytesIO(p)).size for p in pics] == [(200, 140)] * 2
+
+
+def test_tools_follow_the_bought_parts():
+    """Hex keys from the collars' and pulleys' set screws, spanners from the nuts (ISO sizes)."""
+    from cadgen.writers.guide import tools
+    from parts_catalog import load_catalog
+
+    cat = load_catalog()
+    rows = [{"source": "catalog", "kind": "collar", "catalog_id": "COLLAR-8"},
+            {"source": "catalog", "kind": "pulley", "catalog_id": "GT2-16T-6-B5"},
+            {"source": "catalog", "kind": "hex_nut", "catalog_id": "M4-NUT"},
+            {"source": "catalog", "kind": "rod", "catalog_id": "ROD-5-300"}]
+    said = tools(rows, cat)
+    assert any(t.startswith("hex key 1.5 mm for the M3") for t in said)  # the pulley's grub screw
+    assert any(t.startswith("hex key 2 mm for the M4") for t in said)  # COLLAR-8's M4 set screw
+    assert any(t.startswith("spanner 7 mm") for t in said) and any("hacksaw" in t for t in said)
+    assert not any("glue" in t for t in said)  # no laser parts, no pins
+    assert tools([], cat) == []

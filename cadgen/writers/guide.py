@@ -26,7 +26,7 @@ import numpy as np
 
 from cadgen.writers.dxf import short_label
 from cadgen_base.errors import CadgenError
-from parts_catalog import GT2_PITCH_MM
+from parts_catalog import GT2_PITCH_MM, load_catalog
 from solver.mechanism import Belt, Mechanism, StockPart
 
 # Fit kinds (cadgen.collide.Fit) in a maker's words.
@@ -361,7 +361,7 @@ def _padded(points: np.ndarray, factor: float = 1.2, least: float = 0.0) -> np.n
 def write_guide(path: Path, mech: Mechanism, steps: tuple[Step, ...], pictures: list[bytes],
                 shafts: dict[str, Stack], rows: list[dict[str, Any]], cuts: list[dict[str, Any]],
                 sheets: int, notes: dict[str, str], cover: bytes | None = None,
-                kinds: dict[str, str] | None = None) -> None:
+                kinds: dict[str, str] | None = None, catalog: Path | None = None) -> None:
     """Render ``guide.html`` (one self-contained file).
 
     Args:
@@ -375,6 +375,7 @@ def write_guide(path: Path, mech: Mechanism, steps: tuple[Step, ...], pictures: 
         notes: The laser notes every DXF carries (:func:`cadgen.writers.dxf.fabrication_notes`).
         cover: A PNG of the finished figure.
         kinds: Part kinds by id (the placed instances'), for the parts lists.
+        catalog: The catalogue folder the parts came from (default: the shipped one).
     """
     from jinja2 import Environment, PackageLoader, StrictUndefined, select_autoescape
 
@@ -396,7 +397,7 @@ def write_guide(path: Path, mech: Mechanism, steps: tuple[Step, ...], pictures: 
     html = env.get_template("guide.html.j2").render(
         name=mech.name, steps=views, cover=None if cover is None else _data_uri(cover),
         buy=[r for r in rows if r["source"] == "catalog"], laser=[r for r in rows if r["source"] == "laser"],
-        cuts=cuts, sheets=sheets, total=eur, unpriced=unpriced, notes=notes,
+        cuts=cuts, sheets=sheets, total=eur, unpriced=unpriced, notes=notes, tools=tools(rows, load_catalog(catalog)),
         thickness=mech.sheet.thickness_mm, material=mech.sheet.material.replace("_", " "))
     Path(path).write_text(html, encoding="utf-8")
 
@@ -418,6 +419,41 @@ def _part_line(pid: str, stock: Any, by_item: dict[str, dict], cut_of: dict[str,
                 "qty": f"{int(stock.quantity)}", "source": stock.catalog_id}
     return {"label": short_label(pid), "part": pid, "what": (stock.kind if stock else "part").replace("_", " "),
             "qty": "1", "source": "made by cadgen"}
+
+
+# ISO 4026 set screws: hex key across flats; ISO 4032 nuts: spanner across flats (mm), by thread diameter.
+_HEX_KEY_MM = {3: 1.5, 4: 2.0, 5: 2.5, 6: 3.0, 8: 4.0}
+_SPANNER_MM = {3: 5.5, 4: 7.0, 5: 8.0, 6: 10.0, 8: 13.0}
+
+
+def tools(rows: list[dict[str, Any]], catalog: Any) -> list[str]:
+    """The tools the bought parts need, from the BOM rows: hex keys for the set screws, spanners for the nuts.
+
+    A collar names its set screw in the catalogue; a stock GT2 pulley's grub screw is M3 up to a 1/4 inch
+    bore and M4 above (the common convention; check your supplier's).
+    """
+    screws: set[int] = set()
+    nuts: set[int] = set()
+    kinds = {r["kind"] for r in rows}
+    for r in rows:
+        if r["source"] != "catalog":
+            continue
+        rec = catalog.get(r["catalog_id"])
+        if r["kind"] == "collar" and getattr(rec, "set_screw", ""):
+            screws.add(int(float(rec.set_screw.lstrip("Mm"))))
+        elif r["kind"] == "pulley":
+            screws.add(3 if rec.bore_mm <= 6.35 else 4)
+        elif r["kind"] == "hex_nut":
+            nuts.add(round(rec.diameter_mm))
+    out = [f"hex key {_HEX_KEY_MM.get(d, d / 2):g} mm for the M{d} set screws" for d in sorted(screws)]
+    out += [f"spanner {_SPANNER_MM.get(d, 1.75 * d):g} mm (two, to lock nuts against each other) for the M{d} nuts"
+            for d in sorted(nuts)]
+    if "rod" in kinds:
+        out.append("a hacksaw, a file and a vice for the rod cuts (run a nut off a threaded rod's cut end to "
+                   "clean its thread)")
+    if "pin" in kinds or "plate" in kinds:
+        out.append("wood glue (the base's tabs, the glued pins)")
+    return out
 
 
 def _data_uri(png: bytes) -> str:
