@@ -11,8 +11,8 @@ angle, in its limb's plane, at its layer along the plane normal.
 from __future__ import annotations
 
 import copy
-import math
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -175,7 +175,7 @@ def timing(mech: Mechanism, poses: Poses) -> dict[str, list[tuple[float, bool]]]
         out.setdefault(a.id, []).append((float((beta - poses.part_angle[a.id][0]) % (2 * math.pi)), False))
         out.setdefault(b.id, []).append((float((beta + math.pi - poses.part_angle[b.id][0]) % (2 * math.pi)), False))
     for limb in mech.limbs:
-        up = math.atan2(float(UP @ np.asarray(limb.e2, dtype=float)), float(UP @ np.asarray(limb.e1, dtype=float)))
+        up = _up_in_plane(limb)
         for module in limb.modules:
             drive = mech.get_part(f"{limb.name}/{module}/D")
             if isinstance(drive, SpurGear):
@@ -362,11 +362,11 @@ def _index_marks(mech: Mechanism, limb: Limb, prof: Profile) -> tuple[tuple[tupl
     by eye. A mark that would leave the plate or run into a hole (1 mm margin) is left out.
     """
     outline = contour_points(prof.outer)
+    up = _up_in_plane(limb)
     out = []
     for ends in _index_ends(mech, limb):
-        (x0, y0), (x1, y1) = ends
-        up, r0 = math.atan2(y1 - y0, x1 - x0), 0.0
-        mark = tuple((x0 + x, y0 + y) for x, y in timing_mark(up, r0, r0 + INDEX_LENGTH_MM))
+        x0, y0 = ends[0]
+        mark = tuple((x0 + x, y0 + y) for x, y in timing_mark(up, 0.0, INDEX_LENGTH_MM))
         inside = all(point_in_polygon(outline, x, y) and _edge_distance(outline, x, y) >= 1.0 for x, y in ends)
         clear = all(math.hypot(x - h.x, y - h.y) >= h.d / 2 + 1.0 for h in prof.holes for x, y in ends)
         if inside and clear:
@@ -374,15 +374,28 @@ def _index_marks(mech: Mechanism, limb: Limb, prof: Profile) -> tuple[tuple[tupl
     return tuple(out)
 
 
-def _index_ends(mech: Mechanism, limb: Limb) -> list[tuple[tuple[float, float], tuple[float, float]]]:
-    """Inner and outer end of the index mark of each body-carried gear D of ``limb``, in plate coordinates."""
-    up = math.atan2(float(UP @ np.asarray(limb.e2, dtype=float)), float(UP @ np.asarray(limb.e1, dtype=float)))
+def _up_in_plane(limb: Limb) -> float:
+    """The in-plane angle (radians, from ``e1``) of straight up, as seen in the limb's plane."""
+    return math.atan2(float(UP @ np.asarray(limb.e2, dtype=float)), float(UP @ np.asarray(limb.e1, dtype=float)))
+
+
+def body_axle_drives(mech: Mechanism, limb: Limb) -> list[tuple[SpurGear, Axle]]:
+    """Each module's gear D of ``limb`` that turns on an axle the body carries, with that axle (these get an
+    index mark on the body plate)."""
     out = []
     for module in limb.modules:
         gear = mech.get_part(f"{limb.name}/{module}/D")
         axle = mech.get_part(getattr(gear, "axle", None) or "")
-        if not isinstance(gear, SpurGear) or not isinstance(axle, Axle) or axle.carrier != "body":
-            continue
+        if isinstance(gear, SpurGear) and isinstance(axle, Axle) and axle.carrier == "body":
+            out.append((gear, axle))
+    return out
+
+
+def _index_ends(mech: Mechanism, limb: Limb) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+    """Inner and outer end of the index mark of each body-carried gear D of ``limb``, in plate coordinates."""
+    up = _up_in_plane(limb)
+    out = []
+    for gear, axle in body_axle_drives(mech, limb):
         cx, cy = (float(v) for v in axle.position_mm)
         r0 = float(gear.module_mm) * (gear.teeth / 2 + 1) + INDEX_GAP_MM
         out.append(tuple((cx + r * math.cos(up), cy + r * math.sin(up)) for r in (r0, r0 + INDEX_LENGTH_MM)))

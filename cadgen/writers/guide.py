@@ -191,8 +191,10 @@ def assembly_steps(mech: Mechanism, instances: list) -> tuple[Step, ...]:
     handle = [i for i in ids if i not in taken and by_id[i].kind == "crank_handle"]
     roots = [f"{short_label(f'{lm.name}/{m}/D')}" for lm in mech.limbs for m in lm.modules]
     # cadgen.cad engraves an index mark on the body plate beside each gear D that turns on a body axle.
-    indexed = [_on_body_axle(mech, f"{lm.name}/{m}/D") for lm in mech.limbs for m in lm.modules]
-    where = ("at the index mark engraved on the body plate just outside its teeth" if all(indexed) else
+    from cadgen.cad import body_axle_drives
+
+    indexed = sum(len(body_axle_drives(mech, lm)) for lm in mech.limbs)
+    where = ("at the index mark engraved on the body plate just outside its teeth" if indexed == len(roots) else
              "at the index mark engraved on the body plate beside it where there is one")
     add("Handle and timing",
         "Fix the handle on the crank shaft and turn it to point forward (crank angle 0). With every pulley's set "
@@ -206,13 +208,6 @@ def assembly_steps(mech: Mechanism, instances: list) -> tuple[Step, ...]:
     if left:
         raise CadgenError(f"the assembly guide has no step for {len(left)} parts: {', '.join(left[:5])}")
     return tuple(steps)
-
-
-def _on_body_axle(mech: Mechanism, gear: str) -> bool:
-    """A gear turning on an axle the body carries (its index mark is on the body plate)."""
-    g = mech.get_part(gear)
-    axle = mech.get_part(getattr(g, "axle", None) or "")
-    return axle is not None and getattr(axle, "carrier", None) == "body"
 
 
 def _belt_check(belt: Belt) -> str:
@@ -251,12 +246,9 @@ def _swing(mech: Mechanism, poses: Any, limb: str, module: str) -> str:
 
 def placed_points(instances: list, manifolds: list, pose: int) -> dict[str, np.ndarray]:
     """Every part's mesh vertices in body axes at sampled pose ``pose``."""
-    out = {}
-    for inst, man in zip(instances, manifolds):
-        v = np.asarray(man.to_mesh().vert_properties, dtype=float)[:, :3]
-        m = inst.matrices[pose]
-        out[inst.id] = v @ m[:3, :3].T + m[:3, 3]
-    return out
+    from cadgen.render import assembly_meshes
+
+    return {inst.id: mesh.vertices for inst, mesh in zip(instances, assembly_meshes(instances, manifolds, pose))}
 
 
 def stacks(mech: Mechanism, instances: list, points: dict[str, np.ndarray], steps: tuple[Step, ...]
