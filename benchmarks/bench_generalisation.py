@@ -7,8 +7,9 @@ eight limb joints frozen in turn; a still second first; a walk-in and walk-out (
 0.5x and 2x size; half (or twice) the frame rate; the left hip's swing plane turned 20 deg and the left
 shoulder's 40 deg about the vertical. Each case is
 solved (``cadgen.solve``) and its mechanism turned through ``--samples`` crank angles by the collision check.
-Outcomes: ``clean`` (no collision), ``refused`` (a one-line CadgenError: the reason is printed), ``collides``
-or ``crashed`` (a traceback: a bug). Prints one row per case and the totals.
+Outcomes: ``clean`` (the check passes: no overlap, every fit, joint and axle stack real), ``refused`` (a
+one-line CadgenError: the reason is printed), ``fails`` (the check fails: what, is printed) or ``crashed`` (a
+traceback: a bug). Prints one row per case and the totals.
 """
 
 from __future__ import annotations
@@ -75,9 +76,12 @@ def main(argv: list[str] | None = None) -> int:
                     vals = sorted(x for bones in sol.final.values() for x in bones.values())
                     rms = f"{statistics.median(vals):.2f}/{vals[-1]:.2f}"
                     clear = f"{rep.min_clearance_mm:.2f}"
-                    outcome = "clean" if rep.ok else "collides"
+                    outcome = "clean" if rep.ok else "fails"
                     if not rep.ok:
-                        reason = ", ".join(f"{c.a} x {c.b}" for c in rep.collisions[:3])
+                        what = [f"{c.a} x {c.b}" for c in rep.collisions[:2]] + \
+                            [f"{u['axle']} not held" for u in rep.unheld[:2]] + \
+                            [f"{u['a']} in {u['b']} unsupported" for u in rep.unsupported[:2]]
+                        reason = f"{rep.state}: " + ", ".join(what)
                 except CadgenError as exc:
                     outcome, reason = "refused", str(exc).replace(tmp, "")
                 except Exception:  # noqa: BLE001 - a bug: counted and shown
@@ -87,7 +91,7 @@ def main(argv: list[str] | None = None) -> int:
                       f"{reason[:110]}", flush=True)
     n = sum(totals.values())
     print(f"\n{n} cases: " + ", ".join(f"{k} {v}" for k, v in sorted(totals.items())))
-    return 0 if totals.get("crashed", 0) == 0 and totals.get("collides", 0) == 0 else 1
+    return 0 if totals.get("crashed", 0) == 0 and totals.get("fails", 0) == 0 else 1
 
 
 if __name__ == "__main__":

@@ -25,9 +25,10 @@ from cadgen.profiles import (
     D_FLAT, Hole, Profile, bar, contour_points, hull_of_circles, hull_plate, point_in_polygon, timing_mark)
 from parts_catalog import load_catalog
 from solver.kinematics import Poses, simulate
+from solver.mechanism.build import CAP_MM
 from solver.mechanism import (
-    Axle, BasePlate, BearingPlate, Belt, BevelPair, CouplerBar, CrankBar, CrankHandle, LaserPart, Limb, LinkPlate, Mechanism, Mesh,
-    Nut, Part, Pin, Pulley, RockerBar, RodFitting, SpurGear, TieRod)
+    Axle, BasePlate, BearingPlate, Belt, BevelPair, Collar, CouplerBar, CrankBar, CrankHandle, LaserPart, Limb, LinkPlate,
+    Mechanism, Mesh, Nut, Part, Pin, Pulley, RockerBar, RodFitting, Spacer, SpurGear, TieRod)
 
 
 COLORS = {
@@ -35,6 +36,7 @@ COLORS = {
     "link_plate": "burlywood", "body_plate": "tan", "pulley": "silver", "belt": "black", "axle": "gray",
     "bevel_pair": "gold", "crank_handle": "sienna", "shoulder_plate": "wheat", "pin": "gray",
     "tie_rod": "dimgray", "bearing_plate": "tan", "hex_nut": "lightgray", "washer": "silver", "base_plate": "peru",
+    "collar": "dimgray", "spacer": "ivory",
 }
 UP = np.array([0.0, 0.0, 1.0])
 
@@ -206,7 +208,7 @@ def laser_profiles(mech: Mechanism, fab: Fabrication, key: Keys | None = None) -
                                (Hole(0.0, 0.0, axle_d, keyed=keyed(p), angle=key.flat.get(pid, 0.0)),), "gear",
                                True, f"{pid} z{p.teeth}", marks=marks)
         elif isinstance(p, LinkPlate):
-            out[pid] = _link_plate(mech, p, fab, _pin_holes(mech, p, key.poses))
+            out[pid] = _link_plate(mech, p, fab, _pin_holes(mech, p, key.poses), _reaching_pins(mech, p, key.poses))
         elif isinstance(p, CrankBar):
             L = float(p.length_mm)
             holes = [Hole(0.0, 0.0, axle_d, keyed=True, angle=key.flat.get(pid, 0.0)), Hole(L, 0.0, pin)]
@@ -216,7 +218,11 @@ def laser_profiles(mech: Mechanism, fab: Fabrication, key: Keys | None = None) -
             L = float(p.length_mm)
             bond = _pin_holes(mech, p, key.poses)
             hub = _bond_boss(bond, fab) if bond else _boss(axle_d, w, fab)
-            out[pid] = hull_of_circles(pid, [(0.0, 0.0, hub), (L, 0.0, _boss(pin, w, fab))],
+            # A rod of the plate bonded on it whose end bears on it: the rocker reaches over that end.
+            caps = [(x, y, float(ax.diameter_mm) / 2 + CAP_MM) for ax in mech.parts_of(Axle, p.limb)
+                    if pid in (ax.ends_on or ()) for x, y in _to_frame(key.poses, mech.part(f"{ax.carrier}/plate"), p,
+                                                                        [tuple(ax.position_mm)])]
+            out[pid] = hull_of_circles(pid, [(0.0, 0.0, hub), (L, 0.0, _boss(pin, w, fab))] + caps,
                                        [Hole(0.0, 0.0, axle_d), Hole(L, 0.0, pin)] + bond, "bar")
         elif isinstance(p, CouplerBar):
             L = float(p.length_mm)
@@ -304,8 +310,20 @@ def _pin_holes(mech: Mechanism, p: Part, poses: Poses) -> list[Hole]:
     return holes
 
 
-def _link_plate(mech: Mechanism, p: LinkPlate, fab: Fabrication, bond: list[Hole] | None = None) -> Profile:
-    """A link plate along +x from its joint: holes for every axle fixed in it, a boss for the bond pins."""
+def _reaching_pins(mech: Mechanism, p: LinkPlate, poses: Poses) -> list[tuple[float, float, float]]:
+    """Pins that reach on into ``p`` (a rocker's pivot pin into the plate bonded on it): (x, y, d) in its frame."""
+    out = []
+    for pin in mech.parts_of(Pin, p.limb):
+        if pin.reaches == p.id:
+            src = mech.part(pin.joins[0])
+            out += [(x, y, float(pin.diameter_mm)) for x, y in _to_frame(poses, src, p, [tuple(a) for a in pin.at_mm])]
+    return out
+
+
+def _link_plate(mech: Mechanism, p: LinkPlate, fab: Fabrication, bond: list[Hole] | None = None,
+                reaching: list[tuple[float, float, float]] = ()) -> Profile:
+    """A link plate along +x from its joint: holes for every axle fixed in it, a boss for the bond pins, a hole
+    for each of its rocker's pins that reaches into it."""
     L = float(p.length_mm)
     half = max(fab.bar_width_mm, 2 * fab.plate_margin_mm) / 2
     circles = [(0.0, 0.0, _bond_boss(bond, fab) if bond else half), (L, 0.0, half)]
@@ -317,7 +335,9 @@ def _link_plate(mech: Mechanism, p: LinkPlate, fab: Fabrication, bond: list[Hole
                 continue  # the link's own joint (already a hole)
             holes.append(Hole(float(x), float(y), float(q.diameter_mm)))
             circles.append((float(x), float(y), half))
-    return hull_of_circles(p.id, circles, holes, "plate")
+    # A pin reaching into the plate: a hole with wood round it (the plate grows a boss there if it must).
+    circles += [(x, y, _boss(d, 0.0, fab)) for x, y, d in reaching]
+    return hull_of_circles(p.id, circles, holes + [Hole(x, y, d) for x, y, d in reaching], "plate")
 
 
 def _body_plate(mech: Mechanism, limb: Limb, fab: Fabrication) -> Profile:
@@ -488,6 +508,24 @@ def axle_solid(diameter: float, length: float, d_shaft: bool = False) -> bd.Part
     p1 = (p0[0], -p0[1])
     wire = bd.Wire([bd.Edge.make_three_point_arc(p0, (-r, 0.0), p1), bd.Edge.make_line(p1, p0)])
     return bd.extrude(bd.Face(wire), length, dir=(0, 0, 1))
+
+
+def _ring_size(cat: Any, p: Part, axle_d: float) -> tuple[float, float]:
+    """Outer and bore diameter of a collar or spacer: a collar's bore is a slip fit (its set screw holds it),
+    a spacer washer's is ISO 7089's (an M5 washer has 5.3 mm), a sleeve's is its tube's."""
+    rec = cat.get(p.catalog_id)
+    if isinstance(p, Collar):
+        outer = getattr(rec, "outer_diameter_mm", None) or rec.head_diameter_mm  # a collar, a push-on retainer
+        return float(outer), axle_d + STOCK_BORE_ALLOWANCE_MM
+    if getattr(rec, "profile", None) == "tube":
+        return float(rec.diameter_mm), float(rec.bore_mm)
+    return float(rec.head_diameter_mm), axle_d + 0.3
+
+
+def _ring_solid(outer: float, bore: float, height: float) -> bd.Part:
+    """A ring along +z from 0 (a collar as its body, the set screw left out; a washer; a sleeve)."""
+    ring = bd.Cylinder(outer / 2, height, align=(bd.Align.CENTER, bd.Align.CENTER, bd.Align.MIN))
+    return ring - bd.Cylinder(bore / 2, 3 * height + 2)
 
 
 def _arc_mid(x0: float, y0: float, x1: float, y1: float, b: float) -> tuple[float, float]:
@@ -710,6 +748,14 @@ def part_instances(mech: Mechanism, fab: Fabrication, poses: Poses, only: set[st
             # A D-shaft turns with the parts keyed to it; a plain rod is drawn still (it is round).
             uv, z0 = poses.part_center[pid], zlo
             ang = _angle(poses, full.part(ref)) if ref is not None else zero
+        elif isinstance(p, (Collar, Spacer)) and p.z_mm is not None and p.axle in poses.part_center:
+            # Round about their axle: drawn still, at the axle's place, along the normal from z_mm[0].
+            outer, bore = _ring_size(cat, p, _axle_diameter(mech, p))
+            key = ("ring", outer, bore, zr[1] - zr[0])
+            if key not in cache:
+                cache[key] = _ring_solid(outer, bore, zr[1] - zr[0])
+            solid = cache[key]
+            uv, ang = poses.part_center[p.axle], zero
         elif isinstance(p, BevelPair):
             g = cat.get(p.catalog_id)
             solid = _bevel_solid(g, int(p.shaft_side if p.shaft_side is not None else -1),

@@ -25,6 +25,7 @@ other are measured once; a shaft turning in its holder about its own axis
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import time
@@ -37,8 +38,8 @@ import numpy as np
 from cadgen.cad import Fabrication, Instance, keyed, part_instances
 from solver.kinematics import simulate
 from solver.mechanism import (
-    Axle, BasePlate, BearingPlate, Belt, BeltDrive, BevelPair, Fixed, FourBar, LaserPart, Mechanism, Mesh, Mount, Nut, Pin, Pulley,
-    Rigid, RodFitting, TieRod)
+    Axle, BasePlate, BearingPlate, Belt, BeltDrive, BevelPair, Collar, Fixed, FourBar, LaserPart, Mechanism, Mesh, Mount, Nut,
+    Pin, Pulley, Rigid, RodFitting, Spacer, TieRod)
 
 VOLUME_EPS_MM3 = 1e-3
 # Tessellation: a chord of a 2.5 mm hole or rod then sags 0.0125 mm, a quarter of the tightest fit modelled
@@ -76,11 +77,12 @@ class CollisionReport:
     fits: tuple[dict[str, Any], ...] = ()  # every intended contact: a, b, kind, overlap and (rings) support
     unsupported: tuple[dict[str, Any], ...] = ()  # fits whose holder has no material round the shaft
     unrealised: tuple[dict[str, Any], ...] = ()  # joints of the model with no feature (a pin, a key, a belt)
+    unheld: tuple[dict[str, Any], ...] = ()  # module axles whose stack nothing holds together (see unheld_axles)
 
     @property
     def ok(self) -> bool:
         """True when nothing overlaps (intended contacts included), every fit is there and every joint real."""
-        return not self.collisions and not self.unsupported and not self.unrealised
+        return not self.collisions and not self.unsupported and not self.unrealised and not self.unheld
 
     @property
     def state(self) -> str:
@@ -89,7 +91,8 @@ class CollisionReport:
             return "clear"
         return ", ".join(f"{n} {what}" for n, what in ((len(self.collisions), "overlapping pairs"),
                                                         (len(self.unsupported), "fits without their holder"),
-                                                        (len(self.unrealised), "joints with no feature")) if n)
+                                                        (len(self.unrealised), "joints with no feature"),
+                                                        (len(self.unheld), "axles not held")) if n)
 
     def to_dict(self) -> dict[str, Any]:
         """The collision.json document."""
@@ -101,6 +104,7 @@ class CollisionReport:
             "near_misses": list(self.near_misses), "min_clearance_mm": self.min_clearance_mm,
             "time_s": self.time_s, "ok": self.ok, "closest": self.closest,
             "fits": list(self.fits), "unsupported": list(self.unsupported), "unrealised": list(self.unrealised),
+            "unheld": list(self.unheld),
         }
 
 
@@ -169,7 +173,7 @@ class Fit:
 
 def _turns_with_axle(p: Any) -> bool:
     """A part keyed to its axle, or a stock pulley held on it by its set screw."""
-    return keyed(p) or (isinstance(p, Pulley) and p.fixed_to_axle is not False)
+    return keyed(p) or isinstance(p, Collar) or (isinstance(p, Pulley) and p.fixed_to_axle is not False)
 
 
 def fits(mech: Mechanism, inst: list[Instance]) -> list[Fit]:
@@ -203,6 +207,8 @@ def fits(mech: Mechanism, inst: list[Instance]) -> list[Fit]:
     for pin in mech.parts_of(Pin):
         for q in pin.joins:
             add(pin.id, q, pin.fit)
+        if pin.reaches:  # on into the plate bonded on its rocker: held there like a bond pin
+            add(pin.id, pin.reaches, "bond")
     for j in mech.joints_of(Mesh):
         out.setdefault(frozenset((j.parent, j.child)), Fit(j.parent, j.child, "mesh", False))
     for belt in mech.parts_of(Belt):
@@ -268,6 +274,112 @@ def unrealised_joints(mech: Mechanism) -> list[dict[str, str]]:
         if why:
             bad.append({"joint": j.kind, "parent": j.parent, "child": j.child, "why": why})
     return bad
+
+
+def _stop(p: Any) -> bool:
+    """True when a part holds its place along its axle by itself: a collar, a set-screw pulley, or a part keyed
+    to its axle and glued on."""
+    return isinstance(p, Collar) or (isinstance(p, Pulley) and p.fixed_to_axle is not False) or \
+        bool(p.glued and keyed(p))
+
+
+def unheld_axles(mech: Mechanism, inst: list[Instance], mans: list[Any]) -> list[dict[str, str]]:
+    """Module axles whose stack is not held together, read off the placed solids' heights along the axle.
+
+    Along an axle its parts and the plate it stands in must follow each other with no gap (spacers fill the
+    gaps) except between two parts that hold themselves, two that touch must not turn against each other
+    (their motion over the sampled angles says so, or both turn with the axle), each end of the stack must be
+    a part that holds itself (:func:`_stop`), and the axle must reach through everything on it (a collar on a
+    short axle holds nothing).
+    """
+    by_id = {i.id: k for k, i in enumerate(inst)}
+    heights: dict[str, tuple[float, float]] = {}
+
+    def height(k: int) -> tuple[float, float]:
+        """The solid's extent along its limb's normal from the limb's plane, at the first sampled angle."""
+        i = inst[k]
+        if i.id not in heights:
+            lb = mech.limb(i.limb)
+            v = np.asarray(mans[k].to_mesh().vert_properties, dtype=float)[:, :3]
+            w = v @ i.matrices[0][:3, :3].T + i.matrices[0][:3, 3]
+            h = (w - np.asarray(lb.origin_mm, dtype=float)) @ np.asarray(lb.normal, dtype=float)
+            heights[i.id] = (round(float(h.min()), 4), round(float(h.max()), 4))
+        return heights[i.id]
+
+    eps = 1e-3
+    out = []
+    on_body = {j.child for j in mech.joints_of(Rigid) if j.parent == "body"}
+    for ax in mech.parts_of(Axle):
+        if ax.limb is None or ax.module is None or ax.id not in by_id:
+            continue
+        plate = f"{ax.limb}/body_plate" if ax.carrier == "body" else f"{ax.carrier}/plate"
+        plates = {plate}
+        if ax.carrier in on_body and ax.position_mm is not None and math.hypot(*ax.position_mm) < 1e-6:
+            plates.add(f"{ax.limb}/body_plate")  # a fixed root link's joint axle passes the body plate too
+        items = sorted((height(k), i.id) for k, i in enumerate(inst)
+                       if i.id != ax.id and i.limb == ax.limb and (i.axle == ax.id or i.id in plates)
+                       and i.kind != "belt")
+        if not items:
+            continue
+        why = ""
+        every = np.arange(inst[by_id[ax.id]].matrices.shape[0])
+        for (za, a), (zb, b) in itertools.pairwise(items):
+            pa, pb = mech.get_part(a), mech.get_part(b)
+            if zb[0] - za[1] > eps and not (pa is not None and pb is not None and _stop(pa) and _stop(pb)):
+                why = f"nothing fills the {zb[0] - za[1]:.1f} mm between {a} and {b}"
+                break
+            # Face to face, they must not turn against each other (a spacer washer goes between those).
+            together = pa is not None and pb is not None and _turns_with_axle(pa) and _turns_with_axle(pb)
+            if (zb[0] - za[1] <= eps and not isinstance(pa, Spacer) and not isinstance(pb, Spacer)
+                    and not together and not _rigid(inst[by_id[a]], inst[by_id[b]], every)):
+                why = f"{a} and {b} turn against each other face to face (no spacer between)"
+                break
+        lo, hi = height(by_id[ax.id])
+        for end, (_, pid) in (("lower", items[0]), ("upper", items[-1])):
+            q = mech.get_part(pid)
+            if pid in plates and ax.glued:
+                continue  # a pivot glued into the plate it stands in
+            if any(_bears_on(mech, inst, mans, by_id, ax, lo if end == "lower" else hi, end == "lower", c)
+                   for c in ax.ends_on or ()):
+                continue  # the rod's end bears on a part fixed to its plate
+            if not why and (q is None or not _stop(q)):
+                why = f"nothing holds its {end} end ({pid})"
+        if not why and (items[0][0][0] < lo - eps or items[-1][0][1] > hi + eps):
+            end = items[0][1] if items[0][0][0] < lo - eps else items[-1][1]
+            why = f"the axle ({lo:.1f} to {hi:.1f} mm) does not reach through {end}"
+        if why:
+            out.append({"axle": ax.id, "why": why})
+    return out
+
+
+def _bears_on(mech: Mechanism, inst: list[Instance], mans: list[Any], by_id: dict[str, int], ax: Axle, z: float,
+             below: bool, pid: str) -> bool:
+    """True when part ``pid`` keeps its place relative to ``ax``'s plate and its solid (with the pins pressed
+    into it) covers the rod's end (height ``z`` along the limb's normal, facing down when ``below``): a thin
+    disc just beyond the end lies in their meshes."""
+    import manifold3d
+
+    if pid not in by_id:
+        return False
+    k, a = by_id[pid], by_id[ax.id]
+    plate = f"{ax.limb}/body_plate" if ax.carrier == "body" else f"{ax.carrier}/plate"
+    every = np.arange(inst[a].matrices.shape[0])
+    if plate in by_id and not _rigid(inst[by_id[plate]], inst[k], every):
+        return False
+    lb = mech.limb(ax.limb)
+    o, n = np.asarray(lb.origin_mm, dtype=float), np.asarray(lb.normal, dtype=float)
+    p0 = inst[a].matrices[0][:3, 3]
+    on_plane = p0 - n * float((p0 - o) @ n)
+    x = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+    x /= np.linalg.norm(x)
+    start = z - 0.25 if below else z + 0.05
+    m = np.column_stack([x, np.cross(n, x), n, on_plane + n * start])
+    disc = manifold3d.Manifold.cylinder(0.2, 0.9 * float(ax.diameter_mm) / 2, circular_segments=24).transform(m)
+    part = mans[k].transform(inst[k].matrices[0][:3, :])
+    for pin in mech.parts_of(Pin, ax.limb):  # pins pressed into it, flush with its face, count as its face
+        if pin.joins[0] == pid and pin.id in by_id:
+            part = part + mans[by_id[pin.id]].transform(inst[by_id[pin.id]].matrices[0][:3, :])
+    return float((part ^ disc).volume()) >= 0.9 * float(disc.volume())
 
 
 def _boxes(inst: Instance, local_box: np.ndarray) -> np.ndarray:
@@ -411,7 +523,7 @@ def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: i
                            None if not math.isfinite(closest[3]) else
                            {"a": closest[0], "b": closest[1], "angle_deg": closest[2], "clearance_mm": closest[3],
                             "fixed_relative": closest[4]}, tuple(fit_rows), tuple(unsupported),
-                           tuple(unrealised_joints(mech)))
+                           tuple(unrealised_joints(mech)), tuple(unheld_axles(mech, inst, mans)))
 
 
 SPIN_SAMPLES = 8
@@ -458,7 +570,14 @@ def _verify_rings(fit_list: list[Fit], inst: list[Instance], mans: list[Any], hi
             lo, hi = (np.array(mans[index[f.a]].bounding_box()).reshape(2, 3)[:, 2])
             ring = _rings(sa.sections, float(hi - lo)).translate((0.0, 0.0, float(lo)))
             hz = np.array(mans[index[f.b]].bounding_box()).reshape(2, 3)[:, 2]
-            thickness = float(hz[1] - hz[0])
+            # The holder's thickness where the shaft passes: all of it, or as far as a shaft that ends inside
+            # it reaches (a rocker's pin 1 mm into the plate bonded on the rocker).
+            m = sa.matrices[k]
+            axis, s0 = m[:3, 2], float(m[:3, 3] @ m[:3, 2])
+            held = np.asarray(mans[index[f.b]].to_mesh().vert_properties, dtype=float)[:, :3]
+            along = (held @ hb.matrices[k][:3, :3].T + hb.matrices[k][:3, 3]) @ axis
+            reach = min(s0 + float(hi), float(along.max())) - max(s0 + float(lo), float(along.min()))
+            thickness = max(min(float(hz[1] - hz[0]), reach), 1e-9)
             full = sum(math.pi * ((r + RING_OUTER_MM) ** 2 - (r + RING_INNER_MM) ** 2) for _, _, r in sa.sections)
             full *= thickness
             share = float((ring.transform(sa.matrices[k][:3, :]) ^ mans[index[f.b]].transform(
@@ -536,6 +655,10 @@ def write_report(report: CollisionReport, out_dir: Path) -> list[Path]:
     if report.unrealised:
         lines += ["", "Joints of the kinematic model with no physical feature:", ""]
         lines += [f"- {u['joint']} {u['parent']} -> {u['child']}: {u['why']}" for u in report.unrealised]
+    if report.unheld:
+        lines += ["", "Axles whose parts nothing holds together along them (a collar, a set screw or glue at each "
+                  "end, spacers between):", ""]
+        lines += [f"- {u['axle']}: {u['why']}" for u in report.unheld]
     if report.near_misses:
         lines += ["", "Near misses (same layer, closer than the minimum clearance):", ""]
         for nm in report.near_misses:

@@ -41,9 +41,10 @@ TAB_WIDTH_MM = 10.0
 BASE_MARGIN_MM = 10.0
 WASHER_GAP_MM = 0.05  # drawn a hair off the plate's face: a clamp, not an overlap
 SEAT_GAP_MM = 0.05  # a foot drawn a hair above the base it stands on (and its tabs as far from the slots' ends)
-# A lengthened axle ends this far inside a laminated bearing plate's far face (the legs' axles, in line, keep
-# twice this between their ends; each still bears on 5/6 of its plate).
-AXLE_END_INSET_MM = 0.5
+# A lengthened axle ends this far inside a laminated bearing plate's far face: the legs' axles, in line, keep
+# twice this between their ends and each keeps this much from the partner plate (the clearance the check asks
+# of parts in relative motion); each still bears on two thirds of its 3 mm plate.
+AXLE_END_INSET_MM = 1.0
 BEARING_GAP_MM = 2.0  # a bearing plate this far beyond the inner end of its limb's stack
 UP = np.array([0.0, 0.0, 1.0])
 FRAME_PARTS = (TieRod, Nut, Washer, BasePlate, BearingPlate)  # the parts a plan adds (and a new plan replaces)

@@ -211,9 +211,9 @@ def build_outputs(
         if invalid:
             raise InfeasibleDesignError(f"invalid solids: {', '.join(invalid[:5])}")
         # The rods as cut (lengths off the solids), packed into stock: the BOM buys rods, not axles.
-        from cadgen.writers.cutlist import axle_cuts, cut_list, rods_needed, write_cut_list
+        from cadgen.writers.cutlist import axle_cuts, cut_list, rods_needed, sleeve_ids, write_cut_list
 
-        cuts = cut_list(axle_cuts(instances, keys(mech).d_shafts), cat)
+        cuts = cut_list(axle_cuts(instances, keys(mech).d_shafts, sleeve_ids(mech, cat)), cat)
         write_cut_list(cuts, tmp / "cutlist.csv")
         rows = rods_in_bom(rows, rods_needed(cuts), cat)
 
@@ -235,7 +235,7 @@ def build_outputs(
         def guide_pictures() -> dict[str, Any]:
             t0 = time.perf_counter()
             pictures = step_pictures(mech, instances, manifolds, steps, GUIDE_POSE)
-            shafts = stacks(mech, instances, placed_points(instances, manifolds, GUIDE_POSE), steps)
+            shafts = stacks(mech, instances, placed_points(instances, manifolds, GUIDE_POSE), steps, fab.catalog)
             return {"pictures": pictures, "stacks": shafts, "timings": {"guide_s": time.perf_counter() - t0}}
 
         guide = Background(guide_pictures)

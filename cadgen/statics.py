@@ -23,7 +23,8 @@ G = 9.81
 FRICTION_SHARE = 0.3
 # Material of stock parts by kind (laser parts take the sheet's material).
 STOCK_MATERIAL = {"axle": "steel", "pin": "steel", "collar": "steel", "pulley": "aluminium", "belt": "rubber",
-                  "bevel_pair": "brass", "tie_rod": "steel", "hex_nut": "steel", "washer": "steel"}
+                  "bevel_pair": "brass", "tie_rod": "steel", "hex_nut": "steel", "washer": "steel",
+                  "spacer": "nylon"}  # a spacer washer; a sleeve cut from tube takes its stock's material
 
 
 @dataclass(frozen=True)
@@ -70,7 +71,8 @@ def statics(mech: Any, instances: list, manifolds: list, sheet_material: str, ca
         sheet_material: The laser sheet's material.
         catalog: Catalogue folder (densities).
     """
-    dens = load_catalog(catalog).densities
+    cat = load_catalog(catalog)
+    dens = cat.densities
     n = instances[0].matrices.shape[0]
     masses: dict[str, float] = {}
     com = np.zeros((n, 3))
@@ -82,6 +84,9 @@ def statics(mech: Any, instances: list, manifolds: list, sheet_material: str, ca
         if not laser and inst.kind not in STOCK_MATERIAL:  # a bought part weighed as plywood would go unseen
             raise KeyError(f"no material for {inst.kind} parts ({inst.id}): add it to STOCK_MATERIAL")
         material = sheet_material if laser else STOCK_MATERIAL[inst.kind]
+        stock = cat.get(part.catalog_id) if part is not None and getattr(part, "catalog_id", None) else None
+        if getattr(stock, "profile", None) == "tube":
+            material = stock.material
         rho = dens.get(material)
         if rho is None:
             raise KeyError(f"materials.csv has no density for {material!r} ({inst.id})")

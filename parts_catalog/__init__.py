@@ -87,8 +87,9 @@ class BevelGear:
 
 @dataclass(frozen=True)
 class Axle:
-    """Steel rod stock, cut to length: ``round``, ``d_shaft`` (one flat along it, for keyed parts) or
-    ``threaded`` (metric threaded rod, for the frame's tie rods)."""
+    """Rod stock, cut to length: ``round``, ``d_shaft`` (one flat along it, for keyed parts), ``threaded``
+    (metric threaded rod, for the frame's tie rods) or ``tube`` (thin-wall tube of inner diameter
+    ``bore_mm``, cut into spacer sleeves that keep a part off the plate below it on its axle)."""
 
     id: str
     diameter_mm: float
@@ -96,6 +97,7 @@ class Axle:
     stock_length_mm: float
     profile: str = "round"
     price_eur: float | None = None
+    bore_mm: float | None = None
 
 
 @dataclass(frozen=True)
@@ -148,8 +150,13 @@ T = TypeVar("T")
 def _checks(record: Any) -> list[tuple[str, str]]:
     """Family-specific checks: (column, problem) pairs."""
     out: list[tuple[str, str]] = []
-    if isinstance(record, Axle) and record.profile not in ("round", "d_shaft", "threaded"):
-        out.append(("profile", f"is {record.profile!r}; round, d_shaft or threaded"))
+    if isinstance(record, Axle):
+        if record.profile not in ("round", "d_shaft", "threaded", "tube"):
+            out.append(("profile", f"is {record.profile!r}; round, d_shaft, threaded or tube"))
+        elif (record.profile == "tube") != (record.bore_mm is not None):
+            out.append(("bore_mm", "a tube needs its bore, and only a tube has one"))
+        elif record.bore_mm is not None and record.bore_mm >= record.diameter_mm:
+            out.append(("bore_mm", "must be below the tube's outer diameter"))
     if isinstance(record, Pulley):
         pd = record.teeth * GT2_PITCH_MM / math.pi
         if abs(record.pitch_diameter_mm - pd) > 0.01:

@@ -76,6 +76,8 @@ class LayoutSettings:
             smallest root module.
         bar_width_mm: Width of the bars (the crank's tip must clear the pivot).
         axle_radius_mm: Radius of the axles the gears and bars turn on.
+        pivot_radius_mm: Radius of a pivot J where the coupler sweeps past it: its axle in the sleeve that holds
+            the rocker off the plate below (a 6 mm tube on a 5 mm axle).
         catalog: Catalogue folder (None: the shipped one).
         time_limit_s: Solver time limit.
         solver: ``cbc`` (PuLP's bundled CBC) or ``highs`` (needs highspy).
@@ -93,6 +95,7 @@ class LayoutSettings:
     belt_window_mm: float = 40.0
     bar_width_mm: float = 8.0
     axle_radius_mm: float = 2.5
+    pivot_radius_mm: float = 3.0
     catalog: str | None = None
     time_limit_s: float = 20.0
     solver: Literal["cbc", "highs"] = "cbc"
@@ -432,14 +435,14 @@ def solve_layout(analysis: MotionAnalysis, fit: MotionFit, settings: LayoutSetti
                 raise InfeasibleDesignError(
                     f"{cf.name} {bone.name}: the crank needs a linkage scale of {wmin:.0f} mm to clear its "
                     f"pivot, above the largest linkage scale ({s.max_scale_mm:g} mm)")
-            # The coupler (a bar of width bar_width) sweeps past the pivot J's axle, in the axle's layer:
+            # The coupler (a bar of width bar_width) sweeps past the pivot J's sleeve, in the sleeve's layer:
             # its closest pass keeps 1 mm (twice the check's near-miss distance; laser parts are not exact).
             near = coupler_pivot_clearance(mod.b, mod.c, mod.g, mod.h, mod.branch)
-            wmin = max(wmin, (s.bar_width_mm / 2 + s.axle_radius_mm + 1.0) / max(near, 1e-9))
+            wmin = max(wmin, (s.bar_width_mm / 2 + s.pivot_radius_mm + 1.0) / max(near, 1e-9))
             if wmin > s.max_scale_mm:
                 raise InfeasibleDesignError(
                     f"{cf.name} {bone.name}: the coupler passes {near:.3f} ground lengths from its pivot J; "
-                    f"clearing J's axle needs a linkage scale of {wmin:.0f} mm, above the largest "
+                    f"clearing J's sleeve needs a linkage scale of {wmin:.0f} mm, above the largest "
                     f"({s.max_scale_mm:g} mm)")
             w = prob.add_variable(f"{cf.name}_w{k_bone + 1}", wmin, s.max_scale_mm)
             # The pivot J must sit outside gear A: ground >= pitch radius + tip + axle + 1 mm.

@@ -97,23 +97,22 @@ def test_a_meshing_pair_never_overlaps_over_one_pitch(z):
     assert (g ^ g2).volume() > 1e-2
 
 
-def test_step_reads_back_with_names_and_volumes(built):
+def _step_leaves(path) -> dict[str, tuple[object, list[str]]]:
+    """The STEP file's leaf shapes by name, each with the names of the assemblies above it."""
     from OCP.STEPCAFControl import STEPCAFControl_Reader
     from OCP.TCollection import TCollection_ExtendedString
     from OCP.TDataStd import TDataStd_Name
     from OCP.TDF import TDF_Label, TDF_LabelSequence
     from OCP.TDocStd import TDocStd_Document
     from OCP.XCAFDoc import XCAFDoc_DocumentTool
-    import build123d as bd
 
-    mech, fig, out = built
     doc = TDocStd_Document(TCollection_ExtendedString("doc"))
     reader = STEPCAFControl_Reader()
     reader.SetNameMode(True)
-    assert reader.ReadFile(str(out / "assembly.step")) == 1
+    assert reader.ReadFile(str(path)) == 1
     reader.Transfer(doc)
     tool = XCAFDoc_DocumentTool.ShapeTool_s(doc.Main())
-    leaves: dict[str, object] = {}
+    leaves: dict[str, tuple[object, list[str]]] = {}
     tops = TDF_LabelSequence()
     tool.GetFreeShapes(tops)
 
@@ -135,6 +134,14 @@ def test_step_reads_back_with_names_and_volumes(built):
 
     for i in range(1, tops.Length() + 1):
         walk(tops.Value(i), 0, [])
+    return leaves
+
+
+def test_step_reads_back_with_names_and_volumes(built):
+    import build123d as bd
+
+    mech, fig, out = built
+    leaves = _step_leaves(out / "assembly.step")
     assert len(leaves) == fig["solids"]
     assert "left_leg_m1_D" in leaves and leaves["left_leg_m1_D"][1][:2] == ["walker", "left_leg"]
     profiles = laser_profiles(mech, Fabrication())
@@ -204,6 +211,35 @@ def test_sheets_hold_every_part_without_overlap(built):
     assert rows[0].startswith("item,kind,source,catalog_id")
     assert sum(1 for r in rows[1:] if ",laser," in r) == fig["laser_parts"]
     assert sheet.thickness_mm == 3
+
+
+def test_bom_matches_the_step_for_collars_spacers_and_sleeves(built):
+    """Every collar and spacer washer bought is a solid of the STEP, every sleeve a cut of the cut list."""
+    import csv
+    from collections import Counter
+
+    from solver.mechanism import Collar, Spacer
+
+    mech, _, out = built
+    names = set(_step_leaves(out / "assembly.step"))
+    with open(out / "bom.csv") as f:
+        bought = Counter()
+        for r in csv.DictReader(f):
+            bought[r["catalog_id"]] += int(r["quantity"])
+    with open(out / "cutlist.csv") as f:
+        cuts = {r["cut"]: r for r in csv.DictReader(f)}
+    fittings = [p for p in mech.parts if isinstance(p, (Collar, Spacer))]
+    assert fittings
+    in_step = Counter()
+    for p in fittings:
+        assert p.id.replace("/", "_") in names, p.id
+        if p.id in cuts:
+            assert cuts[p.id]["profile"] == "tube" and float(cuts[p.id]["length_mm"]) == pytest.approx(
+                p.z_mm[1] - p.z_mm[0], abs=0.05)
+        else:
+            in_step[p.catalog_id] += 1
+    assert in_step and all(bought[cid] == n for cid, n in in_step.items()), (in_step, bought)
+    assert any(cut["profile"] == "tube" for cut in cuts.values())
 
 
 def test_bom_buys_the_sheets_and_prices_every_bought_row(built):

@@ -70,7 +70,7 @@ def test_the_arm_stacks_are_in_front_of_all_the_legs_sweep(mech, solved):
 
 def test_every_coupler_clears_its_pivot(mech):
     s = LayoutSettings()
-    need = s.bar_width_mm / 2 + s.axle_radius_mm + 1.0
+    need = s.bar_width_mm / 2 + s.pivot_radius_mm + 1.0
     for j in mech["joints"]:
         if j["kind"] == "fourbar":
             b, c, g, h = j["bars_mm"]

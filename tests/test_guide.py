@@ -18,8 +18,8 @@ def test_every_part_is_in_exactly_one_step(framed_walker):
     listed = [p for st in steps for p in st.parts]
     assert len(listed) == len(set(listed))
     unplaced = {p.id for p in mech.parts_of(StockPart)} - {i.id for i in inst}
-    assert unplaced, "the walker has stock parts without solids (collars): they must be in the guide too"
-    assert set(listed) == {i.id for i in inst} | unplaced
+    assert not unplaced, "every stock part of the walker is a solid now (collars and spacers included)"
+    assert set(listed) == {i.id for i in inst}
     assert [st.number for st in steps] == list(range(1, len(steps) + 1))
     titles = [st.title for st in steps]
     assert titles[0] == "Frame" and titles[1] == "Stand" and titles[-1] == "Handle and timing"
@@ -32,6 +32,20 @@ def test_every_part_is_in_exactly_one_step(framed_walker):
         first = [next(k for k, st in enumerate(steps) if st.limb == limb.name and f"module {m}" in st.title)
                  for m in limb.modules]
         assert first == sorted(first), limb.name
+
+
+def test_a_stock_part_without_a_solid_goes_with_its_shaft(framed_walker):
+    """A document of an older cadgen lists an axle's collars as one part without a place: still in the guide,
+    in the step that puts its axle in."""
+    from solver.mechanism import Axle, Collar
+
+    mech, inst, _, _ = framed_walker
+    ax = next(a for a in mech.parts_of(Axle) if a.limb == "left_leg" and a.id.endswith("m1/axle_A"))
+    loose = Collar(id=ax.id + "/collars", catalog_id="COLLAR-5", quantity=2, limb=ax.limb, module=ax.module,
+                   carrier=ax.carrier, axle=ax.id)
+    steps = assembly_steps(mech.replace(parts=mech.parts + (loose,)), inst)
+    step = next(st for st in steps if loose.id in st.parts)
+    assert ax.id in step.parts
 
 
 def test_a_part_the_guide_does_not_know_fails_the_build(framed_walker):

@@ -30,7 +30,7 @@ def bill_of_materials(mech: Mechanism, profiles: dict, fab: Fabrication) -> list
     sheet = mech.sheet
     stock: Counter = Counter()
     for p in mech.parts_of(StockPart):
-        if p.catalog_id:
+        if p.catalog_id and getattr(cat.get(p.catalog_id), "profile", "") != "tube":  # sleeves: cutlist.csv
             stock[(p.kind, p.catalog_id)] += int(p.quantity)
     rows = []
     for (kind, cid), qty in sorted(stock.items()):
@@ -102,11 +102,20 @@ def _describe(rec: Any) -> str:
         depth = (1 - D_FLAT) * rec.diameter_mm / 2
         if rec.profile == "threaded":
             return f"steel threaded rod M{rec.diameter_mm:g} x {rec.stock_length_mm:g} mm"
+        if rec.profile == "tube":
+            return (f"{rec.material} tube {rec.diameter_mm:g} mm outside, {rec.bore_mm:g} mm bore x "
+                    f"{rec.stock_length_mm:g} mm (cut into spacer sleeves)")
         shape = f"D-shaft (one flat, {depth:.2g} mm deep)" if rec.profile == "d_shaft" else "round rod"
         return f"steel {shape} {rec.diameter_mm:g} mm x {rec.stock_length_mm:g} mm"
     if name == "Collar":
         return f"shaft collar, bore {rec.bore_mm:g} mm, {rec.set_screw} set screw"
     if name == "Fastener":
+        if rec.kind == "push_on_retainer":
+            return (f"push-on retaining washer for a {rec.diameter_mm:g} mm shaft, {rec.head_diameter_mm:g} mm outside "
+                    "(pressed on where a collar has no room; its teeth grip the rod)")
+        if rec.kind == "spacer_washer":
+            return (f"nylon spacer washer for a {rec.diameter_mm:g} mm axle, {rec.head_diameter_mm:g} mm outside, "
+                    f"{rec.length_mm:g} mm thick (between parts that turn against each other)")
         return (f"{rec.kind.replace('_', ' ')} {rec.diameter_mm:g} x {rec.length_mm:g} mm" +
                 (" (glued: four-bar pivots sit in the crank or rocker, bonds lock a rocker to its link plate)"
                  if rec.kind == "dowel_pin" else ""))

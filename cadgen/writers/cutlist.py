@@ -10,6 +10,7 @@ from __future__ import annotations
 import csv
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 
 from cadgen_base.errors import InfeasibleDesignError
@@ -29,16 +30,26 @@ class Cut:
     profile: str
 
 
-def axle_cuts(instances: list, d_shafts: set[str]) -> list[Cut]:
-    """Each axle instance's cut, its length read off the solid (the rod runs along its own z)."""
+def axle_cuts(instances: list, d_shafts: set[str], sleeves: set[str] = frozenset()) -> list[Cut]:
+    """Each axle's and spacer sleeve's cut, its length and diameter read off the solid (it runs along its own
+    z). ``sleeves``: the spacers cut from tube stock (:func:`sleeve_ids`)."""
     out = []
     for i in instances:
+        bb = i.solid.bounding_box()
+        if i.id in sleeves:
+            out.append(Cut(i.id, round(float(bb.max.Z - bb.min.Z), 1), round(float(bb.max.X - bb.min.X), 2), "tube"))
         if i.kind not in ("axle", "tie_rod") or not i.sections:
             continue
-        bb = i.solid.bounding_box()
         profile = "threaded" if i.kind == "tie_rod" else "d_shaft" if i.id in d_shafts else "round"
         out.append(Cut(i.id, round(float(bb.max.Z - bb.min.Z), 1), 2 * i.sections[0][2], profile))
     return out
+
+
+def sleeve_ids(mech: Any, catalog: Catalog) -> set[str]:
+    """The mechanism's spacers that are sleeves cut from tube stock (the others are bought washers)."""
+    from solver.mechanism import Spacer
+
+    return {p.id for p in mech.parts_of(Spacer) if getattr(catalog.get(p.catalog_id), "profile", "") == "tube"}
 
 
 def cut_list(cuts: list[Cut], catalog: Catalog) -> list[dict]:

@@ -100,6 +100,10 @@ def short_label(pid: str) -> str:
         return pid.replace("/", " ")
     for long, short in (("/plate", ""), ("body_plate", "body"), ("bearing_plate", "bearing"), ("drive/", "")):
         rest = rest.replace(long, short)
+    head, _, fitting = rest.partition("/")
+    if "/" in fitting:  # a fitting on an axle (``m1/axle_D/collar_top`` -> ``m1axle_D collar top``)
+        axle, _, what = fitting.rpartition("/")
+        return f"{code} {head}{axle.replace('/', '')} {what.replace('_', ' ')}"
     return f"{code} {rest.replace('/', '')}"
 
 

@@ -66,12 +66,10 @@ class Stack:
         return [(a.label, b.label) for a, b in zip(self.layers, self.layers[1:]) if b.start_mm - a.end_mm < 0.5]
 
     @property
-    def free_ends_mm(self) -> tuple[float, float]:
-        """Bare shaft beyond the outermost layers at its first and last end (room for a collar)."""
-        if not self.layers:
-            return self.length_mm, self.length_mm
-        return (max(min(la.start_mm for la in self.layers), 0.0),
-                max(self.length_mm - max(la.end_mm for la in self.layers), 0.0))
+    def held_by(self) -> list[str]:
+        """Labels of the layers that hold their place on the shaft by themselves (set screws, glue): what keeps
+        the stack together along it."""
+        return [la.label for la in self.layers if any(w in la.fit for w in ("set screw", "glued", "pushed on"))]
 
 
 @dataclass(frozen=True)
@@ -162,8 +160,8 @@ def assembly_steps(mech: Mechanism, instances: list) -> tuple[Step, ...]:
             if inner:
                 add(f"{_title(name)}, module {module}: axles and pulleys",
                     "Slide each axle through its bearing holes, threading its pulleys (and belts) on between "
-                    "the plates in the order of the layer list; leave the pulleys' set screws loose for the "
-                    "timing. Fit a collar on each end where the layer list shows bare shaft for it.", inner,
+                    "the plates in the order of the layer list, a spacer washer or sleeve wherever the list "
+                    "has one; leave the pulleys' set screws loose for the timing.", inner,
                     ["Every axle turns freely by hand in its holes.",
                      "Each belt sits on the teeth of both its pulleys, centred on them."], limb=name)
             rest = [i for i in mine if i not in taken]
@@ -172,7 +170,11 @@ def assembly_steps(mech: Mechanism, instances: list) -> tuple[Step, ...]:
             add(f"{_title(name)}, module {module}: gears and linkage",
                 f"Fit the gears, bars and link plate of {lab.strip()} in the layer order below (D-holes on "
                 "the D-flats; pins through the bars' ends, glued only where the parts list says so), the mesh "
-                "marks of every gear pair facing each other.", rest,
+                "marks of every gear pair facing each other, with the spacer washers and sleeves where the list "
+                "has them. Push each collar against its stack and tighten its set screw, press each retaining "
+                "washer on against its stack; where the list says a part is glued on its shaft's end (no room "
+                "for a stop), glue it once the timing is set."
+                + _glued_note(mech, rest), rest,
                 ([f"Turn gear {short_label(root_drive)} {turn}: {swing}"] if swing and root_drive else []) +
                 ["Nothing rubs: the bars pass each other, the gears mesh without binding."],
                 explode=True, limb=name)
@@ -208,6 +210,12 @@ def assembly_steps(mech: Mechanism, instances: list) -> tuple[Step, ...]:
     if left:
         raise CadgenError(f"the assembly guide has no step for {len(left)} parts: {', '.join(left[:5])}")
     return tuple(steps)
+
+
+def _glued_note(mech: Mechanism, parts: list[str]) -> str:
+    """`` Glue: LL m1B.`` for the step's parts glued on their shafts, or nothing."""
+    glued = [short_label(p) for p in parts if (q := mech.get_part(p)) is not None and q.glued]
+    return f" Glued on their shafts: {', '.join(glued)}." if glued else ""
 
 
 def _belt_check(belt: Belt) -> str:
@@ -251,10 +259,14 @@ def placed_points(instances: list, manifolds: list, pose: int) -> dict[str, np.n
     return {inst.id: mesh.vertices for inst, mesh in zip(instances, assembly_meshes(instances, manifolds, pose))}
 
 
-def stacks(mech: Mechanism, instances: list, points: dict[str, np.ndarray], steps: tuple[Step, ...]
-           ) -> dict[str, Stack]:
-    """The layer order along every shaft, read off the placed solids."""
+def stacks(mech: Mechanism, instances: list, points: dict[str, np.ndarray], steps: tuple[Step, ...],
+           catalog: str | None = None) -> dict[str, Stack]:
+    """The layer order along every shaft, read off the placed solids (``catalog``: the design's catalogue
+    folder, which says which stops are push-on retainers rather than collars)."""
     from cadgen.collide import fits
+    from parts_catalog import load_catalog
+
+    cat = load_catalog(catalog)
 
     step_of = {p: s.number for s in steps for p in s.parts}
     by_kind = {i.id: i.kind for i in instances}
@@ -278,7 +290,11 @@ def stacks(mech: Mechanism, instances: list, points: dict[str, np.ndarray], step
                 continue
             t = (q - centre) @ axis - lo
             start, end = (round(float(x), 1) + 0.0 for x in (t.min(), t.max()))  # + 0.0: no "-0.0"
-            layers.append(Layer(pid, short_label(pid), start, end, fit, step_of.get(pid, 0)))
+            part = mech.get_part(pid)
+            held = fit + ", glued on the shaft's end" if part is not None and part.glued else fit
+            if getattr(part, "catalog_id", None) and getattr(cat.get(part.catalog_id), "kind", "") == "push_on_retainer":
+                held = "pushed on hard against the stack (a retaining washer: its teeth grip the shaft)"
+            layers.append(Layer(pid, short_label(pid), start, end, held, step_of.get(pid, 0)))
         layers.sort(key=lambda layer: (layer.start_mm, layer.end_mm))
         out[shaft] = Stack(shaft, short_label(shaft), length, tuple(layers))
     return out
@@ -403,7 +419,8 @@ def _part_line(pid: str, stock: Any, by_item: dict[str, dict], cut_of: dict[str,
                 "source": r["note"]}
     if pid in cut_of:
         c = cut_of[pid]
-        return {"label": short_label(pid), "part": pid, "what": f"{c['profile'].replace('_', '-')} rod cut",
+        what = "spacer sleeve cut" if c["profile"] == "tube" else f"{c['profile'].replace('_', '-')} rod cut"
+        return {"label": short_label(pid), "part": pid, "what": what,
                 "qty": "1", "source": f"{c['length_mm']:g} mm from rod {c['rod']} ({c['stock_id']}, cutlist.csv)"}
     if stock is not None and stock.catalog_id:
         r = by_item.get(stock.catalog_id, {})

@@ -19,6 +19,7 @@ from solver.mechanism.model import (
     BoneFidelity,
     Collar,
     Pin,
+    Spacer,
     CouplerBar,
     Crank,
     CrankBar,
@@ -70,7 +71,7 @@ def dumps(mech: Mechanism) -> str:
 
 
 __all__ = [
-    "SCHEMA_VERSION", "Axle", "Bar", "BasePlate", "BearingPlate", "Nut", "RodFitting", "TieRod", "Washer", "Belt", "BeltDrive", "BevelPair", "Body", "BoneFidelity", "Collar", "Pin",
+    "SCHEMA_VERSION", "Axle", "Bar", "BasePlate", "BearingPlate", "Nut", "RodFitting", "TieRod", "Washer", "Belt", "BeltDrive", "BevelPair", "Body", "BoneFidelity", "Collar", "Pin", "Spacer",
     "CouplerBar", "Crank", "CrankBar", "CrankHandle", "Cycle", "Drive", "Fixed", "FourBar", "Joint", "LaserPart",
     "LayoutSummary", "Limb", "LimbLink", "Link", "LinkPlate", "Mechanism", "Mesh", "ModuleFit", "Mount", "Part",
     "Pulley", "Rigid", "RockerBar", "Sheet", "SpurGear", "SpurGearPair", "StockPart", "attach_fidelity",

@@ -14,6 +14,7 @@ later steps work on the model. Same input, same bytes.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import replace
 from typing import Any
@@ -26,6 +27,7 @@ from solver.analysis import _PLANE_BASIS, MotionAnalysis
 from solver.layout import CRANK_SHAFT_MM, Layout, LayoutSettings
 from solver.mechanism.model import (
     Axle,
+    Belt,
     BevelPair,
     Collar,
     CouplerBar,
@@ -33,13 +35,15 @@ from solver.mechanism.model import (
     LinkPlate,
     Mechanism,
     Part,
+    Pin,
     Pulley,
+    Rigid,
     RockerBar,
+    Spacer,
     SpurGear,
     _canonical,
 )
 from solver.motion import MotionFit
-
 
 # Pins: the four-bar's pivots and the bond of rocker C to its link plate (two pins on a circle round the
 # joint, either side of the rocker's axis; the CAD puts a boss on both parts to hold them).
@@ -78,6 +82,7 @@ def build_mechanism(
     catalog: Catalog = load_catalog(s.catalog)
     sheet = catalog.sheet(sheet_id)
     T = sheet.thickness_mm
+    g = _layer_gap(catalog)  # room for a spacer washer between layers that turn against each other
     parts: list[dict[str, Any]] = []
     joints: list[dict[str, Any]] = []
     links: list[dict[str, Any]] = [{"id": "body", "kind": "body", "plane": None}]
@@ -156,12 +161,13 @@ def build_mechanism(
                 limb["links"]["l1"] = _r(pos_j[0])
             base = z
             # Layers: carrier plate, gears D and A, crank B, coupler H, rocker C, then the link plate fixed
-            # to C. Crank and rocker sweep across each other, so they never share a layer.
-            gear_z = [base + T, base + 2 * T]
-            bar_z = [base + 2 * T, base + 3 * T]
-            coupler_z = [base + 3 * T, base + 4 * T]
-            rocker_z = [base + 4 * T, base + 5 * T]
-            link_z = [base + 5 * T, base + 6 * T]
+            # to C. Crank and rocker sweep across each other, so they never share a layer. Layers that turn
+            # against each other are a spacer washer apart (g); the rocker and the plate bonded to it touch.
+            gear_z = [base + T + g, base + 2 * T + g]
+            bar_z = [base + 2 * T + 2 * g, base + 3 * T + 2 * g]
+            coupler_z = [base + 3 * T + 3 * g, base + 4 * T + 3 * g]
+            rocker_z = [base + 4 * T + 4 * g, base + 5 * T + 4 * g]
+            link_z = [base + 5 * T + 4 * g, base + 6 * T + 4 * g]
             ax_a, ax_j = pid(mname, "axle_A"), pid(mname, "pivot_J")
             chained = k == 0 and len(moving_idx) == 2  # belt Q_1 from D_1's axle to R_1 on J_1
             axle_d = _axle_for(catalog, [lay.chain_belt if chained else None, lay.drive if j == 0 else None])
@@ -203,19 +209,26 @@ def build_mechanism(
             # Pins: the four-bar's two pivots (in crank B and rocker C, the coupler turning on them), and two
             # pins bonding rocker C to the link plate (both turn free on the pivot, which is the next
             # module's hub, so the pins are what fixes the link to the rocker).
-            pin = _pin_id(catalog, PIN_DIAMETER_MM, 2 * T)
-            pin_doc = {"kind": "pin", "source": "catalog", "catalog_id": pin, "diameter_mm": PIN_DIAMETER_MM,
+            # A pivot pin spans two layers and the washer gap between them, standing equally proud of both
+            # (less than the gap to the next layer); a bond's two pins go through two touching layers.
+            pivot_pin, pivot_len = _pin_id(catalog, PIN_DIAMETER_MM, 2 * T + g, most=2 * T + 3 * g)
+            bond_pin, bond_len = _pin_id(catalog, PIN_DIAMETER_MM, 2 * T, most=2 * T + 2 * g)
+            pin_doc = {"kind": "pin", "source": "catalog", "diameter_mm": PIN_DIAMETER_MM,
                        "limb": cf.name, "module": mname, "carrier": carrier}
+            proud = (pivot_len - (2 * T + g)) / 2
             parts.append({**pin_doc, "id": pid(mname, "pin_B"), "joins": [pid(mname, "B"), pid(mname, "H")],
-                          "at_mm": [[crank_l, 0.0]], "fit": "pivot", "quantity": 1,
-                          "z_mm": [_r(bar_z[0]), _r(coupler_z[1])]})
+                          "catalog_id": pivot_pin, "at_mm": [[crank_l, 0.0]], "fit": "pivot", "quantity": 1,
+                          "z_mm": [_r(bar_z[0] - proud), _r(coupler_z[1] + proud)]})
+            # C's pin reaches on into the link plate bonded on C (a hole there): that side is not free.
             parts.append({**pin_doc, "id": pid(mname, "pin_C"), "joins": [pid(mname, "C"), pid(mname, "H")],
-                          "at_mm": [[rocker_l, 0.0]], "fit": "pivot", "quantity": 1,
-                          "z_mm": [_r(coupler_z[0]), _r(rocker_z[1])]})
+                          "catalog_id": pivot_pin, "at_mm": [[rocker_l, 0.0]], "fit": "pivot", "quantity": 1,
+                          "z_mm": [_r(coupler_z[0]), _r(coupler_z[0] + pivot_len)]})
             bond = [[_r(BOND_PIN_RADIUS_MM * math.cos(a)), _r(BOND_PIN_RADIUS_MM * math.sin(a))]
                     for a in (math.radians(BOND_PIN_ANGLE_DEG), -math.radians(BOND_PIN_ANGLE_DEG))]
+            proud = (bond_len - 2 * T) / 2
             parts.append({**pin_doc, "id": pid(mname, "bond"), "joins": [pid(mname, "C"), pid(lname, "plate")],
-                          "at_mm": bond, "fit": "bond", "quantity": 2, "z_mm": [_r(rocker_z[0]), _r(link_z[1])]})
+                          "catalog_id": bond_pin, "at_mm": bond, "fit": "bond", "quantity": 2,
+                          "z_mm": [_r(rocker_z[0] - proud), _r(link_z[1] + proud)]})
             gear_ratio = 1.0
             # Kinematic edges of this module.
             joints.append({"kind": "mesh", "parent": pid(mname, "D"), "child": pid(mname, "A"), "carrier": carrier,
@@ -232,7 +245,7 @@ def build_mechanism(
                 # The drive: crank -> (reverser) -> crank pulley -> belt -> drive pulley on D's axle.
                 d = _as_built(catalog, lay.drive, _drive_span(lay, pos_d, layout.crank_mm, e1, e2))
                 reverse = lay.plane == "sagittal" and crank_sense != -int(math.copysign(1, mod.turns))
-                drive_z = [_r(base - 2 * 16.0 - 2.0), _r(base - 16.0 - 2.0)]
+                drive_z = [_r(base - 2 * 16.0 - 2.0 - g), _r(base - 16.0 - 2.0 - g)]
                 parts.append({"id": pid("drive", "crank_pulley"), "kind": "pulley", "source": "catalog",
                               "catalog_id": d.driver, "teeth": d.driver_teeth, "limb": cf.name, "module": None,
                               "carrier": "body", "axle": "crank/shaft", "z_mm": drive_z})
@@ -280,7 +293,7 @@ def build_mechanism(
             if k == 0 and len(moving_idx) == 2:
                 # Belt Q_1 on the body: P_1 on D_1's axle to R_1 on J_1, R_1 fixed to D_2.
                 q = _as_built(catalog, lay.chain_belt, ml.gear_center_mm + ground_l)
-                pulley_z = [_r(base - 16.0), _r(base)]
+                pulley_z = [_r(base - 16.0 - g), _r(base - g)]
                 parts.append({"id": pid(mname, "P"), "kind": "pulley", "source": "catalog", "catalog_id": q.driver,
                               "teeth": q.driver_teeth, "limb": cf.name, "module": mname, "carrier": carrier,
                               "axle": ax_d, "position_mm": [_r(pos_d[0]), _r(pos_d[1])], "z_mm": pulley_z})
@@ -338,7 +351,9 @@ def build_mechanism(
     # thick). Positions in a plane do not change, so the motion and the belts do not either.
     mech = _spread_planes(mech, gap=2.0)
     mech = _place_bevel_limbs(mech, catalog, gap=2.0)
-    mech = _add_collars(mech, catalog)
+    mech = _fit_axles(mech, T)
+    mech = _seat_rocker_pins(mech)
+    mech = _retain(mech, catalog, g)
     mech = _fit_axles(mech, T)
     # What is in memory is exactly what mechanism.json holds (rounded as written).
     return Mechanism.from_json(mech.to_json())
@@ -460,17 +475,292 @@ def _place_bevel_limbs(mech: Mechanism, catalog: Catalog, gap: float) -> Mechani
     return mech
 
 
-def _add_collars(mech: Mechanism, catalog: Catalog) -> Mechanism:
-    """Two shaft collars per limb axle hold its stack of parts together (catalogue, by bore)."""
-    collars = []
+def _layer_gap(catalog: Catalog) -> float:
+    """The gap between layers that turn against each other: the catalogue's spacer washers' thickness (0 when
+    it has none: parts then sit face to face, as a catalogue without spacers asks)."""
+    spacers = [f for f in catalog.fasteners if f.kind == "spacer_washer"]
+    if not spacers:
+        return 0.0
+    thick = {f.length_mm for f in spacers}
+    if len(thick) > 1:
+        raise DesignError("the spacer washers must all be one thickness (the layer gap); the catalogue has "
+                          + ", ".join(f"{t:g}" for t in sorted(thick)) + " mm", file="fasteners.csv",
+                          field="length_mm")
+    return float(thick.pop())
+
+
+def _turns_with(p: Part) -> bool:
+    """True when the part is fixed to its axle: keyed (a gear so made, a crank bar) or by its set screw."""
+    if isinstance(p, SpurGear):
+        return bool(p.fixed_to_axle)
+    if isinstance(p, Pulley):
+        return p.fixed_to_axle is not False
+    return isinstance(p, (CrankBar, Collar))
+
+
+def _stops(p: Part) -> bool:
+    """True when the part holds its place along its axle by itself (a set screw): an end of a stack."""
+    return isinstance(p, Collar) or (isinstance(p, Pulley) and p.fixed_to_axle is not False)
+
+
+RETAIN_SAMPLES = 72  # crank angles at which a collar's place is tested against the parts sweeping past it
+COLLAR_CLEARANCE_MM = 1.0  # room kept between a collar and any part moving past it
+STILL_CLEARANCE_MM = 0.2  # a collar beside a part fixed relative to its axle's plate: only a gap
+SLEEVE_CLEARANCE_MM = 0.5  # and a sleeve (the bare axle it covers came this close before: 1 mm more than the rod)
+
+
+def _retain(mech: Mechanism, catalog: Catalog, gap: float) -> Mechanism:
+    """Spacers between the parts on every module axle, and a collar at each end of its stack where it fits.
+
+    Along an axle the parts (and the plate it stands in) are sorted by height. Two that are one layer gap apart
+    get a spacer washer between them; further apart (a rocker above its pivot's plate, a pulley below it), a
+    sleeve of tube stock; two parts both held by set screws need nothing. Each end of the stack is then held
+    by a collar (over a spacer washer when the part it rests on turns against the axle) unless that part holds
+    itself (a set-screw pulley). A collar goes only where no part of the limb passes within
+    :data:`COLLAR_CLEARANCE_MM` of it over a crank turn (a coupler sweeps over its crank's axle end); where it
+    cannot, a part keyed to the axle is glued on it instead, and a free part is left unheld (the assembly
+    check reports it).
+    """
+    from solver.kinematics import simulate
+
+    T = float(mech.sheet.thickness_mm)
+    poses = simulate(mech, 2 * math.pi * np.arange(RETAIN_SAMPLES) / RETAIN_SAMPLES)
+    plate_z = {p.link: p.z_mm for p in mech.parts_of(LinkPlate)}
+    on_body = {j.child for j in mech.joints_of(Rigid) if j.parent == "body"}  # fixed root links
+    added: list[Part] = []
+    glued: set[str] = set()
+    ends_on: dict[str, list[str]] = {}
+    eps = 1e-6
     for ax in mech.parts_of(Axle):
-        if ax.limb is None:
+        if ax.limb is None or ax.module is None or ax.position_mm is None or ax.z_mm is None:
             continue
-        collar = next((c.id for c in catalog.collars if abs(c.bore_mm - ax.diameter_mm) < 1e-9), None)
-        if collar is not None:
-            collars.append(Collar(id=ax.id + "/collars", catalog_id=collar, quantity=2, limb=ax.limb,
-                                  module=ax.module, carrier=ax.carrier, axle=ax.id))
-    return mech.replace(parts=mech.parts + tuple(collars))
+        d = float(ax.diameter_mm)
+        washer = next((f for f in catalog.fasteners if f.kind == "spacer_washer"
+                       and abs(f.diameter_mm - d) < 1e-9), None) if gap > 0 else None
+        # The thinnest tube that slides on the axle: a sleeve reaches into layers other parts sweep past.
+        tube = min((a for a in catalog.axles if a.profile == "tube" and a.bore_mm is not None
+                    and d < a.bore_mm <= d + 0.5), key=lambda a: a.diameter_mm, default=None)
+        collar = next((c for c in catalog.collars if abs(c.bore_mm - d) < 1e-9), None)
+        retainer = next((f for f in catalog.fasteners if f.kind == "push_on_retainer"
+                         and abs(f.diameter_mm - d) < 1e-9), None)
+        common = {"limb": ax.limb, "module": ax.module, "carrier": ax.carrier, "axle": ax.id,
+                  "position_mm": ax.position_mm}
+        plates = [(None, tuple(plate_z.get(ax.carrier, (0.0, T)) if ax.carrier != "body" else (0.0, T)))]
+        if ax.carrier in on_body and math.hypot(*ax.position_mm) < 1e-6:
+            plates.append((None, (0.0, T)))  # at a fixed root link's joint: through the body plate under it too
+        items = sorted([(q, tuple(q.z_mm)) for q in mech.on_axle(ax.id) if q.z_mm is not None and q.id != ax.id]
+                       + plates, key=lambda it: it[1][0])
+        own = (ax.id,) + tuple(p.id for p, _ in items if p is not None)
+        turning = any(_turns_with(p) for p, _ in items if p is not None)
+        n_sp = 0
+        for (a, za), (b, zb) in itertools.pairwise(items):
+            room = zb[0] - za[1]
+            if room < eps or (a is not None and b is not None and _stops(a) and _stops(b)):
+                continue
+            n_sp += 1
+            if washer is not None and abs(room - gap) < eps:
+                added.append(Spacer(id=f"{ax.id}/spacer{n_sp}", catalog_id=washer.id, diameter_mm=d,
+                                    outer_mm=washer.head_diameter_mm, z_mm=(za[1], zb[0]), **common))
+            elif tube is not None and _clear(mech, catalog, poses, ax, (za[1], zb[0]),
+                                             float(tube.diameter_mm) / 2 + SLEEVE_CLEARANCE_MM, own) is None:
+                added.append(Spacer(id=f"{ax.id}/sleeve{n_sp}", catalog_id=tube.id, diameter_mm=d,
+                                    outer_mm=tube.diameter_mm, z_mm=(za[1], zb[0]), **common))
+        # A collar where it has room; else a push-on retaining washer (under a millimetre thick: it fits
+        # where a coupler sweeps a layer away); else glue.
+        stops = [(c.id, float(c.width_mm), float(c.outer_diameter_mm) / 2) for c in (collar,) if c is not None]
+        stops += [(f.id, float(f.length_mm), float(f.head_diameter_mm) / 2) for f in (retainer,) if f is not None]
+        for end, (q, zq) in (("bottom", items[0]), ("top", items[-1])):
+            if q is not None and _stops(q):
+                continue
+            under = 0.0 if (q is not None and _turns_with(q)) or washer is None else gap
+            for cid, w, r in stops:
+                zc = (zq[1] + under, zq[1] + under + w) if end == "top" else (zq[0] - under - w, zq[0] - under)
+                zr = (zq[1], zc[1]) if end == "top" else (zc[0], zq[0])  # the stop and its washer
+                if _clear(mech, catalog, poses, ax, zr, r + COLLAR_CLEARANCE_MM, own) is None:
+                    added.append(Collar(id=f"{ax.id}/collar_{end}", catalog_id=cid, quantity=1, z_mm=zc, **common))
+                    if under > 0:
+                        wz = (zq[1], zq[1] + under) if end == "top" else (zq[0] - under, zq[0])
+                        added.append(Spacer(id=f"{ax.id}/spacer_{end}", catalog_id=washer.id, diameter_mm=d,
+                                            outer_mm=washer.head_diameter_mm, z_mm=wz, **common))
+                    break
+            else:
+                cap = _cap(mech, catalog, poses, ax, zq[0] if end == "bottom" else zq[1], end == "bottom", own)
+                if cap is not None:
+                    ends_on.setdefault(ax.id, []).append(cap)
+                elif q is not None and _turns_with(q):
+                    glued.add(q.id)
+                elif q is None and not turning:
+                    glued.add(ax.id)  # a pivot nothing turns with: glued into the plate it stands in
+    mech = mech.replace(parts=tuple(replace(p, glued=True) if p.id in glued else p for p in mech.parts)
+                        + tuple(sorted(added, key=lambda p: p.id)))
+    for aid, caps in ends_on.items():
+        mech = mech.replace_part(replace(mech.part(aid), ends_on=tuple(caps)))
+    return mech
+
+
+def _cap(mech: Mechanism, catalog: Catalog, poses, ax: Axle, z: float, below: bool,  # noqa: ANN001
+         own: tuple[str, ...]) -> str | None:
+    """A part that keeps its place relative to the axle and lies against the axle's end at height ``z`` (below
+    it or above it), that covers the rod's end or is a rocker that can grow to cover it (the CAD adds a boss,
+    which must clear every other part of the layer): the end bears on it. None when there is none."""
+    c = poses.part_center[ax.id]
+    r = float(ax.diameter_mm) / 2
+    for p in mech.parts:
+        if p.limb != ax.limb or p.z_mm is None or p.id == ax.id or p.axle == ax.id:
+            continue
+        face = float(p.z_mm[1]) if below else float(p.z_mm[0])
+        if abs(face - z) > 1e-6:
+            continue
+        dist = _distance(mech, catalog, poses, p, c)
+        if dist is None or float(dist.max() - dist.min()) > 1e-6:
+            continue
+        if float(dist.max()) < -(r + 0.5):
+            return p.id
+        if isinstance(p, RockerBar) and _clear(mech, catalog, poses, ax, tuple(p.z_mm), r + CAP_MM + COLLAR_CLEARANCE_MM,
+                                               own + (p.id,)) is None:
+            return p.id
+    return None
+
+
+CAP_MM = 1.5  # a rocker grown to cover a rod's end reaches this far past the rod
+
+
+def _seat_rocker_pins(mech: Mechanism) -> Mechanism:
+    """A rocker's pivot pin reaches on into the link plate bonded on the rocker, except where that would put its
+    hole within reach of another hole of the plate (an axle's, a bond pin's): then it stands proud below the
+    coupler instead."""
+    from solver.kinematics import simulate
+
+    poses = simulate(mech, np.zeros(1))
+    bonded = {b.joins[0]: mech.part(b.joins[1]) for b in mech.parts_of(Pin) if b.fit == "bond"}
+    for pin in list(mech.parts_of(Pin)):
+        plate = bonded.get(pin.joins[0])
+        if pin.fit != "pivot" or plate is None or not isinstance(plate, LinkPlate) or pin.z_mm is None:
+            continue
+        into = float(pin.z_mm[1]) - float(plate.z_mm[0])
+        if into <= 1e-9:
+            continue
+        src = mech.part(pin.joins[0])
+        axles = [(np.zeros(2), float(mech.part(plate.axle).diameter_mm))] if plate.axle else []
+        axles += [(np.asarray(q.position_mm, dtype=float), float(q.diameter_mm)) for q in mech.parts_of(Axle, plate.limb)
+                  if q.carrier == plate.link and q.position_mm is not None]
+        bond = next(b for b in mech.parts_of(Pin) if b.fit == "bond" and b.joins[0] == src.id)
+        axles += [(_in_frame(poses, src, plate, xy), float(bond.diameter_mm)) for xy in bond.at_mm]
+        ats = [_in_frame(poses, src, plate, xy) for xy in pin.at_mm]
+        # Holes are cut a little over size (fabrication clearance): half a millimetre more than the wood.
+        if any(np.linalg.norm(at - c) < (d + pin.diameter_mm) / 2 + WOOD_MM + 0.5 for at in ats for c, d in axles):
+            mech = mech.replace_part(replace(pin, z_mm=(_r(pin.z_mm[0] - into), _r(pin.z_mm[1] - into))))
+            continue
+        # Under the plate or near its edge: a hole for it there (the plate grows a boss round it); well clear of
+        # the plate, it stands in the open.
+        r = (pin.diameter_mm + 0.4) / 2 + WOOD_MM + 0.5
+        hub = BOND_PIN_RADIUS_MM + r
+        length = float(plate.length_mm)
+        if any(math.hypot(at[0], at[1]) < hub + r or (-r < at[0] < length + r and abs(at[1]) < plate.width_mm / 2 + r)
+               for at in ats):
+            mech = mech.replace_part(replace(pin, reaches=plate.id))
+    return mech
+
+
+def _in_frame(poses, src: Part, plate: LinkPlate, xy) -> np.ndarray:  # noqa: ANN001
+    """A point of ``src``'s frame (a rocker) in its bonded link plate's frame, at the first sampled angle."""
+    o, a = poses.part_center[src.id][0], float(poses.part_angle[src.id][0])
+    lo, la = poses.link_origin[plate.link][0], float(poses.link_angle[plate.link][0])
+    x, y = (float(v) for v in xy)
+    w = o + np.array([math.cos(a) * x - math.sin(a) * y, math.sin(a) * x + math.cos(a) * y]) - lo
+    return np.array([math.cos(la) * w[0] + math.sin(la) * w[1], -math.sin(la) * w[0] + math.cos(la) * w[1]])
+
+
+def _clear(mech: Mechanism, catalog: Catalog, poses, ax: Axle, zr: tuple[float, float],  # noqa: ANN001
+           radius: float, own: tuple[str, ...]) -> str | None:
+    """The first part of the limb that comes within ``radius`` of ``ax`` over heights ``zr`` at some sampled
+    crank angle, or None when the disc keeps clear (outlines: gears to their tips, bars and link plates as
+    rounded bars, pulleys to their flanges, belts along their band round their pulleys, axles as rods)."""
+    c = poses.part_center[ax.id]
+    for p in mech.parts:
+        if p.limb != ax.limb or p.id in own or p.z_mm is None:
+            continue
+        z0, z1 = float(p.z_mm[0]), float(p.z_mm[1])
+        if isinstance(p, Belt):  # the band on its pulleys' teeth, as the CAD draws it
+            z0 += 2.0
+            z1 = z0 + catalog.get(p.catalog_id).width_mm
+        if not (z1 > zr[0] + 1e-6 and z0 < zr[1] - 1e-6):
+            continue
+        dist = _distance(mech, catalog, poses, p, c)
+        if dist is None:
+            continue
+        # A part that keeps its place relative to the axle (the rocker bonded on the axle's plate) only has to
+        # miss it; one that moves past it keeps the full clearance.
+        still = float(dist.max() - dist.min()) < 1e-6
+        if float(dist.min()) < (radius - COLLAR_CLEARANCE_MM + STILL_CLEARANCE_MM if still else radius):
+            return p.id
+    return None
+
+
+def _distance(mech: Mechanism, catalog: Catalog, poses, p: Part, c: np.ndarray) -> np.ndarray | None:  # noqa: ANN001
+    """Distance from points ``c`` (n, 2) to part ``p``'s outline at each sampled angle (None: not modelled)."""
+    def seg(a: np.ndarray, b: np.ndarray, r1: float, r2: float | None = None) -> np.ndarray:
+        """Distance to the convex hull of a circle of r1 round a and one of r2 round b (a bar with its bosses):
+        the uneven capsule's exact distance."""
+        r2 = r1 if r2 is None else r2
+        ab = b - a
+        h = np.maximum(np.linalg.norm(ab, axis=1), 1e-9)
+        u = ab / h[:, None]
+        q = c - a
+        y = np.einsum("ij,ij->i", q, u)  # along the bar
+        x = np.abs(u[:, 0] * q[:, 1] - u[:, 1] * q[:, 0])  # across it
+        k = np.clip((r1 - r2) / h, -1.0, 1.0)
+        w = np.sqrt(1.0 - k * k)
+        t = -k * x + w * y
+        side = w * x + k * y - r1
+        return np.where(t < 0, np.hypot(x, y) - r1,
+                        np.where(t > w * h, np.hypot(x, y - h) - r2, side))
+
+    def along(origin: np.ndarray, ang: np.ndarray, length: float) -> np.ndarray:
+        return origin + length * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+
+    if isinstance(p, SpurGear):
+        return np.linalg.norm(c - poses.part_center[p.id], axis=1) - (p.pitch_radius_mm + p.module_mm)
+    # Bosses as cadgen cuts them (holes a little over size, WOOD_MM of wood round them), with half a millimetre
+    # to spare: a pin's end, an axle's end, a rocker's or link plate's hub round its bond pins.
+    pin_boss = (PIN_DIAMETER_MM + 0.4) / 2 + WOOD_MM
+    hub = BOND_PIN_RADIUS_MM + pin_boss + 0.5
+    if isinstance(p, CouplerBar):
+        ends = poses.coupler_ends[p.id]
+        return seg(ends[:, 0], ends[:, 1], max(float(p.width_mm) / 2, pin_boss))
+    if isinstance(p, LinkPlate):  # the hull of its hub and its far end (its axles lie on the way)
+        o, a = poses.link_origin[p.link], poses.link_angle[p.link]
+        return seg(o, along(o, a, float(p.length_mm)), hub, float(p.width_mm) / 2 + 1.0)
+    if isinstance(p, (CrankBar, RockerBar)):
+        o, a = poses.part_center[p.id], poses.part_angle[p.id]
+        r1 = hub if isinstance(p, RockerBar) else max(float(p.width_mm) / 2, 2.7 + WOOD_MM) + 0.5
+        return seg(o, along(o, a, float(p.length_mm)), r1, max(float(p.width_mm) / 2, pin_boss) + 0.5)
+    if isinstance(p, Pin):
+        src = mech.part(p.joins[0])
+        o = poses.link_origin[src.link] if isinstance(src, LinkPlate) else poses.part_center[src.id]
+        a = poses.link_angle[src.link] if isinstance(src, LinkPlate) else poses.part_angle[src.id]
+        cs, sn = np.cos(a), np.sin(a)
+        return np.min([np.linalg.norm(c - (o + np.stack([cs * x - sn * y, sn * x + cs * y], axis=1)), axis=1)
+                       for x, y in p.at_mm], axis=0) - float(p.diameter_mm) / 2
+    if isinstance(p, (Pulley, Collar, Spacer, Axle)) and p.axle in poses.part_center:
+        if isinstance(p, Pulley):
+            r = catalog.get(p.catalog_id).flange_diameter_mm / 2
+        elif isinstance(p, Collar):
+            rec = catalog.get(p.catalog_id)
+            r = (getattr(rec, "outer_diameter_mm", None) or rec.head_diameter_mm) / 2
+        else:
+            r = float(getattr(p, "outer_mm", 0.0) or getattr(p, "diameter_mm", 0.0)) / 2
+        return np.linalg.norm(c - poses.part_center[p.axle], axis=1) - r
+    if isinstance(p, Belt):
+        a, b = (mech.part(q) for q in p.pulleys)
+        if a.axle in poses.part_center and b.axle in poses.part_center:
+            r = max(catalog.get(q.catalog_id).pitch_radius_mm for q in (a, b)) + 1.0
+            return seg(poses.part_center[a.axle], poses.part_center[b.axle], r)
+    return None
+
+
+# The wood cadgen keeps round a hole (its bars' and plates' bosses: Fabrication.min_wall_mm's default).
+WOOD_MM = 2.5
 
 
 def _fit_axles(mech: Mechanism, T: float) -> Mechanism:
@@ -519,17 +809,18 @@ def _axle_for(catalog: Catalog, belts: list) -> float:
     return max(bores)
 
 
-def _pin_id(catalog: Catalog, diameter: float, length: float) -> str:
-    """The catalogue's dowel pin of this diameter and length (through two layers, flush)."""
-    for f in catalog.fasteners:
-        if f.kind == "dowel_pin" and abs(f.diameter_mm - diameter) < 1e-9 and abs(f.length_mm - length) < 1e-9:
-            return f.id
-    raise DesignError(f"the catalogue has no {diameter:g} x {length:g} mm dowel pin (two layers of the sheet)",
-                      file="fasteners.csv", field="length_mm")
+def _pin_id(catalog: Catalog, diameter: float, length: float, most: float) -> tuple[str, float]:
+    """The catalogue's shortest dowel pin of this diameter at least ``length`` and under ``most`` long."""
+    pins = sorted((f.length_mm, f.id) for f in catalog.fasteners if f.kind == "dowel_pin"
+                  and abs(f.diameter_mm - diameter) < 1e-9 and length - 1e-9 <= f.length_mm < most - 1e-9)
+    if not pins:
+        raise DesignError(f"the catalogue has no {diameter:g} mm dowel pin from {length:g} to under {most:g} mm long "
+                          "(through two layers of the sheet)", file="fasteners.csv", field="length_mm")
+    return pins[0][1], float(pins[0][0])
 
 
 def _axle_id(catalog: Catalog, diameter: float) -> str | None:
     for a in catalog.axles:
-        if abs(a.diameter_mm - diameter) < 1e-9:
+        if abs(a.diameter_mm - diameter) < 1e-9 and a.profile in ("round", "d_shaft"):
             return a.id
     return None

@@ -57,6 +57,8 @@ class Part:
         position_mm: Its axle's position in the carrier's frame (in the limb's plane), if it has one.
         z_mm: Its extent along the limb's plane normal, from the plane (positive away from the midline).
         angle0_rad: Its angle relative to the carrier at crank angle 0 (absent: 0).
+        glued: Glued on its axle at that axle's end, where there is no room for a collar; an axle nothing turns
+            with (a pivot) is glued into the plate it stands in (absent: not glued).
     """
 
     KIND: ClassVar[str] = ""
@@ -70,6 +72,7 @@ class Part:
     position_mm: Vec2 | None = field(default=None, metadata=_OPTIONAL)
     z_mm: Span | None = field(default=None, metadata=_OPTIONAL)
     angle0_rad: float | None = field(default=None, metadata=_OPTIONAL)
+    glued: bool | None = field(default=None, metadata=_OPTIONAL)
     quantity: int = field(default=1, metadata=_NEVER)
 
     @property
@@ -113,10 +116,13 @@ class Axle(StockPart):
 
     Attributes:
         diameter_mm: Rod diameter.
+        ends_on: Parts fixed to its carrier that an end of the rod bears on (the rocker bonded under the plate
+            it turns in, where no collar has room): that end is held by them (absent: none).
     """
 
     KIND: ClassVar[str] = "axle"
     diameter_mm: float
+    ends_on: tuple[str, ...] | None = field(default=None, metadata=_OPTIONAL)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -229,10 +235,32 @@ class Belt(StockPart):
 
 @dataclass(frozen=True, kw_only=True)
 class Collar(StockPart):
-    """Shaft collars holding an axle's stack (``quantity`` of them)."""
+    """A stop at one end of an axle's stack (``z_mm``: where it sits): a shaft collar held by its set screw
+    (``catalog_id`` in ``collars.csv``), or a push-on retaining washer where a collar has no room (a
+    ``push_on_retainer`` of ``fasteners.csv``: pressed on, its teeth grip the rod).
+
+    A document of an older cadgen may list an axle's collars as one part of ``quantity`` 2 without ``z_mm``:
+    those are bought but not placed.
+    """
 
     KIND: ClassVar[str] = "collar"
     quantity: int
+
+
+@dataclass(frozen=True, kw_only=True)
+class Spacer(StockPart):
+    """A spacer on an axle between two of its parts: a washer (``catalog_id`` a ``spacer_washer`` of the
+    catalogue's fasteners) where the two are one layer gap apart, a sleeve cut from tube stock where layers
+    of other parts lie between them (a rocker held off the plate its pivot stands in).
+
+    Attributes:
+        diameter_mm: The axle it sits on.
+        outer_mm: Its outer diameter.
+    """
+
+    KIND: ClassVar[str] = "spacer"
+    diameter_mm: float
+    outer_mm: float
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -248,6 +276,8 @@ class Pin(StockPart):
         fit: ``pivot`` or ``bond``.
         diameter_mm: Pin diameter.
         quantity: Number of pins (one per ``at_mm``).
+        reaches: A third part the pin reaches on into, through a hole of its own (a rocker's pivot pin into the
+            link plate bonded on the rocker), if any.
     """
 
     KIND: ClassVar[str] = "pin"
@@ -257,6 +287,7 @@ class Pin(StockPart):
     fit: str
     diameter_mm: float
     quantity: int
+    reaches: str | None = field(default=None, metadata=_OPTIONAL)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -614,7 +645,7 @@ P = TypeVar("P", bound=Part)
 
 PART_TYPES: dict[str, type[Part]] = {c.KIND: c for c in (
     Axle, CrankHandle, SpurGear, CrankBar, RockerBar, CouplerBar, LinkPlate, SpurGearPair, Pulley, Belt, Collar,
-    BevelPair, Pin, TieRod, Nut, Washer, BasePlate, BearingPlate)}
+    Spacer, BevelPair, Pin, TieRod, Nut, Washer, BasePlate, BearingPlate)}
 JOINT_TYPES: dict[str, type[Joint]] = {c.KIND: c for c in (Drive, BeltDrive, Mesh, Fixed, FourBar, Mount, Rigid)}
 LINK_TYPES: dict[str, type[Link]] = {c.KIND: c for c in (Body, LimbLink)}
 
