@@ -396,9 +396,21 @@ def write_guide(path: Path, mech: Mechanism, steps: tuple[Step, ...], pictures: 
     stock = {p.id: p for p in mech.parts_of(StockPart)}
     views = []
     for st, png in zip(steps, pictures):
-        parts = []
+        parts: list[dict[str, str]] = []
+        bought: dict[str, dict[str, str]] = {}  # bought parts of one catalogue id: one row, its count
         for pid in st.parts:
-            parts.append(_part_line(pid, stock.get(pid), by_item, cut_of, (kinds or {}).get(pid)))
+            line = _part_line(pid, stock.get(pid), by_item, cut_of, (kinds or {}).get(pid))
+            if line["label"] or pid not in stock or not stock[pid].catalog_id:
+                parts.append(line)
+                continue
+            cid = stock[pid].catalog_id
+            if cid in bought:
+                row = bought[cid]
+                row["qty"] = str(int(row["qty"]) + int(line["qty"]))
+                row["part"] = row["part"].split(" (+")[0] + f" (+{int(row['qty']) - int(row['first'])} more)"
+            else:
+                bought[cid] = {**line, "first": line["qty"]}
+                parts.append(bought[cid])
         views.append({"step": st, "img": _data_uri(png), "parts": parts,
                       "stacks": [shafts[p] for p in st.parts if p in shafts]})
     eur, unpriced = total_cost(rows)

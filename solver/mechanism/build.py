@@ -616,8 +616,10 @@ def _cap(mech: Mechanism, catalog: Catalog, poses, ax: Axle, z: float, below: bo
             continue
         if float(dist.max()) < -(r + 0.5):
             return p.id
+        # Growing the rocker may reach round the pins set in it (they stay in their holes).
+        mine = tuple(q.id for q in mech.parts_of(Pin, p.limb) if p.id in q.joins)
         if isinstance(p, RockerBar) and _clear(mech, catalog, poses, ax, tuple(p.z_mm), r + CAP_MM + COLLAR_CLEARANCE_MM,
-                                               own + (p.id,)) is None:
+                                               own + (p.id,) + mine) is None:
             return p.id
     return None
 
