@@ -174,3 +174,25 @@ def test_a_rod_end_bearing_on_its_rocker_is_held_and_the_rocker_covers_it():
     turn = np.array([[c, -sn, 0, 0], [sn, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]])
     inst2 = [dataclasses.replace(i, matrices=i.matrices @ turn) if i.id == "left_arm/m1/C" else i for i in inst]
     assert [u["axle"] for u in unheld_axles(mech, inst2, mans)] == [ax.id]
+
+
+def test_the_bar_outline_distance_is_the_hull_of_its_bosses():
+    """The outline distance the stops are placed by: a hull of two circles, against a dense polygon of it."""
+    from scipy.spatial import ConvexHull
+
+    from cadgen.profiles import point_in_polygon
+    from solver.mechanism.build import _capsule_distance
+
+    rng = np.random.default_rng(7)
+    a, b, r1, r2 = np.array([3.0, 1.0]), np.array([30.0, 12.0]), 11.0, 4.0
+    t = np.linspace(0, 2 * np.pi, 4000, endpoint=False)
+    ring = np.concatenate([a + r1 * np.c_[np.cos(t), np.sin(t)], b + r2 * np.c_[np.cos(t), np.sin(t)]])
+    hull = ring[ConvexHull(ring).vertices]
+    pts = rng.uniform(-20, 50, (400, 2))
+    got = _capsule_distance(pts, np.broadcast_to(a, pts.shape), np.broadcast_to(b, pts.shape), r1, r2)
+    e = np.roll(hull, -1, axis=0) - hull
+    for p, d in zip(pts, got):
+        s = np.clip(((p - hull) * e).sum(axis=1) / (e * e).sum(axis=1), 0, 1)
+        edge = float(np.min(np.linalg.norm(hull + s[:, None] * e - p, axis=1)))
+        want = -edge if point_in_polygon(hull, *p) else edge
+        assert d == pytest.approx(want, abs=1e-3)

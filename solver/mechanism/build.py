@@ -653,15 +653,21 @@ def _seat_rocker_pins(mech: Mechanism) -> Mechanism:
         if any(np.linalg.norm(at - c) < (d + pin.diameter_mm) / 2 + WOOD_MM + 0.5 for at in ats for c, d in axles):
             mech = mech.replace_part(replace(pin, z_mm=(_r(pin.z_mm[0] - into), _r(pin.z_mm[1] - into))))
             continue
-        # Under the plate or near its edge: a hole for it there (the plate grows a boss round it); well clear of
-        # the plate, it stands in the open.
-        r = (pin.diameter_mm + 0.4) / 2 + WOOD_MM + 0.5
-        hub = BOND_PIN_RADIUS_MM + r
-        length = float(plate.length_mm)
-        if any(math.hypot(at[0], at[1]) < hub + r or (-r < at[0] < length + r and abs(at[1]) < plate.width_mm / 2 + r)
-               for at in ats):
+        # Under the plate or near its edge: a hole for it there (the plate grows a boss round it). Well clear of
+        # the plate (its outline is the hull of its hub round the bond pins and its far end, as wide as the
+        # widest plate cadgen cuts), it stands in the open; in between, below the coupler.
+        boss = (pin.diameter_mm + 0.4) / 2 + WOOD_MM
+        hub = BOND_PIN_RADIUS_MM + boss
+        ends = np.zeros((1, 2)), np.array([[float(plate.length_mm), 0.0]])
+        gap = min(float(_capsule_distance(at[None], *ends, hub, float(plate.width_mm) / 2 + 2.0)[0]) for at in ats)
+        if gap < boss + 0.5:
             mech = mech.replace_part(replace(pin, reaches=plate.id))
+        elif gap < boss + OPEN_MM:
+            mech = mech.replace_part(replace(pin, z_mm=(_r(pin.z_mm[0] - into), _r(pin.z_mm[1] - into))))
     return mech
+
+
+OPEN_MM = 4.0  # a rocker's pin this far outside its plate's outline (as estimated) stands up in the open
 
 
 def _in_frame(poses, src: Part, plate: LinkPlate, xy) -> np.ndarray:  # noqa: ANN001
@@ -699,24 +705,26 @@ def _clear(mech: Mechanism, catalog: Catalog, poses, ax: Axle, zr: tuple[float, 
     return None
 
 
+def _capsule_distance(c: np.ndarray, a: np.ndarray, b: np.ndarray, r1: float, r2: float) -> np.ndarray:
+    """Distance from points ``c`` (n, 2) to the convex hull of a circle of r1 round ``a`` and one of r2 round
+    ``b`` (each (n, 2)): a bar with its bosses. The uneven capsule's exact distance (negative inside)."""
+    ab = b - a
+    h = np.maximum(np.linalg.norm(ab, axis=1), 1e-9)
+    u = ab / h[:, None]
+    q = c - a
+    y = np.einsum("ij,ij->i", q, u)  # along the bar
+    x = np.abs(u[:, 0] * q[:, 1] - u[:, 1] * q[:, 0])  # across it
+    k = np.clip((r1 - r2) / h, -1.0, 1.0)
+    w = np.sqrt(1.0 - k * k)
+    t = -k * x + w * y
+    side = w * x + k * y - r1
+    return np.where(t < 0, np.hypot(x, y) - r1, np.where(t > w * h, np.hypot(x, y - h) - r2, side))
+
+
 def _distance(mech: Mechanism, catalog: Catalog, poses, p: Part, c: np.ndarray) -> np.ndarray | None:  # noqa: ANN001
     """Distance from points ``c`` (n, 2) to part ``p``'s outline at each sampled angle (None: not modelled)."""
     def seg(a: np.ndarray, b: np.ndarray, r1: float, r2: float | None = None) -> np.ndarray:
-        """Distance to the convex hull of a circle of r1 round a and one of r2 round b (a bar with its bosses):
-        the uneven capsule's exact distance."""
-        r2 = r1 if r2 is None else r2
-        ab = b - a
-        h = np.maximum(np.linalg.norm(ab, axis=1), 1e-9)
-        u = ab / h[:, None]
-        q = c - a
-        y = np.einsum("ij,ij->i", q, u)  # along the bar
-        x = np.abs(u[:, 0] * q[:, 1] - u[:, 1] * q[:, 0])  # across it
-        k = np.clip((r1 - r2) / h, -1.0, 1.0)
-        w = np.sqrt(1.0 - k * k)
-        t = -k * x + w * y
-        side = w * x + k * y - r1
-        return np.where(t < 0, np.hypot(x, y) - r1,
-                        np.where(t > w * h, np.hypot(x, y - h) - r2, side))
+        return _capsule_distance(c, a, b, r1, r1 if r2 is None else r2)
 
     def along(origin: np.ndarray, ang: np.ndarray, length: float) -> np.ndarray:
         return origin + length * np.stack([np.cos(ang), np.sin(ang)], axis=1)
