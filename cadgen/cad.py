@@ -24,11 +24,11 @@ from cadgen.gears import GearSpec, gear_outline, gear_solid
 from cadgen.profiles import (
     D_FLAT, Hole, Profile, bar, contour_points, hull_of_circles, hull_plate, point_in_polygon, timing_mark)
 from parts_catalog import load_catalog
-from solver.kinematics import Poses, simulate
+from solver.kinematics import Poses, frame_angle, frame_origin, simulate, to_frame
 from solver.mechanism.build import CAP_MM
 from solver.mechanism import (
     Axle, BasePlate, BearingPlate, Belt, BevelPair, Collar, CouplerBar, CrankBar, CrankHandle, LaserPart, Limb, LinkPlate,
-    Mechanism, Mesh, Nut, Part, Pin, Pulley, RockerBar, RodFitting, Spacer, SpurGear, TieRod)
+    Mechanism, Mesh, Nut, Part, Pin, Pulley, RockerBar, RodFitting, Spacer, SpurGear, TieRod, keyed)
 
 
 COLORS = {
@@ -63,39 +63,6 @@ def crank_trace(mech: Mechanism, limb: Limb) -> tuple[float, float]:
 def _axle_diameter(mech: Mechanism, p: Part) -> float:
     ax = mech.get_part(p.axle)
     return float(ax.diameter_mm) if isinstance(ax, Axle) else 5.0
-
-
-def keyed(p: Part) -> bool:
-    """True when the part turns with its axle by a D-hole on the axle's flat.
-
-    Gears fixed to their axle and crank bars are keyed; a rocker and its link plate turn free on the pivot
-    (the next module's hub) and are bonded to each other by pins; set-screw pulleys need no flat.
-    """
-    if isinstance(p, SpurGear):
-        return bool(p.fixed_to_axle)
-    return isinstance(p, (CrankBar, CrankHandle))
-
-
-def _angle(poses: Poses, p: Part) -> np.ndarray:
-    """A part's absolute in-plane angle at each sampled crank angle."""
-    return poses.link_angle[p.link] if isinstance(p, LinkPlate) else poses.part_angle[p.id]
-
-
-def _center(poses: Poses, p: Part) -> np.ndarray:
-    """The in-plane origin of a part's own frame at each sampled crank angle."""
-    return poses.link_origin[p.link] if isinstance(p, LinkPlate) else poses.part_center[p.id]
-
-
-def _to_frame(poses: Poses, src: Part, dst: Part, pts: list[tuple[float, float]]) -> list[tuple[float, float]]:
-    """Points in ``src``'s frame to ``dst``'s frame at the first sampled angle (they are fixed to each other)."""
-    cs, a_s = _center(poses, src)[0], float(_angle(poses, src)[0])
-    cd, a_d = _center(poses, dst)[0], float(_angle(poses, dst)[0])
-    out = []
-    for x, y in pts:
-        px = cs[0] + math.cos(a_s) * x - math.sin(a_s) * y - cd[0]
-        py = cs[1] + math.sin(a_s) * x + math.cos(a_s) * y - cd[1]
-        out.append((math.cos(a_d) * px + math.sin(a_d) * py, -math.sin(a_d) * px + math.cos(a_d) * py))
-    return out
 
 
 def _boss(hole_d: float, width: float, fab: Fabrication) -> float:
@@ -147,7 +114,7 @@ def keys(mech: Mechanism) -> Keys:
         if p.axle not in reference:
             reference[p.axle] = p.id
         ref = mech.part(reference[p.axle])
-        flat[p.id] = float((_angle(poses, ref)[0] - _angle(poses, p)[0]) % two_pi)
+        flat[p.id] = float((frame_angle(poses, ref)[0] - frame_angle(poses, p)[0]) % two_pi)
     phase: dict[str, float] = {}
     for j in mech.joints_of(Mesh):
         a, b = mech.part(j.parent), mech.part(j.child)
@@ -220,7 +187,7 @@ def laser_profiles(mech: Mechanism, fab: Fabrication, key: Keys | None = None) -
             hub = _bond_boss(bond, fab) if bond else _boss(axle_d, w, fab)
             # A rod of the plate bonded on it whose end bears on it: the rocker reaches over that end.
             caps = [(x, y, float(ax.diameter_mm) / 2 + CAP_MM) for ax in mech.parts_of(Axle, p.limb)
-                    if pid in (ax.ends_on or ()) for x, y in _to_frame(key.poses, mech.part(f"{ax.carrier}/plate"), p,
+                    if pid in (ax.ends_on or ()) for x, y in to_frame(key.poses, mech.part(f"{ax.carrier}/plate"), p,
                                                                         [tuple(ax.position_mm)])]
             out[pid] = hull_of_circles(pid, [(0.0, 0.0, hub), (L, 0.0, _boss(pin, w, fab))] + caps,
                                        [Hole(0.0, 0.0, axle_d), Hole(L, 0.0, pin)] + bond, "bar")
@@ -305,7 +272,7 @@ def _pin_holes(mech: Mechanism, p: Part, poses: Poses) -> list[Hole]:
     for pin in mech.parts_of(Pin, p.limb):
         if pin.fit == "bond" and p.id in pin.joins:
             src = mech.part(pin.joins[0])
-            for x, y in _to_frame(poses, src, p, [tuple(a) for a in pin.at_mm]):
+            for x, y in to_frame(poses, src, p, [tuple(a) for a in pin.at_mm]):
                 holes.append(Hole(x, y, float(pin.diameter_mm)))
     return holes
 
@@ -316,7 +283,7 @@ def _reaching_pins(mech: Mechanism, p: LinkPlate, poses: Poses) -> list[tuple[fl
     for pin in mech.parts_of(Pin, p.limb):
         if pin.reaches == p.id:
             src = mech.part(pin.joins[0])
-            out += [(x, y, float(pin.diameter_mm)) for x, y in _to_frame(poses, src, p, [tuple(a) for a in pin.at_mm])]
+            out += [(x, y, float(pin.diameter_mm)) for x, y in to_frame(poses, src, p, [tuple(a) for a in pin.at_mm])]
     return out
 
 
@@ -515,8 +482,7 @@ def _ring_size(cat: Any, p: Part, axle_d: float) -> tuple[float, float]:
     a spacer washer's is ISO 7089's (an M5 washer has 5.3 mm), a sleeve's is its tube's."""
     rec = cat.get(p.catalog_id)
     if isinstance(p, Collar):
-        outer = getattr(rec, "outer_diameter_mm", None) or rec.head_diameter_mm  # a collar, a push-on retainer
-        return float(outer), axle_d + STOCK_BORE_ALLOWANCE_MM
+        return float(rec.outer_diameter_mm), axle_d + STOCK_BORE_ALLOWANCE_MM  # a collar or a push-on retainer
     if getattr(rec, "profile", None) == "tube":
         return float(rec.diameter_mm), float(rec.bore_mm)
     return float(rec.head_diameter_mm), axle_d + 0.3
@@ -747,7 +713,7 @@ def part_instances(mech: Mechanism, fab: Fabrication, poses: Poses, only: set[st
             solid = cache[key]
             # A D-shaft turns with the parts keyed to it; a plain rod is drawn still (it is round).
             uv, z0 = poses.part_center[pid], zlo
-            ang = _angle(poses, full.part(ref)) if ref is not None else zero
+            ang = frame_angle(poses, full.part(ref)) if ref is not None else zero
         elif isinstance(p, (Collar, Spacer)) and p.z_mm is not None and p.axle in poses.part_center:
             # Round about their axle: drawn still, at the axle's place, along the normal from z_mm[0].
             outer, bore = _ring_size(cat, p, _axle_diameter(mech, p))
@@ -783,7 +749,7 @@ def part_instances(mech: Mechanism, fab: Fabrication, poses: Poses, only: set[st
             cache[key] = rods[0] if len(rods) == 1 else bd.Compound(children=rods)
         r = float(pin.diameter_mm) / 2
         out.append(Instance(pin.id, pin.limb, pin.module or "links", pin.kind, cache[key],
-                            _frames(limb, _center(poses, src), _angle(poses, src), zlo, zhi - zlo), (zlo, zhi), None,
+                            _frames(limb, frame_origin(poses, src), frame_angle(poses, src), zlo, zhi - zlo), (zlo, zhi), None,
                             tuple((float(x), float(y), r) for x, y in pin.at_mm)))
     out += _body_plate_instances(mech, fab, profiles, n) + _frame_instances(mech, fab, profiles, n)
     # The crank shaft along the body's left axis through every limb's stack, and its handle outside them all.

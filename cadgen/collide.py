@@ -35,11 +35,11 @@ from typing import Any
 
 import numpy as np
 
-from cadgen.cad import Fabrication, Instance, keyed, part_instances
+from cadgen.cad import Fabrication, Instance, part_instances
 from solver.kinematics import simulate
 from solver.mechanism import (
-    Axle, BasePlate, BearingPlate, Belt, BeltDrive, BevelPair, Collar, Fixed, FourBar, LaserPart, Mechanism, Mesh, Mount, Nut,
-    Pin, Pulley, Rigid, RodFitting, Spacer, TieRod)
+    Axle, BasePlate, BearingPlate, Belt, BeltDrive, BevelPair, Fixed, FourBar, LaserPart, Mechanism, Mesh, Mount, Nut,
+    Pin, Rigid, RodFitting, Spacer, TieRod, holds_place, keyed, turns_with_axle)
 
 VOLUME_EPS_MM3 = 1e-3
 # Tessellation: a chord of a 2.5 mm hole or rod then sags 0.0125 mm, a quarter of the tightest fit modelled
@@ -171,11 +171,6 @@ class Fit:
     ring: bool
 
 
-def _turns_with_axle(p: Any) -> bool:
-    """A part keyed to its axle, or a stock pulley held on it by its set screw."""
-    return keyed(p) or isinstance(p, Collar) or (isinstance(p, Pulley) and p.fixed_to_axle is not False)
-
-
 def fits(mech: Mechanism, inst: list[Instance]) -> list[Fit]:
     """Every intended contact of the assembly, from the mechanism's joints and axles."""
     by_id = {i.id: i for i in inst}
@@ -190,7 +185,7 @@ def fits(mech: Mechanism, inst: list[Instance]) -> list[Fit]:
         if i.axle and i.axle != i.id and i.kind not in ("pin", "belt"):
             p = mech.get_part(i.id)
             kind = ("keyed" if p is not None and keyed(p) else
-                    "set_screw" if p is not None and _turns_with_axle(p) else
+                    "set_screw" if p is not None and turns_with_axle(p) else
                     "bevel" if isinstance(p, BevelPair) else "free")
             add(i.axle, i.id, kind)
     # An axle turns in the plate that carries it: the body plate, or a link plate. A fixed root bone's link
@@ -269,18 +264,17 @@ def unrealised_joints(mech: Mechanism) -> list[dict[str, str]]:
                 why = f"no belt runs on {j.parent} and {j.child}"
         elif isinstance(j, Fixed) and not mech.has_link(j.parent):
             a, b = mech.part(j.parent), mech.part(j.child)
-            if a.axle is None or a.axle != b.axle or not (_turns_with_axle(a) and _turns_with_axle(b)):
+            if a.axle is None or a.axle != b.axle or not (turns_with_axle(a) and turns_with_axle(b)):
                 why = f"{j.parent} and {j.child} do not turn with one axle"
         if why:
             bad.append({"joint": j.kind, "parent": j.parent, "child": j.child, "why": why})
     return bad
 
 
-def _stop(p: Any) -> bool:
-    """True when a part holds its place along its axle by itself: a collar, a set-screw pulley, or a part keyed
-    to its axle and glued on."""
-    return isinstance(p, Collar) or (isinstance(p, Pulley) and p.fixed_to_axle is not False) or \
-        bool(p.glued and keyed(p))
+def holds_on_axle(p: Any) -> bool:
+    """True when a part holds its place along its axle by itself (a collar, a set-screw pulley) or is a part
+    keyed to its axle and glued on."""
+    return holds_place(p) or bool(p.glued and keyed(p))
 
 
 def unheld_axles(mech: Mechanism, inst: list[Instance], mans: list[Any]) -> list[dict[str, str]]:
@@ -289,7 +283,7 @@ def unheld_axles(mech: Mechanism, inst: list[Instance], mans: list[Any]) -> list
     Along an axle its parts and the plate it stands in must follow each other with no gap (spacers fill the
     gaps) except between two parts that hold themselves, two that touch must not turn against each other
     (their motion over the sampled angles says so, or both turn with the axle), each end of the stack must be
-    a part that holds itself (:func:`_stop`), and the axle must reach through everything on it (a collar on a
+    a part that holds itself (:func:`holds_on_axle`), and the axle must reach through everything on it (a collar on a
     short axle holds nothing).
     """
     by_id = {i.id: k for k, i in enumerate(inst)}
@@ -325,11 +319,11 @@ def unheld_axles(mech: Mechanism, inst: list[Instance], mans: list[Any]) -> list
         every = np.arange(inst[by_id[ax.id]].matrices.shape[0])
         for (za, a), (zb, b) in itertools.pairwise(items):
             pa, pb = mech.get_part(a), mech.get_part(b)
-            if zb[0] - za[1] > eps and not (pa is not None and pb is not None and _stop(pa) and _stop(pb)):
+            if zb[0] - za[1] > eps and not (pa is not None and pb is not None and holds_on_axle(pa) and holds_on_axle(pb)):
                 why = f"nothing fills the {zb[0] - za[1]:.1f} mm between {a} and {b}"
                 break
             # Face to face, they must not turn against each other (a spacer washer goes between those).
-            together = pa is not None and pb is not None and _turns_with_axle(pa) and _turns_with_axle(pb)
+            together = pa is not None and pb is not None and turns_with_axle(pa) and turns_with_axle(pb)
             if (zb[0] - za[1] <= eps and not isinstance(pa, Spacer) and not isinstance(pb, Spacer)
                     and not together and not _rigid(inst[by_id[a]], inst[by_id[b]], every)):
                 why = f"{a} and {b} turn against each other face to face (no spacer between)"
@@ -342,7 +336,7 @@ def unheld_axles(mech: Mechanism, inst: list[Instance], mans: list[Any]) -> list
             if any(_bears_on(mech, inst, mans, by_id, ax, lo if end == "lower" else hi, end == "lower", c)
                    for c in ax.ends_on or ()):
                 continue  # the rod's end bears on a part fixed to its plate
-            if not why and (q is None or not _stop(q)):
+            if not why and (q is None or not holds_on_axle(q)):
                 why = f"nothing holds its {end} end ({pid})"
         if not why and (items[0][0][0] < lo - eps or items[-1][0][1] > hi + eps):
             end = items[0][1] if items[0][0][0] < lo - eps else items[-1][1]

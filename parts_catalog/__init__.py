@@ -114,7 +114,7 @@ class Collar:
 
 @dataclass(frozen=True)
 class Fastener:
-    """A screw, nut, washer or pin."""
+    """A screw, nut, washer, retainer or pin."""
 
     id: str
     kind: str
@@ -122,6 +122,12 @@ class Fastener:
     length_mm: float
     head_diameter_mm: float
     price_eur: float | None = None
+
+    @property
+    def outer_diameter_mm(self) -> float:
+        """Its outside: a washer's or retainer's diameter, a screw's head, a nut across corners (as a
+        collar's ``outer_diameter_mm``, so a push-on retainer stands in for a collar)."""
+        return self.head_diameter_mm
 
 
 @dataclass(frozen=True)

@@ -27,13 +27,26 @@ relative to its carrier; a link's state is its absolute angle.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from cadgen_base.errors import CadgenError
 from solver.fourbar import output_angle
-from solver.mechanism.model import BeltDrive, Drive, Fixed, FourBar, Joint, Mechanism, Mesh, Mount, Rigid
+from solver.mechanism.model import (
+    BeltDrive,
+    Drive,
+    Fixed,
+    FourBar,
+    Joint,
+    LinkPlate,
+    Mechanism,
+    Mesh,
+    Mount,
+    Part,
+    Rigid,
+)
 
 
 @dataclass(frozen=True, eq=False)
@@ -188,3 +201,25 @@ def to_body(mech: Mechanism, limb: str, uv: np.ndarray, z: float = 0.0) -> np.nd
     o, e1, e2, nrm = (np.asarray(v, dtype=float) for v in (lb.origin_mm, lb.e1, lb.e2, lb.normal))
     uv = np.asarray(uv, dtype=float)
     return o + uv[..., :1] * e1 + uv[..., 1:2] * e2 + z * nrm
+
+
+def frame_angle(poses: Poses, p: Part) -> np.ndarray:
+    """A part's absolute in-plane angle at each sampled crank angle (a link plate's is its link's)."""
+    return poses.link_angle[p.link] if isinstance(p, LinkPlate) else poses.part_angle[p.id]
+
+
+def frame_origin(poses: Poses, p: Part) -> np.ndarray:
+    """The in-plane origin of a part's own frame at each sampled crank angle (a link plate's is its link's)."""
+    return poses.link_origin[p.link] if isinstance(p, LinkPlate) else poses.part_center[p.id]
+
+
+def to_frame(poses: Poses, src: Part, dst: Part, pts: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """Points in ``src``'s frame to ``dst``'s frame at the first sampled angle (they are fixed to each other)."""
+    cs, a_s = frame_origin(poses, src)[0], float(frame_angle(poses, src)[0])
+    cd, a_d = frame_origin(poses, dst)[0], float(frame_angle(poses, dst)[0])
+    out = []
+    for x, y in pts:
+        px = cs[0] + math.cos(a_s) * x - math.sin(a_s) * y - cd[0]
+        py = cs[1] + math.sin(a_s) * x + math.cos(a_s) * y - cd[1]
+        out.append((math.cos(a_d) * px + math.sin(a_d) * py, -math.sin(a_d) * px + math.cos(a_d) * py))
+    return out

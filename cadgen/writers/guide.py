@@ -49,6 +49,7 @@ class Layer:
     end_mm: float
     fit: str
     step: int
+    holds: bool = False  # it holds its place on the shaft by itself (a collar, a set screw, glue)
 
 
 @dataclass(frozen=True)
@@ -69,7 +70,7 @@ class Stack:
     def held_by(self) -> list[str]:
         """Labels of the layers that hold their place on the shaft by themselves (set screws, glue): what keeps
         the stack together along it."""
-        return [la.label for la in self.layers if any(w in la.fit for w in ("set screw", "glued", "pushed on"))]
+        return [la.label for la in self.layers if la.holds]
 
 
 @dataclass(frozen=True)
@@ -263,7 +264,7 @@ def stacks(mech: Mechanism, instances: list, points: dict[str, np.ndarray], step
            catalog: str | None = None) -> dict[str, Stack]:
     """The layer order along every shaft, read off the placed solids (``catalog``: the design's catalogue
     folder, which says which stops are push-on retainers rather than collars)."""
-    from cadgen.collide import fits
+    from cadgen.collide import fits, holds_on_axle
     from parts_catalog import load_catalog
 
     cat = load_catalog(catalog)
@@ -294,7 +295,8 @@ def stacks(mech: Mechanism, instances: list, points: dict[str, np.ndarray], step
             held = fit + ", glued on the shaft's end" if part is not None and part.glued else fit
             if getattr(part, "catalog_id", None) and getattr(cat.get(part.catalog_id), "kind", "") == "push_on_retainer":
                 held = "pushed on hard against the stack (a retaining washer: its teeth grip the shaft)"
-            layers.append(Layer(pid, short_label(pid), start, end, held, step_of.get(pid, 0)))
+            layers.append(Layer(pid, short_label(pid), start, end, held, step_of.get(pid, 0),
+                                part is not None and holds_on_axle(part)))
         layers.sort(key=lambda layer: (layer.start_mm, layer.end_mm))
         out[shaft] = Stack(shaft, short_label(shaft), length, tuple(layers))
     return out

@@ -51,6 +51,9 @@ from solver.mechanism.model import (
     StockPart,
     TieRod,
     Washer,
+    holds_place,
+    keyed,
+    turns_with_axle,
 )
 
 _LAZY = {"build_mechanism": "build", "attach_fidelity": "fidelity", "final_fidelity": "fidelity"}
@@ -74,5 +77,5 @@ __all__ = [
     "SCHEMA_VERSION", "Axle", "Bar", "BasePlate", "BearingPlate", "Nut", "RodFitting", "TieRod", "Washer", "Belt", "BeltDrive", "BevelPair", "Body", "BoneFidelity", "Collar", "Pin", "Spacer",
     "CouplerBar", "Crank", "CrankBar", "CrankHandle", "Cycle", "Drive", "Fixed", "FourBar", "Joint", "LaserPart",
     "LayoutSummary", "Limb", "LimbLink", "Link", "LinkPlate", "Mechanism", "Mesh", "ModuleFit", "Mount", "Part",
-    "Pulley", "Rigid", "RockerBar", "Sheet", "SpurGear", "SpurGearPair", "StockPart", "attach_fidelity",
+    "Pulley", "Rigid", "RockerBar", "Sheet", "SpurGear", "SpurGearPair", "StockPart", "attach_fidelity", "holds_place", "keyed", "turns_with_axle",
     "build_mechanism", "dumps", "final_fidelity"]

@@ -24,6 +24,7 @@ import numpy as np
 from cadgen_base.errors import DesignError
 from parts_catalog import Catalog, load_catalog
 from solver.analysis import _PLANE_BASIS, MotionAnalysis
+from solver.kinematics import frame_angle, frame_origin, simulate, to_frame
 from solver.layout import CRANK_SHAFT_MM, Layout, LayoutSettings
 from solver.mechanism.model import (
     Axle,
@@ -42,6 +43,8 @@ from solver.mechanism.model import (
     Spacer,
     SpurGear,
     _canonical,
+    holds_place,
+    turns_with_axle,
 )
 from solver.motion import MotionFit
 
@@ -351,6 +354,8 @@ def build_mechanism(
     # thick). Positions in a plane do not change, so the motion and the belts do not either.
     mech = _spread_planes(mech, gap=2.0)
     mech = _place_bevel_limbs(mech, catalog, gap=2.0)
+    # Axles cut to their stacks first (other axles are obstacles where the stops go), then once more to reach
+    # through the stops.
     mech = _fit_axles(mech, T)
     mech = _seat_rocker_pins(mech)
     mech = _retain(mech, catalog, g)
@@ -394,8 +399,6 @@ def _sagittal_sweep(mech: Mechanism, catalog: Catalog) -> tuple[float, float]:
     Each part counts as a disc around its axle (gears to the tooth tip, pulleys to the flange, bars their
     length from the pivot, plates along their link), so the bound is a little generous, never short.
     """
-    from solver.kinematics import simulate
-
     poses = simulate(mech, np.linspace(0.0, 2 * np.pi, 73))
     reach, outer = -math.inf, 0.0
     for lb in mech.limbs:
@@ -489,20 +492,6 @@ def _layer_gap(catalog: Catalog) -> float:
     return float(thick.pop())
 
 
-def _turns_with(p: Part) -> bool:
-    """True when the part is fixed to its axle: keyed (a gear so made, a crank bar) or by its set screw."""
-    if isinstance(p, SpurGear):
-        return bool(p.fixed_to_axle)
-    if isinstance(p, Pulley):
-        return p.fixed_to_axle is not False
-    return isinstance(p, (CrankBar, Collar))
-
-
-def _stops(p: Part) -> bool:
-    """True when the part holds its place along its axle by itself (a set screw): an end of a stack."""
-    return isinstance(p, Collar) or (isinstance(p, Pulley) and p.fixed_to_axle is not False)
-
-
 RETAIN_SAMPLES = 72  # crank angles at which a collar's place is tested against the parts sweeping past it
 COLLAR_CLEARANCE_MM = 1.0  # room kept between a collar and any part moving past it
 STILL_CLEARANCE_MM = 0.2  # a collar beside a part fixed relative to its axle's plate: only a gap
@@ -521,8 +510,6 @@ def _retain(mech: Mechanism, catalog: Catalog, gap: float) -> Mechanism:
     cannot, a part keyed to the axle is glued on it instead, and a free part is left unheld (the assembly
     check reports it).
     """
-    from solver.kinematics import simulate
-
     T = float(mech.sheet.thickness_mm)
     poses = simulate(mech, 2 * math.pi * np.arange(RETAIN_SAMPLES) / RETAIN_SAMPLES)
     plate_z = {p.link: p.z_mm for p in mech.parts_of(LinkPlate)}
@@ -551,11 +538,11 @@ def _retain(mech: Mechanism, catalog: Catalog, gap: float) -> Mechanism:
         items = sorted([(q, tuple(q.z_mm)) for q in mech.on_axle(ax.id) if q.z_mm is not None and q.id != ax.id]
                        + plates, key=lambda it: it[1][0])
         own = (ax.id,) + tuple(p.id for p, _ in items if p is not None)
-        turning = any(_turns_with(p) for p, _ in items if p is not None)
+        turning = any(turns_with_axle(p) for p, _ in items if p is not None)
         n_sp = 0
         for (a, za), (b, zb) in itertools.pairwise(items):
             room = zb[0] - za[1]
-            if room < eps or (a is not None and b is not None and _stops(a) and _stops(b)):
+            if room < eps or (a is not None and b is not None and holds_place(a) and holds_place(b)):
                 continue
             n_sp += 1
             if washer is not None and abs(room - gap) < eps:
@@ -570,9 +557,9 @@ def _retain(mech: Mechanism, catalog: Catalog, gap: float) -> Mechanism:
         stops = [(c.id, float(c.width_mm), float(c.outer_diameter_mm) / 2) for c in (collar,) if c is not None]
         stops += [(f.id, float(f.length_mm), float(f.head_diameter_mm) / 2) for f in (retainer,) if f is not None]
         for end, (q, zq) in (("bottom", items[0]), ("top", items[-1])):
-            if q is not None and _stops(q):
+            if q is not None and holds_place(q):
                 continue
-            under = 0.0 if (q is not None and _turns_with(q)) or washer is None else gap
+            under = 0.0 if (q is not None and turns_with_axle(q)) or washer is None else gap
             for cid, w, r in stops:
                 zc = (zq[1] + under, zq[1] + under + w) if end == "top" else (zq[0] - under - w, zq[0] - under)
                 zr = (zq[1], zc[1]) if end == "top" else (zc[0], zq[0])  # the stop and its washer
@@ -587,7 +574,7 @@ def _retain(mech: Mechanism, catalog: Catalog, gap: float) -> Mechanism:
                 cap = _cap(mech, catalog, poses, ax, zq[0] if end == "bottom" else zq[1], end == "bottom", own)
                 if cap is not None:
                     ends_on.setdefault(ax.id, []).append(cap)
-                elif q is not None and _turns_with(q):
+                elif q is not None and turns_with_axle(q):
                     glued.add(q.id)
                 elif q is None and not turning:
                     glued.add(ax.id)  # a pivot nothing turns with: glued into the plate it stands in
@@ -631,8 +618,6 @@ def _seat_rocker_pins(mech: Mechanism) -> Mechanism:
     """A rocker's pivot pin reaches on into the link plate bonded on the rocker, except where that would put its
     hole within reach of another hole of the plate (an axle's, a bond pin's): then it stands proud below the
     coupler instead."""
-    from solver.kinematics import simulate
-
     poses = simulate(mech, np.zeros(1))
     bonded = {b.joins[0]: mech.part(b.joins[1]) for b in mech.parts_of(Pin) if b.fit == "bond"}
     for pin in list(mech.parts_of(Pin)):
@@ -647,43 +632,35 @@ def _seat_rocker_pins(mech: Mechanism) -> Mechanism:
         axles += [(np.asarray(q.position_mm, dtype=float), float(q.diameter_mm)) for q in mech.parts_of(Axle, plate.limb)
                   if q.carrier == plate.link and q.position_mm is not None]
         bond = next(b for b in mech.parts_of(Pin) if b.fit == "bond" and b.joins[0] == src.id)
-        axles += [(_in_frame(poses, src, plate, xy), float(bond.diameter_mm)) for xy in bond.at_mm]
-        ats = [_in_frame(poses, src, plate, xy) for xy in pin.at_mm]
+        axles += [(np.asarray(xy), float(bond.diameter_mm)) for xy in to_frame(poses, src, plate, bond.at_mm)]
+        ats = np.asarray(to_frame(poses, src, plate, pin.at_mm))
+        below = replace(pin, z_mm=(_r(pin.z_mm[0] - into), _r(pin.z_mm[1] - into)))  # proud below the coupler
         # Holes are cut a little over size (fabrication clearance): half a millimetre more than the wood.
         if any(np.linalg.norm(at - c) < (d + pin.diameter_mm) / 2 + WOOD_MM + 0.5 for at in ats for c, d in axles):
-            mech = mech.replace_part(replace(pin, z_mm=(_r(pin.z_mm[0] - into), _r(pin.z_mm[1] - into))))
+            mech = mech.replace_part(below)
             continue
         # Under the plate or near its edge: a hole for it there (the plate grows a boss round it). Well clear of
         # the plate (its outline is the hull of its hub round the bond pins and its far end, as wide as the
         # widest plate cadgen cuts), it stands in the open; in between, below the coupler.
         boss = (pin.diameter_mm + 0.4) / 2 + WOOD_MM
         hub = BOND_PIN_RADIUS_MM + boss
-        ends = np.zeros((1, 2)), np.array([[float(plate.length_mm), 0.0]])
-        gap = min(float(_capsule_distance(at[None], *ends, hub, float(plate.width_mm) / 2 + 2.0)[0]) for at in ats)
+        ends = np.zeros((len(ats), 2)), np.tile([float(plate.length_mm), 0.0], (len(ats), 1))
+        gap = float(_capsule_distance(ats, *ends, hub, float(plate.width_mm) / 2 + 2.0).min())
         if gap < boss + 0.5:
             mech = mech.replace_part(replace(pin, reaches=plate.id))
         elif gap < boss + OPEN_MM:
-            mech = mech.replace_part(replace(pin, z_mm=(_r(pin.z_mm[0] - into), _r(pin.z_mm[1] - into))))
+            mech = mech.replace_part(below)
     return mech
 
 
 OPEN_MM = 4.0  # a rocker's pin this far outside its plate's outline (as estimated) stands up in the open
 
 
-def _in_frame(poses, src: Part, plate: LinkPlate, xy) -> np.ndarray:  # noqa: ANN001
-    """A point of ``src``'s frame (a rocker) in its bonded link plate's frame, at the first sampled angle."""
-    o, a = poses.part_center[src.id][0], float(poses.part_angle[src.id][0])
-    lo, la = poses.link_origin[plate.link][0], float(poses.link_angle[plate.link][0])
-    x, y = (float(v) for v in xy)
-    w = o + np.array([math.cos(a) * x - math.sin(a) * y, math.sin(a) * x + math.cos(a) * y]) - lo
-    return np.array([math.cos(la) * w[0] + math.sin(la) * w[1], -math.sin(la) * w[0] + math.cos(la) * w[1]])
-
-
 def _clear(mech: Mechanism, catalog: Catalog, poses, ax: Axle, zr: tuple[float, float],  # noqa: ANN001
            radius: float, own: tuple[str, ...]) -> str | None:
     """The first part of the limb that comes within ``radius`` of ``ax`` over heights ``zr`` at some sampled
-    crank angle, or None when the disc keeps clear (outlines: gears to their tips, bars and link plates as
-    rounded bars, pulleys to their flanges, belts along their band round their pulleys, axles as rods)."""
+    crank angle, or None when the disc keeps clear (outlines, :func:`_distance`: gears to their tips, bars and
+    link plates as the hulls of their bosses, pins, pulleys to their flanges, belts along their band, rods)."""
     c = poses.part_center[ax.id]
     for p in mech.parts:
         if p.limb != ax.limb or p.id in own or p.z_mm is None:
@@ -745,19 +722,17 @@ def _distance(mech: Mechanism, catalog: Catalog, poses, p: Part, c: np.ndarray) 
         o, a = poses.part_center[p.id], poses.part_angle[p.id]
         r1 = hub if isinstance(p, RockerBar) else max(float(p.width_mm) / 2, 2.7 + WOOD_MM) + 0.5
         return seg(o, along(o, a, float(p.length_mm)), r1, max(float(p.width_mm) / 2, pin_boss) + 0.5)
-    if isinstance(p, Pin):
+    if isinstance(p, Pin):  # each pin in the frame of the first part it joins
         src = mech.part(p.joins[0])
-        o = poses.link_origin[src.link] if isinstance(src, LinkPlate) else poses.part_center[src.id]
-        a = poses.link_angle[src.link] if isinstance(src, LinkPlate) else poses.part_angle[src.id]
+        o, a = frame_origin(poses, src), frame_angle(poses, src)
         cs, sn = np.cos(a), np.sin(a)
         return np.min([np.linalg.norm(c - (o + np.stack([cs * x - sn * y, sn * x + cs * y], axis=1)), axis=1)
                        for x, y in p.at_mm], axis=0) - float(p.diameter_mm) / 2
     if isinstance(p, (Pulley, Collar, Spacer, Axle)) and p.axle in poses.part_center:
         if isinstance(p, Pulley):
             r = catalog.get(p.catalog_id).flange_diameter_mm / 2
-        elif isinstance(p, Collar):
-            rec = catalog.get(p.catalog_id)
-            r = (getattr(rec, "outer_diameter_mm", None) or rec.head_diameter_mm) / 2
+        elif isinstance(p, Collar):  # a collar or a push-on retainer
+            r = catalog.get(p.catalog_id).outer_diameter_mm / 2
         else:
             r = float(getattr(p, "outer_mm", 0.0) or getattr(p, "diameter_mm", 0.0)) / 2
         return np.linalg.norm(c - poses.part_center[p.axle], axis=1) - r

@@ -641,6 +641,29 @@ class LayoutSummary:
     constraints: int
 
 
+def keyed(p: Part) -> bool:
+    """True when the part turns with its axle by a D-hole on the axle's flat.
+
+    Gears fixed to their axle, crank bars and the crank's handle are keyed; a rocker and its link plate turn
+    free on the pivot (the next module's hub) and are bonded to each other by pins; set-screw pulleys and
+    collars need no flat.
+    """
+    if isinstance(p, SpurGear):
+        return bool(p.fixed_to_axle)
+    return isinstance(p, (CrankBar, CrankHandle))
+
+
+def holds_place(p: Part) -> bool:
+    """True when the part holds its place on its axle by itself: a collar (or push-on retainer), or a pulley
+    on its set screw."""
+    return isinstance(p, Collar) or (isinstance(p, Pulley) and p.fixed_to_axle is not False)
+
+
+def turns_with_axle(p: Part) -> bool:
+    """True when the part turns with its axle: keyed to it, or held by a set screw or a retainer's grip."""
+    return keyed(p) or holds_place(p)
+
+
 P = TypeVar("P", bound=Part)
 
 PART_TYPES: dict[str, type[Part]] = {c.KIND: c for c in (
