@@ -28,7 +28,7 @@ from solver.kinematics import Poses, frame_angle, frame_origin, simulate, to_fra
 from solver.mechanism.build import CAP_MM
 from solver.mechanism import (
     Axle, BasePlate, BearingPlate, Belt, BevelPair, Collar, CouplerBar, CrankBar, CrankHandle, LaserPart, Limb, LinkPlate,
-    Mechanism, Mesh, Nut, Part, Pin, Pulley, RockerBar, RodFitting, Spacer, SpurGear, TieRod, keyed)
+    Idler, Mechanism, Mesh, Nut, Part, Pin, Pulley, RockerBar, RodFitting, Spacer, SpurGear, Stud, TieRod, keyed)
 
 
 COLORS = {
@@ -62,7 +62,7 @@ def crank_trace(mech: Mechanism, limb: Limb) -> tuple[float, float]:
 
 def _axle_diameter(mech: Mechanism, p: Part) -> float:
     ax = mech.get_part(p.axle)
-    return float(ax.diameter_mm) if isinstance(ax, Axle) else 5.0
+    return float(ax.diameter_mm) if isinstance(ax, (Axle, Stud)) else 5.0
 
 
 def _boss(hole_d: float, width: float, fab: Fabrication) -> float:
@@ -330,12 +330,16 @@ def _body_plate(mech: Mechanism, limb: Limb, fab: Fabrication) -> Profile:
     # The plate reaches round each gear D's index mark (just outside its teeth, straight up).
     centers += [((x0 + x1) / 2, (y0 + y1) / 2) for (x0, y0), (x1, y1) in _index_ends(mech, limb)]
     name = f"{limb.name}/body_plate"
+    # An idler's stud slides in a slot: the plate reaches round both its ends.
+    slots = tuple((float(a[0]), float(a[1]), float(b[0]), float(b[1]), float(q.diameter_mm))
+                  for q in mech.parts_of(Stud, limb.name) if name in q.plates for a, b in (q.slot_mm,))
+    centers += [(x0, y0) for x0, y0, _, _, _ in slots] + [(x1, y1) for _, _, x1, y1, _ in slots]
     base = next((b for b in mech.parts_of(BasePlate) if limb.name in b.feet), None)
     if base is None:
         prof = hull_plate(name, centers, fab.plate_margin_mm, holes)
     else:
         prof = _standing_plate(name, limb, centers, fab.plate_margin_mm, holes, base, float(mech.sheet.thickness_mm))
-    return dataclasses.replace(prof, marks=prof.marks + _index_marks(mech, limb, prof))
+    return dataclasses.replace(prof, marks=prof.marks + _index_marks(mech, limb, prof), long_holes=slots)
 
 
 INDEX_GAP_MM = 1.0  # a body plate's index mark starts this far outside its gear's tip circle
@@ -518,9 +522,26 @@ def _pulley_solid(cat_part) -> bd.Part:  # noqa: ANN001
     return s
 
 
+def _idler_solid(rec) -> bd.Part:  # noqa: ANN001
+    """A toothed idler: flange, toothed body (its outer cylinder, GT2: pitch diameter - 0.508 mm), flange; z
+    from 0; the bearing's bore."""
+    fl = 1.0
+    body = rec.width_mm - 2 * fl
+    od = rec.pitch_diameter_mm - 2 * GT2_LAND_MM
+    s = bd.Cylinder(rec.flange_diameter_mm / 2, fl, align=(bd.Align.CENTER, bd.Align.CENTER, bd.Align.MIN))
+    s += bd.Pos(0, 0, fl) * bd.Cylinder(od / 2, body, align=(bd.Align.CENTER, bd.Align.CENTER, bd.Align.MIN))
+    s += bd.Pos(0, 0, fl + body) * bd.Cylinder(rec.flange_diameter_mm / 2, fl,
+                                               align=(bd.Align.CENTER, bd.Align.CENTER, bd.Align.MIN))
+    return s - bd.Cylinder(rec.bore_mm / 2 + STOCK_BORE_ALLOWANCE_MM / 2, 100)
+
+
+GT2_LAND_MM = 0.254  # a GT2 pulley's outside is this far inside its pitch circle
+
+
 def _belt_solid(c1: tuple[float, float], r1: float, c2: tuple[float, float], r2: float, width: float,
-                land: float = 0.254) -> bd.Part:
-    """A closed belt round two pulleys: the ring between two tangent hulls, in plane coordinates.
+                land: float = 0.254, extra: tuple[tuple[float, float, float], ...] = ()) -> bd.Part:
+    """A closed belt round two pulleys (and an idler: ``extra`` circles ``(x, y, r)``): the ring between two
+    tangent hulls, in plane coordinates.
 
     ``r1``, ``r2`` are pitch radii. The belt's teeth sit in the pulleys' grooves, and neither is modelled:
     the ring's inside is the belt's land, ``land`` inside the pitch line, where it rests on the pulleys'
@@ -528,7 +549,7 @@ def _belt_solid(c1: tuple[float, float], r1: float, c2: tuple[float, float], r2:
     """
     def hull(d: float) -> bd.Face:
         pts = []
-        for (cx, cy), r in ((c1, r1 + d), (c2, r2 + d)):
+        for (cx, cy), r in ((c1, r1 + d), (c2, r2 + d)) + tuple(((x, y), r + d) for x, y, r in extra):
             for a in np.linspace(0, 2 * np.pi, 48, endpoint=False):
                 pts.append((cx + r * math.cos(a), cy + r * math.sin(a)))
         from cadgen.profiles import _convex_hull
@@ -697,7 +718,9 @@ def part_instances(mech: Mechanism, fab: Fabrication, poses: Poses, only: set[st
             cb = tuple(poses.part_center[b.id][0]) if b.id in poses.part_center else crank_trace(mech, limb)
             ra, rb = cat.get(a.catalog_id).pitch_radius_mm, cat.get(b.catalog_id).pitch_radius_mm
             land = min(r - cat.get(q.catalog_id).outer_diameter_mm / 2 for q, r in ((a, ra), (b, rb)))
-            solid = _belt_solid(ca, ra, cb, rb, cat.get(p.catalog_id).width_mm, land)
+            idlers = tuple((float(q.position_mm[0]), float(q.position_mm[1]), cat.get(q.catalog_id).pitch_radius_mm)
+                           for q in mech.parts_of(Idler, p.limb) if q.belt == pid)
+            solid = _belt_solid(ca, ra, cb, rb, cat.get(p.catalog_id).width_mm, min(land, GT2_LAND_MM), idlers)
             # A belt's pulleys sit on axles fixed in one carrier: the loop moves with that carrier.
             carrier = p.carrier or "body"
             uv = poses.link_origin.get(carrier, np.zeros((n, 2)))
@@ -714,14 +737,33 @@ def part_instances(mech: Mechanism, fab: Fabrication, poses: Poses, only: set[st
             # A D-shaft turns with the parts keyed to it; a plain rod is drawn still (it is round).
             uv, z0 = poses.part_center[pid], zlo
             ang = frame_angle(poses, full.part(ref)) if ref is not None else zero
-        elif isinstance(p, (Collar, Spacer)) and p.z_mm is not None and p.axle in poses.part_center:
+        elif isinstance(p, (Collar, Spacer)) and p.z_mm is not None and (
+                p.axle in poses.part_center or p.axle == CRANK_SHAFT or isinstance(mech.get_part(p.axle), Stud)):
             # Round about their axle: drawn still, at the axle's place, along the normal from z_mm[0].
             outer, bore = _ring_size(cat, p, _axle_diameter(mech, p))
             key = ("ring", outer, bore, zr[1] - zr[0])
             if key not in cache:
                 cache[key] = _ring_solid(outer, bore, zr[1] - zr[0])
             solid = cache[key]
-            uv, ang = poses.part_center[p.axle], zero
+            uv = (poses.part_center[p.axle] if p.axle in poses.part_center else fixed_uv(crank_trace(mech, limb))
+                  if p.axle == CRANK_SHAFT else fixed_uv(mech.part(p.axle).position_mm))
+            ang = zero
+        elif isinstance(p, Idler):
+            key = ("idler", p.catalog_id)
+            if key not in cache:
+                cache[key] = _idler_solid(cat.get(p.catalog_id))
+            solid, uv, ang = cache[key], fixed_uv(p.position_mm), zero
+        elif isinstance(p, Stud):
+            zlo, zhi = (float(v) for v in p.z_mm)
+            key = ("stud", p.diameter_mm, zhi - zlo)
+            if key not in cache:
+                cache[key] = axle_solid(float(p.diameter_mm), zhi - zlo)
+            solid, uv, ang = cache[key], fixed_uv(p.position_mm), zero
+        elif isinstance(p, RodFitting) and isinstance(mech.get_part(p.rod), Stud):
+            # Along the stud from its lower end (its at_mm are distances from there).
+            stud = mech.part(p.rod)
+            solid = _fitting_solid(p, float(stud.diameter_mm))
+            uv, ang, z0 = fixed_uv(stud.position_mm), zero, float(stud.z_mm[0])
         elif isinstance(p, BevelPair):
             g = cat.get(p.catalog_id)
             solid = _bevel_solid(g, int(p.shaft_side if p.shaft_side is not None else -1),
@@ -730,11 +772,13 @@ def part_instances(mech: Mechanism, fab: Fabrication, poses: Poses, only: set[st
             zr = (z0 - g.outer_diameter_mm / 2, z0 + g.pitch_diameter_mm / 2)
         if solid is None:
             continue
-        # A pulley and a mitre pair are round about their axle: drawn along the normal as they are.
-        height = None if isinstance(p, (BevelPair, Pulley)) else (zr[1] - zr[0] if zr else T)
+        # A pulley, an idler, a mitre pair and a stud's nuts are round about their axle: drawn along the normal
+        # as they are.
+        height = None if isinstance(p, (BevelPair, Pulley, Idler, RodFitting)) else (zr[1] - zr[0] if zr else T)
+        axle = p.rod if isinstance(p, RodFitting) else p.axle
         out.append(Instance(pid, p.limb, group, p.kind, solid,
                             _frames(limb, np.asarray(uv), np.asarray(ang), z0, height),
-                            zr, p.axle, ((0.0, 0.0, float(p.diameter_mm) / 2),) if isinstance(p, Axle) else ()))
+                            zr, axle, ((0.0, 0.0, float(p.diameter_mm) / 2),) if isinstance(p, (Axle, Stud)) else ()))
     if only is not None:
         return out
     # Pins ride in the frame of the first part they join (a crank bar, a rocker).
@@ -814,6 +858,8 @@ def _frame_instances(mech: Mechanism, fab: Fabrication, profiles: dict[str, Prof
                             rod.id, ((0.0, 0.0, r),)))
     for f in mech.parts_of(RodFitting):
         rod = mech.part(f.rod)
+        if not isinstance(rod, TieRod):
+            continue  # an idler's stud's: with its limb's parts
         out.append(Instance(f.id, None, "frame", f.kind, _fitting_solid(f, float(rod.diameter_mm)), _rod_frame(rod, n),
                             None, rod.id))
     for b in mech.parts_of(BasePlate):

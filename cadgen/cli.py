@@ -301,6 +301,12 @@ def _cmd_build(args: argparse.Namespace) -> int:
         print(f"  frame              {fr['status']}: {len(fr['rods'])} tie rods through {len(fr['plates'])} body "
               f"plates, {stand}; {len(fr.get('bearings', []))} body axles in two plates"
               + (f"; {fr['notes'][0]}" if fr["notes"] else ""))
+    ten = fig.get("tension")
+    if ten and ten["belts"]:
+        slots = [r["slot_mm"] for r in ten["belts"] if r["idler"]]
+        print(f"  belts              {ten['tensioned']} of {len(ten['belts'])} tensioned by an idler on a stud in a slot"
+              + (f" ({min(slots):.1f}-{max(slots):.1f} mm of travel)" if slots else "")
+              + (f"; no room for one beside {', '.join(ten['untensioned'])}" if ten["untensioned"] else ""))
     print("  cutlist.csv        rod cuts and the stock rods they come from")
     print(f"  parts/*.dxf        {fig['laser_parts']} laser parts; sheets/*.dxf: {fig['sheets']} sheet(s), PNG beside each")
     cost = fig.get("cost") or {"eur": 0.0, "unpriced": []}

@@ -39,7 +39,7 @@ from cadgen.cad import Fabrication, Instance, part_instances
 from solver.kinematics import simulate
 from solver.mechanism import (
     Axle, BasePlate, BearingPlate, Belt, BeltDrive, BevelPair, Fixed, FourBar, LaserPart, Mechanism, Mesh, Mount, Nut,
-    Pin, Rigid, RodFitting, Spacer, TieRod, holds_place, keyed, turns_with_axle)
+    Idler, Pin, Rigid, RodFitting, Spacer, Stud, TieRod, holds_place, keyed, turns_with_axle)
 
 VOLUME_EPS_MM3 = 1e-3
 # Tessellation: a chord of a 2.5 mm hole or rod then sags 0.0125 mm, a quarter of the tightest fit modelled
@@ -78,11 +78,15 @@ class CollisionReport:
     unsupported: tuple[dict[str, Any], ...] = ()  # fits whose holder has no material round the shaft
     unrealised: tuple[dict[str, Any], ...] = ()  # joints of the model with no feature (a pin, a key, a belt)
     unheld: tuple[dict[str, Any], ...] = ()  # module axles whose stack nothing holds together (see unheld_axles)
+    belts: tuple[dict[str, Any], ...] = ()  # belts whose path is not their length (solver.mechanism.tension.belt_fits)
+    untensioned: tuple[str, ...] = ()  # belts with no idler to take them up (reported, not a failure)
 
     @property
     def ok(self) -> bool:
-        """True when nothing overlaps (intended contacts included), every fit is there and every joint real."""
-        return not self.collisions and not self.unsupported and not self.unrealised and not self.unheld
+        """True when nothing overlaps (intended contacts included), every fit is there, every joint real, every
+        axle's stack held and every belt the length of its path."""
+        return (not self.collisions and not self.unsupported and not self.unrealised and not self.unheld
+                and not self.belts)
 
     @property
     def state(self) -> str:
@@ -92,7 +96,8 @@ class CollisionReport:
         return ", ".join(f"{n} {what}" for n, what in ((len(self.collisions), "overlapping pairs"),
                                                         (len(self.unsupported), "fits without their holder"),
                                                         (len(self.unrealised), "joints with no feature"),
-                                                        (len(self.unheld), "axles not held")) if n)
+                                                        (len(self.unheld), "axles not held"),
+                                                        (len(self.belts), "belts that do not fit")) if n)
 
     def to_dict(self) -> dict[str, Any]:
         """The collision.json document."""
@@ -104,7 +109,7 @@ class CollisionReport:
             "near_misses": list(self.near_misses), "min_clearance_mm": self.min_clearance_mm,
             "time_s": self.time_s, "ok": self.ok, "closest": self.closest,
             "fits": list(self.fits), "unsupported": list(self.unsupported), "unrealised": list(self.unrealised),
-            "unheld": list(self.unheld),
+            "unheld": list(self.unheld), "belts": list(self.belts), "untensioned": list(self.untensioned),
         }
 
 
@@ -159,8 +164,9 @@ class Fit:
         b: The holder (the part with the hole) or the second part.
         kind: ``keyed`` (a D-hole on a D-shaft), ``free`` (turns in a clearance hole), ``bearing`` (the
             plate carrying an axle), ``set_screw`` (a stock pulley's hub), ``pivot`` / ``bond`` (pins),
-            ``mesh`` (gears), ``belt`` (a belt on its pulley), ``bevel``, ``frame`` (a tie rod through a
-            body plate), ``thread`` (a nut on its tie rod), ``clamp`` (a washer between a plate and its nut),
+            ``mesh`` (gears), ``belt`` (a belt on its pulley or idler), ``bevel``, ``frame`` (a tie rod through a
+            body plate), ``slot`` (an idler's stud in its plate's slot), ``thread`` (a nut on its tie rod or
+            stud), ``clamp`` (a washer between a plate and its nut, the stack on a stud),
             ``tab`` (a foot's tabs in the base's slots).
         ring: True when the holder's material round the shaft is verified (laser parts).
     """
@@ -177,12 +183,12 @@ def fits(mech: Mechanism, inst: list[Instance]) -> list[Fit]:
     laser = {p.id for p in mech.parts_of(LaserPart)} | {i.id for i in inst if i.kind == "body_plate"}
     out: dict[frozenset[str], Fit] = {}
 
-    def add(a: str, b: str, kind: str) -> None:
+    def add(a: str, b: str, kind: str, ring: bool = True) -> None:
         if a in by_id and b in by_id and a != b:
-            out.setdefault(frozenset((a, b)), Fit(a, b, kind, b in laser))
+            out.setdefault(frozenset((a, b)), Fit(a, b, kind, ring and b in laser))
 
     for i in inst:
-        if i.axle and i.axle != i.id and i.kind not in ("pin", "belt"):
+        if i.axle and i.axle != i.id and i.kind not in ("pin", "belt", "hex_nut", "washer"):
             p = mech.get_part(i.id)
             kind = ("keyed" if p is not None and keyed(p) else
                     "set_screw" if p is not None and turns_with_axle(p) else
@@ -209,6 +215,17 @@ def fits(mech: Mechanism, inst: list[Instance]) -> list[Fit]:
     for belt in mech.parts_of(Belt):
         for q in belt.pulleys:
             out.setdefault(frozenset((belt.id, q)), Fit(belt.id, q, "belt", False))
+    # A tensioner: its idler in the belt, its stud in the plate's slot (a slot has no ring of wood round the
+    # stud to verify: its washers clamp the plate), the stack on the stud clamped by its nuts.
+    for idler in mech.parts_of(Idler):
+        add(idler.belt, idler.id, "belt", ring=False)
+    for stud in mech.parts_of(Stud):
+        for plate in stud.plates:
+            add(stud.id, plate, "slot", ring=False)
+        stack = [q.id for q in mech.on_axle(stud.id)]
+        for f in (f"{stud.id}/washers", f"{stud.id}/nuts"):
+            for q in stack:
+                add(f, q, "clamp")
     bevel_limbs = {p.limb for p in mech.parts_of(BevelPair)}
     for i in inst:
         if i.kind == "body_plate" and i.limb not in bevel_limbs:  # a mitre pair's limb has its output axle there
@@ -278,7 +295,8 @@ def holds_on_axle(p: Any) -> bool:
 
 
 def unheld_axles(mech: Mechanism, inst: list[Instance], mans: list[Any]) -> list[dict[str, str]]:
-    """Module axles whose stack is not held together, read off the placed solids' heights along the axle.
+    """Module axles whose stack is not held together, read off the placed solids' heights along the axle, and the
+    crank shaft if no collar pair holds it along its axis.
 
     Along an axle its parts and the plate it stands in must follow each other with no gap (spacers fill the
     gaps) except between two parts that hold themselves, two that touch must not turn against each other
@@ -343,6 +361,21 @@ def unheld_axles(mech: Mechanism, inst: list[Instance], mans: list[Any]) -> list
             why = f"the axle ({lo:.1f} to {hi:.1f} mm) does not reach through {end}"
         if why:
             out.append({"axle": ax.id, "why": why})
+    # The crank shaft turns in many plates: a collar against each face of one of them holds it along its axis.
+    collars = [k for k, i in enumerate(inst) if i.axle == "crank/shaft" and i.kind == "collar" and i.limb]
+    held = False
+    for k in collars:
+        plate = by_id.get(f"{inst[k].limb}/body_plate")
+        if plate is None:
+            continue
+        p0, p1 = height(plate)
+        mine = [height(q) for q in collars if inst[q].limb == inst[k].limb]
+        above = any(abs(z0 - p1) < 0.01 for z0, _ in mine)
+        below = any(abs(p0 - z1) < 0.01 for _, z1 in mine)
+        held = held or (above and below)
+    if "crank/shaft" in by_id and not held:
+        out.append({"axle": "crank/shaft", "why": "nothing holds it along its axis (a collar against each face "
+                                                  "of one plate it turns in)"})
     return out
 
 
@@ -511,13 +544,19 @@ def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: i
     # A ring is round its shaft's axis and a fit's shaft keeps its axis in its holder (rigid, or turning about
     # it: the overlaps above say so), so the ring's share is the same at every angle: measured at the first.
     fit_rows, unsupported = _verify_rings(fit_list, inst, mans, hits, candidates, 0)
+    from solver.mechanism.tension import belt_fits
+
+    from parts_catalog import load_catalog
+
+    bad_belts, untensioned = belt_fits(mech, load_catalog(fab.catalog))
     return CollisionReport(samples, len(inst), pairs_checked, len(candidates), tuple(collisions),
                            tuple(near_by_pair.values()), float(finite.min()) if finite.size else float("inf"),
                            tuple(float(x) for x in clearance_by_angle), time.perf_counter() - t0,
                            None if not math.isfinite(closest[3]) else
                            {"a": closest[0], "b": closest[1], "angle_deg": closest[2], "clearance_mm": closest[3],
                             "fixed_relative": closest[4]}, tuple(fit_rows), tuple(unsupported),
-                           tuple(unrealised_joints(mech)), tuple(unheld_axles(mech, inst, mans)))
+                           tuple(unrealised_joints(mech)), tuple(unheld_axles(mech, inst, mans)),
+                           tuple(bad_belts), tuple(untensioned))
 
 
 SPIN_SAMPLES = 8
@@ -653,6 +692,12 @@ def write_report(report: CollisionReport, out_dir: Path) -> list[Path]:
         lines += ["", "Axles whose parts nothing holds together along them (a collar, a set screw or glue at each "
                   "end, spacers between):", ""]
         lines += [f"- {u['axle']}: {u['why']}" for u in report.unheld]
+    if report.belts:
+        lines += ["", "Belts that do not fit their path as placed:", ""]
+        lines += [f"- {u['belt']}: {u['why']}" for u in report.belts]
+    if report.untensioned:
+        lines += ["", f"Belts with no tensioner (no room for an idler beside them; they fit their pulleys exactly "
+                  f"and cannot be taken up): {', '.join(report.untensioned)}."]
     if report.near_misses:
         lines += ["", "Near misses (same layer, closer than the minimum clearance):", ""]
         for nm in report.near_misses:

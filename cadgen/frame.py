@@ -25,7 +25,8 @@ import numpy as np
 
 from cadgen.fabrication import Fabrication
 from parts_catalog import load_catalog
-from solver.mechanism import Axle, BasePlate, BearingPlate, Mechanism, Nut, TieRod, Washer
+from solver.mechanism import Axle, BasePlate, BearingPlate, Mechanism, Nut, Stud, TieRod, Washer
+from solver.mechanism.build import BEARING_GAP_MM  # a bearing plate this far beyond the inner end of its stack
 
 ROD_NUT = "M4-NUT"
 ROD_WASHER = "M4-WASHER"
@@ -45,10 +46,19 @@ SEAT_GAP_MM = 0.05  # a foot drawn a hair above the base it stands on (and its t
 # twice this between their ends and each keeps this much from the partner plate (the clearance the check asks
 # of parts in relative motion); each still bears on two thirds of its 3 mm plate.
 AXLE_END_INSET_MM = 1.0
-BEARING_GAP_MM = 2.0  # a bearing plate this far beyond the inner end of its limb's stack
 UP = np.array([0.0, 0.0, 1.0])
 FRAME_PARTS = (TieRod, Nut, Washer, BasePlate, BearingPlate)  # the parts a plan adds (and a new plan replaces)
 FRAMING = {c.KIND for c in FRAME_PARTS} | {"body_plate"}  # the instance kinds the frame makes or reshapes
+
+
+def is_frame_part(p: Any) -> bool:
+    """Whether a part is one the frame planner adds (the nuts and washers of an idler's stud are its limb's)."""
+    return isinstance(p, FRAME_PARTS) and (p.limb is None or isinstance(p, BearingPlate))
+
+
+def is_frame_instance(inst: Any) -> bool:
+    """Whether an instance is one of the frame planner's parts (see :func:`is_frame_part`)."""
+    return inst.kind in FRAMING - {"body_plate"} and (inst.limb is None or inst.kind == "bearing_plate")
 
 
 @dataclass(frozen=True)
@@ -161,7 +171,7 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
         The mechanism with the frame's parts, and what the planner did.
     """
     cat = load_catalog(fab.catalog)
-    mech = mech.replace(parts=tuple(p for p in mech.parts if not isinstance(p, FRAME_PARTS)))
+    mech = mech.replace(parts=tuple(p for p in mech.parts if not is_frame_part(p)))
     T = float(mech.sheet.thickness_mm)
     axis = np.asarray(mech.crank.axis, dtype=float)
     axis /= np.linalg.norm(axis)
@@ -186,7 +196,7 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
     plates: dict[str, tuple[np.ndarray, float, float]] = {}
     basis = np.stack([ea, UP])
     for inst, man in zip(instances, manifolds):
-        if inst.kind in FRAMING - {"body_plate"}:
+        if is_frame_instance(inst):
             continue  # an earlier plan's frame (a framed mechanism read back) is planned again
         key = id(man)
         if key not in verts:
@@ -219,6 +229,7 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
     hi = all_pts.max(axis=0) + 40.0
     lo[1] = floor - 2 * T - 5.0
     ras = _Raster(lo, hi)
+    studs = {p.id for p in mech.parts_of(Stud)}
     margin = float(fab.plate_margin_mm)
     washer = cat.get(ROD_WASHER)
     nut = cat.get(ROD_NUT)
@@ -226,12 +237,16 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
     stack = washer.length_mm + WASHER_GAP_MM + nut.length_mm
     need_rod = washer.head_diameter_mm / 2 + clearance_mm + SWEEP_ALLOWANCE_MM
 
-    def free_in(s0: float, s1: float, skip: tuple[str, ...] = ("body_plate", "axle"), but: str | None = None,
+    def free_in(s0: float, s1: float, skip: tuple[str, ...] = ("body_plate", "axle", "stud"), but: str | None = None,
                 eps: float = 0.01) -> np.ndarray:
         """Distance to the nearest part reaching into the span (s0, s1) along the axis, over the turn; parts of
-        the ``skip`` kinds (by default the plates and the shafts through their holes) and ``but`` left out."""
+        the ``skip`` kinds (by default the plates and the shafts and idlers' studs through their holes and
+        slots) and ``but`` left out."""
+        # A stud's washers and nuts are one solid from its lower nut to its upper one: where studs are left out
+        # (a plate's own layer, which they pass through in its slot), so are they.
         mine = [p for inst, p, a0, a1 in polys
-                if inst.kind not in skip and inst.id != but and a1 > s0 + eps and a0 < s1 - eps]
+                if inst.kind not in skip and not ("stud" in skip and inst.axle in studs) and inst.id != but
+                and a1 > s0 + eps and a0 < s1 - eps]
         return ras.free_distance(ras.fill(mine))
 
     def layer_free(limb: str) -> np.ndarray:
@@ -469,9 +484,9 @@ def apply_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: l
     from cadgen.cad import axle_instances, frame_instances
     from cadgen.collide import part_manifolds
 
-    if any(i.kind in FRAMING - {"body_plate"} for i in instances):
+    if any(is_frame_instance(i) for i in instances):
         # A framed mechanism read back: plan on its plates as they were before (no rod holes, no feet).
-        bare = mech.replace(parts=tuple(p for p in mech.parts if not isinstance(p, FRAME_PARTS)))
+        bare = mech.replace(parts=tuple(p for p in mech.parts if not is_frame_part(p)))
         plates = [i for i in frame_instances(bare, fab, len(poses.crank)) if i.kind == "body_plate"]
         fresh = {i.id: (i, m) for i, m in zip(plates, part_manifolds(plates))}
         pairs = [fresh.get(i.id, (i, m)) for i, m in zip(instances, manifolds)]
@@ -479,7 +494,8 @@ def apply_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: l
     framed, plan = plan_frame(mech, fab, instances, manifolds)
     changed = set(plan.bearings)
     # Everything the frame makes is made again (a framed mechanism read back has its old frame in it).
-    keep = [k for k, i in enumerate(instances) if i.kind not in FRAMING and i.id not in changed]
+    keep = [k for k, i in enumerate(instances) if not is_frame_instance(i) and i.kind != "body_plate"
+            and i.id not in changed]
     extra = axle_instances(framed, fab, poses, changed) if changed else []
     extra += frame_instances(framed, fab, len(poses.crank))
     return (framed, [instances[k] for k in keep] + extra, [manifolds[k] for k in keep] + part_manifolds(extra),

@@ -29,12 +29,16 @@ from solver.mechanism import (
     BevelPair,
     CouplerBar,
     FourBar,
+    Idler,
     LinkPlate,
     Mechanism,
     Mesh,
     Part,
     Pulley,
+    RodFitting,
     SpurGear,
+    Stud,
+    TieRod,
 )
 
 MAX_MECHANISM_BYTES = 16 << 20  # the examples' are 55-70 KB
@@ -132,16 +136,21 @@ def _check_references(mech: Mechanism, source: str | Path | None) -> None:
             fail(f"limb {lb.name!r} appears twice", f"limbs[{i}].name")
         limbs.add(lb.name)
     axles = {k for k, p in parts.items() if isinstance(p, Axle)}
+    studs = {k for k, p in parts.items() if isinstance(p, Stud)}
     for i, p in enumerate(mech.parts):
         f = f"parts[{i}]"
         if p.limb is not None and p.limb not in limbs:
             fail(f"limb {p.limb!r} is not in 'limbs'", f + ".limb")
         if p.carrier not in links:
             fail(f"carrier {p.carrier!r} is not a link", f + ".carrier")
-        if p.axle is not None and p.axle not in axles:
+        if p.axle is not None and p.axle not in axles and p.axle not in studs:
             fail(f"axle {p.axle!r} is not an axle part", f + ".axle")
-        if isinstance(p, Axle) and p.axle != p.id:
-            fail("an axle's 'axle' must be its own id", f + ".axle")
+        if isinstance(p, (Axle, Stud)) and p.axle != p.id:
+            fail(f"{'an axle' if isinstance(p, Axle) else 'a stud'}'s 'axle' must be its own id", f + ".axle")
+        if isinstance(p, Idler) and not isinstance(parts.get(p.belt), Belt):
+            fail(f"{p.belt!r} is not a belt", f + ".belt")
+        if isinstance(p, RodFitting) and not isinstance(parts.get(p.rod), (TieRod, Stud)):
+            fail(f"{p.rod!r} is not a tie rod or stud", f + ".rod")
         if isinstance(p, LinkPlate) and p.link not in links:
             fail(f"link {p.link!r} is not a link", f + ".link")
         if isinstance(p, Belt):

@@ -286,6 +286,8 @@ def build_outputs(
                     catalog=fab.catalog)
         visuals = ["assembly.png"] + flat_done["visuals"]
         t0 = time.perf_counter()
+        from solver.mechanism.tension import tension_summary
+
         figures = {
             # Parts placed, and solids as the STEP holds them (a bond's two pins: one part, two solids).
             "parts": len(placed), "solids": sum(len(pl.solid.solids()) for pl in placed),
@@ -296,6 +298,7 @@ def build_outputs(
             "guide": {"steps": len(steps), "parts": sum(len(st.parts) for st in steps)},
             "statics": None if stat is None else stat.to_dict(),
             "frame": None if frame_plan is None else {**frame_plan.to_dict(), "stands": _stands(mech, stat)},
+            "tension": tension_summary(mech),
             "collision": None if collision is None else {
                 "samples": collision.samples, "collisions": len(collision.collisions), "ok": collision.ok,
                 "state": collision.state,

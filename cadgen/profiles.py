@@ -44,6 +44,17 @@ def d_hole(cx: float, cy: float, r: float, flat: float, angle: float = 0.0) -> C
     return [(p0[0], p0[1], 0.0), (p1[0], p1[1], -math.tan(sweep / 4))]
 
 
+def long_hole(x0: float, y0: float, x1: float, y1: float, r: float) -> Contour:
+    """A slot with round ends of radius ``r`` round the segment from (x0, y0) to (x1, y1), clockwise (a hole)."""
+    L = math.hypot(x1 - x0, y1 - y0)
+    if L < 1e-9:
+        return circle(x0, y0, r, ccw=False)
+    ux, uy = (x1 - x0) / L, (y1 - y0) / L
+    nx, ny = -uy * r, ux * r  # r to the left of the way from 0 to 1
+    # Clockwise: along the left side from 0 to 1, round the far end, back along the right, round the near end.
+    return [(x0 + nx, y0 + ny, 0.0), (x1 + nx, y1 + ny, -1.0), (x1 - nx, y1 - ny, 0.0), (x0 - nx, y0 - ny, -1.0)]
+
+
 def contour_area(c: Contour) -> float:
     """Signed area (counter-clockwise positive), arcs included."""
     area = 0.0
@@ -145,6 +156,8 @@ class Profile:
         label: Text engraved on the part.
         slots: Rectangular holes ``(x0, y0, x1, y1)`` as they must come out (a tab's slot, its clearance in).
         marks: Engraved timing marks, each a closed outline (a thin line, or an arrow) in the part's frame.
+        long_holes: Slots with round ends ``(x0, y0, x1, y1, d)``: a stud of diameter ``d`` slides from one
+            centre to the other (cut like a free hole: ``d`` plus the clearance).
     """
 
     name: str
@@ -155,6 +168,7 @@ class Profile:
     label: str = ""
     slots: tuple[tuple[float, float, float, float], ...] = ()
     marks: tuple[tuple[tuple[float, float], ...], ...] = ()
+    long_holes: tuple[tuple[float, float, float, float, float], ...] = ()
 
     def contours(self, kerf: float = 0.0, clearance: float = 0.0) -> list[Contour]:
         """Cut contours with kerf compensation: the outer one out, holes in, by half the kerf.
@@ -183,6 +197,8 @@ class Profile:
             # The beam's half kerf outside the line makes the slot: the line runs that much inside it.
             x0, y0, x1, y1 = x0 + half, y0 + half, x1 - half, y1 - half
             out.append([(x0, y0, 0.0), (x0, y1, 0.0), (x1, y1, 0.0), (x1, y0, 0.0)])
+        for x0, y0, x1, y1, d in self.long_holes:
+            out.append(long_hole(x0, y0, x1, y1, (d + clearance - kerf) / 2))
         return out
 
     def area(self, kerf: float = 0.0, clearance: float = 0.0) -> float:

@@ -1,7 +1,7 @@
 """Stock parts the layout may use: CSV tables with units in the headers, a typed loader.
 
 Each table is one part family (``pulleys_gt2.csv``, ``belts_gt2_closed.csv``,
-``bevel_gears.csv``, ``axles.csv``, ``collars.csv``, ``fasteners.csv``,
+``idlers_gt2.csv``, ``bevel_gears.csv``, ``axles.csv``, ``collars.csv``, ``fasteners.csv``,
 ``sheets.csv``). Its first column is the part id; every other header carries
 its unit (``pitch_diameter_mm``, ``price_eur``) or is a plain count or name. The
 trailing ``price_eur`` column (a unit price) is optional, and may be empty. A table is read
@@ -65,6 +65,25 @@ class Belt:
     pitch_length_mm: float
     width_mm: float
     price_eur: float | None = None
+
+
+@dataclass(frozen=True)
+class Idler:
+    """A toothed GT2 idler: a pulley on its own ball bearings, for a belt's tensioner (it turns free on a
+    clamped stud, so the layout never uses one as a drive pulley)."""
+
+    id: str
+    teeth: int
+    pitch_diameter_mm: float
+    flange_diameter_mm: float
+    width_mm: float
+    bore_mm: float
+    price_eur: float | None = None
+
+    @property
+    def pitch_radius_mm(self) -> float:
+        """Pitch radius."""
+        return self.pitch_diameter_mm / 2
 
 
 @dataclass(frozen=True)
@@ -171,6 +190,14 @@ def _checks(record: Any) -> list[tuple[str, str]]:
             out.append(("outer_diameter_mm", "must be below the pitch diameter for a timing pulley"))
         if record.bore_mm >= record.hub_diameter_mm:
             out.append(("bore_mm", "must be smaller than the hub"))
+    if isinstance(record, Idler):
+        pd = record.teeth * GT2_PITCH_MM / math.pi
+        if abs(record.pitch_diameter_mm - pd) > 0.01:
+            out.append(("pitch_diameter_mm", f"is {record.pitch_diameter_mm}, but {record.teeth} GT2 teeth give {pd:.3f}"))
+        if record.flange_diameter_mm <= record.pitch_diameter_mm:
+            out.append(("flange_diameter_mm", "must be above the pitch diameter (the flanges guide the belt)"))
+        if record.bore_mm >= record.pitch_diameter_mm - 2:
+            out.append(("bore_mm", "leaves no room for the bearing inside the teeth"))
     if isinstance(record, Belt) and abs(record.pitch_length_mm - record.teeth * GT2_PITCH_MM) > 1e-6:
         out.append(("pitch_length_mm", f"is {record.pitch_length_mm}, but {record.teeth} teeth x 2 mm is {record.teeth * 2}"))
     if isinstance(record, Sheet):
@@ -266,6 +293,7 @@ class Catalog:
     fasteners: tuple[Fastener, ...]
     sheets: tuple[Sheet, ...]
     materials: tuple[Material, ...] = ()
+    idlers: tuple[Idler, ...] = ()
 
     @property
     def densities(self) -> dict[str, float]:
@@ -279,7 +307,7 @@ class Catalog:
             KeyError: Naming the ids there are, when there is no such part.
         """
         for table in (self.pulleys, self.belts, self.bevel_gears, self.axles, self.collars, self.fasteners,
-                      self.sheets):
+                      self.sheets, self.idlers):
             for rec in table:
                 if rec.id == part_id:
                     return rec
@@ -310,6 +338,7 @@ TABLES: dict[str, tuple[str, type]] = {
     "fasteners": ("fasteners.csv", Fastener),
     "sheets": ("sheets.csv", Sheet),
     "materials": ("materials.csv", Material),
+    "idlers": ("idlers_gt2.csv", Idler),
 }
 
 

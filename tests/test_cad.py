@@ -104,6 +104,7 @@ def _step_leaves(path) -> dict[str, tuple[object, list[str]]]:
     from OCP.TDataStd import TDataStd_Name
     from OCP.TDF import TDF_Label, TDF_LabelSequence
     from OCP.TDocStd import TDocStd_Document
+    from OCP.TopLoc import TopLoc_Location
     from OCP.XCAFDoc import XCAFDoc_DocumentTool
 
     doc = TDocStd_Document(TCollection_ExtendedString("doc"))
@@ -120,20 +121,21 @@ def _step_leaves(path) -> dict[str, tuple[object, list[str]]]:
         n = TDataStd_Name()
         return n.Get().ToExtString() if label.FindAttribute(TDataStd_Name.GetID_s(), n) else ""
 
-    def walk(label, depth, path):
+    def walk(label, depth, path, loc):
         if tool.IsReference_s(label):
+            loc = loc * tool.GetLocation_s(label)  # where the component is placed in its assembly
             ref = TDF_Label()
             tool.GetReferredShape_s(label, ref)
             label = ref
         kids = TDF_LabelSequence()
         tool.GetComponents_s(label, kids)
         if kids.Length() == 0:
-            leaves[name(label)] = (tool.GetShape_s(label), path)
+            leaves[name(label)] = (tool.GetShape_s(label).Moved(loc), path)
         for i in range(1, kids.Length() + 1):
-            walk(kids.Value(i), depth + 1, path + [name(label)])
+            walk(kids.Value(i), depth + 1, path + [name(label)], loc)
 
     for i in range(1, tops.Length() + 1):
-        walk(tops.Value(i), 0, [])
+        walk(tops.Value(i), 0, [], TopLoc_Location())
     return leaves
 
 
@@ -240,6 +242,51 @@ def test_bom_matches_the_step_for_collars_spacers_and_sleeves(built):
             in_step[p.catalog_id] += 1
     assert in_step and all(bought[cid] == n for cid, n in in_step.items()), (in_step, bought)
     assert any(cut["profile"] == "tube" for cut in cuts.values())
+
+
+def test_the_tensioners_are_in_the_step_where_the_model_puts_them(built):
+    """Every idler, stud, washer and nut of a belt's tensioner is a solid of the STEP (the washers and nuts one
+    each), the idler's centre where the model puts it; each stud is a threaded-rod cut; each body plate has a
+    slot per stud from one end of its travel to the other."""
+    import csv
+    from collections import Counter
+
+    import build123d as bd
+
+    from cadgen.cad import frame_profiles
+    from solver.mechanism import Idler, Nut, Stud, Washer
+
+    mech, _, out = built
+    leaves = _step_leaves(out / "assembly.step")
+    with open(out / "bom.csv") as f:
+        bought = Counter()
+        for r in csv.DictReader(f):
+            bought[r["catalog_id"]] += int(r["quantity"])
+    with open(out / "cutlist.csv") as f:
+        cuts = {r["cut"]: r for r in csv.DictReader(f)}
+    idlers = list(mech.parts_of(Idler))
+    assert len(idlers) == 8 and bought[idlers[0].catalog_id] == 8
+    for q in idlers:
+        shape, _ = leaves[q.id.replace("/", "_")]
+        lb = mech.limb(q.limb)
+        o, e1, e2, n = (np.asarray(v, dtype=float) for v in (lb.origin_mm, lb.e1, lb.e2, lb.normal))
+        want = o + q.position_mm[0] * e1 + q.position_mm[1] * e2 + n * (q.z_mm[0] + q.z_mm[1]) / 2
+        c = bd.Solid(shape).bounding_box().center()
+        assert np.allclose([c.X, c.Y, c.Z], want, atol=1e-3), q.id
+    pieces = Counter()
+    for f in mech.parts:
+        if isinstance(f, (Nut, Washer)) and isinstance(mech.get_part(f.rod), Stud):
+            for k in range(f.quantity):
+                assert f"{f.id.replace('/', '_')}_{k + 1}" in leaves
+            pieces[f.catalog_id] += f.quantity
+    assert pieces and all(bought[cid] == n for cid, n in pieces.items()), (pieces, bought)
+    profiles = frame_profiles(mech, Fabrication())
+    for stud in mech.parts_of(Stud):
+        assert cuts[stud.id]["profile"] == "threaded"
+        assert float(cuts[stud.id]["length_mm"]) == pytest.approx(stud.z_mm[1] - stud.z_mm[0], abs=0.05)
+        (plate,) = stud.plates
+        (a, b) = stud.slot_mm
+        assert any(np.allclose(h[:4], [*a, *b]) and h[4] == stud.diameter_mm for h in profiles[plate].long_holes)
 
 
 def test_bom_buys_the_sheets_and_prices_every_bought_row(built):

@@ -78,7 +78,7 @@ def test_layout_respects_every_bound(walker):
 
 def test_every_part_is_stock_or_laser_cut(walker):
     *_, mech = walker
-    ids = {p.id for t in (CAT.pulleys, CAT.belts, CAT.bevel_gears, CAT.axles, CAT.collars, CAT.fasteners)
+    ids = {p.id for t in (CAT.pulleys, CAT.belts, CAT.bevel_gears, CAT.axles, CAT.collars, CAT.fasteners, CAT.idlers)
            for p in t}
     assert mech.parts
     for p in mech.parts:

@@ -196,3 +196,14 @@ def test_the_bar_outline_distance_is_the_hull_of_its_bosses():
         edge = float(np.min(np.linalg.norm(hull + s[:, None] * e - p, axis=1)))
         want = -edge if point_in_polygon(hull, *p) else edge
         assert d == pytest.approx(want, abs=1e-3)
+
+
+def test_the_crank_shaft_is_held_by_a_collar_on_each_face_of_a_plate(built):
+    mech, inst, mans = built
+    T = mech.sheet.thickness_mm
+    collars = [p for p in mech.parts_of(Collar) if p.axle == "crank/shaft"]
+    assert len(collars) == 2 and len({p.limb for p in collars}) == 1
+    assert sorted(p.z_mm[0] for p in collars)[1] == pytest.approx(T) and min(p.z_mm[1] for p in collars) == 0.0
+    for c in collars:
+        bad = unheld_axles(*_without(built, c.id))
+        assert [b["axle"] for b in bad] == ["crank/shaft"] and "along its axis" in bad[0]["why"]

@@ -47,7 +47,7 @@ def bill_of_materials(mech: Mechanism, profiles: dict, fab: Fabrication) -> list
 
 def rods_in_bom(rows: list[dict[str, Any]], rods: dict[str, int], cat: Any) -> list[dict[str, Any]]:
     """The rows with the axles replaced by the stock rods they are cut from (``cutlist.csv`` says which)."""
-    out = [r for r in rows if r["kind"] not in ("axle", "tie_rod")]
+    out = [r for r in rows if r["kind"] not in ("axle", "tie_rod", "stud")]
     stock = [{"item": sid, "kind": "rod", "source": "catalog", "catalog_id": sid, "material": "", "thickness_mm": "",
               "quantity": n, "note": _describe(cat.get(sid)) + " (cuts: cutlist.csv)", "label": "",
               **_price(cat.get(sid), n)} for sid, n in sorted(rods.items())]
@@ -113,12 +113,17 @@ def _describe(rec: Any) -> str:
         if rec.kind == "push_on_retainer":
             return (f"push-on retaining washer for a {rec.diameter_mm:g} mm shaft, {rec.head_diameter_mm:g} mm outside "
                     "(pressed on where a collar has no room; its teeth grip the rod)")
+        if rec.kind == "thin_nut":
+            return f"thin hex nut M{rec.diameter_mm:g}, {rec.length_mm:g} mm (DIN 439)"
         if rec.kind == "spacer_washer":
             return (f"nylon spacer washer for a {rec.diameter_mm:g} mm axle, {rec.head_diameter_mm:g} mm outside, "
                     f"{rec.length_mm:g} mm thick (between parts that turn against each other)")
         return (f"{rec.kind.replace('_', ' ')} {rec.diameter_mm:g} x {rec.length_mm:g} mm" +
                 (" (glued: four-bar pivots sit in the crank or rocker, bonds lock a rocker to its link plate)"
                  if rec.kind == "dowel_pin" else ""))
+    if name == "Idler":
+        return (f"GT2 toothed idler {rec.teeth} teeth with bearings, bore {rec.bore_mm:g} mm, for 6 mm belt "
+                "(the belt's tensioner, on a stud in a slot)")
     if name == "BevelGear":
         return f"mitre gear m{rec.module_mm:g} {rec.teeth} teeth (quantity counts gears)"
     return ""

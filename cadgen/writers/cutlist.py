@@ -1,7 +1,8 @@
 """``cutlist.csv``: which rod cuts come from which stock rod.
 
 Every axle of the assembly, the crank shaft included, is cut from catalogue rod stock of its diameter and
-profile (a D-shaft where a part is keyed to it, threaded rod for the frame's tie rods, round rod otherwise). Cuts are packed into stock lengths
+profile (a D-shaft where a part is keyed to it, threaded rod for the frame's tie rods and the idlers' studs, round
+rod otherwise). Cuts are packed into stock lengths
 first-fit decreasing, a saw kerf apart; a cut longer than every stock rod of its kind is refused.
 """
 
@@ -38,9 +39,9 @@ def axle_cuts(instances: list, d_shafts: set[str], sleeves: set[str] = frozenset
         bb = i.solid.bounding_box()
         if i.id in sleeves:
             out.append(Cut(i.id, round(float(bb.max.Z - bb.min.Z), 1), round(float(bb.max.X - bb.min.X), 2), "tube"))
-        if i.kind not in ("axle", "tie_rod") or not i.sections:
+        if i.kind not in ("axle", "tie_rod", "stud") or not i.sections:
             continue
-        profile = "threaded" if i.kind == "tie_rod" else "d_shaft" if i.id in d_shafts else "round"
+        profile = "threaded" if i.kind in ("tie_rod", "stud") else "d_shaft" if i.id in d_shafts else "round"
         out.append(Cut(i.id, round(float(bb.max.Z - bb.min.Z), 1), 2 * i.sections[0][2], profile))
     return out
 

@@ -27,7 +27,7 @@ import numpy as np
 from cadgen.writers.dxf import short_label
 from cadgen_base.errors import CadgenError
 from parts_catalog import GT2_PITCH_MM, load_catalog
-from solver.mechanism import Belt, Mechanism, StockPart
+from solver.mechanism import Belt, Idler, Mechanism, StockPart
 
 # Fit kinds (cadgen.collide.Fit) in a maker's words.
 _FIT_WORDS = {
@@ -124,7 +124,7 @@ def assembly_steps(mech: Mechanism, instances: list) -> tuple[Step, ...]:
         if limb is not None and not focus:
             # A limb's step is framed on what it adds (its shafts reach across the frame: left out of the box).
             focus = tuple(p for p in parts if p in by_id and by_id[p].kind != "axle") or tuple(parts)
-        checks = checks + [_belt_check(b) for b in belts if b.id in parts]
+        checks = checks + [_belt_check(mech, b) for b in belts if b.id in parts]
         steps.append(Step(len(steps) + 1, title, text, tuple(parts + extra), tuple(checks), explode, limb, focus))
 
     belts = list(mech.parts_of(Belt))
@@ -157,12 +157,13 @@ def assembly_steps(mech: Mechanism, instances: list) -> tuple[Step, ...]:
             pulleys = [i for i in mine if by_id[i].kind in ("pulley", "belt")]
             shafts = {by_id[i].axle for i in pulleys if by_id[i].axle}
             inner = [i for i in mine if i in pulleys or i in shafts]
+            inner += [t for b in pulleys for t in tensioner(mech, b) if t in by_id and t not in inner]
             lab = short_label(f"{name}/{module}/x")[:-1]
             if inner:
                 add(f"{_title(name)}, module {module}: axles and pulleys",
                     "Slide each axle through its bearing holes, threading its pulleys (and belts) on between "
                     "the plates in the order of the layer list, a spacer washer or sleeve wherever the list "
-                    "has one; leave the pulleys' set screws loose for the timing.", inner,
+                    "has one; leave the pulleys' set screws loose for the timing." + _idler_text(mech, inner), inner,
                     ["Every axle turns freely by hand in its holes.",
                      "Each belt sits on the teeth of both its pulleys, centred on them."], limb=name)
             rest = [i for i in mine if i not in taken]
@@ -187,8 +188,8 @@ def assembly_steps(mech: Mechanism, instances: list) -> tuple[Step, ...]:
              and (i == "crank/shaft" or by_id[i].group in ("drive", "crank"))]
     add("Crank shaft and drive belts",
         "Slide the crank shaft through the frame's plates, threading each limb's crank pulley on with its drive "
-        "belt over it and over the limb's first pulley; collars where the shaft is bare at its ends. Leave every "
-        "set screw loose.",
+        "belt over it and over the limb's first pulley" + _shaft_collars(mech) + ". Leave every set screw loose."
+        + _idler_text(mech, crank),
         crank, ["The shaft turns freely in every plate.",
                 "Every drive belt runs straight, on the teeth of both its pulleys."])
     handle = [i for i in ids if i not in taken and by_id[i].kind == "crank_handle"]
@@ -219,12 +220,64 @@ def _glued_note(mech: Mechanism, parts: list[str]) -> str:
     return f" Glued on their shafts: {', '.join(glued)}." if glued else ""
 
 
-def _belt_check(belt: Belt) -> str:
-    """What to feel for when a belt is on: its designed slack (the layout's), and that nothing tensions it."""
+def tensioner(mech: Mechanism, belt: str) -> list[str]:
+    """The parts of a belt's tensioner: its idler, the stud, and the sleeve, washers and nuts on the stud."""
+    idler = next((q for q in mech.parts_of(Idler) if q.belt == belt), None)
+    if idler is None:
+        return []
+    stud = idler.axle
+    return [idler.id, stud] + [q.id for q in mech.parts if q.id != idler.id and (
+        q.axle == stud and q.id != stud or getattr(q, "rod", None) == stud)]
+
+
+def _shaft_collars(mech: Mechanism) -> str:
+    """Where the crank shaft's collars go (nothing when it has none)."""
+    from solver.mechanism import Collar
+
+    mine = [q for q in mech.parts_of(Collar) if q.axle == "crank/shaft" and q.limb]
+    if not mine:
+        return " (nothing holds the shaft along its axis: the catalogue has no collar of its bore)"
+    plates = sorted({short_label(f"{q.limb}/body_plate") for q in mine})
+    return (f", and its collars {', '.join(short_label(q.id) for q in mine)} on both faces of {', '.join(plates)}: "
+            "push them against the plate and tighten their set screws so the shaft turns without end play")
+
+
+def _idler_text(mech: Mechanism, parts: list[str]) -> str:
+    """How to mount the idlers among ``parts`` (nothing when there are none)."""
+    idlers = [q for q in mech.parts_of(Idler) if q.id in parts]
+    if not idlers:
+        return ""
+    labels = ", ".join(short_label(q.id) for q in idlers)
+    return (f" Each belt's idler ({labels}) goes on its stud inside the belt's loop: the stud through the slot of the "
+            "body plate with a washer and nut on the outer face, and below the plate a washer, the sleeve, a washer, "
+            "the idler, a washer and a nut (the layer list has the heights). With the nut finger-tight and the stud "
+            "at the slot's inner end, put the belt on round its pulleys and the idler, slide the stud outward along "
+            "the slot until the belt is taut, and tighten both nuts.")
+
+
+def _belt_check(mech: Mechanism, belt: Belt) -> str:
+    """What to feel for when a belt is on: its tension (with an idler, the slot's range), or its designed slack."""
+    idler = next((q for q in mech.parts_of(Idler) if q.belt == belt.id), None)
+    if idler is not None:
+        (x0, y0), (x1, y1) = idler.slot_mm
+        slot = math.hypot(x1 - x0, y1 - y0)
+        loose, tight = idler.travel_mm
+        return (f"Belt {short_label(belt.id)} ({belt.catalog_id}) is tensioned by idler {short_label(idler.id)}: its "
+                f"{slot:.1f} mm slot runs from {-loose:.1f} mm of slack (stud at the inner end, to fit the belt) to "
+                f"{tight:.1f} mm of take-up (outer end); the belt is at its length {_along(idler):.0f}% of the way "
+                f"out. Taut, a span pressed midway gives 1-2 mm and the belt does not jump a tooth when you hold "
+                f"one pulley and turn the other.")
     slack = float(belt.slack_teeth or 0.0)
     return (f"Belt {short_label(belt.id)} ({belt.catalog_id}) has {slack:.2f} teeth ({slack * GT2_PITCH_MM:.1f} mm) "
             "of slack by design: it goes on by hand without forcing and does not jump a tooth when you hold one "
-            "pulley and turn the other. (There is no tensioner yet: a belt that has stretched cannot be taken up.)")
+            "pulley and turn the other. (It has no tensioner: there was no room for an idler beside it.)")
+
+
+def _along(idler: Idler) -> float:
+    """Where along its slot (percent, from the loose end) an idler sits with the belt at its pitch length."""
+    a, b = (np.asarray(e, dtype=float) for e in idler.slot_mm)
+    ab = b - a
+    return 100.0 * float((np.asarray(idler.position_mm) - a) @ ab) / max(float(ab @ ab), 1e-12)
 
 
 def _title(limb: str) -> str:

@@ -103,6 +103,21 @@ def report_markdown(mech: Mechanism, fig: dict[str, Any], bom: list[dict[str, An
                          "way to a second plate is not clear of the parts beside them): "
                          + ", ".join(f"`{a}`" for a in fr["single"]) + ".")
         lines += [f"- {n}" for n in fr["notes"]]
+    ten = fig.get("tension")
+    if ten and ten["belts"]:
+        lines += ["", "## Belt tension", "",
+                  "Each belt is a catalogue length longer than the path round its two pulleys; a toothed idler "
+                  "inside its loop, on a stud clamped in a slot of the body plate, pushes one span out until the "
+                  "belt is taut. Backed off to the slot's inner end, the belt has slack to go on; pushed to the "
+                  "outer end, it is taken up past its length (tolerance, stretch).", "",
+                  "| belt | stock | idler | slot mm | slack at the inner end mm | take-up at the outer end mm | "
+                  "wrap on its smaller pulley deg |", "|---|---|---|---|---|---|---|"]
+        for r in ten["belts"]:
+            if r["idler"] is None:
+                lines.append(f"| `{r['belt']}` | {r['catalog_id']} | none: no room beside it | | | | |")
+            else:
+                lines.append(f"| `{r['belt']}` | {r['catalog_id']} | `{r['idler']}` | {r['slot_mm']:.1f} | "
+                             f"{r['slack_mm']:.1f} | {r['take_up_mm']:.1f} | {r['wrap_deg']:.0f} |")
     mat = fig.get("material")
     if mat:
         lines += ["", "## Strength in the sheet", ""]

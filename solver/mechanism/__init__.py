@@ -28,6 +28,7 @@ from solver.mechanism.model import (
     Drive,
     Fixed,
     FourBar,
+    Idler,
     Joint,
     LaserPart,
     LayoutSummary,
@@ -49,6 +50,7 @@ from solver.mechanism.model import (
     SpurGear,
     SpurGearPair,
     StockPart,
+    Stud,
     TieRod,
     Washer,
     holds_place,
@@ -74,7 +76,7 @@ def dumps(mech: Mechanism) -> str:
 
 
 __all__ = [
-    "SCHEMA_VERSION", "Axle", "Bar", "BasePlate", "BearingPlate", "Nut", "RodFitting", "TieRod", "Washer", "Belt", "BeltDrive", "BevelPair", "Body", "BoneFidelity", "Collar", "Pin", "Spacer",
+    "SCHEMA_VERSION", "Axle", "Bar", "BasePlate", "BearingPlate", "Nut", "RodFitting", "TieRod", "Washer", "Belt", "BeltDrive", "BevelPair", "Body", "BoneFidelity", "Collar", "Pin", "Spacer", "Idler", "Stud",
     "CouplerBar", "Crank", "CrankBar", "CrankHandle", "Cycle", "Drive", "Fixed", "FourBar", "Joint", "LaserPart",
     "LayoutSummary", "Limb", "LimbLink", "Link", "LinkPlate", "Mechanism", "Mesh", "ModuleFit", "Mount", "Part",
     "Pulley", "Rigid", "RockerBar", "Sheet", "SpurGear", "SpurGearPair", "StockPart", "attach_fidelity", "holds_place", "keyed", "turns_with_axle",

@@ -360,6 +360,16 @@ def build_mechanism(
     mech = _seat_rocker_pins(mech)
     mech = _retain(mech, catalog, g)
     mech = _fit_axles(mech, T)
+    # Each belt on the body gets an idler in a slot (a longer belt); its stud's nuts reach below the stack, so
+    # the planes are spread again where that brings two stacks too close.
+    from solver.mechanism.tension import hold_crank_shaft, tension_belts
+
+    mech = tension_belts(mech, catalog)
+    mech = _spread_planes(mech, gap=2.0, bearings=True)
+    mech = _place_bevel_limbs(mech, catalog, gap=2.0)
+    mech = _fit_axles(mech, T)  # a mitre pair moved with its plane: its output axle follows
+    # The crank shaft is held along its axis by a collar on each face of one body plate.
+    mech = hold_crank_shaft(mech, catalog)
     # What is in memory is exactly what mechanism.json holds (rounded as written).
     return Mechanism.from_json(mech.to_json())
 
@@ -370,12 +380,18 @@ def _stack_extent(mech: Mechanism, limb: str) -> tuple[float, float]:
     return min(zs + [0.0]), max(zs + [0.0])
 
 
-def _spread_planes(mech: Mechanism, gap: float) -> Mechanism:
-    """Move sagittal limb planes outward along their normals until their layer stacks clear."""
+# The frame's bearing plates lie this far beyond a limb's stack (cadgen.frame); two legs' meet at the midline.
+BEARING_GAP_MM = 2.0
+
+
+def _spread_planes(mech: Mechanism, gap: float, bearings: bool = False) -> Mechanism:
+    """Move sagittal limb planes outward along their normals until their layer stacks clear (and, with
+    ``bearings``, until the legs' stacks leave room at the midline for their bearing plates, which meet there)."""
     extent = {lb.name: _stack_extent(mech, lb.name) for lb in mech.limbs}
     names = {lb.name for lb in mech.limbs}
+    room = BEARING_GAP_MM + float(mech.sheet.thickness_mm) if bearings else 0.0
     for side in ("left", "right"):
-        inner_limit = gap / 2  # distance from the midline that the next stack must clear
+        inner_limit = gap / 2 + room  # distance from the midline that the next stack must clear
         for kind in ("leg", "arm"):
             if f"{side}_{kind}" not in names:
                 continue
@@ -388,7 +404,8 @@ def _spread_planes(mech: Mechanism, gap: float) -> Mechanism:
             shift = max(0.0, inner_limit - (dist + lo))
             sign = 1.0 if o[1] >= 0 else -1.0
             y = _r(o[1] + sign * shift)
-            mech = mech.replace_limb(replace(lb, origin_mm=(o[0], y, o[2]), spread_mm=_r(shift)))
+            # Spread again after the stacks grew: the moves add up.
+            mech = mech.replace_limb(replace(lb, origin_mm=(o[0], y, o[2]), spread_mm=_r((lb.spread_mm or 0.0) + shift)))
             inner_limit = abs(y) + hi + gap
     return mech
 
@@ -456,13 +473,13 @@ def _place_bevel_limbs(mech: Mechanism, catalog: Catalog, gap: float) -> Mechani
         lo, _ = _stack_extent(mech, lb.name)
         o = list(lb.origin_mm)
         changes: dict[str, Any] = {}
-        if reach + gap > o[0] + lo:
-            changes["spread_mm"] = _r(reach + gap - (o[0] + lo))
+        if reach + gap > o[0] + lo + 1e-9:
+            changes["spread_mm"] = _r((lb.spread_mm or 0.0) + reach + gap - (o[0] + lo))
             o[0] = _r(reach + gap - lo)
         side = 1.0 if o[1] >= 0 else -1.0
         need = outer + gap + g.outer_diameter_mm / 2 + g.face_width_mm
-        if abs(o[1]) < need:
-            changes["lateral_spread_mm"] = _r(need - abs(o[1]))
+        if abs(o[1]) < need - 1e-9:
+            changes["lateral_spread_mm"] = _r((lb.lateral_spread_mm or 0.0) + need - abs(o[1]))
             o[1] = _r(side * need)
         lb = replace(lb, origin_mm=tuple(o), **changes)
         mech = mech.replace_limb(lb)

@@ -234,6 +234,51 @@ class Belt(StockPart):
 
 
 @dataclass(frozen=True, kw_only=True)
+class Idler(StockPart):
+    """A toothed idler inside a belt's loop (``idlers_gt2.csv``), turning on its own bearings on a stud clamped
+    in a slot of the limb's body plate: slid outward along the slot and clamped, it takes up the belt.
+
+    Its ``axle`` is the stud, ``position_mm`` its centre as designed (the belt's path round the pulleys and the
+    idler there is the belt's pitch length), ``z_mm`` its width along the normal.
+
+    Attributes:
+        belt: The belt it runs in.
+        teeth: Its tooth count.
+        slot_mm: Its centre at the two ends of its travel: backed off (loose) and pushed out (tight).
+        travel_mm: The belt's path minus its pitch length at those two ends (negative: slack to fit the belt).
+        wrap_deg: The belt's wrap on the smallest pulley it runs on, as designed.
+    """
+
+    KIND: ClassVar[str] = "idler"
+    belt: str
+    teeth: int
+    slot_mm: tuple[Vec2, Vec2]
+    travel_mm: Span
+    wrap_deg: float
+
+
+@dataclass(frozen=True, kw_only=True)
+class Stud(StockPart):
+    """A stud cut from threaded rod, clamped in a slot of a plate: an idler's axle.
+
+    From the plate's outer face along the plate's normal: a washer and nut on that face; through the slot; a
+    washer, a sleeve (tube stock) and a washer down to the idler, the idler, a washer and a nut, whose
+    tightening clamps the stack against the plate. ``position_mm`` and ``z_mm`` are its axis and extent as
+    designed (in the limb's frame); its ``axle`` is itself.
+
+    Attributes:
+        diameter_mm: Thread diameter.
+        plates: The plate whose slot holds it.
+        slot_mm: Its axis at the slot's two ends (in the limb's plane).
+    """
+
+    KIND: ClassVar[str] = "stud"
+    diameter_mm: float
+    plates: tuple[str, ...]
+    slot_mm: tuple[Vec2, Vec2]
+
+
+@dataclass(frozen=True, kw_only=True)
 class Collar(StockPart):
     """A stop at one end of an axle's stack (``z_mm``: where it sits): a shaft collar held by its set screw
     (``catalog_id`` in ``collars.csv``), or a push-on retaining washer where a collar has no room (a
@@ -349,12 +394,13 @@ class BearingPlate(LaserPart):
 
 @dataclass(frozen=True, kw_only=True)
 class RodFitting(StockPart):
-    """Nuts or washers on a tie rod, one against each face of the plates it clamps.
+    """Nuts or washers on a tie rod, one against each face of the plates it clamps, or on an idler's stud.
 
     Attributes:
-        rod: The tie rod.
-        at_mm: Each one's near face, as a distance along the rod from its start; ``side`` says which way it
-            extends (+1 along the rod, -1 back).
+        rod: The tie rod (or stud).
+        at_mm: Each one's near face, as a distance along the rod from its start (a stud's start: its lower
+            end, ``z_mm[0]``, along the limb's normal); ``side`` says which way it extends (+1 along the rod,
+            -1 back).
         sides: +1 or -1 for each.
         thickness_mm: Its thickness.
         outer_mm: Across corners (nut) or outer diameter (washer).
@@ -668,7 +714,7 @@ P = TypeVar("P", bound=Part)
 
 PART_TYPES: dict[str, type[Part]] = {c.KIND: c for c in (
     Axle, CrankHandle, SpurGear, CrankBar, RockerBar, CouplerBar, LinkPlate, SpurGearPair, Pulley, Belt, Collar,
-    Spacer, BevelPair, Pin, TieRod, Nut, Washer, BasePlate, BearingPlate)}
+    Spacer, BevelPair, Pin, TieRod, Nut, Washer, BasePlate, BearingPlate, Idler, Stud)}
 JOINT_TYPES: dict[str, type[Joint]] = {c.KIND: c for c in (Drive, BeltDrive, Mesh, Fixed, FourBar, Mount, Rigid)}
 LINK_TYPES: dict[str, type[Link]] = {c.KIND: c for c in (Body, LimbLink)}
 
