@@ -748,6 +748,16 @@ def part_instances(mech: Mechanism, fab: Fabrication, poses: Poses, only: set[st
             uv = (poses.part_center[p.axle] if p.axle in poses.part_center else fixed_uv(crank_trace(mech, limb))
                   if p.axle == CRANK_SHAFT else fixed_uv(mech.part(p.axle).position_mm))
             ang = zero
+        elif isinstance(p, Collar) and isinstance(mech.get_part(p.axle), Pin) and p.z_mm is not None:
+            # A retaining washer on a pin's end: it rides in the frame of the part the pin is set in.
+            pin = mech.part(p.axle)
+            src = mech.part(pin.joins[0])
+            outer, bore = _ring_size(cat, p, float(pin.diameter_mm))
+            x, y = (float(v) for v in pin.at_mm[0])
+            key = ("pin_ring", outer, bore, zr[1] - zr[0], x, y)
+            if key not in cache:
+                cache[key] = bd.Pos(x, y, 0) * _ring_solid(outer, bore, zr[1] - zr[0])
+            solid, uv, ang = cache[key], frame_origin(poses, src), frame_angle(poses, src)
         elif isinstance(p, Idler):
             key = ("idler", p.catalog_id)
             if key not in cache:

@@ -38,7 +38,7 @@ import numpy as np
 from cadgen.cad import Fabrication, Instance, part_instances
 from solver.kinematics import simulate
 from solver.mechanism import (
-    Axle, BasePlate, BearingPlate, Belt, BeltDrive, BevelPair, Fixed, FourBar, LaserPart, Mechanism, Mesh, Mount, Nut,
+    Axle, BasePlate, BearingPlate, Belt, BeltDrive, BevelPair, CouplerBar, Fixed, FourBar, LaserPart, Mechanism, Mesh, Mount, Nut,
     Idler, Pin, Rigid, RodFitting, Spacer, Stud, TieRod, holds_place, keyed, turns_with_axle)
 
 VOLUME_EPS_MM3 = 1e-3
@@ -376,6 +376,27 @@ def unheld_axles(mech: Mechanism, inst: list[Instance], mans: list[Any]) -> list
     if "crank/shaft" in by_id and not held:
         out.append({"axle": "crank/shaft", "why": "nothing holds it along its axis (a collar against each face "
                                                   "of one plate it turns in)"})
+    # A coupler turns on two parallel pins set in its crank and rocker: a retaining washer on one pin's end,
+    # against the coupler's face away from the part the pin is set in, holds it on both.
+    for cup in mech.parts_of(CouplerBar):
+        if cup.id not in by_id:
+            continue
+        zc = height(by_id[cup.id])
+        held_by = []
+        for pin in mech.parts_of(Pin, cup.limb):
+            if pin.fit != "pivot" or cup.id not in pin.joins or pin.id not in by_id or pin.joins[0] not in by_id:
+                continue
+            zs, zp = height(by_id[pin.joins[0]]), height(by_id[pin.id])
+            up = zs[0] + zs[1] < zc[0] + zc[1]  # the pin's part is below the coupler: the washer goes on top
+            for k, i in enumerate(inst):
+                if i.axle == pin.id and i.kind == "collar":
+                    zr = height(k)
+                    against = abs(zr[0] - zc[1]) < 0.01 if up else abs(zr[1] - zc[0]) < 0.01
+                    if against and zp[0] <= zr[0] + eps and zp[1] >= zr[1] - eps:
+                        held_by.append(i.id)
+        if not held_by:
+            out.append({"axle": cup.id, "why": "nothing keeps the coupler on its pins (no retaining washer on a "
+                                               "pin's end against it)"})
     return out
 
 

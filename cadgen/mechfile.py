@@ -27,6 +27,7 @@ from solver.mechanism import (
     Belt,
     BeltDrive,
     BevelPair,
+    Collar,
     CouplerBar,
     FourBar,
     Idler,
@@ -34,6 +35,7 @@ from solver.mechanism import (
     Mechanism,
     Mesh,
     Part,
+    Pin,
     Pulley,
     RodFitting,
     SpurGear,
@@ -137,13 +139,15 @@ def _check_references(mech: Mechanism, source: str | Path | None) -> None:
         limbs.add(lb.name)
     axles = {k for k, p in parts.items() if isinstance(p, Axle)}
     studs = {k for k, p in parts.items() if isinstance(p, Stud)}
+    pins = {k for k, p in parts.items() if isinstance(p, Pin)}
     for i, p in enumerate(mech.parts):
         f = f"parts[{i}]"
         if p.limb is not None and p.limb not in limbs:
             fail(f"limb {p.limb!r} is not in 'limbs'", f + ".limb")
         if p.carrier not in links:
             fail(f"carrier {p.carrier!r} is not a link", f + ".carrier")
-        if p.axle is not None and p.axle not in axles and p.axle not in studs:
+        if p.axle is not None and p.axle not in axles and p.axle not in studs and not (
+                isinstance(p, Collar) and p.axle in pins):  # a retaining washer on a pin's end
             fail(f"axle {p.axle!r} is not an axle part", f + ".axle")
         if isinstance(p, (Axle, Stud)) and p.axle != p.id:
             fail(f"{'an axle' if isinstance(p, Axle) else 'a stud'}'s 'axle' must be its own id", f + ".axle")

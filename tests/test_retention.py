@@ -207,3 +207,24 @@ def test_the_crank_shaft_is_held_by_a_collar_on_each_face_of_a_plate(built):
     for c in collars:
         bad = unheld_axles(*_without(built, c.id))
         assert [b["axle"] for b in bad] == ["crank/shaft"] and "along its axis" in bad[0]["why"]
+
+
+def test_every_coupler_is_kept_on_its_pins_by_a_retaining_washer(built):
+    """Each coupler has a push-on retaining washer on its crank pin's end, against its face away from the crank;
+    without it the check reports the coupler loose."""
+    from solver.mechanism import CouplerBar, Pin
+
+    mech, inst, mans = built
+    couplers = list(mech.parts_of(CouplerBar))
+    rings = [p for p in mech.parts_of(Collar) if isinstance(mech.get_part(p.axle), Pin)]
+    assert len(rings) == len(couplers) == 8
+    ids = {i.id for i in inst}
+    for r in rings:
+        pin = mech.part(r.axle)
+        cup = mech.part(pin.joins[1])
+        assert r.id in ids and isinstance(cup, CouplerBar) and r.z_mm[0] == pytest.approx(cup.z_mm[1])
+        assert pin.z_mm[1] >= r.z_mm[1] - 1e-9  # the pin reaches through it
+        assert CAT.get(r.catalog_id).kind == "push_on_retainer"
+    bad = unheld_axles(*_without(built, rings[0].id))
+    cup = mech.part(mech.part(rings[0].axle).joins[1])
+    assert [b["axle"] for b in bad] == [cup.id] and "pins" in bad[0]["why"]

@@ -174,7 +174,8 @@ def assembly_steps(mech: Mechanism, instances: list) -> tuple[Step, ...]:
                 "the D-flats; pins through the bars' ends, glued only where the parts list says so), the mesh "
                 "marks of every gear pair facing each other, with the spacer washers and sleeves where the list "
                 "has them. Push each collar against its stack and tighten its set screw, press each retaining "
-                "washer on against its stack; where the list says a part is glued on its shaft's end (no room "
+                "washer on against its stack (the one on the crank's pin against the coupler, so it turns free "
+                "without end play); where the list says a part is glued on its shaft's end (no room "
                 "for a stop), glue it once the timing is set."
                 + _glued_note(mech, rest), rest,
                 ([f"Turn gear {short_label(root_drive)} {turn}: {swing}"] if swing and root_drive else []) +

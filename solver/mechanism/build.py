@@ -359,6 +359,7 @@ def build_mechanism(
     mech = _fit_axles(mech, T)
     mech = _seat_rocker_pins(mech)
     mech = _retain(mech, catalog, g)
+    mech = _retain_couplers(mech, catalog)
     mech = _fit_axles(mech, T)
     # Each belt on the body gets an idler in a slot (a longer belt); its stud's nuts reach below the stack, so
     # the planes are spread again where that brings two stacks too close.
@@ -602,6 +603,60 @@ def _retain(mech: Mechanism, catalog: Catalog, gap: float) -> Mechanism:
     return mech
 
 
+def _retain_couplers(mech: Mechanism, catalog: Catalog) -> Mechanism:
+    """A push-on retaining washer on the free end of each coupler's crank pin, pressed on against the coupler:
+    the pin is glued in the crank bar, the coupler turns on it between the crank and the washer, and held at
+    that end the coupler cannot slide off either of its pins (they are parallel). Where the washer would come
+    within :data:`COLLAR_CLEARANCE_MM` of a part passing over it at some sampled angle, or the pin does not
+    reach through it, there is none (the check reports the coupler loose)."""
+    poses = simulate(mech, 2 * math.pi * np.arange(RETAIN_SAMPLES) / RETAIN_SAMPLES)
+    added: list[Part] = []
+    for pin in mech.parts_of(Pin):
+        if pin.fit != "pivot" or pin.z_mm is None or not isinstance(mech.get_part(pin.joins[1]), CouplerBar):
+            continue
+        src, cup = mech.part(pin.joins[0]), mech.part(pin.joins[1])
+        if not isinstance(src, CrankBar):
+            continue
+        ret = next((f for f in catalog.fasteners if f.kind == "push_on_retainer"
+                    and abs(f.diameter_mm - float(pin.diameter_mm)) < 1e-9), None)
+        if ret is None:
+            continue
+        above = float(cup.z_mm[0]) >= float(src.z_mm[1]) - 1e-9  # the coupler's far face from the crank
+        face = float(cup.z_mm[1]) if above else float(cup.z_mm[0])
+        zr = (face, face + ret.length_mm) if above else (face - ret.length_mm, face)
+        if (above and float(pin.z_mm[1]) < zr[1] - 1e-9) or (not above and float(pin.z_mm[0]) > zr[0] + 1e-9):
+            continue  # the pin ends inside the washer
+        o, a = frame_origin(poses, src), frame_angle(poses, src)
+        x, y = pin.at_mm[0]
+        track = o + np.stack([np.cos(a) * x - np.sin(a) * y, np.sin(a) * x + np.cos(a) * y], axis=1)
+        if _blocked(mech, catalog, poses, pin.limb, track, zr, ret.head_diameter_mm / 2 + COLLAR_CLEARANCE_MM,
+                    {pin.id, cup.id, src.id}):
+            continue
+        added.append(Collar(id=f"{pin.id}/retainer", limb=pin.limb, module=pin.module, carrier=pin.carrier,
+                            catalog_id=ret.id, axle=pin.id, position_mm=(float(x), float(y)),
+                            z_mm=(_r(zr[0]), _r(zr[1])), quantity=1))
+    return mech.replace(parts=mech.parts + tuple(added))
+
+
+def _blocked(mech: Mechanism, catalog: Catalog, poses, limb: str, track: np.ndarray,  # noqa: ANN001
+             zr: tuple[float, float], radius: float, own: set[str]) -> str | None:
+    """The first part of the limb reaching heights ``zr`` that comes within ``radius`` of a point moving along
+    ``track`` (n, 2) at some sampled angle, or None."""
+    for p in mech.parts:
+        if p.limb != limb or p.id in own or p.z_mm is None:
+            continue
+        z0, z1 = float(p.z_mm[0]), float(p.z_mm[1])
+        if isinstance(p, Belt):
+            z0 += 2.0
+            z1 = z0 + catalog.get(p.catalog_id).width_mm
+        if not (z1 > zr[0] + 1e-6 and z0 < zr[1] - 1e-6):
+            continue
+        dist = _distance(mech, catalog, poses, p, track)
+        if dist is not None and float(dist.min()) < radius:
+            return p.id
+    return None
+
+
 def _cap(mech: Mechanism, catalog: Catalog, poses, ax: Axle, z: float, below: bool,  # noqa: ANN001
          own: tuple[str, ...]) -> str | None:
     """A part that keeps its place relative to the axle and lies against the axle's end at height ``z`` (below
@@ -745,6 +800,13 @@ def _distance(mech: Mechanism, catalog: Catalog, poses, p: Part, c: np.ndarray) 
         cs, sn = np.cos(a), np.sin(a)
         return np.min([np.linalg.norm(c - (o + np.stack([cs * x - sn * y, sn * x + cs * y], axis=1)), axis=1)
                        for x, y in p.at_mm], axis=0) - float(p.diameter_mm) / 2
+    if isinstance(p, Collar) and isinstance(mech.get_part(p.axle), Pin):  # a retaining washer on a pin's end
+        pin = mech.part(p.axle)
+        src = mech.part(pin.joins[0])
+        o, a = frame_origin(poses, src), frame_angle(poses, src)
+        x, y = pin.at_mm[0]
+        track = o + np.stack([np.cos(a) * x - np.sin(a) * y, np.sin(a) * x + np.cos(a) * y], axis=1)
+        return np.linalg.norm(c - track, axis=1) - catalog.get(p.catalog_id).outer_diameter_mm / 2
     if isinstance(p, (Pulley, Collar, Spacer, Axle)) and p.axle in poses.part_center:
         if isinstance(p, Pulley):
             r = catalog.get(p.catalog_id).flange_diameter_mm / 2
