@@ -52,6 +52,10 @@ def test_the_arms_are_coronal_and_driven_through_a_mitre_pair(mech):
         assert axle["z_mm"][0] == pytest.approx(bevel["shaft_z_mm"] + r - CAT.get(bevel["catalog_id"]).face_width_mm)
         assert axle["z_mm"][0] - bevel["shaft_z_mm"] > 2.5 + 1.0  # clear of the 5 mm crank shaft
         assert axle["z_mm"][1] >= mech["sheet"]["thickness_mm"]
+        # and no further: it is cut from stock (the plane moved forward only as far as the legs need).
+        longest = max(a.stock_length_mm for a in CAT.axles if a.diameter_mm == axle["diameter_mm"]
+                      and a.profile in ("round", "d_shaft"))
+        assert axle["z_mm"][1] - axle["z_mm"][0] <= longest
 
 
 def test_the_arm_stacks_are_in_front_of_all_the_legs_sweep(mech, solved):

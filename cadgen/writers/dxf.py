@@ -100,6 +100,10 @@ def short_label(pid: str) -> str:
         return pid.replace("/", " ")
     for long, short in (("/plate", ""), ("body_plate", "body"), ("bearing_plate", "bearing"), ("drive/", "")):
         rest = rest.replace(long, short)
+    if "_idler/" in rest:  # a belt's tensioner: ``m1/Q_idler/stud/nuts`` -> ``m1Q idler stud nuts``
+        head, _, tail = rest.partition("_idler/")
+        tail = "" if tail == "idler" else " " + tail.replace("/", " ")
+        return f"{code} {head.replace('/', '')} idler{tail}".replace("belt idler", "drive idler")
     head, _, fitting = rest.partition("/")
     if "/" in fitting:  # a fitting on an axle (``m1/axle_D/collar_top`` -> ``m1axle_D collar top``)
         axle, _, what = fitting.rpartition("/")

@@ -471,7 +471,9 @@ def _place_bevel_limbs(mech: Mechanism, catalog: Catalog, gap: float) -> Mechani
         bevel = next(mech.parts_of(BevelPair, lb.name))
         g = catalog.get(bevel.catalog_id)
         r = g.pitch_diameter_mm / 2
-        lo, _ = _stack_extent(mech, lb.name)
+        # The stack without the mitre pair and its output axle, which reach back to the crank shaft once placed.
+        lo = min([float(z) for p in mech.parts if p.limb == lb.name and p.z_mm is not None
+                  and not isinstance(p, BevelPair) and p.id != bevel.axle for z in p.z_mm] + [0.0])
         o = list(lb.origin_mm)
         changes: dict[str, Any] = {}
         if reach + gap > o[0] + lo + 1e-9:
