@@ -345,7 +345,7 @@ def _parts(mech: Mechanism, belt: Belt, row, bid: str, length: float, path, push
     g, tw, tn = FIT_GAP_MM, washer.length_mm, nut.length_mm
     pos = tuple(_r(v) for v in at(nominal))
     slot = (tuple(_r(v) for v in at(loose)), tuple(_r(v) for v in at(tight)))
-    base = belt.id.rsplit("/", 1)[0] + "/" + belt.id.rsplit("/", 1)[1] + "_idler"
+    base = f"{belt.id}_idler"
     sid = f"{base}/stud"
     common = {"limb": belt.limb, "module": belt.module, "carrier": "body"}
     low, top = span
@@ -359,7 +359,10 @@ def _parts(mech: Mechanism, belt: Belt, row, bid: str, length: float, path, push
                   **common)
     # Along the stud from its lower end: nut and washer under the idler, washer over it, the sleeve, a washer
     # under the plate; a washer and nut on the plate's outer face.
-    rel = lambda z: _r(z - low)
+
+    def rel(z: float) -> float:
+        return _r(z - low)
+
     w_at = (rel(zi[0] - g - tw), rel(zi[1] + g), rel(-g - tw), rel(T + g))
     n_at = (rel(low), rel(T + g + tw))
     sleeve = (_r(zi[1] + 2 * g + tw), _r(-2 * g - tw))
