@@ -189,7 +189,7 @@ def assembly_steps(mech: Mechanism, instances: list) -> tuple[Step, ...]:
              and (i == "crank/shaft" or by_id[i].group in ("drive", "crank"))]
     add("Crank shaft and drive belts",
         "Slide the crank shaft through the frame's plates, threading each limb's crank pulley on with its drive "
-        "belt over it and over the limb's first pulley" + _shaft_collars(mech) + ". Leave every set screw loose."
+        "belt over it and over the limb's first pulley" + _shaft_collars(mech) + ". Leave the pulleys' set screws loose."
         + _idler_text(mech, crank),
         crank, ["The shaft turns freely in every plate.",
                 "Every drive belt runs straight, on the teeth of both its pulleys."])
