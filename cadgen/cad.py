@@ -24,7 +24,7 @@ from cadgen.gears import GearSpec, gear_outline, gear_solid
 from cadgen.profiles import (
     D_FLAT, Hole, Profile, bar, contour_points, hull_of_circles, hull_plate, point_in_polygon, timing_mark)
 from parts_catalog import load_catalog
-from solver.kinematics import Poses, frame_angle, frame_origin, simulate, to_frame
+from solver.kinematics import Poses, frame_angle, frame_origin, plane_crank_trace, simulate, to_frame
 from solver.mechanism.build import CAP_MM
 from solver.mechanism import (
     Axle, BasePlate, BearingPlate, Belt, BevelPair, Collar, CouplerBar, CrankBar, CrankHandle, LaserPart, Limb, LinkPlate,
@@ -53,11 +53,9 @@ def _plane_coords(limb: Limb, point: np.ndarray) -> tuple[float, float]:
 
 
 def crank_trace(mech: Mechanism, limb: Limb) -> tuple[float, float]:
-    """In-plane position of the crank's drive for a limb (:func:`solver.layout.crank_trace`)."""
-    from solver.layout import crank_trace as trace
-
-    o = np.asarray(limb.origin_mm, dtype=float)
-    return _plane_coords(limb, trace(limb.plane, o, np.asarray(mech.crank.position_mm, dtype=float)))
+    """In-plane position of the crank's drive for a limb (:func:`solver.kinematics.plane_crank_trace`)."""
+    x, y = plane_crank_trace(mech, limb.name)
+    return float(x), float(y)
 
 
 def _axle_diameter(mech: Mechanism, p: Part) -> float:

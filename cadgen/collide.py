@@ -36,10 +36,12 @@ from typing import Any
 import numpy as np
 
 from cadgen.cad import Fabrication, Instance, part_instances
+from parts_catalog import load_catalog
 from solver.kinematics import simulate
 from solver.mechanism import (
     Axle, BasePlate, BearingPlate, Belt, BeltDrive, BevelPair, CouplerBar, Fixed, FourBar, LaserPart, Mechanism, Mesh, Mount, Nut,
     Idler, Pin, Rigid, RodFitting, Spacer, Stud, TieRod, holds_place, keyed, turns_with_axle)
+from solver.mechanism.tension import belt_fits
 
 VOLUME_EPS_MM3 = 1e-3
 # Tessellation: a chord of a 2.5 mm hole or rod then sags 0.0125 mm, a quarter of the tightest fit modelled
@@ -361,18 +363,20 @@ def unheld_axles(mech: Mechanism, inst: list[Instance], mans: list[Any]) -> list
             why = f"the axle ({lo:.1f} to {hi:.1f} mm) does not reach through {end}"
         if why:
             out.append({"axle": ax.id, "why": why})
+    # The collars on each shaft (a crank shaft, a pin), read off the solids.
+    collars: dict[str, list[int]] = {}
+    for k, i in enumerate(inst):
+        if i.kind == "collar" and i.axle:
+            collars.setdefault(i.axle, []).append(k)
     # The crank shaft turns in many plates: a collar against each face of one of them holds it along its axis.
-    collars = [k for k, i in enumerate(inst) if i.axle == "crank/shaft" and i.kind == "collar" and i.limb]
     held = False
-    for k in collars:
-        plate = by_id.get(f"{inst[k].limb}/body_plate")
+    for limb in {inst[k].limb for k in collars.get("crank/shaft", []) if inst[k].limb}:
+        plate = by_id.get(f"{limb}/body_plate")
         if plate is None:
             continue
         p0, p1 = height(plate)
-        mine = [height(q) for q in collars if inst[q].limb == inst[k].limb]
-        above = any(abs(z0 - p1) < 0.01 for z0, _ in mine)
-        below = any(abs(p0 - z1) < 0.01 for _, z1 in mine)
-        held = held or (above and below)
+        mine = [height(k) for k in collars["crank/shaft"] if inst[k].limb == limb]
+        held = held or (any(abs(z0 - p1) < 0.01 for z0, _ in mine) and any(abs(p0 - z1) < 0.01 for _, z1 in mine))
     if "crank/shaft" in by_id and not held:
         out.append({"axle": "crank/shaft", "why": "nothing holds it along its axis (a collar against each face "
                                                   "of one plate it turns in)"})
@@ -388,12 +392,11 @@ def unheld_axles(mech: Mechanism, inst: list[Instance], mans: list[Any]) -> list
                 continue
             zs, zp = height(by_id[pin.joins[0]]), height(by_id[pin.id])
             up = zs[0] + zs[1] < zc[0] + zc[1]  # the pin's part is below the coupler: the washer goes on top
-            for k, i in enumerate(inst):
-                if i.axle == pin.id and i.kind == "collar":
-                    zr = height(k)
-                    against = abs(zr[0] - zc[1]) < 0.01 if up else abs(zr[1] - zc[0]) < 0.01
-                    if against and zp[0] <= zr[0] + eps and zp[1] >= zr[1] - eps:
-                        held_by.append(i.id)
+            for k in collars.get(pin.id, []):
+                zr = height(k)
+                against = abs(zr[0] - zc[1]) < 0.01 if up else abs(zr[1] - zc[0]) < 0.01
+                if against and zp[0] <= zr[0] + eps and zp[1] >= zr[1] - eps:
+                    held_by.append(inst[k].id)
         if not held_by:
             out.append({"axle": cup.id, "why": "nothing keeps the coupler on its pins (no retaining washer on a "
                                                "pin's end against it)"})
@@ -565,10 +568,6 @@ def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: i
     # A ring is round its shaft's axis and a fit's shaft keeps its axis in its holder (rigid, or turning about
     # it: the overlaps above say so), so the ring's share is the same at every angle: measured at the first.
     fit_rows, unsupported = _verify_rings(fit_list, inst, mans, hits, candidates, 0)
-    from solver.mechanism.tension import belt_fits
-
-    from parts_catalog import load_catalog
-
     bad_belts, untensioned = belt_fits(mech, load_catalog(fab.catalog))
     return CollisionReport(samples, len(inst), pairs_checked, len(candidates), tuple(collisions),
                            tuple(near_by_pair.values()), float(finite.min()) if finite.size else float("inf"),

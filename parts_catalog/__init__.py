@@ -34,8 +34,19 @@ GT2_PITCH_LINE_OFFSET_MM = 0.254
 DEFAULT_DIR = Path(__file__).resolve().parent
 
 
+class _Pitched:
+    """A toothed GT2 wheel (pulley or idler): its pitch radius from its pitch diameter."""
+
+    pitch_diameter_mm: float
+
+    @property
+    def pitch_radius_mm(self) -> float:
+        """Pitch radius."""
+        return self.pitch_diameter_mm / 2
+
+
 @dataclass(frozen=True)
-class Pulley:
+class Pulley(_Pitched):
     """A GT2 timing pulley (2 mm pitch)."""
 
     id: str
@@ -50,11 +61,6 @@ class Pulley:
     hub_length_mm: float
     price_eur: float | None = None
 
-    @property
-    def pitch_radius_mm(self) -> float:
-        """Pitch radius."""
-        return self.pitch_diameter_mm / 2
-
 
 @dataclass(frozen=True)
 class Belt:
@@ -68,7 +74,7 @@ class Belt:
 
 
 @dataclass(frozen=True)
-class Idler:
+class Idler(_Pitched):
     """A toothed GT2 idler: a pulley on its own ball bearings, for a belt's tensioner (it turns free on a
     clamped stud, so the layout never uses one as a drive pulley)."""
 
@@ -79,11 +85,6 @@ class Idler:
     width_mm: float
     bore_mm: float
     price_eur: float | None = None
-
-    @property
-    def pitch_radius_mm(self) -> float:
-        """Pitch radius."""
-        return self.pitch_diameter_mm / 2
 
 
 @dataclass(frozen=True)

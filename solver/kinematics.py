@@ -203,6 +203,17 @@ def to_body(mech: Mechanism, limb: str, uv: np.ndarray, z: float = 0.0) -> np.nd
     return o + uv[..., :1] * e1 + uv[..., 1:2] * e2 + z * nrm
 
 
+def plane_crank_trace(mech: Mechanism, limb: str) -> np.ndarray:
+    """Where the crank's drive (its shaft, or a mitre pair's output axle) meets a limb's plane, in plane
+    coordinates (:func:`solver.layout.crank_trace`)."""
+    from solver.layout import crank_trace
+
+    lb = mech.limb(limb)
+    o, e1, e2 = (np.asarray(v, dtype=float) for v in (lb.origin_mm, lb.e1, lb.e2))
+    d = crank_trace(lb.plane, o, np.asarray(mech.crank.position_mm, dtype=float)) - o
+    return np.array([float(d @ e1), float(d @ e2)])
+
+
 def frame_angle(poses: Poses, p: Part) -> np.ndarray:
     """A part's absolute in-plane angle at each sampled crank angle (a link plate's is its link's)."""
     return poses.link_angle[p.link] if isinstance(p, LinkPlate) else poses.part_angle[p.id]

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 import os
 import shutil
 import subprocess
+from collections import Counter
 from pathlib import Path
 
 import ezdxf
@@ -215,21 +217,24 @@ def test_sheets_hold_every_part_without_overlap(built):
     assert sheet.thickness_mm == 3
 
 
-def test_bom_matches_the_step_for_collars_spacers_and_sleeves(built):
-    """Every collar and spacer washer bought is a solid of the STEP, every sleeve a cut of the cut list."""
-    import csv
-    from collections import Counter
-
-    from solver.mechanism import Collar, Spacer
-
-    mech, _, out = built
-    names = set(_step_leaves(out / "assembly.step"))
+def _bought_and_cut(out: Path) -> tuple[Counter, dict[str, dict]]:
+    """``bom.csv``'s quantity per catalogue id, and ``cutlist.csv``'s rows by cut."""
     with open(out / "bom.csv") as f:
         bought = Counter()
         for r in csv.DictReader(f):
             bought[r["catalog_id"]] += int(r["quantity"])
     with open(out / "cutlist.csv") as f:
-        cuts = {r["cut"]: r for r in csv.DictReader(f)}
+        return bought, {r["cut"]: r for r in csv.DictReader(f)}
+
+
+def test_bom_matches_the_step_for_collars_spacers_and_sleeves(built):
+    """Every collar and spacer washer bought is a solid of the STEP, every sleeve a cut of the cut list."""
+
+    from solver.mechanism import Collar, Spacer
+
+    mech, _, out = built
+    names = set(_step_leaves(out / "assembly.step"))
+    bought, cuts = _bought_and_cut(out)
     fittings = [p for p in mech.parts if isinstance(p, (Collar, Spacer))]
     assert fittings
     in_step = Counter()
@@ -248,8 +253,6 @@ def test_the_tensioners_are_in_the_step_where_the_model_puts_them(built):
     """Every idler, stud, washer and nut of a belt's tensioner is a solid of the STEP (the washers and nuts one
     each), the idler's centre where the model puts it; each stud is a threaded-rod cut; each body plate has a
     slot per stud from one end of its travel to the other."""
-    import csv
-    from collections import Counter
 
     import build123d as bd
 
@@ -258,12 +261,7 @@ def test_the_tensioners_are_in_the_step_where_the_model_puts_them(built):
 
     mech, _, out = built
     leaves = _step_leaves(out / "assembly.step")
-    with open(out / "bom.csv") as f:
-        bought = Counter()
-        for r in csv.DictReader(f):
-            bought[r["catalog_id"]] += int(r["quantity"])
-    with open(out / "cutlist.csv") as f:
-        cuts = {r["cut"]: r for r in csv.DictReader(f)}
+    bought, cuts = _bought_and_cut(out)
     idlers = list(mech.parts_of(Idler))
     assert len(idlers) == 8 and bought[idlers[0].catalog_id] == 8
     for q in idlers:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
 
@@ -542,14 +543,11 @@ def _retain(mech: Mechanism, catalog: Catalog, gap: float) -> Mechanism:
         if ax.limb is None or ax.module is None or ax.position_mm is None or ax.z_mm is None:
             continue
         d = float(ax.diameter_mm)
-        washer = next((f for f in catalog.fasteners if f.kind == "spacer_washer"
-                       and abs(f.diameter_mm - d) < 1e-9), None) if gap > 0 else None
+        washer = fastener(catalog, "spacer_washer", d) if gap > 0 else None
         # The thinnest tube that slides on the axle: a sleeve reaches into layers other parts sweep past.
-        tube = min((a for a in catalog.axles if a.profile == "tube" and a.bore_mm is not None
-                    and d < a.bore_mm <= d + 0.5), key=lambda a: a.diameter_mm, default=None)
+        tube = sleeve_tube(catalog, d)
         collar = next((c for c in catalog.collars if abs(c.bore_mm - d) < 1e-9), None)
-        retainer = next((f for f in catalog.fasteners if f.kind == "push_on_retainer"
-                         and abs(f.diameter_mm - d) < 1e-9), None)
+        retainer = fastener(catalog, "push_on_retainer", d)
         common = {"limb": ax.limb, "module": ax.module, "carrier": ax.carrier, "axle": ax.id,
                   "position_mm": ax.position_mm}
         plates = [(None, tuple(plate_z.get(ax.carrier, (0.0, T)) if ax.carrier != "body" else (0.0, T)))]
@@ -619,8 +617,7 @@ def _retain_couplers(mech: Mechanism, catalog: Catalog) -> Mechanism:
         src, cup = mech.part(pin.joins[0]), mech.part(pin.joins[1])
         if not isinstance(src, CrankBar):
             continue
-        ret = next((f for f in catalog.fasteners if f.kind == "push_on_retainer"
-                    and abs(f.diameter_mm - float(pin.diameter_mm)) < 1e-9), None)
+        ret = fastener(catalog, "push_on_retainer", float(pin.diameter_mm))
         if ret is None:
             continue
         above = float(cup.z_mm[0]) >= float(src.z_mm[1]) - 1e-9  # the coupler's far face from the crank
@@ -628,10 +625,9 @@ def _retain_couplers(mech: Mechanism, catalog: Catalog) -> Mechanism:
         zr = (face, face + ret.length_mm) if above else (face - ret.length_mm, face)
         if (above and float(pin.z_mm[1]) < zr[1] - 1e-9) or (not above and float(pin.z_mm[0]) > zr[0] + 1e-9):
             continue  # the pin ends inside the washer
-        o, a = frame_origin(poses, src), frame_angle(poses, src)
         x, y = pin.at_mm[0]
-        track = o + np.stack([np.cos(a) * x - np.sin(a) * y, np.sin(a) * x + np.cos(a) * y], axis=1)
-        if _blocked(mech, catalog, poses, pin.limb, track, zr, ret.head_diameter_mm / 2 + COLLAR_CLEARANCE_MM,
+        if _blocked(mech, catalog, poses, pin.limb, pin_track(poses, mech, pin), zr,
+                    ret.head_diameter_mm / 2 + COLLAR_CLEARANCE_MM,
                     {pin.id, cup.id, src.id}):
             continue
         added.append(Collar(id=f"{pin.id}/retainer", limb=pin.limb, module=pin.module, carrier=pin.carrier,
@@ -641,22 +637,52 @@ def _retain_couplers(mech: Mechanism, catalog: Catalog) -> Mechanism:
 
 
 def _blocked(mech: Mechanism, catalog: Catalog, poses, limb: str, track: np.ndarray,  # noqa: ANN001
-             zr: tuple[float, float], radius: float, own: set[str]) -> str | None:
+             zr: tuple[float, float], radius: float, own: set[str],
+             still: Callable[[Part], float | None] | None = None) -> str | None:
     """The first part of the limb reaching heights ``zr`` that comes within ``radius`` of a point moving along
-    ``track`` (n, 2) at some sampled angle, or None."""
+    ``track`` (n, 2) at some sampled angle, or None. ``still`` gives the distance to a part :func:`_distance`
+    does not model (one standing still on the body), or None."""
     for p in mech.parts:
-        if p.limb != limb or p.id in own or p.z_mm is None:
-            continue
-        z0, z1 = float(p.z_mm[0]), float(p.z_mm[1])
-        if isinstance(p, Belt):
-            z0 += 2.0
-            z1 = z0 + catalog.get(p.catalog_id).width_mm
-        if not (z1 > zr[0] + 1e-6 and z0 < zr[1] - 1e-6):
+        if p.limb != limb or p.id in own or not reaches(catalog, p, zr):
             continue
         dist = _distance(mech, catalog, poses, p, track)
-        if dist is not None and float(dist.min()) < radius:
+        if dist is None and still is not None:
+            dist = still(p)
+        if dist is not None and float(np.min(dist)) < radius:
             return p.id
     return None
+
+
+def reaches(catalog: Catalog, p: Part, zr: tuple[float, float]) -> bool:
+    """Whether part ``p`` reaches into heights ``zr`` along its limb's normal (a belt: its band on its pulleys'
+    teeth, as the CAD draws it)."""
+    if p.z_mm is None:
+        return False
+    z0, z1 = float(p.z_mm[0]), float(p.z_mm[1])
+    if isinstance(p, Belt):
+        z0 += 2.0
+        z1 = z0 + catalog.get(p.catalog_id).width_mm
+    return z1 > min(zr) + 1e-6 and z0 < max(zr) - 1e-6
+
+
+def fastener(catalog: Catalog, kind: str, d: float):  # noqa: ANN201
+    """The catalogue's first fastener of this kind for a shaft (or thread) of diameter ``d``, or None."""
+    return next((f for f in catalog.fasteners if f.kind == kind and abs(f.diameter_mm - d) < 1e-9), None)
+
+
+def sleeve_tube(catalog: Catalog, d: float):  # noqa: ANN201
+    """The thinnest tube stock that slides on a rod of diameter ``d`` (its bore at most 0.5 mm over), or None."""
+    return min((a for a in catalog.axles if a.profile == "tube" and a.bore_mm is not None
+                and d < a.bore_mm <= d + 0.5), key=lambda a: a.diameter_mm, default=None)
+
+
+def pin_track(poses, mech: Mechanism, pin: Pin, k: int = 0) -> np.ndarray:  # noqa: ANN001
+    """Where a pin's ``k``-th centre is in its limb's plane at each sampled angle (n, 2): it rides in the frame
+    of the first part it joins."""
+    src = mech.part(pin.joins[0])
+    o, a = frame_origin(poses, src), frame_angle(poses, src)
+    x, y = pin.at_mm[k]
+    return o + np.stack([np.cos(a) * x - np.sin(a) * y, np.sin(a) * x + np.cos(a) * y], axis=1)
 
 
 def _cap(mech: Mechanism, catalog: Catalog, poses, ax: Axle, z: float, below: bool,  # noqa: ANN001
@@ -737,13 +763,7 @@ def _clear(mech: Mechanism, catalog: Catalog, poses, ax: Axle, zr: tuple[float, 
     link plates as the hulls of their bosses, pins, pulleys to their flanges, belts along their band, rods)."""
     c = poses.part_center[ax.id]
     for p in mech.parts:
-        if p.limb != ax.limb or p.id in own or p.z_mm is None:
-            continue
-        z0, z1 = float(p.z_mm[0]), float(p.z_mm[1])
-        if isinstance(p, Belt):  # the band on its pulleys' teeth, as the CAD draws it
-            z0 += 2.0
-            z1 = z0 + catalog.get(p.catalog_id).width_mm
-        if not (z1 > zr[0] + 1e-6 and z0 < zr[1] - 1e-6):
+        if p.limb != ax.limb or p.id in own or not reaches(catalog, p, zr):
             continue
         dist = _distance(mech, catalog, poses, p, c)
         if dist is None:
@@ -797,17 +817,10 @@ def _distance(mech: Mechanism, catalog: Catalog, poses, p: Part, c: np.ndarray) 
         r1 = hub if isinstance(p, RockerBar) else max(float(p.width_mm) / 2, 2.7 + WOOD_MM) + 0.5
         return seg(o, along(o, a, float(p.length_mm)), r1, max(float(p.width_mm) / 2, pin_boss) + 0.5)
     if isinstance(p, Pin):  # each pin in the frame of the first part it joins
-        src = mech.part(p.joins[0])
-        o, a = frame_origin(poses, src), frame_angle(poses, src)
-        cs, sn = np.cos(a), np.sin(a)
-        return np.min([np.linalg.norm(c - (o + np.stack([cs * x - sn * y, sn * x + cs * y], axis=1)), axis=1)
-                       for x, y in p.at_mm], axis=0) - float(p.diameter_mm) / 2
+        return np.min([np.linalg.norm(c - pin_track(poses, mech, p, k), axis=1) for k in range(len(p.at_mm))],
+                      axis=0) - float(p.diameter_mm) / 2
     if isinstance(p, Collar) and isinstance(mech.get_part(p.axle), Pin):  # a retaining washer on a pin's end
-        pin = mech.part(p.axle)
-        src = mech.part(pin.joins[0])
-        o, a = frame_origin(poses, src), frame_angle(poses, src)
-        x, y = pin.at_mm[0]
-        track = o + np.stack([np.cos(a) * x - np.sin(a) * y, np.sin(a) * x + np.cos(a) * y], axis=1)
+        track = pin_track(poses, mech, mech.part(p.axle))
         return np.linalg.norm(c - track, axis=1) - catalog.get(p.catalog_id).outer_diameter_mm / 2
     if isinstance(p, (Pulley, Collar, Spacer, Axle)) and p.axle in poses.part_center:
         if isinstance(p, Pulley):

@@ -25,7 +25,7 @@ from dataclasses import replace
 import numpy as np
 
 from parts_catalog import GT2_PITCH_MM, Catalog
-from solver.kinematics import simulate
+from solver.kinematics import plane_crank_trace, simulate
 from solver.mechanism.model import (
     Axle,
     Belt,
@@ -136,30 +136,20 @@ def tension_belts(mech: Mechanism, catalog: Catalog) -> Mechanism:
 
 def _hardware(catalog: Catalog, d: float) -> tuple | None:
     """The threaded rod, thin nut, washer and sleeve tube for a stud of diameter ``d`` (None: one is missing)."""
+    from solver.mechanism.build import fastener, sleeve_tube
+
     rod = next((a for a in catalog.axles if a.profile == "threaded" and abs(a.diameter_mm - d) < 1e-9), None)
-    nut = next((f for f in catalog.fasteners if f.kind == "thin_nut" and abs(f.diameter_mm - d) < 1e-9), None)
-    washer = next((f for f in catalog.fasteners if f.kind == "washer" and abs(f.diameter_mm - d) < 1e-9), None)
-    tubes = sorted((a.diameter_mm, a.id, a) for a in catalog.axles
-                   if a.profile == "tube" and a.bore_mm is not None and d < a.bore_mm <= d + 0.5)
-    if rod is None or nut is None or washer is None or not tubes:
+    nut, washer, tube = fastener(catalog, "thin_nut", d), fastener(catalog, "washer", d), sleeve_tube(catalog, d)
+    if rod is None or nut is None or washer is None or tube is None:
         return None
-    return rod, nut, washer, tubes[0][2]
+    return rod, nut, washer, tube
 
 
 def _centre(mech: Mechanism, poses, q: Pulley) -> np.ndarray:
     """A pulley's centre in its limb's plane (a crank pulley: the crank's trace)."""
     if q.id in poses.part_center:
         return np.asarray(poses.part_center[q.id][0], dtype=float)
-    return _crank_trace(mech, q.limb)
-
-
-def _crank_trace(mech: Mechanism, limb: str) -> np.ndarray:
-    from solver.layout import crank_trace
-
-    lb = mech.limb(limb)
-    o, e1, e2 = (np.asarray(v, dtype=float) for v in (lb.origin_mm, lb.e1, lb.e2))
-    d = crank_trace(lb.plane, o, np.asarray(mech.crank.position_mm, dtype=float)) - o
-    return np.array([float(d @ e1), float(d @ e2)])
+    return plane_crank_trace(mech, q.limb)
 
 
 def _tensioner(mech: Mechanism, catalog: Catalog, poses, belt: Belt, row) -> tuple[Belt, list[Part]] | None:
@@ -262,7 +252,7 @@ def _plate_holes(mech: Mechanism, catalog: Catalog, limb: str) -> list[tuple[np.
     """The body plate's round holes (centre, diameter) in the limb's plane: its axles, the crank, its joint."""
     out = [(np.asarray(q.position_mm, dtype=float), float(q.diameter_mm)) for q in mech.parts_of(Axle, limb)
            if q.carrier == "body" and q.position_mm is not None]
-    out.append((_crank_trace(mech, limb), float(mech.part("crank/shaft").diameter_mm)))
+    out.append((plane_crank_trace(mech, limb), float(mech.part("crank/shaft").diameter_mm)))
     out.append((np.zeros(2), 5.0))
     # Another tensioner's slot: points along it.
     for q in mech.parts_of(Stud, limb):
@@ -273,14 +263,15 @@ def _plate_holes(mech: Mechanism, catalog: Catalog, limb: str) -> list[tuple[np.
 
 def _slot_clear(ends: tuple[np.ndarray, np.ndarray], d: float, holes: list[tuple[np.ndarray, float]]) -> bool:
     """Whether a slot between ``ends`` for a stud of ``d`` keeps :data:`WOOD_MM` from the plate's other holes."""
-    a, b = ends
+    return all(_to_segment(c, *ends) >= (d + SLOT_CLEARANCE_MM) / 2 + (hd + 0.4) / 2 + WOOD_MM for c, hd in holes)
+
+
+def _to_segment(c, a, b) -> float:  # noqa: ANN001
+    """Distance from point ``c`` to the segment from ``a`` to ``b`` (a slot's centre line)."""
+    c, a, b = (np.asarray(v, dtype=float) for v in (c, a, b))
     ab = b - a
-    n = float(ab @ ab)
-    for c, hd in holes:
-        s = 0.0 if n < 1e-12 else float(np.clip((c - a) @ ab / n, 0.0, 1.0))
-        if np.linalg.norm(c - (a + s * ab)) < (d + SLOT_CLEARANCE_MM) / 2 + (hd + 0.4) / 2 + WOOD_MM:
-            return False
-    return True
+    s = float(np.clip((c - a) @ ab / max(float(ab @ ab), 1e-12), 0.0, 1.0))
+    return float(np.linalg.norm(c - (a + s * ab)))
 
 
 def _touches(mech: Mechanism, catalog: Catalog, poses, limb: str, skip: set[str], pts: np.ndarray,
@@ -288,30 +279,15 @@ def _touches(mech: Mechanism, catalog: Catalog, poses, limb: str, skip: set[str]
     """Whether a part of the limb reaching heights ``zr`` comes within ``radius`` of a point of ``pts`` at some
     sampled angle (the parts in ``skip`` aside: a belt whose loop an idler sits in; ``shaft`` False: the crank
     shaft too)."""
-    from solver.mechanism.build import _distance
+    from solver.mechanism.build import _blocked
 
     n = poses.crank.shape[0]
-    lo, hi = min(zr), max(zr)
-    trace = _crank_trace(mech, limb)
+    trace = plane_crank_trace(mech, limb)
     # The crank shaft passes through every layer of the stack.
     if shaft and np.min(np.linalg.norm(pts - trace, axis=1)) < float(mech.part("crank/shaft").diameter_mm) / 2 + radius:
         return True
-    for p in mech.parts:
-        if p.limb != limb or p.id in skip or p.z_mm is None:
-            continue
-        z0, z1 = float(p.z_mm[0]), float(p.z_mm[1])
-        if isinstance(p, Belt):
-            z0 += 2.0
-            z1 = z0 + catalog.get(p.catalog_id).width_mm
-        if not (z1 > lo + 1e-6 and z0 < hi - 1e-6):
-            continue
-        for c in pts:
-            dist = _distance(mech, catalog, poses, p, np.broadcast_to(c, (n, 2)))
-            if dist is None:
-                dist = _still_distance(mech, catalog, p, c)
-            if dist is not None and float(np.min(dist)) < radius:
-                return True
-    return False
+    return any(_blocked(mech, catalog, poses, limb, np.broadcast_to(c, (n, 2)), zr, radius, skip,
+                        still=lambda p, c=c: _still_distance(mech, catalog, p, c)) is not None for c in pts)
 
 
 def _still_distance(mech: Mechanism, catalog: Catalog, p: Part, c: np.ndarray) -> float | None:
@@ -322,14 +298,11 @@ def _still_distance(mech: Mechanism, catalog: Catalog, p: Part, c: np.ndarray) -
         stud = p if isinstance(p, Stud) else mech.part(p.axle if isinstance(p, (Idler, Spacer)) else p.rod)
         r = (catalog.get(p.catalog_id).flange_diameter_mm / 2 if isinstance(p, Idler) else
              float(p.outer_mm) / 2 if isinstance(p, (RodFitting, Spacer)) else float(p.diameter_mm) / 2)
-        a, b = (np.asarray(e, dtype=float) for e in stud.slot_mm)
-        ab = b - a
-        s = float(np.clip((c - a) @ ab / max(float(ab @ ab), 1e-12), 0.0, 1.0))
-        return float(np.linalg.norm(c - (a + s * ab))) - r
+        return _to_segment(c, *stud.slot_mm) - r
     if isinstance(p, Pulley):
-        return float(np.linalg.norm(c - _crank_trace(mech, p.limb))) - catalog.get(p.catalog_id).flange_diameter_mm / 2
+        return float(np.linalg.norm(c - plane_crank_trace(mech, p.limb))) - catalog.get(p.catalog_id).flange_diameter_mm / 2
     if isinstance(p, Collar) and p.axle == "crank/shaft":
-        return float(np.linalg.norm(c - _crank_trace(mech, p.limb))) - catalog.get(p.catalog_id).outer_diameter_mm / 2
+        return float(np.linalg.norm(c - plane_crank_trace(mech, p.limb))) - catalog.get(p.catalog_id).outer_diameter_mm / 2
     if isinstance(p, BevelPair) and p.position_mm is not None:
         return float(np.linalg.norm(c - np.asarray(p.position_mm))) - catalog.get(p.catalog_id).outer_diameter_mm / 2
     return None
@@ -405,10 +378,8 @@ def belt_fits(mech: Mechanism, catalog: Catalog) -> tuple[list[dict[str, str]], 
             circles.append((np.asarray(q.position_mm, dtype=float), catalog.get(q.catalog_id).pitch_radius_mm))
             stud = mech.get_part(q.axle)
             if isinstance(stud, Stud):
-                a, b = (np.asarray(e, dtype=float) for e in stud.slot_mm)
-                ab, c = b - a, np.asarray(q.position_mm, dtype=float)
-                s = float(np.clip((c - a) @ ab / max(float(ab @ ab), 1e-12), 0.0, 1.0))
-                if np.linalg.norm(c - (a + s * ab)) > 1e-3 or np.linalg.norm(c - np.asarray(stud.position_mm)) > 1e-3:
+                c = np.asarray(q.position_mm, dtype=float)
+                if _to_segment(c, *stud.slot_mm) > 1e-3 or np.linalg.norm(c - np.asarray(stud.position_mm)) > 1e-3:
                     bad.append({"belt": belt.id, "why": f"its idler {q.id} is not on its stud's slot"})
         if not idlers and belt.carrier == "body":
             untensioned.append(belt.id)
@@ -453,7 +424,7 @@ def hold_crank_shaft(mech: Mechanism, catalog: Catalog) -> Mechanism:
     limbs = sorted((lb for lb in mech.limbs if lb.plane == "sagittal" and not lb.bevel),
                    key=lambda lb: abs(float(lb.origin_mm[1])))
     for lb in limbs:
-        trace = _crank_trace(mech, lb.name)
+        trace = plane_crank_trace(mech, lb.name)
         faces = ((T, T + collar.width_mm), (-collar.width_mm, 0.0))
         r = collar.outer_diameter_mm / 2 + CLEARANCE_MM
         if any(_touches(mech, catalog, poses, lb.name, set(), trace[None, :], zr, r, shaft=False) for zr in faces):
