@@ -80,7 +80,8 @@ def main(argv: list[str] | None = None) -> int:
                     if not rep.ok:
                         what = [f"{c.a} x {c.b}" for c in rep.collisions[:2]] + \
                             [f"{u['axle']} not held" for u in rep.unheld[:2]] + \
-                            [f"{u['a']} in {u['b']} unsupported" for u in rep.unsupported[:2]]
+                            [f"{u['a']} in {u['b']} unsupported" for u in rep.unsupported[:2]] + \
+                            [f"{u['belt']} {u['why']}" for u in rep.belts[:2]]
                         reason = f"{rep.state}: " + ", ".join(what)
                 except CadgenError as exc:
                     outcome, reason = "refused", str(exc).replace(tmp, "")
