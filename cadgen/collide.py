@@ -19,8 +19,10 @@ angle it is moved by its pose from the kinematic model. Then:
 
 A broad phase on axis-aligned boxes (and, within a limb, on layers along the
 plane normal) skips pairs that cannot meet. Pairs that keep one pose to each
-other are measured once; a shaft turning in its holder about its own axis
-(the holder's hole is round) at a few angles.
+other are measured once, as are pairs turning about the axis of a member that
+is round about it (a plain rod past a belt); a fit turning about one member's
+axis (a shaft in its round hole) at a few angles. A pair that is no fit gets
+its gap measured first and the boolean only where the gap is 0.
 """
 
 from __future__ import annotations
@@ -29,8 +31,9 @@ import itertools
 import math
 import os
 import time
-from pathlib import Path
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -39,8 +42,31 @@ from cadgen.cad import Fabrication, Instance, part_instances
 from parts_catalog import load_catalog
 from solver.kinematics import simulate
 from solver.mechanism import (
-    Axle, BasePlate, BearingPlate, Belt, BeltDrive, BevelPair, CouplerBar, Fixed, FourBar, LaserPart, Mechanism, Mesh, Mount, Nut,
-    Idler, Pin, Rigid, RodFitting, Spacer, Stud, TieRod, holds_place, keyed, turns_with_axle)
+    Axle,
+    BasePlate,
+    BearingPlate,
+    Belt,
+    BeltDrive,
+    BevelPair,
+    CouplerBar,
+    Fixed,
+    FourBar,
+    Idler,
+    LaserPart,
+    Mechanism,
+    Mesh,
+    Mount,
+    Nut,
+    Pin,
+    Rigid,
+    RodFitting,
+    Spacer,
+    Stud,
+    TieRod,
+    holds_place,
+    keyed,
+    turns_with_axle,
+)
 from solver.mechanism.tension import belt_fits
 
 VOLUME_EPS_MM3 = 1e-3
@@ -458,7 +484,7 @@ def part_manifolds(inst: list[Instance]) -> list[Any]:
 
 def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: int = 360,
                      min_clearance_mm: float = 0.5, instances: list[Instance] | None = None,
-                     manifolds: list[Any] | None = None) -> CollisionReport:
+                     manifolds: list[Any] | None = None, use_sections: bool = True) -> CollisionReport:
     """Check every pair of parts that may not touch, at ``samples`` crank angles over one turn.
 
     Args:
@@ -469,6 +495,8 @@ def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: i
         instances: Parts already placed at exactly those angles (from
             :func:`cadgen.cad.part_instances`), to avoid making the solids twice.
         manifolds: Their meshes from :func:`part_manifolds`, to tessellate only once.
+        use_sections: Measure two prisms with parallel axes by their sections (2-D); False: every pair by
+            its meshes (3-D), as a test does to show both give one report.
     """
     t0 = time.perf_counter()
     fab = fab or Fabrication()
@@ -507,10 +535,39 @@ def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: i
     # Pairs whose relative pose never changes (two parts on one link, a belt and the shaft beside it) have
     # the same gap at every angle: measured once. min_gap is the costly call, booleans are cheap.
     rigid = {ci for ci, (a, b, idx) in enumerate(candidates) if len(idx) > 1 and _rigid(inst[a], inst[b], idx)}
-    # A fit whose shaft only turns about its own axis in its holder (the hole is round): the same overlap at
-    # every angle, measured at a few.
+    # A pair that only turns about one member's own axis: a fit (a shaft in its round hole, a pulley in its
+    # belt) has the same overlap at every angle, measured at a few; when that member is round about the axis
+    # (a plain rod, a spacer, a washer: read off its mesh) the two keep one shape to each other and are
+    # measured once, like a rigid pair.
     fitted = {ci for ci, (a, b, _) in enumerate(candidates) if frozenset((inst[a].id, inst[b].id)) in fit_of}
-    spin = {ci for ci in fitted - rigid if _spins(inst[candidates[ci][0]], inst[candidates[ci][1]])}
+    search = margin * 4
+    prisms: dict[int, _Prism | None] = {}
+    inverse: dict[int, np.ndarray] = {}
+
+    def prism(i: int) -> _Prism | None:
+        if id(mans[i]) not in prisms:
+            prisms[id(mans[i])] = _prism(mans[i], search) if use_sections else None
+        return prisms[id(mans[i])]
+
+    roundness: dict[tuple[int, tuple[float, float]], bool] = {}
+
+    def is_round(i: int, axis: tuple[float, float]) -> bool:
+        key = (id(mans[i]), axis)
+        if key not in roundness:
+            roundness[key] = _round_about(mans[i], axis, prism(i))
+        return roundness[key]
+
+    spin: set[int] = set()
+    steady: set[int] = set()
+    for ci, (a, b, idx) in enumerate(candidates):
+        if ci in rigid or len(idx) < 2:
+            continue
+        turning = [(i, axis) for i, other in ((a, b), (b, a)) for axis in _own_axes(inst[i], mans[i])
+                   if _spins(inst[i], inst[other], axis)]
+        if any(is_round(i, axis) for i, axis in turning):
+            steady.add(ci)
+        elif turning and ci in fitted:
+            spin.add(ci)
     few = {int(k) for k in np.linspace(0, samples - 1, min(samples, SPIN_SAMPLES)).round()}
     done: dict[int, tuple[float, float, float]] = {}
     for k, cis in sorted(by_angle.items()):
@@ -527,18 +584,31 @@ def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: i
                 continue
             if ci in done:
                 v, d, gap = done[ci]
+                measured = None
             else:
+                pa, pb = prism(a), prism(b)
+                measured = None
+                if pa is not None and pb is not None:
+                    if a not in inverse:
+                        inverse[a] = np.linalg.inv(inst[a].matrices)
+                    measured = _prism_pair(pa, pb, inverse[a][k] @ inst[b].matrices[k], ci in fitted, search)
+            if measured is not None:
+                v, d, gap = measured
+                if ci in rigid or ci in steady:
+                    done[ci] = (v, d, gap)
+            elif ci not in done:
                 ma, mb = at(a), at(b)
-                inter = ma ^ mb
-                v = inter.volume()
+                # A pair that is no fit is apart when its gap is: the gap (which is 0 for touching, overlapping
+                # or nested meshes) first, the boolean only when it is 0. A fit's overlap is always measured.
+                gap = math.inf if ci in fitted else ma.min_gap(mb, margin * 4)
+                inter = ma ^ mb if ci in fitted or gap <= 0.0 else None
+                v = inter.volume() if inter is not None else 0.0
                 if v > VOLUME_EPS_MM3:
                     bbx = np.array(inter.bounding_box()).reshape(2, 3)
                     d, gap = float(np.min(bbx[1] - bbx[0])), -math.inf
-                elif ci in fitted:
-                    d, gap = 0.0, math.inf  # a fit's gap is its clearance by design, not a near miss
                 else:
-                    d, gap = 0.0, ma.min_gap(mb, margin * 4)
-                if ci in rigid:
+                    d = 0.0  # a fit's gap is its clearance by design, not a near miss
+                if ci in rigid or ci in steady:
                     done[ci] = (v, d, gap)
             if v > VOLUME_EPS_MM3:
                 hits.setdefault(ci, []).append(float(np.degrees(angles[k])))
@@ -567,7 +637,7 @@ def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: i
     finite = clearance_by_angle[np.isfinite(clearance_by_angle)]
     # A ring is round its shaft's axis and a fit's shaft keeps its axis in its holder (rigid, or turning about
     # it: the overlaps above say so), so the ring's share is the same at every angle: measured at the first.
-    fit_rows, unsupported = _verify_rings(fit_list, inst, mans, hits, candidates, 0)
+    fit_rows, unsupported = _verify_rings(fit_list, inst, mans, hits, candidates, 0, prism)
     bad_belts, untensioned = belt_fits(mech, load_catalog(fab.catalog))
     return CollisionReport(samples, len(inst), pairs_checked, len(candidates), tuple(collisions),
                            tuple(near_by_pair.values()), float(finite.min()) if finite.size else float("inf"),
@@ -586,11 +656,119 @@ RING_INNER_MM, RING_OUTER_MM = 0.4, 1.5
 RING_MIN_SHARE = 0.8
 
 
-def _spins(shaft: Instance, holder: Instance) -> bool:
-    """True when ``shaft``'s own z axis stays put in ``holder``'s frame (it can only turn about it)."""
+def _own_axes(inst: Instance, m: Any) -> list[tuple[float, float]]:
+    """Where a part's own axes may be, as (x, y) in its frame (each along its z axis).
+
+    Its frame's origin (a wheel's or rod's centre), its round sections (a pin set off in its part's frame) and
+    the middle of its mesh's box.
+    """
+    lo, hi = np.array(m.bounding_box()).reshape(2, 3)
+    out = [(0.0, 0.0)] + [(float(x), float(y)) for x, y, _ in inst.sections]
+    out.append((round(float(lo[0] + hi[0]) / 2, 6), round(float(lo[1] + hi[1]) / 2, 6)))
+    return list(dict.fromkeys(out))
+
+
+def _spins(shaft: Instance, holder: Instance, axis_xy: tuple[float, float] = (0.0, 0.0)) -> bool:
+    """True when ``shaft``'s axis (its z axis through ``axis_xy``) stays put in ``holder``'s frame.
+
+    The two then only turn against each other about that axis.
+    """
     rel = np.linalg.solve(holder.matrices, shaft.matrices)
-    origin, axis = rel[:, :3, 3], rel[:, :3, 2]
+    origin = rel[:, :3, 3] + rel[:, :3, 0] * axis_xy[0] + rel[:, :3, 1] * axis_xy[1]
+    axis = rel[:, :3, 2]
     return bool(np.abs(origin - origin[0]).max() < 1e-6 and np.abs(axis - axis[0]).max() < 1e-9)
+
+
+# Turned by this much about its own axis, a round part's mesh must keep all but this share of its volume in
+# itself: a rod's facets lose ~0.3 %, the flat of a D-shaft ~5 %, a pulley's teeth or a hex far more.
+ROUND_TEST_DEG, ROUND_TOLERANCE = 47.0, 0.01
+
+
+def _round_about(m: Any, axis_xy: tuple[float, float], prism: _Prism | None = None) -> bool:
+    """True when the mesh ``m`` is round about its z axis through ``axis_xy`` (turning it changes nothing).
+
+    A prism's section is turned instead of its mesh.
+    """
+    x, y = axis_xy
+    lo, hi = np.array(m.bounding_box()).reshape(2, 3)
+    reach = np.array([x - lo[0], hi[0] - x, y - lo[1], hi[1] - y])
+    if reach.max() - reach.min() > 0.02 * reach.max() + 0.05:
+        return False  # its box is no square round the axis (a bar, a plate, a hex): not round, no boolean needed
+    if prism is not None:
+        area = prism.section.area()
+        turned = prism.section.translate((-x, -y)).rotate(ROUND_TEST_DEG).translate((x, y))
+        return bool(area > 0 and (prism.section ^ turned).area() >= (1 - ROUND_TOLERANCE) * area)
+    volume = m.volume()
+    if volume <= 0:
+        return False
+    turned = m.translate((-x, -y, 0.0)).rotate((0.0, 0.0, ROUND_TEST_DEG)).translate((x, y, 0.0))
+    return bool((m ^ turned).volume() >= (1 - ROUND_TOLERANCE) * volume)
+
+
+# Two prisms along their own z (plates, bars, gears, washers, rods, belts: read off their meshes) with
+# parallel axes overlap by their sections' overlap times their overlap along the axis: 2-D booleans (Clipper2,
+# in manifold3d), exact for prisms and some 50 times faster than the 3-D booleans of the meshes.
+PRISM_TOLERANCE = 1e-3
+
+
+@dataclass(frozen=True)
+class _Prism:
+    """A mesh that is a right prism along its frame's z: its section, grown section and extent along z."""
+
+    section: Any
+    grown: Any
+    z: tuple[float, float]
+
+
+def _prism(m: Any, search: float) -> _Prism | None:
+    """``m`` as a prism (its section at mid-height, grown by ``search`` for the gap test), or None.
+
+    A prism: its volume is its mid section's area times its height, and the sections just inside its two
+    faces are the mid section (a counterbore, a flange, a chamfer or a pocket fail one of the two).
+    """
+    import manifold3d
+
+    lo, hi = np.array(m.bounding_box()).reshape(2, 3)[:, 2]
+    height = float(hi - lo)
+    volume = m.volume()
+    if height <= 0 or volume <= 0:
+        return None
+    mid = m.slice(float(lo + hi) / 2)
+    area = mid.area()
+    if area <= 0 or abs(volume - area * height) > PRISM_TOLERANCE * volume:
+        return None
+    for z in (lo + 0.02 * height, hi - 0.02 * height):
+        cut = m.slice(float(z))
+        if abs(cut.area() - area) > PRISM_TOLERANCE * area or (cut ^ mid).area() < (1 - PRISM_TOLERANCE) * area:
+            return None
+    # Grown 1 % past the search length: the round joins' chords lie inside the true offset.
+    grown = mid.offset(search * 1.01, manifold3d.JoinType.Round, 2.0, 48)
+    return _Prism(mid, grown, (float(lo), float(hi)))
+
+
+def _prism_pair(pa: _Prism, pb: _Prism, rel: np.ndarray, fitted: bool, search: float
+                ) -> tuple[float, float, float] | None:
+    """``(volume, depth, gap)`` of two prisms as the 3-D branch measures them, or None for that branch.
+
+    ``rel`` places b's frame in a's. None when the axes are not parallel, or for a gap under ``search``
+    between two parts that are no fit (the exact gap is the meshes').
+    """
+    if abs(abs(rel[2, 2]) - 1.0) > 1e-9:
+        return None
+    zb = np.sort(rel[2, 3] + rel[2, 2] * np.asarray(pb.z))
+    along = min(pa.z[1], zb[1]) - max(pa.z[0], zb[0])  # overlap along the axes; below 0: the gap between
+    sb = pb.section.transform([[rel[0, 0], rel[0, 1], rel[0, 3]], [rel[1, 0], rel[1, 1], rel[1, 3]]])
+    if along > 0:
+        inter = pa.section ^ sb
+        v = inter.area() * along
+        if v > VOLUME_EPS_MM3:
+            x0, y0, x1, y1 = inter.bounds()
+            return v, float(min(x1 - x0, y1 - y0, along)), -math.inf
+    if fitted:
+        return 0.0, 0.0, math.inf  # a fit's gap is its clearance by design, not a near miss
+    if along <= -search or (pa.grown ^ sb).is_empty():
+        return 0.0, 0.0, search
+    return None
 
 
 def _rings(sections: tuple[tuple[float, float, float], ...], length: float):  # noqa: ANN202
@@ -607,7 +785,8 @@ def _rings(sections: tuple[tuple[float, float, float], ...], length: float):  # 
 
 
 def _verify_rings(fit_list: list[Fit], inst: list[Instance], mans: list[Any], hits: dict[int, list[float]],
-                  candidates: list, k: int) -> tuple[list[dict], list[dict]]:
+                  candidates: list, k: int, prism: Callable[[int], _Prism | None] | None = None
+                  ) -> tuple[list[dict], list[dict]]:
     """Each fit's row, and the fits whose holder lacks material round the shaft at sampled angle ``k``.
 
     The share of a ring round the shaft that lies in the holder must be at least :data:`RING_MIN_SHARE` of
@@ -620,26 +799,58 @@ def _verify_rings(fit_list: list[Fit], inst: list[Instance], mans: list[Any], hi
         row: dict[str, Any] = {"a": f.a, "b": f.b, "kind": f.kind, "overlap": frozenset((f.a, f.b)) in overlapping}
         if f.ring and inst[index[f.a]].sections:
             sa, hb = inst[index[f.a]], inst[index[f.b]]
-            lo, hi = (np.array(mans[index[f.a]].bounding_box()).reshape(2, 3)[:, 2])
-            ring = _rings(sa.sections, float(hi - lo)).translate((0.0, 0.0, float(lo)))
-            hz = np.array(mans[index[f.b]].bounding_box()).reshape(2, 3)[:, 2]
-            # The holder's thickness where the shaft passes: all of it, or as far as a shaft that ends inside
-            # it reaches (a rocker's pin 1 mm into the plate bonded on the rocker).
-            m = sa.matrices[k]
-            axis, s0 = m[:3, 2], float(m[:3, 3] @ m[:3, 2])
-            held = np.asarray(mans[index[f.b]].to_mesh().vert_properties, dtype=float)[:, :3]
-            along = (held @ hb.matrices[k][:3, :3].T + hb.matrices[k][:3, 3]) @ axis
-            reach = min(s0 + float(hi), float(along.max())) - max(s0 + float(lo), float(along.min()))
-            thickness = max(min(float(hz[1] - hz[0]), reach), 1e-9)
-            full = sum(math.pi * ((r + RING_OUTER_MM) ** 2 - (r + RING_INNER_MM) ** 2) for _, _, r in sa.sections)
-            full *= thickness
-            share = float((ring.transform(sa.matrices[k][:3, :]) ^ mans[index[f.b]].transform(
-                hb.matrices[k][:3, :])).volume()) / full
+            share = None
+            held = prism(index[f.b]) if prism is not None else None
+            if held is not None:
+                share = _ring_share(sa, hb, held, mans[index[f.a]], k)
+            if share is None:
+                share = _ring_share_3d(sa, hb, mans[index[f.a]], mans[index[f.b]], k)
             row["support"] = round(share, 3)
             if share < RING_MIN_SHARE:
                 bad.append({"a": f.a, "b": f.b, "kind": f.kind, "support": round(share, 3)})
         rows.append(row)
     return rows, bad
+
+
+def _ring_share(shaft: Instance, holder: Instance, held: _Prism, shaft_mesh: Any, k: int) -> float | None:
+    """The holder's share of the rings round ``shaft`` at angle ``k`` by sections, or None (axes not parallel).
+
+    The holder is a prism along the shaft: the share of the rings' volume in it is their sections' share.
+    """
+    import manifold3d
+
+    rel = np.linalg.solve(shaft.matrices[k], holder.matrices[k])
+    if abs(abs(rel[2, 2]) - 1.0) > 1e-9:
+        return None
+    lo, hi = np.array(shaft_mesh.bounding_box()).reshape(2, 3)[:, 2]
+    zb = np.sort(rel[2, 3] + rel[2, 2] * np.asarray(held.z))
+    if min(hi, zb[1]) - max(lo, zb[0]) <= 0:
+        return 0.0
+    rings = manifold3d.CrossSection()
+    for x, y, r in shaft.sections:
+        ring = (manifold3d.CrossSection.circle(r + RING_OUTER_MM, 96)
+                - manifold3d.CrossSection.circle(r + RING_INNER_MM, 96)).translate((float(x), float(y)))
+        rings = rings + ring
+    section = held.section.transform([[rel[0, 0], rel[0, 1], rel[0, 3]], [rel[1, 0], rel[1, 1], rel[1, 3]]])
+    return float((rings ^ section).area() / rings.area())
+
+
+def _ring_share_3d(sa: Instance, hb: Instance, shaft_mesh: Any, holder_mesh: Any, k: int) -> float:
+    """The holder's share of the rings round shaft ``sa`` at angle ``k``, by the meshes' boolean."""
+    lo, hi = (np.array(shaft_mesh.bounding_box()).reshape(2, 3)[:, 2])
+    ring = _rings(sa.sections, float(hi - lo)).translate((0.0, 0.0, float(lo)))
+    hz = np.array(holder_mesh.bounding_box()).reshape(2, 3)[:, 2]
+    # The holder's thickness where the shaft passes: all of it, or as far as a shaft that ends inside
+    # it reaches (a rocker's pin 1 mm into the plate bonded on the rocker).
+    m = sa.matrices[k]
+    axis, s0 = m[:3, 2], float(m[:3, 3] @ m[:3, 2])
+    held = np.asarray(holder_mesh.to_mesh().vert_properties, dtype=float)[:, :3]
+    along = (held @ hb.matrices[k][:3, :3].T + hb.matrices[k][:3, 3]) @ axis
+    reach = min(s0 + float(hi), float(along.max())) - max(s0 + float(lo), float(along.min()))
+    thickness = max(min(float(hz[1] - hz[0]), reach), 1e-9)
+    full = sum(math.pi * ((r + RING_OUTER_MM) ** 2 - (r + RING_INNER_MM) ** 2) for _, _, r in sa.sections)
+    full *= thickness
+    return float((ring.transform(sa.matrices[k][:3, :]) ^ holder_mesh.transform(hb.matrices[k][:3, :])).volume()) / full
 
 
 def _rigid(a: Instance, b: Instance, idx: np.ndarray) -> bool:
@@ -654,9 +865,9 @@ def write_report(report: CollisionReport, out_dir: Path) -> list[Path]:
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     import io
+
+    import matplotlib.pyplot as plt
 
     from cadgen.outdir import write_atomic
     from cadgen_base.jsonsafe import dumps as strict_json

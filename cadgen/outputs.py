@@ -207,7 +207,12 @@ def build_outputs(
 
         dxf = Background(laser_outputs)
         placed = place(instances, 0)
-        invalid = [p.id for p in placed if not p.solid.is_valid]
+        # A solid is as valid placed as in its own frame: parts of one size share one, checked once.
+        valid: dict[int, bool] = {}
+        for i in instances:
+            if id(i.solid) not in valid:
+                valid[id(i.solid)] = i.solid.is_valid
+        invalid = [i.id for i in instances if not valid[id(i.solid)]]
         if invalid:
             raise InfeasibleDesignError(f"invalid solids: {', '.join(invalid[:5])}")
         # The rods as cut (lengths off the solids), packed into stock: the BOM buys rods, not axles.

@@ -37,12 +37,15 @@ class Mesh:
         triangles: ``(m, 3)`` vertex indices.
         color: RGB in 0..1 or a name of :data:`_NAMED`.
         faint: Drawn pale and almost unshaded (context behind the parts a picture is about).
+        closed: A closed mesh with its triangles wound anticlockwise seen from outside: the faces turned
+            away from the viewer are hidden by the others and not drawn (half the work).
     """
 
     vertices: np.ndarray
     triangles: np.ndarray
     color: tuple[float, float, float] | str
     faint: bool = False
+    closed: bool = False
 
 
 def _rgb(c: tuple[float, float, float] | str) -> np.ndarray:
@@ -85,8 +88,11 @@ def rasterize(meshes: list[Mesh], width: int, height: int, azimuth_deg: float = 
         t = np.asarray(m.triangles, dtype=np.int64)
         if t.size == 0:
             continue
-        tri_xyz.append(v[t])
-        tri_part.append(np.full(len(t), k, dtype=np.int32))
+        tri = v[t]
+        if m.closed:  # a closed mesh's faces turned away are behind its others
+            tri = tri[np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]) @ basis[2] > 0]
+        tri_xyz.append(tri)
+        tri_part.append(np.full(len(tri), k, dtype=np.int32))
     xyz = np.concatenate(tri_xyz)  # (T, 3, 3)
     part = np.concatenate(tri_part)
     p = xyz @ basis.T  # screen right, up, depth (larger is nearer)
@@ -208,6 +214,8 @@ def assembly_meshes(instances: list, manifolds: list, pose: int = 0) -> list[Mes
         mesh = man.to_mesh()
         v = np.asarray(mesh.vert_properties, dtype=float)[:, :3]
         m = inst.matrices[pose]
-        out.append(Mesh(v @ m[:3, :3].T + m[:3, 3], np.asarray(mesh.tri_verts, dtype=np.int64),
-                        COLORS.get(inst.kind, "gray")))
+        tri = np.asarray(mesh.tri_verts, dtype=np.int64)
+        if np.linalg.det(m[:3, :3]) < 0:
+            tri = tri[:, ::-1]  # a mirroring placement turns the winding over: turned back, it faces out
+        out.append(Mesh(v @ m[:3, :3].T + m[:3, 3], tri, COLORS.get(inst.kind, "gray"), closed=True))
     return out

@@ -130,11 +130,75 @@ def test_turning_shafts_measured_at_a_few_angles_give_the_same_report(mech, soli
     # more than the shortcut's 8, so some are skipped.
     seen = []
     real = collide._spins
-    monkeypatch.setattr(collide, "_spins", lambda a, b: seen.append(real(a, b)) or seen[-1])
+    monkeypatch.setattr(collide, "_spins", lambda *a: seen.append(real(*a)) or seen[-1])
     fast = check_collisions(mech, Fabrication(), SAMPLES, **solids)
     assert sum(seen) > 20
-    # Measuring those pairs at every angle finds the same overlaps (none) and the same fits.
-    monkeypatch.setattr(collide, "_spins", lambda a, b: False)
+    # Measuring those pairs at every angle finds the same overlaps (none) and the same fits; the same
+    # clearances to the meshes' facets (a round part past another is measured once when it turns).
+    monkeypatch.setattr(collide, "_spins", lambda *a: False)
     slow = check_collisions(mech, Fabrication(), SAMPLES, **solids)
     assert [(c.a, c.b, c.angles_deg) for c in slow.collisions] == [(c.a, c.b, c.angles_deg) for c in fast.collisions]
-    assert slow.fits == fast.fits and slow.min_clearance_mm == pytest.approx(fast.min_clearance_mm, abs=1e-9)
+    assert slow.fits == fast.fits and slow.min_clearance_mm == pytest.approx(fast.min_clearance_mm, abs=1e-3)
+
+
+def test_sections_and_meshes_give_the_same_report(mech, solids, report):
+    # Two prisms with parallel axes are measured by their sections (2-D); by their meshes (3-D) every pair
+    # gives the same overlaps, fits, ring shares and clearances, to the meshes' facets.
+    import numpy as np
+
+    slow = check_collisions(mech, Fabrication(), SAMPLES, use_sections=False, **solids)
+    assert [(c.a, c.b, c.angles_deg) for c in slow.collisions] == [(c.a, c.b, c.angles_deg) for c in report.collisions]
+    assert [(f["a"], f["b"], f["kind"]) for f in slow.fits] == [(f["a"], f["b"], f["kind"]) for f in report.fits]
+    fast_support = {(f["a"], f["b"]): f.get("support") for f in report.fits}
+    for f in slow.fits:
+        if "support" in f:
+            assert fast_support[(f["a"], f["b"])] == pytest.approx(f["support"], abs=0.01), f
+    assert slow.unsupported == report.unsupported
+    a, b = np.array(slow.clearance_by_angle), np.array(report.clearance_by_angle)
+    assert np.array_equal(np.isfinite(a), np.isfinite(b))
+    assert a[np.isfinite(a)] == pytest.approx(b[np.isfinite(b)], abs=0.01)
+    assert slow.min_clearance_mm == pytest.approx(report.min_clearance_mm, abs=0.01)
+
+
+def test_prisms_and_round_parts_are_read_off_the_meshes():
+    from cadgen.collide import _prism, _round_about
+
+    plate = _manifold(bd.Box(30, 10, 3) - bd.Cylinder(2, 3))
+    assert _prism(plate, 2.0) is not None
+    # A flange, a counterbore, a chamfer: no prism.
+    flanged = _manifold(bd.Cylinder(5, 6) + bd.Cylinder(8, 1).moved(bd.Location((0, 0, 2.5))))
+    bored = _manifold(bd.Box(20, 20, 3) - bd.Cylinder(4, 1).moved(bd.Location((0, 0, 1))))
+    chamfered = _manifold(bd.chamfer(bd.Box(20, 20, 3).edges().group_by(bd.Axis.Z)[-1], 0.5))
+    assert _prism(flanged, 2.0) is None and _prism(bored, 2.0) is None and _prism(chamfered, 2.0) is None
+    rod = _manifold(bd.Cylinder(2.5, 40))
+    d_rod = _manifold(bd.Cylinder(2.5, 40) - bd.Box(5, 5, 40).moved(bd.Location((0, 4.5, 0))))
+    hexagon = _manifold(bd.extrude(bd.RegularPolygon(4, 6), 3))
+    for m, round_ in ((rod, True), (d_rod, False), (hexagon, False), (plate, False)):
+        assert _round_about(m, (0.0, 0.0)) is round_
+        assert _round_about(m, (0.0, 0.0), _prism(m, 2.0)) is round_
+    assert not _round_about(rod, (1.0, 0.0))  # round, but not about that axis
+
+
+def test_a_prism_pair_overlap_is_its_sections_times_its_depth():
+    import numpy as np
+
+    from cadgen.collide import _prism, _prism_pair
+
+    a = _prism(_manifold(bd.Box(10, 10, 3)), 2.0)
+    b = _prism(_manifold(bd.Box(10, 10, 3)), 2.0)
+    shift = np.eye(4)
+    shift[:3, 3] = (6.0, 0.0, 1.0)  # 4 mm x 10 mm of section, 2 mm deep
+    v, depth, gap = _prism_pair(a, b, shift, False, 2.0)
+    assert v == pytest.approx(80.0, rel=1e-6) and depth == pytest.approx(2.0) and gap == -np.inf
+    flip = np.diag([1.0, -1.0, -1.0, 1.0])  # turned over about x: still parallel axes
+    flip[:3, 3] = (0.0, 0.0, 4.0)
+    assert _prism_pair(a, b, flip, True, 2.0) == (0.0, 0.0, np.inf)  # 1 mm apart along z: no overlap
+    far = np.eye(4)
+    far[:3, 3] = (13.0, 0.0, 0.0)
+    assert _prism_pair(a, b, far, False, 2.0) == (0.0, 0.0, 2.0)  # 3 mm apart: past the search
+    near = np.eye(4)
+    near[:3, 3] = (11.0, 0.0, 0.0)
+    assert _prism_pair(a, b, near, False, 2.0) is None  # 1 mm: the meshes give the exact gap
+    tilted = np.eye(4)
+    tilted[:3, :3] = [[1, 0, 0], [0, 0, -1], [0, 1, 0]]
+    assert _prism_pair(a, b, tilted, False, 2.0) is None  # axes not parallel: the meshes

@@ -87,3 +87,28 @@ def test_background_returns_and_reraises(tmp_path):
     # The child writes into the folder the parent sees.
     Background(lambda: (tmp_path / "x.txt").write_text("from the child")).result()
     assert (tmp_path / "x.txt").read_text() == "from the child"
+
+
+def test_closed_meshes_drawn_without_their_far_faces_look_the_same():
+    # The walker's parts as the pictures place them, one of them mirrored: leaving out the faces turned away
+    # (closed meshes) draws the same picture as drawing every face.
+    import dataclasses
+
+    import manifold3d
+
+    from cadgen.cad import Instance
+    from cadgen.render import assembly_meshes
+
+    gear = manifold3d.Manifold.cylinder(3.0, 10.0, circular_segments=12) - manifold3d.Manifold.cube((4, 4, 8), True)
+    bar = manifold3d.Manifold.cube((30.0, 6.0, 3.0))
+    turn, mirror = np.eye(4), np.diag([1.0, -1.0, 1.0, 1.0])
+    turn[:3, 3] = (5.0, 2.0, 4.0)
+    mirror[:3, 3] = (0.0, -20.0, 0.0)
+    inst = [Instance(f"p{k}", None, "g", kind, None, m[None], None, None)
+            for k, (kind, m) in enumerate((("spur_gear", np.eye(4)), ("crank_bar", turn), ("link_plate", mirror)))]
+    meshes = assembly_meshes(inst, [gear, bar, bar], 0)
+    assert all(m.closed for m in meshes)
+    for az, el in ((-50.0, 22.0), (130.0, -30.0), (0.0, 89.0)):
+        culled = rasterize(meshes, 160, 120, az, el)
+        full = rasterize([dataclasses.replace(m, closed=False) for m in meshes], 160, 120, az, el)
+        assert np.array_equal(culled[1], full[1]) and np.allclose(culled[0], full[0])

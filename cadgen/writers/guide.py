@@ -16,6 +16,7 @@ styles fetched), rendered with Jinja2 and printable to PDF from any browser.
 from __future__ import annotations
 
 import base64
+import dataclasses
 import io
 import math
 from dataclasses import dataclass
@@ -370,7 +371,7 @@ def step_scenes(mech: Mechanism, instances: list, manifolds: list, steps: tuple[
                 ) -> list[Scene]:
     """Per step: its parts in colour (pulled apart along the axles where it explodes), earlier parts faint
     grey, later parts left out; framed on the step's focus (the parts a limb's step adds), else the figure."""
-    from cadgen.render import Mesh, assembly_meshes
+    from cadgen.render import assembly_meshes
 
     meshes = dict(zip([i.id for i in instances], assembly_meshes(instances, manifolds, pose)))
     by_id = {i.id: i for i in instances}
@@ -385,7 +386,7 @@ def step_scenes(mech: Mechanism, instances: list, manifolds: list, steps: tuple[
         new, old = [], []
         for pid, mesh in meshes.items():
             if pid in done:
-                old.append(Mesh(mesh.vertices, mesh.triangles, GREY, faint=True))
+                old.append(dataclasses.replace(mesh, color=GREY, faint=True))
             elif pid in st.parts:
                 v = mesh.vertices
                 inst = by_id[pid]
@@ -394,7 +395,7 @@ def step_scenes(mech: Mechanism, instances: list, manifolds: list, steps: tuple[
                     shift = EXPLODE * max(0.5 * (inst.z_range[0] + inst.z_range[1]) - top, 0.0)
                     v = v + shift * normals[inst.limb]
                     view.append(v)
-                new.append(Mesh(v, mesh.triangles, mesh.color))
+                new.append(dataclasses.replace(mesh, vertices=v))
         # Look from the side the focus is on (a left limb from the figure's left), else from front right.
         side = np.concatenate(focus).mean(axis=0)[1] - frame.mean(axis=0)[1] if focus else -1.0
         az = 50.0 if side > 0 else -50.0
