@@ -83,6 +83,32 @@ def output_angle(theta: ArrayLike, b: float, c: float, g: float, h: float, branc
     return np.arctan2(dy, dx) + branch * np.arccos(np.clip(cos_a, -1.0, 1.0))
 
 
+def output_partials(theta: ArrayLike, b: float, c: float, h: float, branch: int = 1
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`output_angle` (ground ``g = 1``) and its partial derivatives, in closed form.
+
+    Returns:
+        ``(phi, dphi/dtheta, dphi/db, dphi/dc, dphi/dh)`` at every ``theta``. Where the arccos is clipped
+        (the linkage cannot be assembled) its share of the derivatives is 0, as for the clipped value.
+    """
+    th = np.asarray(theta, dtype=float)
+    cos_t, sin_t = np.cos(th), np.sin(th)
+    dx, dy = b * cos_t - 1.0, b * sin_t
+    d2 = np.maximum(dx * dx + dy * dy, 1e-300)
+    delta = np.sqrt(d2)
+    cos_a = (c * c + d2 - h * h) / (2 * c * delta)
+    inside = np.abs(cos_a) < 1.0
+    # d arccos(C) = -dC / sqrt(1 - C^2); 0 where C is clipped.
+    k = np.where(inside, -branch / np.sqrt(np.where(inside, 1.0 - cos_a * cos_a, 1.0)), 0.0)
+    dc_ddelta = 1.0 / (2 * c) - (c * c - h * h) / (2 * c * d2)
+    phi = np.arctan2(dy, dx) + branch * np.arccos(np.clip(cos_a, -1.0, 1.0))
+    d_theta = b * (b - cos_t) / d2 + k * dc_ddelta * (b * sin_t / delta)
+    d_b = -sin_t / d2 + k * dc_ddelta * ((b - cos_t) / delta)
+    d_c = k * (1.0 / (2 * delta) - (d2 - h * h) / (2 * c * c * delta))
+    d_h = k * (-h / (c * delta))
+    return phi, d_theta, d_b, d_c, d_h
+
+
 def coupler_length(b: float, c: float, g: float, theta0: float, phi0: float) -> float:
     """Coupler length that closes the linkage at input ``theta0`` and output ``phi0``."""
     px, py = b * np.cos(theta0), b * np.sin(theta0)

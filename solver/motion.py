@@ -50,6 +50,7 @@ from solver.fourbar import (
     freudenstein,
     grashof_margins,
     output_angle,
+    output_partials,
     transmission_angle,
     transmission_extremes,
 )
@@ -258,6 +259,54 @@ def _bar_term(x: np.ndarray) -> float:
     return float(np.log(x[0]) ** 2 + np.log(x[1]) ** 2 + np.log(x[2]) ** 2)
 
 
+def _chain_cost(z: np.ndarray, branches: list[int], speeds: list[float | None], targets: list[np.ndarray],
+                t: np.ndarray, weight: float, parent: np.ndarray | None = None) -> tuple[float, np.ndarray]:
+    """The fit's cost of a chain of modules and its exact gradient in ``z`` (SLSQP's ``jac=True``).
+
+    ``z`` holds (b, c, h, theta0, beta) per module, then the speeds marked None in ``speeds`` (free). The cost
+    is the one of :func:`_simulate` with :func:`_cost_terms` and :func:`_bar_term`; the gradient follows each
+    module's input angle through its parents (forward mode, one row per variable). ``parent``: the first
+    module's parent turn, fixed (step 1 fits one module on a parent already fitted).
+    """
+    nv, n = z.size, len(branches)
+    turn = np.zeros_like(t) if parent is None else parent
+    d_turn = np.zeros((nv, t.size))
+    cost, grad = 0.0, np.zeros(nv)
+    free = iter(range(5 * n, nv))
+    for i, (branch, target) in enumerate(zip(branches, targets)):
+        b, c, h, th0, beta = z[5 * i:5 * i + 5]
+        if speeds[i] is None:
+            j = next(free)
+            speed = z[j]
+        else:
+            j, speed = -1, speeds[i]
+        theta = th0 + TWO_PI * speed * t + turn
+        d_theta = d_turn.copy()
+        d_theta[5 * i + 3] += 1.0
+        if j >= 0:
+            d_theta[j] += TWO_PI * t
+        phi, p_t, p_b, p_c, p_h = output_partials(theta, b, c, h, branch)
+        d_phi = p_t * d_theta
+        d_phi[5 * i] += p_b
+        d_phi[5 * i + 1] += p_c
+        d_phi[5 * i + 2] += p_h
+        err = target - (phi + beta)
+        cost += float(np.mean(np.sin(0.5 * err) ** 2))
+        # d/dz mean(sin^2(err / 2)) = -mean(sin(err) / 2 * d model / dz); d model / d beta = 1.
+        s_err = -0.5 * np.sin(err)
+        grad += d_phi @ s_err / t.size
+        grad[5 * i + 4] += float(np.mean(s_err))
+        # The next module's parent turn: this one's output since t = 0, phi(theta) - phi(theta0).
+        phi0, q_t, q_b, q_c, q_h = output_partials(th0, b, c, h, branch)
+        turn = phi - phi0
+        d_turn = d_phi
+        d_turn[5 * i:5 * i + 4] -= np.array([q_b, q_c, q_h, q_t]).reshape(4, 1)
+        bars = z[5 * i:5 * i + 3]
+        cost += weight * float(np.sum(np.log(bars) ** 2))
+        grad[5 * i:5 * i + 3] += weight * 2 * np.log(bars) / bars
+    return cost, grad
+
+
 # --- step 1: one module at a time ---------------------------------------------------------------
 
 def _dominant_component(y: np.ndarray) -> tuple[int, float, float, float]:
@@ -372,7 +421,11 @@ def _fit_module(target: np.ndarray, t: np.ndarray, parent: np.ndarray, speed: in
             mod = _Module(z, branch, float(speed))
             return _cost_terms(target, _simulate_one(mod, t, parent)) + settings.bar_ratio_weight * _bar_term(z)
 
-        res = minimize(f, x0, method="SLSQP", bounds=_bounds(1), constraints=_constraints(settings, 5, [0]),
+        def f_grad(z: np.ndarray, branch: int = branch) -> tuple[float, np.ndarray]:
+            return _chain_cost(z, [branch], [float(speed)], [target], t, settings.bar_ratio_weight, parent)
+
+        res = minimize(f_grad, x0, jac=True, method="SLSQP", bounds=_bounds(1),
+                       constraints=_constraints(settings, 5, [0]),
                        options={"maxiter": settings.max_iter, "ftol": 1e-12})
         z = res.x if np.all(np.isfinite(res.x)) else x0
         feasible = _feasible(z, settings, [0])
@@ -409,7 +462,12 @@ def _joint_fit(mods: list[_Module], targets: list[np.ndarray], t: np.ndarray, se
     speed_bounds = [(0.5, settings.max_turns + 0.49) if m.speed > 0 else (-settings.max_turns - 0.49, -0.5)
                     for m, fr in zip(mods, free_speeds) if fr]
     bounds = _bounds(n) + speed_bounds
-    res = minimize(f, z0, method="SLSQP", bounds=bounds,
+    speeds = [None if fr else m.speed for m, fr in zip(mods, free_speeds)]
+
+    def f_grad(z: np.ndarray) -> tuple[float, np.ndarray]:
+        return _chain_cost(z, branches, speeds, targets, t, settings.bar_ratio_weight)
+
+    res = minimize(f_grad, z0, jac=True, method="SLSQP", bounds=bounds,
                    constraints=_constraints(settings, z0.size, [5 * i for i in range(n)]),
                    options={"maxiter": settings.max_iter, "ftol": 1e-12})
     z = res.x if np.all(np.isfinite(res.x)) else z0

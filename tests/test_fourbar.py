@@ -129,3 +129,24 @@ def test_coupler_pivot_clearance_is_a_true_minimum():
     assert near == pytest.approx(brute, abs=2e-3)
     assert 0 < near <= c  # never farther than the rocker's end, which is on the coupler
     assert coupler_pivot_clearance(3 * b, 3 * c, 3 * g, 3 * h, 1) == pytest.approx(3 * near, rel=1e-9)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(0.05, 0.6), st.floats(0.5, 2.0), st.floats(0.5, 2.0), st.sampled_from([1, -1]))
+def test_output_partials_are_the_derivatives_of_output_angle(b, c, h, branch):
+    from solver.fourbar import output_partials
+
+    assume(grashof_margins(b, c, 1.0, h).min() > 0.05)
+    theta = np.linspace(0.0, 2 * math.pi, 37)
+    phi, d_theta, d_b, d_c, d_h = output_partials(theta, b, c, h, branch)
+    assert phi == pytest.approx(output_angle(theta, b, c, 1.0, h, branch), abs=1e-12)
+    e = 1e-6
+
+    def diff(f):  # central difference, wrapped (the angle jumps by 2 pi where atan2 does)
+        d = f(e) - f(-e)
+        return ((d + math.pi) % (2 * math.pi) - math.pi) / (2 * e)
+
+    assert d_theta == pytest.approx(diff(lambda s: output_angle(theta + s, b, c, 1.0, h, branch)), abs=1e-5)
+    assert d_b == pytest.approx(diff(lambda s: output_angle(theta, b + s, c, 1.0, h, branch)), abs=1e-5)
+    assert d_c == pytest.approx(diff(lambda s: output_angle(theta, b, c + s, 1.0, h, branch)), abs=1e-5)
+    assert d_h == pytest.approx(diff(lambda s: output_angle(theta, b, c, 1.0, h + s, branch)), abs=1e-5)

@@ -95,3 +95,28 @@ def test_no_motion_at_all_is_an_error():
         dataclasses.replace(c, bones=tuple(dataclasses.replace(b, fixed=True) for b in c.bones)) for c in a.chains))
     with pytest.raises(AnalysisError, match="no bone moves"):
         fit_motion(frozen)
+
+
+@pytest.mark.parametrize("speeds", [[-1.0, -2.0], [-1.0, None], [None, None]])
+def test_chain_cost_gradient_matches_finite_differences(speeds):
+    # The fit gives SLSQP the exact gradient of its cost through the chain (each module's input turns with
+    # its parents): it must be the cost of _simulate and its derivative, fixed and free speeds alike.
+    from scipy.optimize import approx_fprime
+
+    from solver.motion import _bar_term, _chain_cost, _cost_terms
+
+    t = np.arange(49) / 48
+    targets = [0.4 * np.sin(2 * np.pi * t) + 0.1, 0.3 * np.cos(4 * np.pi * t) - 0.2]
+    branches = [1, -1]
+    z = np.array([0.3, 0.9, 1.1, 0.4, 0.1, 0.25, 1.2, 1.0, 2.0, -0.3] + [-1.2, -1.7][: speeds.count(None)])
+
+    def cost(zz):
+        free = iter(zz[10:])
+        mods = [_Module(zz[5 * i:5 * i + 5], branches[i], next(free) if speeds[i] is None else speeds[i])
+                for i in range(2)]
+        return (sum(_cost_terms(tg, o) for tg, o in zip(targets, _simulate(mods, t)))
+                + 0.01 * sum(_bar_term(zz[5 * i:5 * i + 3]) for i in range(2)))
+
+    value, grad = _chain_cost(z, branches, speeds, targets, t, 0.01)
+    assert value == pytest.approx(cost(z), abs=1e-12)
+    assert grad == pytest.approx(approx_fprime(z, cost, 1e-7), abs=1e-5)
