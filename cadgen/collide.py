@@ -155,6 +155,9 @@ def _manifold(solid: Any, folder: str | None = None):  # noqa: ANN202
         solid: A build123d shape.
         folder: A scratch folder for the STL file (None: a temporary one just for this call).
     """
+    extruded = _extruded(solid)
+    if extruded is not None:
+        return extruded
     if folder is None:
         import tempfile
 
@@ -181,6 +184,91 @@ def _manifold(solid: Any, folder: str | None = None):  # noqa: ANN202
     if m.status() != manifold3d.Error.NoError:
         raise ValueError(f"not a closed mesh ({m.status()})")
     return m
+
+
+def _cap_outline(face: Any) -> list[list[tuple[float, float]]]:
+    """A planar face's wires as (x, y) rings, each edge divided as OCC's mesher divides it."""
+    from OCP.BRepAdaptor import BRepAdaptor_Curve
+    from OCP.BRepTools import BRepTools_WireExplorer
+    from OCP.GCPnts import GCPnts_TangentialDeflection
+    from OCP.TopAbs import TopAbs_REVERSED, TopAbs_WIRE
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS
+
+    out = []
+    wires = TopExp_Explorer(face.wrapped, TopAbs_WIRE)
+    while wires.More():
+        ring: list[tuple[float, float]] = []
+        edges = BRepTools_WireExplorer(TopoDS.Wire_s(wires.Current()), TopoDS.Face_s(face.wrapped))
+        while edges.More():
+            division = GCPnts_TangentialDeflection(BRepAdaptor_Curve(edges.Current()), MESH_ANGULAR_RAD,
+                                                   MESH_LINEAR_MM, 2)
+            pts = [division.Value(k) for k in range(1, division.NbPoints() + 1)]
+            if edges.Orientation() == TopAbs_REVERSED:
+                pts.reverse()
+            ring += [(p.X(), p.Y()) for p in pts[:-1]]  # the next edge starts where this one ends
+            edges.Next()
+        if len(ring) >= 3:
+            out.append(ring)
+        wires.Next()
+    return out
+
+
+def _extruded(solid: Any):  # noqa: ANN202
+    """A solid that is a prism along its z axis, meshed from its bottom face's outline; else None.
+
+    A prism here: every face is a plane across z at one of two heights (the caps), or runs along z (a plane,
+    cylinder or extrusion along z: the walls). The bottom caps' edges are divided as OCC's mesher divides
+    them (:data:`MESH_LINEAR_MM`, :data:`MESH_ANGULAR_RAD`) and the outline extruded: the same facets as
+    meshing the solid, a fraction of the time for a gear's 84 tooth flanks. The outline's area must be the
+    bottom caps' (OCC's exact area), else the solid is meshed as any other.
+    """
+    import manifold3d
+    from OCP.BRepAdaptor import BRepAdaptor_Surface
+    from OCP.BRepGProp import BRepGProp
+    from OCP.GeomAbs import GeomAbs_Cylinder, GeomAbs_Plane, GeomAbs_SurfaceOfExtrusion
+    from OCP.GProp import GProp_GProps
+
+    caps: list[tuple[float, Any]] = []
+    for face in solid.faces():
+        surf = BRepAdaptor_Surface(face.wrapped)
+        kind = surf.GetType()
+        if kind == GeomAbs_Plane:
+            n = surf.Plane().Axis().Direction()
+            if abs(abs(n.Z()) - 1.0) < 1e-9:
+                caps.append((surf.Plane().Location().Z(), face))
+                continue
+            if abs(n.Z()) > 1e-9:
+                return None  # a wall that leans
+        elif kind == GeomAbs_Cylinder:
+            if abs(abs(surf.Cylinder().Axis().Direction().Z()) - 1.0) > 1e-9:
+                return None
+        elif kind == GeomAbs_SurfaceOfExtrusion:
+            if abs(abs(surf.Direction().Z()) - 1.0) > 1e-9:
+                return None
+        else:
+            return None
+    heights = sorted({round(z, 6) for z, _ in caps})
+    if len(heights) != 2:
+        return None
+    lo, hi = heights
+    outlines = [ring for z, face in caps if round(z, 6) == lo for ring in _cap_outline(face)]
+    if not outlines:
+        return None
+    section = manifold3d.CrossSection(outlines, manifold3d.FillRule.EvenOdd)
+    # The outline must be the caps' (OCC's exact area): the solid's volume is then the prism's.
+    exact = 0.0
+    for z, face in caps:
+        if round(z, 6) == lo:
+            props = GProp_GProps()
+            BRepGProp.SurfaceProperties_s(face.wrapped, props)
+            exact += props.Mass()
+    # Each chord cuts off at most its length times the sag allowed: the outline's length times that, in all
+    # (a hole left out of the outline, 2 mm across or more, is past it).
+    perimeter = sum(float(np.sum(np.linalg.norm(np.diff(np.array(r + r[:1]), axis=0), axis=1))) for r in outlines)
+    if exact <= 0 or abs(section.area() - exact) > perimeter * MESH_LINEAR_MM + 1e-6 * exact:
+        return None
+    return manifold3d.Manifold.extrude(section, hi - lo).translate((0.0, 0.0, lo))
 
 
 @dataclass(frozen=True)

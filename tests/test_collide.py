@@ -133,12 +133,15 @@ def test_turning_shafts_measured_at_a_few_angles_give_the_same_report(mech, soli
     monkeypatch.setattr(collide, "_spins", lambda *a: seen.append(real(*a)) or seen[-1])
     fast = check_collisions(mech, Fabrication(), SAMPLES, **solids)
     assert sum(seen) > 20
-    # Measuring those pairs at every angle finds the same overlaps (none) and the same fits; the same
-    # clearances to the meshes' facets (a round part past another is measured once when it turns).
+    # Measuring those pairs at every angle finds the same overlaps (none) and the same fits, and the same
+    # clearances to within the meshes' chordal error: a round part past another is measured once when it
+    # turns, and its facets then face the other part one way only (a collar's facet against a passing pin
+    # at one angle, its vertex at another).
     monkeypatch.setattr(collide, "_spins", lambda *a: False)
     slow = check_collisions(mech, Fabrication(), SAMPLES, **solids)
     assert [(c.a, c.b, c.angles_deg) for c in slow.collisions] == [(c.a, c.b, c.angles_deg) for c in fast.collisions]
-    assert slow.fits == fast.fits and slow.min_clearance_mm == pytest.approx(fast.min_clearance_mm, abs=1e-3)
+    assert slow.fits == fast.fits
+    assert slow.min_clearance_mm == pytest.approx(fast.min_clearance_mm, abs=collide.MESH_LINEAR_MM)
 
 
 def test_sections_and_meshes_give_the_same_report(mech, solids, report):
@@ -202,3 +205,51 @@ def test_a_prism_pair_overlap_is_its_sections_times_its_depth():
     tilted = np.eye(4)
     tilted[:3, :3] = [[1, 0, 0], [0, 0, -1], [0, 1, 0]]
     assert _prism_pair(a, b, tilted, False, 2.0) is None  # axes not parallel: the meshes
+
+
+def test_prisms_are_meshed_from_their_outline_and_the_rest_by_occ():
+    import tempfile
+
+    import cadgen.collide as collide
+
+    def meshed(solid):  # OCC's mesher, as for any solid that is no prism
+        with tempfile.TemporaryDirectory() as d, pytest.MonkeyPatch.context() as mp:
+            mp.setattr(collide, "_extruded", lambda s: None)
+            return _manifold(solid, d)
+
+    spline = bd.Spline((0, 0), (8, 3), (15, -2), (22, 0))
+    outline = bd.make_face(bd.Wire([spline, bd.Line((22, 0), (22, 9)), bd.Line((22, 9), (0, 9)),
+                                    bd.Line((0, 9), (0, 0))]))
+    prisms = {
+        "plate with holes": bd.Box(30, 10, 3) - bd.Cylinder(2, 3) - bd.Cylinder(1, 3).moved(bd.Location((8, 0, 0))),
+        "spline edge": bd.extrude(outline, 3),
+        "D-shaft": bd.Cylinder(2.5, 40) - bd.Box(5, 5, 40).moved(bd.Location((0, 4.5, 0))),
+        "tube": bd.Cylinder(3, 8) - bd.Cylinder(2.5, 8),
+    }
+    for name, solid in prisms.items():
+        fast = collide._extruded(solid)
+        assert fast is not None, name
+        # Both meshes lie within the chordal sag of the walls: apart by at most twice that over the walls.
+        walls = sum(f.area for f in solid.faces() if abs(f.normal_at().Z) < 0.5)
+        band = 2 * collide.MESH_LINEAR_MM * walls
+        assert fast.volume() == pytest.approx(solid.volume, abs=band / 2), name
+        slow = meshed(solid)
+        assert (fast - slow).volume() + (slow - fast).volume() < band, name
+    # An outline that lost a ring (a hole 2 mm across) is not the cap's: the solid is meshed by OCC.
+    real = collide._cap_outline
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(collide, "_cap_outline", lambda face: [r for r in real(face) if len(r) < 20 or
+                                                          max(abs(x - 8) for x, _ in r) > 1.5])
+        assert collide._extruded(prisms["plate with holes"]) is None
+        assert collide._extruded(prisms["spline edge"]) is not None
+    others = {
+        "flange": bd.Cylinder(5, 6) + bd.Cylinder(8, 1).moved(bd.Location((0, 0, 2.5))),
+        "counterbore": bd.Box(20, 20, 3) - bd.Cylinder(4, 1).moved(bd.Location((0, 0, 1))),
+        "chamfer": bd.chamfer(bd.Box(20, 20, 3).edges().group_by(bd.Axis.Z)[-1], 0.5),
+        "cross hole": bd.Cylinder(5, 10) - bd.Cylinder(1, 12).rotate(bd.Axis.X, 90),
+        "tilted": bd.Box(10, 10, 3).rotate(bd.Axis.X, 30),
+        "sphere": bd.Sphere(4),
+    }
+    for name, solid in others.items():
+        assert collide._extruded(solid) is None, name
+        assert _manifold(solid).volume() == pytest.approx(solid.volume, rel=0.01), name
