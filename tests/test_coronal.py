@@ -59,7 +59,7 @@ def test_the_arms_are_coronal_and_driven_through_a_mitre_pair(mech):
 
 
 def test_the_arm_stacks_are_in_front_of_all_the_legs_sweep(mech, solved):
-    reach, outer = _sagittal_sweep(solved, CAT)
+    reach, outer, _ = _sagittal_sweep(solved, CAT)
     legs = [lb for lb in mech["limbs"] if lb["plane"] == "sagittal"]
     assert legs and reach > max(lb["origin_mm"][0] for lb in legs)  # the legs reach forward of the hips
     for lb in mech["limbs"]:

@@ -68,3 +68,15 @@ def test_the_new_variants_change_what_they_say():
     b = Rotation.from_euler(seq, turned.motion[:, cols], degrees=True)
     rel = (b * a.inv()).as_rotvec(degrees=True)  # the same 20 deg turn about y at every frame
     assert np.allclose(rel, [0.0, 20.0, 0.0], atol=1e-3)
+    # Both arms raised sideways: 90 deg about the forward axis (z), the right arm the other way.
+    from variants import raised
+
+    up = back(raised("LeftArm", "RightArm", 90.0))
+    for name, deg in (("LeftArm", 90.0), ("RightArm", -90.0)):
+        joint = next(j for j in clip.joints if j.name == name)
+        rot = [(k, ch[0]) for k, ch in enumerate(joint.channels) if ch.endswith("rotation")]
+        cols = [joint.first_channel + k for k, _ in rot]
+        seq = "".join(a for _, a in rot)
+        a = Rotation.from_euler(seq, clip.motion[:, cols], degrees=True)
+        b = Rotation.from_euler(seq, up.motion[:, cols], degrees=True)
+        assert np.allclose((b * a.inv()).as_rotvec(degrees=True), [0.0, 0.0, deg], atol=1e-3)

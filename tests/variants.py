@@ -4,8 +4,9 @@ Each variant keeps the clip's skeleton (HIERARCHY copied verbatim) and edits its
 motion table: speed (frame time), per-joint amplitude about the clip's mean pose,
 a frozen joint, an idle stretch before the motion, a walk-in and walk-out (the
 motion faded in from, and out to, a still pose), a skeleton of another size (its
-offsets scaled), another frame rate (resampled), and a limb's swing plane
-tilted (its root joint turned about the vertical at every frame). Euler angles are blended
+offsets scaled), another frame rate (resampled), a limb's swing plane
+tilted (its root joint turned about the vertical at every frame), and both arms
+raised sideways into the transverse plane. Euler angles are blended
 linearly, which is close enough for these small deviations about a pose.
 """
 
@@ -138,9 +139,10 @@ def resampled(fps: float) -> Variant:
     return Variant(f"{fps:.0f} fps", edit)
 
 
-def tilted(joint: str, degrees: float) -> Variant:
-    """One joint's rotation turned by ``degrees`` about its parent's vertical (y) axis at every frame, so the
-    limb below it swings in a plane tilted by that much (towards another body plane)."""
+def tilted(joint: str, degrees: float, axis: str = "y") -> Variant:
+    """One joint's rotation turned by ``degrees`` about its parent's ``axis`` (default the vertical, y) at every
+    frame, so the limb below it swings in a plane tilted by that much (towards another body plane). About the
+    forward axis (z) by about 90 deg an arm is raised sideways and its swing lies in the transverse plane."""
     from scipy.spatial.transform import Rotation
 
     def edit(c: Clip) -> tuple[np.ndarray, float]:
@@ -149,10 +151,25 @@ def tilted(joint: str, degrees: float) -> Variant:
         rot = [(k, ch[0].upper()) for k, ch in enumerate(j.channels) if ch.endswith("rotation")]
         cols = [j.first_channel + k for k, _ in rot]
         seq = "".join(axis for _, axis in rot)  # BVH: intrinsic, in channel order
-        r = Rotation.from_euler("y", degrees, degrees=True) * Rotation.from_euler(seq, m[:, cols], degrees=True)
+        r = Rotation.from_euler(axis, degrees, degrees=True) * Rotation.from_euler(seq, m[:, cols], degrees=True)
         m[:, cols] = r.as_euler(seq, degrees=True)
         return m, c.frame_time
-    return Variant(f"{joint} tilted {degrees:g} deg", edit)
+    about = "" if axis == "y" else f" about {axis}"
+    return Variant(f"{joint} tilted {degrees:g} deg{about}", edit)
+
+
+def raised(left: str, right: str, degrees: float = 90.0) -> Variant:
+    """Both arms raised sideways by ``degrees`` about their parents' forward (z) axis at every frame (the left
+    arm's joint ``left`` by +degrees, the right's ``right`` by -degrees): at 90 deg they swing round the
+    vertical, in the transverse plane, like a walker holding its arms out."""
+    up, down = tilted(left, degrees, "z"), tilted(right, -degrees, "z")
+
+    def edit(c: Clip) -> tuple[np.ndarray, float]:
+        import dataclasses
+
+        m, ft = up.edit(c)
+        return down.edit(dataclasses.replace(c, motion=m))[0], ft
+    return Variant(f"arms raised {degrees:g} deg", edit)
 
 
 def bvh_text(source: Path, variant: Variant) -> str:

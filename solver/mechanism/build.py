@@ -34,6 +34,7 @@ from solver.mechanism.model import (
     Collar,
     CouplerBar,
     CrankBar,
+    Limb,
     LinkPlate,
     Mechanism,
     Part,
@@ -372,6 +373,11 @@ def build_mechanism(
     mech = _fit_axles(mech, T)  # a mitre pair moved with its plane: its output axle follows
     # The crank shaft is held along its axis by a collar on each face of one body plate.
     mech = hold_crank_shaft(mech, catalog)
+    # Those collars are the legs' too: a plane that must clear all the legs sweep (a transverse arm's, above
+    # them) is placed once more.
+    placed = _place_bevel_limbs(mech, catalog, gap=2.0)
+    if placed != mech:
+        mech = _fit_axles(placed, T)
     # What is in memory is exactly what mechanism.json holds (rounded as written).
     return Mechanism.from_json(mech.to_json())
 
@@ -412,62 +418,89 @@ def _spread_planes(mech: Mechanism, gap: float, bearings: bool = False) -> Mecha
     return mech
 
 
-def _sagittal_sweep(mech: Mechanism, catalog: Catalog) -> tuple[float, float]:
-    """How far forward (body x, mm) any sagittal limb's parts reach over a crank turn, and how far out (|y|).
+def _swept_discs(mech: Mechanism, catalog: Catalog, limb: Limb, poses: Any) -> list[tuple[np.ndarray, float]]:
+    """Where a limb's parts go over the sampled crank turn: (in-plane points (n, 2), radius) discs.
 
     Each part counts as a disc around its axle (gears to the tooth tip, pulleys to the flange, bars their
     length from the pivot, plates along their link), so the bound is a little generous, never short.
     """
+    pts = []
+    for p in mech.parts_of(Part, limb.name):
+        c = poses.part_center.get(p.id)
+        if isinstance(p, LinkPlate):
+            a = poses.link_angle[p.link]
+            start = poses.link_origin[p.link]
+            end = start + float(p.length_mm) * np.stack([np.cos(a), np.sin(a)], axis=1)
+            pts += [(start, p.width_mm / 2), (end, p.width_mm / 2)]
+        elif isinstance(p, CouplerBar):
+            ends = poses.coupler_ends[p.id]
+            pts += [(ends[:, 0], p.width_mm / 2), (ends[:, 1], p.width_mm / 2)]
+        elif c is None:
+            continue
+        elif isinstance(p, SpurGear):
+            pts.append((c, p.pitch_radius_mm + p.module_mm))
+        elif isinstance(p, Pulley):
+            pts.append((c, catalog.get(p.catalog_id).pitch_radius_mm + 4.0))
+        elif isinstance(p, (CrankBar, RockerBar)):
+            pts.append((c, p.length_mm + p.width_mm / 2))
+        else:
+            pts.append((c, getattr(p, "diameter_mm", 10.0) / 2))
+    return pts
+
+
+def _sagittal_sweep(mech: Mechanism, catalog: Catalog) -> tuple[float, float, float]:
+    """How far forward (body x, mm) any sagittal limb's parts reach over a crank turn, how far out (|y|) and
+    how high (body z), from :func:`_swept_discs` and the body plate's margin round its holes."""
     poses = simulate(mech, np.linspace(0.0, 2 * np.pi, 73))
-    reach, outer = -math.inf, 0.0
+    reach, outer, top = -math.inf, 0.0, -math.inf
     for lb in mech.limbs:
         if lb.plane != "sagittal":
             continue
         o, e1, e2, nrm = (np.asarray(v, dtype=float) for v in (lb.origin_mm, lb.e1, lb.e2, lb.normal))
         # |y| of a layer is affine in its height z, so the stack's farthest point is at one of its ends.
         outer = max(outer, *(abs(o[1] + nrm[1] * z) for z in _stack_extent(mech, lb.name)))
-        pts = []  # (points (n, 2), radius)
-        for p in mech.parts_of(Part, lb.name):
-            c = poses.part_center.get(p.id)
-            if isinstance(p, LinkPlate):
-                a = poses.link_angle[p.link]
-                start = poses.link_origin[p.link]
-                end = start + float(p.length_mm) * np.stack([np.cos(a), np.sin(a)], axis=1)
-                pts += [(start, p.width_mm / 2), (end, p.width_mm / 2)]
-            elif isinstance(p, CouplerBar):
-                ends = poses.coupler_ends[p.id]
-                pts += [(ends[:, 0], p.width_mm / 2), (ends[:, 1], p.width_mm / 2)]
-            elif c is None:
-                continue
-            elif isinstance(p, SpurGear):
-                pts.append((c, p.pitch_radius_mm + p.module_mm))
-            elif isinstance(p, Pulley):
-                pts.append((c, catalog.get(p.catalog_id).pitch_radius_mm + 4.0))
-            elif isinstance(p, (CrankBar, RockerBar)):
-                pts.append((c, p.length_mm + p.width_mm / 2))
-            else:
-                pts.append((c, getattr(p, "diameter_mm", 10.0) / 2))
-        for uv, r in pts:
+        for uv, r in _swept_discs(mech, catalog, lb, poses):
             x = o[0] + uv[:, 0] * e1[0] + uv[:, 1] * e2[0]
+            z = o[2] + uv[:, 0] * e1[2] + uv[:, 1] * e2[2]
             reach = max(reach, float(np.max(x)) + r + 8.0)  # + the body plate's margin round its holes
-    return reach, outer
+            top = max(top, float(np.max(z)) + r + 8.0)
+    return reach, outer, top
+
+
+def _plan_overlap(mech: Mechanism, catalog: Catalog, a: Limb, b: Limb, margin: float) -> bool:
+    """True when two limbs in parallel planes sweep over each other's ground (their planes' common axes)."""
+    poses = simulate(mech, np.linspace(0.0, 2 * np.pi, 73))
+
+    def swept(lb: Limb) -> list[tuple[np.ndarray, float]]:
+        o, e1, e2 = (np.asarray(v, dtype=float) for v in (lb.origin_mm, lb.e1, lb.e2))
+        return [(o[:2] + uv[:, :1] * e1[:2] + uv[:, 1:2] * e2[:2], r)
+                for uv, r in _swept_discs(mech, catalog, lb, poses)]
+
+    for pa, ra in swept(a):
+        for pb, rb in swept(b):
+            if np.min(np.linalg.norm(pa[:, None, :] - pb[None, :, :], axis=2)) < ra + rb + margin:
+                return True
+    return False
 
 
 def _place_bevel_limbs(mech: Mechanism, catalog: Catalog, gap: float) -> Mechanism:
-    """Place the coronal limbs (driven through a mitre pair) clear of the sagittal ones.
+    """Place the coronal and transverse limbs (driven through a mitre pair) clear of the sagittal ones.
 
     A coronal limb swings across the body's width, so its stack goes in front of everything the sagittal
-    limbs sweep; its joint moves out sideways until the output axle, which runs forward from the crank
-    shaft past the legs, and its mitre pair clear the sagittal stacks. Moving a plane (or a joint within
-    its plane) changes no motion and no belt: the crank's trace moves with the joint.
+    limbs sweep; a transverse limb swings round the vertical, so its stack goes above everything they
+    sweep (an arm raised sideways at the shoulder is there already). Its joint then moves out sideways
+    until the output axle, which runs from the crank shaft to the plane (forward, or up) past the legs,
+    and its mitre pair clear the sagittal stacks. Moving a plane (or a joint within its plane) changes no
+    motion and no belt: the crank's trace moves with the joint.
     """
     from solver.layout import crank_trace
 
-    bevel_limbs = [lb for lb in mech.limbs if lb.plane == "coronal" and lb.bevel]
+    bevel_limbs = [lb for lb in mech.limbs if lb.plane in ("coronal", "transverse") and lb.bevel]
     if not bevel_limbs:
         return mech
-    reach, outer = _sagittal_sweep(mech, catalog)
+    reach, outer, top = _sagittal_sweep(mech, catalog)
     crank_mm = np.asarray(mech.crank.position_mm, dtype=float)
+    placed: list[Limb] = []
     for lb in bevel_limbs:
         bevel = next(mech.parts_of(BevelPair, lb.name))
         g = catalog.get(bevel.catalog_id)
@@ -477,22 +510,32 @@ def _place_bevel_limbs(mech: Mechanism, catalog: Catalog, gap: float) -> Mechani
                   and not isinstance(p, BevelPair) and p.id != bevel.axle for z in p.z_mm] + [0.0])
         o = list(lb.origin_mm)
         changes: dict[str, Any] = {}
-        if reach + gap > o[0] + lo + 1e-9:
-            changes["spread_mm"] = _r((lb.spread_mm or 0.0) + reach + gap - (o[0] + lo))
-            o[0] = _r(reach + gap - lo)
         side = 1.0 if o[1] >= 0 else -1.0
         need = outer + gap + g.outer_diameter_mm / 2 + g.face_width_mm
         if abs(o[1]) < need - 1e-9:
             changes["lateral_spread_mm"] = _r((lb.lateral_spread_mm or 0.0) + need - abs(o[1]))
             o[1] = _r(side * need)
+        axis, bound = (0, reach) if lb.plane == "coronal" else (2, top)  # along the plane's normal (+x, +z)
+        if lb.plane == "transverse":
+            # Two arms swinging round the vertical at one height meet in front of the chest: a transverse
+            # limb whose ground the one placed before sweeps goes above that one's stack.
+            here = replace(lb, origin_mm=tuple(o))
+            for other in placed:
+                if _plan_overlap(mech, catalog, here, other, gap):
+                    bound = max(bound, float(other.origin_mm[2]) + _stack_extent(mech, other.name)[1])
+        if bound + gap > o[axis] + lo + 1e-9:
+            changes["spread_mm"] = _r((lb.spread_mm or 0.0) + bound + gap - (o[axis] + lo))
+            o[axis] = _r(bound + gap - lo)
         lb = replace(lb, origin_mm=tuple(o), **changes)
         mech = mech.replace_limb(lb)
+        if lb.plane == "transverse":
+            placed.append(lb)
         # The mitre pair's output gear faces the plane; its partner on the shaft is a pitch radius behind.
         e1, e2 = np.asarray(lb.e1, dtype=float), np.asarray(lb.e2, dtype=float)
         joint = np.asarray(o, dtype=float)
         d = crank_trace(lb.plane, joint, crank_mm) - joint
         uv = (_r(float(d @ e1)), _r(float(d @ e2)))
-        z_shaft = float(crank_mm[0] - o[0])
+        z_shaft = float((crank_mm - joint) @ np.asarray(lb.normal, dtype=float))  # the shaft's height in the stack
         mech = mech.replace_part(replace(bevel, position_mm=uv, shaft_z_mm=_r(z_shaft),
                                          z_mm=(_r(z_shaft + r - g.face_width_mm), _r(z_shaft + r))))
         mech = mech.replace_part(replace(mech.part(bevel.axle), position_mm=uv))

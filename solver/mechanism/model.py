@@ -617,7 +617,7 @@ class Limb:
 
     Attributes:
         name: ``left_leg`` ...
-        plane: ``sagittal`` or ``coronal``.
+        plane: ``sagittal``, ``coronal`` or ``transverse``.
         origin_mm: The root joint in body axes (forward, left, up).
         e1, e2: The plane's in-plane axes; ``normal`` points away from the body's midline.
         links: Link lengths ``{"l1": .., "l2": ..}``, mm.
@@ -625,7 +625,8 @@ class Limb:
         fit: Per bone its module's fit, or None for a fixed bone.
         fidelity: Per bone its fidelity (after :func:`solver.mechanism.attach_fidelity`).
         spread_mm: How far the plane was moved out of the way (sideways for a sagittal limb, forward for a
-            coronal one); ``lateral_spread_mm``: a coronal joint moved sideways.
+            coronal one, up for a transverse one); ``lateral_spread_mm``: a coronal or transverse joint moved
+            sideways.
     """
 
     name: str

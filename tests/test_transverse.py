@@ -1,0 +1,138 @@
+"""Transverse limbs (the arms_out example: 07_01 with both arms held out sideways): each arm driven from the crank
+shaft through a mitre pair and a vertical output axle, its stack above everything the legs sweep, a clean turn;
+arms that swing across each other's ground stacked one above the other."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from conftest import ROOT
+
+from cadgen.collide import check_collisions
+from cadgen.design import load_design
+from cadgen.fabrication import Fabrication
+from parts_catalog import load_catalog
+from solver.layout import crank_trace
+from solver.mechanism.build import _plan_overlap, _sagittal_sweep, _stack_extent
+
+CAT = load_catalog()
+SAMPLES = 24
+
+
+@pytest.fixture(scope="module")
+def solved():
+    from cadgen.api import solve
+
+    return solve(load_design(ROOT / "examples" / "arms_out" / "design.json")).mechanism
+
+
+def _arms(mech):
+    return [lb for lb in mech.limbs if lb.name.endswith("arm")]
+
+
+def test_the_arms_are_transverse_and_driven_up_from_the_crank_shaft(solved):
+    from cadgen.mechfile import validate_mechanism
+
+    # Every part placed: the mitre pair and its axle have their positions (mechanism.json once left them out).
+    validate_mechanism(solved.to_json())
+    arms = _arms(solved)
+    assert [lb.plane for lb in arms] == ["transverse", "transverse"]
+    crank = np.asarray(solved.crank.position_mm, dtype=float)
+    for lb in arms:
+        bevel = solved.part(f"{lb.name}/drive/bevel_pair")
+        axle = solved.part(bevel.axle)
+        assert solved.part(f"{lb.name}/drive/crank_pulley").axle == axle.id
+        o = np.asarray(lb.origin_mm, dtype=float)
+        assert np.asarray(lb.normal) == pytest.approx([0, 0, 1])  # the output axle is vertical
+        # The pair's apex is on the crank shaft, crank_z - plane_z below the plane, under the trace.
+        assert bevel.shaft_z_mm == pytest.approx(crank[2] - o[2], abs=0.01)
+        d = crank_trace("transverse", o, crank) - o
+        e1, e2 = (np.asarray(v, dtype=float) for v in (lb.e1, lb.e2))
+        assert axle.position_mm == pytest.approx([d @ e1, d @ e2], abs=0.01)
+        assert bevel.position_mm == pytest.approx(axle.position_mm)
+        r = CAT.get(bevel.catalog_id).pitch_diameter_mm / 2
+        assert axle.z_mm[0] == pytest.approx(bevel.shaft_z_mm + r - CAT.get(bevel.catalog_id).face_width_mm)
+        assert axle.z_mm[1] >= solved.sheet.thickness_mm  # through the arm's body plate
+        longest = max(a.stock_length_mm for a in CAT.axles if a.diameter_mm == axle.diameter_mm
+                      and a.profile in ("round", "d_shaft"))
+        assert axle.z_mm[1] - axle.z_mm[0] <= longest  # cut from stock
+
+
+def test_the_arm_stacks_are_above_everything_the_legs_sweep(solved):
+    _, outer, top = _sagittal_sweep(solved, CAT)
+    legs = [lb for lb in solved.limbs if lb.plane == "sagittal"]
+    assert legs and top > max(lb.origin_mm[2] for lb in legs)  # the legs' plates reach above the hips
+    for lb in _arms(solved):
+        assert lb.origin_mm[2] + _own_extent(solved, lb)[0] >= top  # + the 2 mm gap
+        assert abs(lb.origin_mm[1]) > outer  # the output axle passes outside the leg stacks
+
+
+def _own_extent(mech, lb):
+    """A limb's stack along its normal without its mitre pair and output axle (which reach to the crank)."""
+    bevel = mech.part(f"{lb.name}/drive/bevel_pair")
+    own = [float(z) for p in mech.parts if p.limb == lb.name and p.z_mm is not None
+           and p.id not in (bevel.id, bevel.axle) for z in p.z_mm]
+    return min(own), max(own)
+
+
+def test_the_mitre_pair_turns_the_arm_the_way_the_model_says(solved):
+    import build123d as bd
+
+    from cadgen.cad import _bevel_solid
+
+    for lb in _arms(solved):
+        bevel = solved.part(f"{lb.name}/drive/bevel_pair")
+        solid = _bevel_solid(CAT.get(bevel.catalog_id), bevel.shaft_side)
+        below = solid & bd.Box(40, 40, 20, align=(bd.Align.CENTER, bd.Align.CENTER, bd.Align.MAX))
+        y_side = np.sign(below.center().Y)  # local y is e2, the body's +y in a transverse plane too
+        assert np.asarray(lb.e2) == pytest.approx([0, 1, 0])
+        # Pitch-point velocities with the output along +z: the shaft's gear at (0, s r, 0) about +y and the
+        # output's at (0, 0, r) about +z meet at (0, s r, r), where they move alike when w_out = -s w_shaft.
+        output_sense = solved.crank.sense * (1 if y_side < 0 else -1)
+        drive = next(j for j in solved.joints if j.kind == "drive" and j.child == f"{lb.name}/drive/crank_pulley")
+        assert output_sense == drive.ratio
+
+
+def test_arms_out_turns_without_a_collision(solved):
+    rep = check_collisions(solved, Fabrication(), SAMPLES)
+    assert rep.ok, [(c.a, c.b) for c in rep.collisions]
+    assert rep.min_clearance_mm >= 0.9
+
+
+def test_arms_held_across_the_chest_are_stacked_and_collide_at_one_height(tmp_path):
+    """Raised the other way (-90 deg) both arms swing across the chest: each sweeps the other's ground, so the
+    second arm's stack goes above the first's; planted back at one height, the check finds them colliding."""
+    from variants import raised, write_variant
+
+    from cadgen.api import solve
+
+    design = write_variant(ROOT / "examples" / "clips" / "07_01.bvh", raised("LeftArm", "RightArm", -90.0),
+                           tmp_path)
+    mech = solve(design).mechanism
+    a, b = sorted(_arms(mech), key=lambda lb: lb.origin_mm[2])
+    assert (a.plane, b.plane) == ("transverse", "transverse")
+    assert _plan_overlap(mech, CAT, a, b, 2.0)
+    assert b.origin_mm[2] + _own_extent(mech, b)[0] >= a.origin_mm[2] + _stack_extent(mech, a.name)[1]
+    rep = check_collisions(mech, Fabrication(), SAMPLES)
+    assert rep.ok, [(c.a, c.b) for c in rep.collisions]
+    # Planted: the upper arm put back at the lower one's height (with its mitre pair and axle along).
+    drop = b.origin_mm[2] - a.origin_mm[2]
+    planted = mech.replace_limb(dataclasses.replace(b, origin_mm=(*b.origin_mm[:2], a.origin_mm[2])))
+    bevel = planted.part(f"{b.name}/drive/bevel_pair")
+    axle = planted.part(bevel.axle)
+    planted = planted.replace_part(dataclasses.replace(bevel, shaft_z_mm=bevel.shaft_z_mm + drop,
+                                                       z_mm=tuple(z + drop for z in bevel.z_mm)))
+    planted = planted.replace_part(dataclasses.replace(axle, z_mm=(axle.z_mm[0] + drop, axle.z_mm[1])))
+    bad = check_collisions(planted, Fabrication(), SAMPLES)
+    assert any({c.a.split("/")[0], c.b.split("/")[0]} == {"left_arm", "right_arm"} for c in bad.collisions)
+
+
+def test_the_shipped_clip_is_the_walk_with_its_arms_raised():
+    """examples/arms_out/arms_out.bvh is made from 07_01 by ``variants.raised`` (as examples/clips/README.md
+    says)."""
+    from variants import bvh_text, raised
+
+    made = bvh_text(ROOT / "examples" / "clips" / "07_01.bvh", raised("LeftArm", "RightArm", 90.0))
+    assert (ROOT / "examples" / "arms_out" / "arms_out.bvh").read_text() == made
