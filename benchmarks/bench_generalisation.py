@@ -5,7 +5,8 @@
 Per clip: played 0.6x and 1.6x as fast; the thigh and upper arm at 0.5x and 1.5x amplitude; each of the
 eight limb joints frozen in turn; a still second first; a walk-in and walk-out (0.4 s fades); the skeleton at
 0.5x and 2x size; half (or twice) the frame rate; the left hip's swing plane turned 20 deg and the left
-shoulder's 40 deg about the vertical. Each case is
+shoulder's 40 deg about the vertical; both arms raised sideways (transverse) and the other way (across the
+chest). Each case is
 solved (``cadgen.solve``) and its mechanism turned through ``--samples`` crank angles by the collision check.
 Outcomes: ``clean`` (the check passes: no overlap, every fit, joint and axle stack real), ``refused`` (a
 one-line CadgenError: the reason is printed), ``fails`` (the check fails: what, is printed) or ``crashed`` (a
@@ -29,7 +30,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 
 def cases(clip: Path) -> list:  # noqa: ANN001
-    from variants import amplitude, frozen, idle_start, resampled, scaled, speed, tilted, walk_in_out
+    from variants import amplitude, frozen, idle_start, raised, resampled, scaled, speed, tilted, walk_in_out
 
     from solver.analysis import analyze
     from solver.bvh import read_bvh
@@ -43,7 +44,10 @@ def cases(clip: Path) -> list:  # noqa: ANN001
         out += [frozen(joints[limb][0]), frozen(joints[limb][1])]
     fps = 1.0 / read_bvh(clip).frame_time
     out += [idle_start(1.0), walk_in_out(0.4), scaled(0.5), scaled(2.0), resampled(fps / 2 if fps > 50 else fps * 2)]
-    return out + [tilted(joints["left_leg"][0], 20.0), tilted(joints["left_arm"][0], 40.0)]
+    out += [tilted(joints["left_leg"][0], 20.0), tilted(joints["left_arm"][0], 40.0)]
+    # Both arms raised sideways (their swing round the vertical: transverse), and the other way (across the chest).
+    arms = (joints["left_arm"][0], joints["right_arm"][0])
+    return out + [raised(*arms, 90.0), raised(*arms, -90.0)]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -28,7 +28,8 @@ from solver.kinematics import Poses, frame_angle, frame_origin, plane_crank_trac
 from solver.mechanism.build import CAP_MM
 from solver.mechanism import (
     Axle, BasePlate, BearingPlate, Belt, BevelPair, Collar, CouplerBar, CrankBar, CrankHandle, LaserPart, Limb, LinkPlate,
-    Idler, Mechanism, Mesh, Nut, Part, Pin, Pulley, RockerBar, RodFitting, Spacer, SpurGear, Stud, TieRod, keyed)
+    Idler, Mechanism, Mesh, Nut, Part, Pin, Pulley, RockerBar, RodFitting, RubberFoot, Spacer, SpurGear, Stud, TieRod,
+    keyed)
 
 
 COLORS = {
@@ -36,6 +37,7 @@ COLORS = {
     "link_plate": "burlywood", "body_plate": "tan", "pulley": "silver", "belt": "black", "axle": "gray",
     "bevel_pair": "gold", "crank_handle": "sienna", "shoulder_plate": "wheat", "pin": "gray",
     "tie_rod": "dimgray", "bearing_plate": "tan", "hex_nut": "lightgray", "washer": "silver", "base_plate": "peru",
+    "rubber_foot": "black",
     "collar": "dimgray", "spacer": "ivory",
 }
 UP = np.array([0.0, 0.0, 1.0])
@@ -206,9 +208,10 @@ def laser_profiles(mech: Mechanism, fab: Fabrication, key: Keys | None = None) -
 
 
 def _base_profile(p: BasePlate) -> Profile:
-    """The stand's base: a rectangle with a slot for each tab of the feet."""
+    """The stand's base: a rectangle with a slot for each tab of the feet and a hole for each post."""
     X, Y = (float(v) for v in p.size_mm)
-    return Profile(p.id, [(0.0, 0.0, 0.0), (X, 0.0, 0.0), (X, Y, 0.0), (0.0, Y, 0.0)], (), "plate", True, p.id,
+    holes = tuple(Hole(float(x), float(y), float(d)) for x, y, d in (p.holes_mm or ()))
+    return Profile(p.id, [(0.0, 0.0, 0.0), (X, 0.0, 0.0), (X, Y, 0.0), (0.0, Y, 0.0)], holes, "plate", True, p.id,
                    tuple(tuple(float(v) for v in sl) for sl in p.slots_mm))
 
 
@@ -877,6 +880,17 @@ def _frame_instances(mech: Mechanism, fab: Fabrication, profiles: dict[str, Prof
         m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = x, y, np.cross(x, y), b.corner_mm
         out.append(Instance(b.id, None, "frame", b.kind, profile_solid(profiles[b.id], T, 0.0, fab.clearance_mm),
                             np.broadcast_to(m, (n, 4, 4)).copy(), None, None))
+        for f in mech.parts_of(RubberFoot):
+            if f.plate != b.id:
+                continue
+            from cadgen.frame import SEAT_GAP_MM
+
+            # Stuck under the base (drawn a hair below it: a bond, not an overlap), in the base's frame.
+            hgt, r = float(f.height_mm), float(f.diameter_mm) / 2
+            pads = [bd.Pos(float(u), float(v), -hgt - SEAT_GAP_MM) *
+                    bd.Cylinder(r, hgt, align=(bd.Align.CENTER, bd.Align.CENTER, bd.Align.MIN)) for u, v in f.at_mm]
+            out.append(Instance(f.id, None, "frame", f.kind, pads[0] if len(pads) == 1 else bd.Compound(children=pads),
+                                np.broadcast_to(m, (n, 4, 4)).copy(), None, None))
     return out
 
 

@@ -299,7 +299,8 @@ def _cmd_build(args: argparse.Namespace) -> int:
     if fr:
         stand = (f"stands on the base by {', '.join(fr['feet'])}" if fr["feet"] else "no stand")
         print(f"  frame              {fr['status']}: {len(fr['rods'])} tie rods through {len(fr['plates'])} body "
-              f"plates, {stand}; {len(fr.get('bearings', []))} body axles in two plates"
+              f"plates, {stand}" + (f"; {', '.join(fr['posts'])} on two posts each from the base" if fr.get("posts") else "")
+              + f"; {len(fr.get('bearings', []))} body axles in two plates"
               + (f"; {fr['notes'][0]}" if fr["notes"] else ""))
     ten = fig.get("tension")
     if ten and ten["belts"]:

@@ -60,6 +60,7 @@ from solver.mechanism import (
     Pin,
     Rigid,
     RodFitting,
+    RubberFoot,
     Spacer,
     Stud,
     TieRod,
@@ -369,6 +370,8 @@ def fits(mech: Mechanism, inst: list[Instance]) -> list[Fit]:
     for b in mech.parts_of(BasePlate):
         for limb in b.feet:
             add(f"{limb}/body_plate", b.id, "tab")
+    for f in mech.parts_of(RubberFoot):  # stuck under the base
+        add(f.id, f.plate, "bond", ring=False)
     return list(out.values())
 
 

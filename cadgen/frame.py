@@ -25,7 +25,7 @@ import numpy as np
 
 from cadgen.fabrication import Fabrication
 from parts_catalog import load_catalog
-from solver.mechanism import Axle, BasePlate, BearingPlate, Mechanism, Nut, Stud, TieRod, Washer
+from solver.mechanism import Axle, BasePlate, BearingPlate, Mechanism, Nut, RubberFoot, Stud, TieRod, Washer
 from solver.mechanism.build import BEARING_GAP_MM  # a bearing plate this far beyond the inner end of its stack
 
 ROD_NUT = "M4-NUT"
@@ -47,7 +47,9 @@ SEAT_GAP_MM = 0.05  # a foot drawn a hair above the base it stands on (and its t
 # of parts in relative motion); each still bears on two thirds of its 3 mm plate.
 AXLE_END_INSET_MM = 1.0
 UP = np.array([0.0, 0.0, 1.0])
-FRAME_PARTS = (TieRod, Nut, Washer, BasePlate, BearingPlate)  # the parts a plan adds (and a new plan replaces)
+POST_SPACING_MM = 50.0  # a horizontal plate's two posts at least this far apart
+RUBBER_FOOT = "FOOT-12x6"  # under the base's corners when posts' nuts are below it
+FRAME_PARTS = (TieRod, Nut, Washer, BasePlate, BearingPlate, RubberFoot)  # the parts a plan adds (and replaces)
 FRAMING = {c.KIND for c in FRAME_PARTS} | {"body_plate"}  # the instance kinds the frame makes or reshapes
 
 
@@ -75,6 +77,7 @@ class FramePlan:
         notes: Why something is missing.
         bearings: Body axles that turn in a second plate (a bearing plate) as well as their body plate.
         single: Body axles with their body plate as their only bearing.
+        posts: Limbs whose horizontal body plates (a transverse limb's) stand on two posts from the base.
     """
 
     status: str
@@ -85,12 +88,13 @@ class FramePlan:
     notes: tuple[str, ...]
     bearings: tuple[str, ...] = ()
     single: tuple[str, ...] = ()
+    posts: tuple[str, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data for the report and the build figures."""
         return {"status": self.status, "rods": list(self.rods), "plates": list(self.plates),
                 "unjoined": list(self.unjoined), "feet": list(self.feet), "notes": list(self.notes),
-                "bearings": list(self.bearings), "single": list(self.single)}
+                "bearings": list(self.bearings), "single": list(self.single), "posts": list(self.posts)}
 
 
 def _hull2(p: np.ndarray) -> np.ndarray:
@@ -178,8 +182,6 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
     notes: list[str] = []
     group = [lb.name for lb in mech.limbs if abs(float(np.asarray(lb.normal, dtype=float) @ axis)) > 0.999]
     unjoined = tuple(lb.name for lb in mech.limbs if lb.name not in group)
-    if unjoined:
-        notes.append(f"body plates of {', '.join(unjoined)} are not parallel to the frame's and are not joined to it")
     if abs(float(axis @ UP)) > 1e-6:
         return mech, FramePlan("none", (), (), unjoined, (), tuple(notes + ["the crank's axis is not horizontal"]))
     ea = np.cross(axis, UP)
@@ -398,6 +400,7 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
     # The stand: the outermost plates that can reach the floor in their own layer grow a foot each.
     base: list[BasePlate] = []
     feet: list[str] = []
+    posts: dict[str, list[tuple[float, float]]] = {}
     rod_ab = [np.array([np.asarray(r.start_mm) @ ea, np.asarray(r.start_mm) @ UP]) for r in rods]
     extra = [_circle(c, margin) for c in rod_ab]
     if group:
@@ -424,6 +427,32 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
             a_hi = float(a_all.max()) + BASE_MARGIN_MM
             s0 = min(plates[g][1] for g in group) - BASE_MARGIN_MM
             s1 = max(plates[g][2] for g in group) + BASE_MARGIN_MM
+            # A horizontal body plate (a transverse limb's) stands on two posts from the base: threaded rods
+            # clamped by a washer and nut on each face of the base and of the plate. The frame's own pieces
+            # are obstacles too: its plates (grown for the rods and feet) and its rods with their nuts.
+            level = [g for g in unjoined if abs(float(np.asarray(mech.limb(g).normal, dtype=float) @ UP)) > 0.999]
+            if level:
+                blocks = []
+                for pid in frame_plates:
+                    pts = np.concatenate([plates[pid][0]] + extra + ([foot] if pid.split("/")[0] in feet else []))
+                    blocks.append((np.array([[pts[:, 0].min(), plates[pid][1]], [pts[:, 0].max(), plates[pid][1]],
+                                             [pts[:, 0].max(), plates[pid][2]], [pts[:, 0].min(), plates[pid][2]]]),
+                                   float(pts[:, 1].min()), float(pts[:, 1].max())))
+                for r in rods:
+                    c0 = np.asarray(r.start_mm, dtype=float)
+                    a, b, w = float(c0 @ ea), float(c0 @ UP), washer.head_diameter_mm / 2
+                    y0, y1 = float(c0 @ axis), float(c0 @ axis) + float(r.length_mm)
+                    blocks.append((np.array([[a - w, y0], [a + w, y0], [a + w, y1], [a - w, y1]]), b - w, b + w))
+                for g in level:
+                    sites, why = _plan_posts(mech, g, instances, manifolds, verts, blocks, floor, T,
+                                             clearance_mm, margin, need_rod, stack, ea, axis)
+                    if why:
+                        notes.append(f"{g}: {why}")
+                        continue
+                    posts[g] = sites
+                    for a, sv in sites:
+                        a_lo, a_hi = min(a_lo, a - BASE_MARGIN_MM), max(a_hi, a + BASE_MARGIN_MM)
+                        s0, s1 = min(s0, sv - BASE_MARGIN_MM), max(s1, sv + BASE_MARGIN_MM)
             f0, f1 = a_c - FOOT_WIDTH_MM / 2, a_c + FOOT_WIDTH_MM / 2
             slots = []
             c = fab.clearance_mm / 2
@@ -431,18 +460,127 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
                 for t0, t1 in _tabs((f0, f1)):
                     slots.append((t0 - a_lo - c, plates[g][1] - s0 - c, t1 - a_lo + c, plates[g][2] - s0 + c))
             corner = a_lo * ea + s0 * axis + (floor - T) * UP
+            holes = []
+            for g, sites in posts.items():
+                lb = mech.limb(g)
+                pz = float(np.asarray(lb.origin_mm, dtype=float) @ UP)
+                # Rod from just below the base's lower nut to just above the plate's upper one.
+                z_lo, z_hi = floor - T - stack - 0.5, pz + T + stack + 0.5
+                faces = [(floor - T - z_lo, -1), (floor - z_lo, 1), (pz - z_lo, -1), (pz + T - z_lo, 1)]
+                for k, (a, sv) in enumerate(sites):
+                    rid = f"frame/{g}_post_{k + 1}"
+                    start = a * ea + sv * axis + z_lo * UP
+                    rods.append(TieRod(id=rid, limb=None, module=None, carrier="body", catalog_id=_stock(cat, rod_d),
+                                       start_mm=tuple(float(v) for v in start), axis=tuple(float(v) for v in UP),
+                                       length_mm=float(z_hi - z_lo), diameter_mm=rod_d,
+                                       plates=(f"{g}/body_plate", "frame/base"),
+                                       faces_mm=tuple(float(f) for f, _ in faces)))
+                    fittings += _rod_fittings(rid, faces, washer, nut)
+                    holes.append((float(a - a_lo), float(sv - s0), rod_d))
             base.append(BasePlate(id="frame/base", limb=None, module=None, carrier="body",
                                   corner_mm=tuple(float(v) for v in corner), x_dir=tuple(float(v) for v in ea),
                                   size_mm=(a_hi - a_lo, s1 - s0), feet=tuple(feet),
                                   foot_mm=(f0 - a_lo, f1 - a_lo), tab_mm=TAB_WIDTH_MM,
-                                  slots_mm=tuple(tuple(float(v) for v in s) for s in slots)))
+                                  slots_mm=tuple(tuple(float(v) for v in s) for s in slots),
+                                  holes_mm=tuple(holes) or None))
+            if posts:
+                # The posts' lower nuts are under the base: it stands on rubber feet at its corners, taller.
+                rf = cat.get(RUBBER_FOOT)
+                inset = BASE_MARGIN_MM
+                w, h = a_hi - a_lo, s1 - s0
+                fittings.append(RubberFoot(id="frame/base/feet", limb=None, module=None, carrier="body",
+                                           catalog_id=rf.id, plate="frame/base", diameter_mm=rf.diameter_mm,
+                                           height_mm=rf.length_mm, quantity=4,
+                                           at_mm=((inset, inset), (w - inset, inset), (w - inset, h - inset),
+                                                  (inset, h - inset))))
+                if rf.length_mm <= stack + 0.5:
+                    notes.append(f"the rubber feet ({rf.length_mm:g} mm) are no taller than the posts' lower nuts")
+    left = tuple(g for g in unjoined if g not in posts)
+    if left:
+        notes.insert(0, f"body plates of {', '.join(left)} are not parallel to the frame's and are not joined to it")
     status = "none" if len(group) < 2 and not base else (
-        "joined" if len(joined) == len(group) and base and not unjoined else "partial")
+        "joined" if len(joined) == len(group) and base and not left else "partial")
     single = tuple(ax.id for ax in mech.parts_of(Axle) if ax.limb is not None and ax.carrier == "body"
                    and ax.id not in lengthened)
-    plan = FramePlan(status, tuple(r.id for r in rods), joined, unjoined, tuple(feet), tuple(notes),
-                     tuple(sorted(lengthened)), single)
+    plan = FramePlan(status, tuple(r.id for r in rods), joined, left, tuple(feet), tuple(notes),
+                     tuple(sorted(lengthened)), single, tuple(posts))
     return mech.replace(parts=mech.parts + tuple(rods) + tuple(fittings) + tuple(base)), plan
+
+
+def _rod_fittings(rid: str, faces: list[tuple[float, int]], washer: Any, nut: Any) -> list[Any]:
+    """A washer and a nut against each face (distance along the rod, side) a rod clamps."""
+    rel = [f for f, _ in faces]
+    sides = tuple(sd for _, sd in faces)
+    w_at = tuple(f + sd * WASHER_GAP_MM for f, sd in zip(rel, sides))
+    n_at = tuple(f + sd * (WASHER_GAP_MM + washer.length_mm) for f, sd in zip(rel, sides))
+    return [Washer(id=f"{rid}/washers", limb=None, module=None, carrier="body", catalog_id=washer.id, rod=rid,
+                   at_mm=w_at, sides=sides, thickness_mm=washer.length_mm, outer_mm=washer.head_diameter_mm,
+                   quantity=len(rel)),
+            Nut(id=f"{rid}/nuts", limb=None, module=None, carrier="body", catalog_id=nut.id, rod=rid, at_mm=n_at,
+                sides=sides, thickness_mm=nut.length_mm, outer_mm=nut.head_diameter_mm, quantity=len(rel))]
+
+
+def _plan_posts(mech: Mechanism, g: str, instances: list, manifolds: list, verts: dict[int, np.ndarray],
+                blocks: list[tuple[np.ndarray, float, float]], floor: float, T: float, clearance: float,
+                margin: float, need_rod: float, stack: float, ea: np.ndarray, axis: np.ndarray
+                ) -> tuple[list[tuple[float, float]], str | None]:
+    """Two sites (a, s) for posts from the base up through limb ``g``'s horizontal body plate, or why not.
+
+    Everything is seen from above: each part's convex outline in (a, s) and its height range, at every
+    sampled angle. A post's rod, with the washers and nuts on the plate, must clear every part reaching
+    into its height (from the base up to the plate's upper nut) by ``need_rod``; the plate grown round the
+    posts must clear the parts in its own layer by ``clearance`` (the shafts through its holes excepted).
+    """
+    lb = mech.limb(g)
+    pz = float(np.asarray(lb.origin_mm, dtype=float) @ UP)
+    z_top = pz + T + stack + 0.5
+    plan = np.stack([ea, axis])
+    views: list[tuple[Any, np.ndarray, float, float]] = []
+    plate_xy = None
+    for inst, man in zip(instances, manifolds):
+        h = verts.get(id(man))
+        if h is None or is_frame_instance(inst):
+            continue
+        mats = inst.matrices[::max(1, len(inst.matrices) // 72)]
+        if np.abs(mats - mats[0]).max() < 1e-9:
+            mats = mats[:1]  # it stands still: one view
+        for m in mats:
+            world = h @ m[:3, :3].T + m[:3, 3]
+            xy = _hull2(world @ plan.T)
+            views.append((inst, xy, float(world[:, 2].min()), float(world[:, 2].max())))
+            if inst.id == f"{g}/body_plate" and plate_xy is None:
+                plate_xy = xy
+    if plate_xy is None:
+        return [], "its body plate is not in the assembly"
+    pts = np.concatenate([v for _, v, _, _ in views] + [b for b, _, _ in blocks])
+    ras = _Raster(pts.min(axis=0) - 40.0, pts.max(axis=0) + 40.0)
+    own = f"{g}/body_plate"
+    rod_free = ras.free_distance(ras.fill(
+        [xy for inst, xy, z0, z1 in views if inst.id != own and z1 > floor and z0 < z_top]
+        + [b for b, z0, z1 in blocks if z1 > floor and z0 < z_top]))
+    studs = {p.id for p in mech.parts_of(Stud)}
+    layer_free = ras.free_distance(ras.fill(
+        [xy for inst, xy, z0, z1 in views if inst.id != own and inst.kind not in ("axle", "stud")
+         and inst.axle not in studs and z1 > pz + 0.01 and z0 < pz + T - 0.01]))
+    step = max(1, round(2.0 / ras.res))
+    iy, ix = np.nonzero(rod_free[::step, ::step] >= need_rod)
+    cand = np.stack([ix * step, iy * step], axis=1) * ras.res + ras.lo
+    if not len(cand):
+        return [], "no room for a post from the base to its body plate"
+    order = np.argsort(_poly_distance(cand, plate_xy), kind="stable")
+    chosen: list[np.ndarray] = []
+    for idx in order[:4000]:
+        c = cand[idx]
+        if any(np.linalg.norm(c - q) < POST_SPACING_MM for q in chosen):
+            continue
+        grown = _hull2(np.concatenate([plate_xy] + [_circle(q, margin) for q in chosen + [c]]))
+        mask = ras.fill([grown])
+        if mask.any() and layer_free[mask].min() < clearance:
+            continue
+        chosen.append(c)
+        if len(chosen) == 2:
+            return [(float(q[0]), float(q[1])) for q in chosen], None
+    return [], f"room for {len(chosen)} of 2 posts from the base to its body plate"
 
 
 def _stock(cat: Any, d: float) -> str | None:

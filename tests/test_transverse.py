@@ -136,3 +136,67 @@ def test_the_shipped_clip_is_the_walk_with_its_arms_raised():
 
     made = bvh_text(ROOT / "examples" / "clips" / "07_01.bvh", raised("LeftArm", "RightArm", 90.0))
     assert (ROOT / "examples" / "arms_out" / "arms_out.bvh").read_text() == made
+
+
+@pytest.fixture(scope="module")
+def framed(solved):
+    """arms_out as built, frame and stand included, at SAMPLES crank angles: (mechanism, instances, meshes, plan)."""
+    import math
+
+    from cadgen.cad import part_instances
+    from cadgen.collide import part_manifolds
+    from cadgen.frame import apply_frame
+    from solver.kinematics import simulate
+
+    poses = simulate(solved, 2 * math.pi * np.arange(SAMPLES) / SAMPLES)
+    inst = part_instances(solved, Fabrication(), poses)
+    return apply_frame(solved, Fabrication(), inst, part_manifolds(inst), poses)
+
+
+def test_each_arm_plate_stands_on_two_posts_from_the_base(framed):
+    from solver.mechanism import BasePlate, RubberFoot, TieRod
+
+    mech, inst, mans, plan = framed
+    assert plan.status == "joined" and set(plan.posts) == {"left_arm", "right_arm"} and not plan.unjoined
+    (base,) = mech.parts_of(BasePlate)
+    corner = np.asarray(base.corner_mm, dtype=float)
+    holes = {(round(x, 6), round(y, 6)) for x, y, _ in base.holes_mm}
+    for g in plan.posts:
+        posts = [r for r in mech.parts_of(TieRod) if r.plates == (f"{g}/body_plate", base.id)]
+        assert len(posts) == 2
+        a, b = (np.asarray(r.start_mm, dtype=float) for r in posts)
+        assert np.linalg.norm(a[:2] - b[:2]) >= 50.0  # two bearing points well apart
+        plate_z = mech.limb(g).origin_mm[2]
+        for r in posts:
+            assert r.axis == pytest.approx((0.0, 0.0, 1.0))
+            start = np.asarray(r.start_mm, dtype=float)
+            # From below the base to above the plate, clamped on all four faces.
+            assert start[2] < corner[2] and start[2] + r.length_mm > plate_z + mech.sheet.thickness_mm
+            assert len(r.faces_mm) == 4
+            rel = start - corner
+            assert (round(rel[0], 6), round(rel[1], 6)) in holes  # the base has its hole
+    (feet,) = mech.parts_of(RubberFoot)
+    nuts = [f for f in mech.parts if f.id.endswith("_post_1/nuts")]
+    assert nuts and feet.height_mm > nuts[0].thickness_mm + 0.8  # the base stands on its feet, not on the nuts
+
+
+def test_the_framed_arms_out_is_clear_and_a_post_without_its_base_hole_is_caught(framed):
+    from cadgen.cad import frame_instances
+    from cadgen.collide import part_manifolds
+    from solver.mechanism import BasePlate
+
+    mech, inst, mans, _ = framed
+    rep = check_collisions(mech, Fabrication(), SAMPLES, instances=inst, manifolds=mans)
+    assert rep.ok, ([(c.a, c.b) for c in rep.collisions], rep.unsupported, rep.unheld)
+    posts = {f["a"] for f in rep.fits if f["kind"] == "frame" and f["b"] == "frame/base"}
+    assert len(posts) == 4  # every post is a verified fit in the base, not a skipped pair
+    # Planted: the base cut without the posts' holes.
+    (base,) = mech.parts_of(BasePlate)
+    bad = mech.replace_part(dataclasses.replace(base, holes_mm=None))
+    fresh = {i.id: i for i in frame_instances(bad, Fabrication(), SAMPLES) if i.id == base.id}
+    pairs = [(fresh.get(i.id, i), None if i.id in fresh else m) for i, m in zip(inst, mans)]
+    new = part_manifolds([i for i, m in pairs if m is None])
+    it = iter(new)
+    mans2 = [m if m is not None else next(it) for _, m in pairs]
+    hit = check_collisions(bad, Fabrication(), SAMPLES, instances=[i for i, _ in pairs], manifolds=mans2)
+    assert {frozenset((c.a, c.b)) for c in hit.collisions} >= {frozenset((p, base.id)) for p in posts}

@@ -190,7 +190,7 @@ def write_variant(source: Path, variant: Variant, folder: Path) -> Path:
     import re
 
     folder.mkdir(parents=True, exist_ok=True)
-    stem = re.sub(r"[^A-Za-z0-9_]+", "_", f"{source.stem}_{variant.name}").strip("_")
+    stem = re.sub(r"[^A-Za-z0-9_-]+", "_", f"{source.stem}_{variant.name}").strip("_")
     (folder / f"{stem}.bvh").write_text(bvh_text(source, variant))
     design = folder / f"{stem}.json"
     design.write_text(json.dumps({"name": stem, "motion": {"bvh": f"{stem}.bvh"}}))

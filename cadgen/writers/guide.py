@@ -28,7 +28,7 @@ import numpy as np
 from cadgen.writers.dxf import short_label
 from cadgen_base.errors import CadgenError
 from parts_catalog import GT2_PITCH_MM, load_catalog
-from solver.mechanism import Belt, Idler, Mechanism, StockPart
+from solver.mechanism import Belt, Idler, Mechanism, StockPart, TieRod
 
 # Fit kinds (cadgen.collide.Fit) in a maker's words.
 _FIT_WORDS = {
@@ -129,7 +129,11 @@ def assembly_steps(mech: Mechanism, instances: list) -> tuple[Step, ...]:
         steps.append(Step(len(steps) + 1, title, text, tuple(parts + extra), tuple(checks), explode, limb, focus))
 
     belts = list(mech.parts_of(Belt))
-    frame = [i for i in ids if by_id[i].kind in _FRAME_KINDS]
+    # A horizontal body plate's posts stand in the base: they go in with the stand, the plate on them.
+    posts = [r.id for r in mech.parts_of(TieRod) if r.plates and r.plates[-1] == "frame/base"]
+    on_posts = posts + [f"{r}/{k}" for r in posts for k in ("washers", "nuts")]
+    post_plates = sorted({r_plate for r in mech.parts_of(TieRod) if r.id in posts for r_plate in r.plates[:-1]})
+    frame = [i for i in ids if by_id[i].kind in _FRAME_KINDS and i not in on_posts and i not in post_plates]
     plates = {i.limb: i for i in instances if i.kind == "body_plate"}
     bearings = {i.limb: i for i in instances if i.kind == "bearing_plate"}
     checks = []
@@ -146,10 +150,19 @@ def assembly_steps(mech: Mechanism, instances: list) -> tuple[Step, ...]:
             "other so the plates stand square to the rods." if rods else
             "Lay out the body plates: they carry the limbs' axles and the crank shaft.")
     add("Frame", text, frame, checks + ["Every plate is square to the rods; nothing wobbles when you press on it."])
-    base = [i for i in ids if by_id[i].kind == "base_plate"]
+    base = [i for i in ids if by_id[i].kind in ("base_plate", "rubber_foot")]
+    pads = any(by_id[i].kind == "rubber_foot" for i in base)
     add("Stand", "Push the feet's tabs on the lower edges of the frame plates into the base's slots until they "
-        "sit home, and glue them.", base,
-        ["The tabs are flush with the underside of the base; the figure stands on a table without rocking."])
+        "sit home, and glue them." + (" Stick the rubber feet under the base's four corners." if pads else ""),
+        base, ["The tabs are flush with the underside of the base; the figure stands on a table without rocking"
+               + (" (on its rubber feet, the posts' lower nuts clear of the table)." if pads else ".")])
+    if posts:
+        names = ", ".join(short_label(p) for p in post_plates)
+        add("Posts", "Cut the posts (threaded rod) to the lengths of `cutlist.csv`. Stand each in its hole in the "
+            "base with a washer and a nut on both faces of the base, then set " + names + " on the posts with a "
+            "washer and a nut on both of its faces, at the heights of the layer list; level it before you "
+            "tighten.", [i for i in on_posts + post_plates if i in by_id],
+            [f"{names} is level and square to its posts; it does not rock when you press on its edge."])
     for limb in mech.limbs:
         name = limb.name
         root_drive = f"{name}/{limb.modules[0]}/D" if limb.modules else None

@@ -11,6 +11,7 @@ from solver.mechanism.model import (
     Axle,
     Bar,
     BasePlate,
+    RubberFoot,
     BearingPlate,
     Belt,
     BeltDrive,
@@ -76,7 +77,7 @@ def dumps(mech: Mechanism) -> str:
 
 
 __all__ = [
-    "SCHEMA_VERSION", "Axle", "Bar", "BasePlate", "BearingPlate", "Nut", "RodFitting", "TieRod", "Washer", "Belt", "BeltDrive", "BevelPair", "Body", "BoneFidelity", "Collar", "Pin", "Spacer", "Idler", "Stud",
+    "SCHEMA_VERSION", "Axle", "Bar", "BasePlate", "BearingPlate", "Nut", "RodFitting", "TieRod", "Washer", "RubberFoot", "Belt", "BeltDrive", "BevelPair", "Body", "BoneFidelity", "Collar", "Pin", "Spacer", "Idler", "Stud",
     "CouplerBar", "Crank", "CrankBar", "CrankHandle", "Cycle", "Drive", "Fixed", "FourBar", "Joint", "LaserPart",
     "LayoutSummary", "Limb", "LimbLink", "Link", "LinkPlate", "Mechanism", "Mesh", "ModuleFit", "Mount", "Part",
     "Pulley", "Rigid", "RockerBar", "Sheet", "SpurGear", "SpurGearPair", "StockPart", "attach_fidelity", "holds_place", "keyed", "turns_with_axle",

@@ -377,6 +377,27 @@ class TieRod(StockPart):
 
 
 @dataclass(frozen=True, kw_only=True)
+class RubberFoot(StockPart):
+    """Self-adhesive rubber feet under the stand's base (it stands on them, clear of the posts' lower nuts).
+
+    Attributes:
+        plate: The base they are stuck under.
+        at_mm: Each one's centre in the base's own frame (as its ``slots_mm``).
+        diameter_mm: Their diameter.
+        height_mm: Their height.
+        quantity: How many (one per ``at_mm``).
+    """
+
+    KIND: ClassVar[str] = "rubber_foot"
+    axle: None = field(default=None, metadata=_NEVER)
+    plate: str
+    at_mm: tuple[Vec2, ...]
+    diameter_mm: float
+    height_mm: float
+    quantity: int
+
+
+@dataclass(frozen=True, kw_only=True)
 class BearingPlate(LaserPart):
     """A second plate parallel to a limb's body plate, beyond the inner end of its stack: each axle it
     carries turns in two plates (the body plate and this one), and the crank shaft passes through it.
@@ -443,6 +464,7 @@ class BasePlate(LaserPart):
         foot_mm: Each foot's span along ``x_dir`` (from ``corner_mm``); every foot has a tab at each end.
         tab_mm: Each tab's width along ``x_dir``.
         slots_mm: Its slots ``(x0, y0, x1, y1)`` in its own frame (x along ``x_dir``, y along the axis).
+        holes_mm: Its round holes ``(x, y, d)`` in that frame (the posts' rods), if any.
     """
 
     KIND: ClassVar[str] = "base_plate"
@@ -454,6 +476,7 @@ class BasePlate(LaserPart):
     foot_mm: Span
     tab_mm: float
     slots_mm: tuple[tuple[float, float, float, float], ...]
+    holes_mm: tuple[tuple[float, float, float], ...] | None = field(default=None, metadata=_OPTIONAL)
 
 
 # ---------------------------------------------------------------------------------------------- joints
@@ -715,7 +738,7 @@ P = TypeVar("P", bound=Part)
 
 PART_TYPES: dict[str, type[Part]] = {c.KIND: c for c in (
     Axle, CrankHandle, SpurGear, CrankBar, RockerBar, CouplerBar, LinkPlate, SpurGearPair, Pulley, Belt, Collar,
-    Spacer, BevelPair, Pin, TieRod, Nut, Washer, BasePlate, BearingPlate, Idler, Stud)}
+    Spacer, BevelPair, Pin, TieRod, Nut, Washer, BasePlate, BearingPlate, Idler, Stud, RubberFoot)}
 JOINT_TYPES: dict[str, type[Joint]] = {c.KIND: c for c in (Drive, BeltDrive, Mesh, Fixed, FourBar, Mount, Rigid)}
 LINK_TYPES: dict[str, type[Link]] = {c.KIND: c for c in (Body, LimbLink)}
 
