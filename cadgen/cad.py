@@ -336,10 +336,15 @@ def _body_plate(mech: Mechanism, limb: Limb, fab: Fabrication) -> Profile:
                   for q in mech.parts_of(Stud, limb.name) if name in q.plates for a, b in (q.slot_mm,))
     centers += [(x0, y0) for x0, y0, _, _, _ in slots] + [(x1, y1) for _, _, x1, y1, _ in slots]
     base = next((b for b in mech.parts_of(BasePlate) if limb.name in b.feet), None)
-    if base is None:
-        prof = hull_plate(name, centers, fab.plate_margin_mm, holes)
-    else:
+    side = next(((b, (y0, y1)) for b in mech.parts_of(BasePlate) for g, y0, y1 in (b.side_feet or ())
+                 if g == limb.name), None)
+    if base is not None:
         prof = _standing_plate(name, limb, centers, fab.plate_margin_mm, holes, base, float(mech.sheet.thickness_mm))
+    elif side is not None:  # an upright plate across the body: its foot runs along the crank's axis
+        prof = _standing_plate(name, limb, centers, fab.plate_margin_mm, holes, side[0],
+                               float(mech.sheet.thickness_mm), side[1], np.asarray(mech.crank.axis, dtype=float))
+    else:
+        prof = hull_plate(name, centers, fab.plate_margin_mm, holes)
     return dataclasses.replace(prof, marks=prof.marks + _index_marks(mech, limb, prof), long_holes=slots)
 
 
@@ -403,18 +408,24 @@ def _edge_distance(poly: np.ndarray, x: float, y: float) -> float:
 
 
 def _standing_plate(name: str, limb: Limb, centers: list[tuple[float, float]], margin: float, holes: list[Hole],
-                    base: BasePlate, T: float) -> Profile:
-    """A body plate grown down to the base: a foot on the base's top with a tab into each of its slots."""
+                    base: BasePlate, T: float, span: tuple[float, float] | None = None,
+                    along: np.ndarray | None = None) -> Profile:
+    """A body plate grown down to the base: a foot on the base's top with a tab into each of its slots.
+
+    The foot spans ``base.foot_mm`` along the base's ``x_dir``, or ``span`` along ``along`` (in the base's
+    frame: an upright plate across the body, whose foot runs along the crank's axis).
+    """
     from cadgen.profiles import _convex_hull
 
-    corner, ea = np.asarray(base.corner_mm, dtype=float), np.asarray(base.x_dir, dtype=float)
+    corner = np.asarray(base.corner_mm, dtype=float)
+    ea = np.asarray(base.x_dir, dtype=float) if along is None else along
 
     from cadgen.frame import FOOT_HEIGHT_MM, SEAT_GAP_MM, _tabs
 
     def at(a: float, h: float) -> np.ndarray:  # a point of the foot's plane, ``h`` above where it stands
         return np.asarray(_plane_coords(limb, corner + a * ea + (T + SEAT_GAP_MM + h) * UP))
 
-    f0, f1 = (float(v) for v in base.foot_mm)
+    f0, f1 = (float(v) for v in (base.foot_mm if span is None else span))
 
     pts = [(cx + margin * math.cos(t), cy + margin * math.sin(t))
            for cx, cy in centers for t in np.linspace(0, 2 * np.pi, 24, endpoint=False)]

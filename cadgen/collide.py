@@ -368,7 +368,7 @@ def fits(mech: Mechanism, inst: list[Instance]) -> list[Fit]:
         for plate in mech.part(f.rod).plates:
             add(f.id, plate, "clamp")
     for b in mech.parts_of(BasePlate):
-        for limb in b.feet:
+        for limb in tuple(b.feet) + tuple(g for g, _, _ in (b.side_feet or ())):
             add(f"{limb}/body_plate", b.id, "tab")
     for f in mech.parts_of(RubberFoot):  # stuck under the base
         add(f.id, f.plate, "bond", ring=False)

@@ -401,6 +401,7 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
     base: list[BasePlate] = []
     feet: list[str] = []
     posts: dict[str, list[tuple[float, float]]] = {}
+    side_feet: dict[str, tuple[float, float]] = {}
     rod_ab = [np.array([np.asarray(r.start_mm) @ ea, np.asarray(r.start_mm) @ UP]) for r in rods]
     extra = [_circle(c, margin) for c in rod_ab]
     if group:
@@ -431,8 +432,8 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
             # clamped by a washer and nut on each face of the base and of the plate. The frame's own pieces
             # are obstacles too: its plates (grown for the rods and feet) and its rods with their nuts.
             level = [g for g in unjoined if abs(float(np.asarray(mech.limb(g).normal, dtype=float) @ UP)) > 0.999]
+            blocks = []
             if level:
-                blocks = []
                 for pid in frame_plates:
                     pts = np.concatenate([plates[pid][0]] + extra + ([foot] if pid.split("/")[0] in feet else []))
                     blocks.append((np.array([[pts[:, 0].min(), plates[pid][1]], [pts[:, 0].max(), plates[pid][1]],
@@ -443,6 +444,20 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
                     a, b, w = float(c0 @ ea), float(c0 @ UP), washer.head_diameter_mm / 2
                     y0, y1 = float(c0 @ axis), float(c0 @ axis) + float(r.length_mm)
                     blocks.append((np.array([[a - w, y0], [a + w, y0], [a + w, y1], [a - w, y1]]), b - w, b + w))
+            # A vertical body plate across the body (a coronal limb's, in front of the legs) grows its own foot
+            # down to the base, its tabs in slots across the base's other slots.
+            upright = [g for g in unjoined if abs(float(np.asarray(mech.limb(g).normal, dtype=float) @ ea)) > 0.999]
+            for g in upright:
+                span, why = _plan_side_foot(mech, g, instances, manifolds, verts, floor, T, clearance_mm, margin,
+                                            ea, axis, cat)
+                if why:
+                    notes.append(f"{g}: {why}")
+                    continue
+                side_feet[g] = span
+                xa, xb = _layer_along(mech, g, ea, T)
+                a_lo, a_hi = min(a_lo, xa - BASE_MARGIN_MM), max(a_hi, xb + BASE_MARGIN_MM)
+                s0, s1 = min(s0, span[0] - BASE_MARGIN_MM), max(s1, span[1] + BASE_MARGIN_MM)
+            if level:
                 for g in level:
                     sites, why = _plan_posts(mech, g, instances, manifolds, verts, blocks, floor, T,
                                              clearance_mm, margin, need_rod, stack, ea, axis)
@@ -459,6 +474,10 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
             for g in feet:
                 for t0, t1 in _tabs((f0, f1)):
                     slots.append((t0 - a_lo - c, plates[g][1] - s0 - c, t1 - a_lo + c, plates[g][2] - s0 + c))
+            for g, (y0, y1) in side_feet.items():
+                xa, xb = _layer_along(mech, g, ea, T)
+                for t0, t1 in _tabs((y0, y1)):
+                    slots.append((xa - a_lo - c, t0 - s0 - c, xb - a_lo + c, t1 - s0 + c))
             corner = a_lo * ea + s0 * axis + (floor - T) * UP
             holes = []
             for g, sites in posts.items():
@@ -482,7 +501,9 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
                                   size_mm=(a_hi - a_lo, s1 - s0), feet=tuple(feet),
                                   foot_mm=(f0 - a_lo, f1 - a_lo), tab_mm=TAB_WIDTH_MM,
                                   slots_mm=tuple(tuple(float(v) for v in s) for s in slots),
-                                  holes_mm=tuple(holes) or None))
+                                  holes_mm=tuple(holes) or None,
+                                  side_feet=tuple((g, float(y0 - s0), float(y1 - s0))
+                                                  for g, (y0, y1) in side_feet.items()) or None))
             if posts:
                 # The posts' lower nuts are under the base: it stands on rubber feet at its corners, taller.
                 rf = cat.get(RUBBER_FOOT)
@@ -495,14 +516,14 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
                                                   (inset, h - inset))))
                 if rf.length_mm <= stack + 0.5:
                     notes.append(f"the rubber feet ({rf.length_mm:g} mm) are no taller than the posts' lower nuts")
-    left = tuple(g for g in unjoined if g not in posts)
+    left = tuple(g for g in unjoined if g not in posts and g not in side_feet)
     if left:
         notes.insert(0, f"body plates of {', '.join(left)} are not parallel to the frame's and are not joined to it")
     status = "none" if len(group) < 2 and not base else (
         "joined" if len(joined) == len(group) and base and not left else "partial")
     single = tuple(ax.id for ax in mech.parts_of(Axle) if ax.limb is not None and ax.carrier == "body"
                    and ax.id not in lengthened)
-    plan = FramePlan(status, tuple(r.id for r in rods), joined, left, tuple(feet), tuple(notes),
+    plan = FramePlan(status, tuple(r.id for r in rods), joined, left, tuple(feet) + tuple(side_feet), tuple(notes),
                      tuple(sorted(lengthened)), single, tuple(posts))
     return mech.replace(parts=mech.parts + tuple(rods) + tuple(fittings) + tuple(base)), plan
 
@@ -518,6 +539,67 @@ def _rod_fittings(rid: str, faces: list[tuple[float, int]], washer: Any, nut: An
                    quantity=len(rel)),
             Nut(id=f"{rid}/nuts", limb=None, module=None, carrier="body", catalog_id=nut.id, rod=rid, at_mm=n_at,
                 sides=sides, thickness_mm=nut.length_mm, outer_mm=nut.head_diameter_mm, quantity=len(rel))]
+
+
+def _layer_along(mech: Mechanism, g: str, d: np.ndarray, T: float) -> tuple[float, float]:
+    """Where limb ``g``'s body plate (0 to T along its normal) lies along the direction ``d``."""
+    lb = mech.limb(g)
+    x0 = float(np.asarray(lb.origin_mm, dtype=float) @ d)
+    x1 = x0 + T * float(np.asarray(lb.normal, dtype=float) @ d)
+    return min(x0, x1), max(x0, x1)
+
+
+def _plan_side_foot(mech: Mechanism, g: str, instances: list, manifolds: list, verts: dict[int, np.ndarray],
+                    floor: float, T: float, clearance: float, margin: float, ea: np.ndarray, axis: np.ndarray,
+                    cat: Any) -> tuple[tuple[float, float], str | None]:
+    """The span along the crank's axis of a foot for limb ``g``'s upright body plate across the body, or why not.
+
+    Seen along the plate's normal: the outlines of the parts in its own layer at the sampled angles (the
+    shafts through its holes excepted) on a raster; the plate grown down to a foot on the base must clear
+    them by ``clearance``. The foot is ``FOOT_WIDTH_MM`` wide (or the plate's width, if less), under the
+    plate's middle, or moved along the plate until it clears.
+    """
+    xa, xb = _layer_along(mech, g, ea, T)
+    side = np.stack([axis, UP])
+    studs = {p.id for p in mech.parts_of(Stud)}
+    views, plate = [], None
+    for inst, man in zip(instances, manifolds):
+        h = verts.get(id(man))
+        if h is None or is_frame_instance(inst):
+            continue
+        mats = inst.matrices[::max(1, len(inst.matrices) // 72)]
+        if np.abs(mats - mats[0]).max() < 1e-9:
+            mats = mats[:1]
+        for m in mats:
+            world = h @ m[:3, :3].T + m[:3, 3]
+            xs = world @ ea
+            if inst.id == f"{g}/body_plate":
+                plate = _hull2(world @ side.T)
+                break
+            if inst.kind in ("axle", "stud") or inst.axle in studs:
+                continue
+            if xs.max() > xa + 0.01 and xs.min() < xb - 0.01:
+                views.append(_hull2(world @ side.T))
+    if plate is None:
+        return (0.0, 0.0), "its body plate is not in the assembly"
+    width = float(plate[:, 0].max() - plate[:, 0].min())
+    w = min(FOOT_WIDTH_MM, width)
+    if w < 4 * TAB_WIDTH_MM:
+        return (0.0, 0.0), f"its body plate is {width:.0f} mm wide: too narrow for a foot with two tabs"
+    pts = np.concatenate([plate] + views + [np.array([[plate[:, 0].min(), floor]])])
+    ras = _Raster(pts.min(axis=0) - 40.0, pts.max(axis=0) + 40.0)
+    free = ras.free_distance(ras.fill(views))
+    mid = float(plate[:, 0].min() + plate[:, 0].max()) / 2
+    lo, hi = float(plate[:, 0].min()) + w / 2, float(plate[:, 0].max()) - w / 2
+    # From the middle outwards, 2 mm at a time.
+    for c in sorted(np.arange(lo, hi + 1e-9, 2.0), key=lambda v: abs(v - mid)) or [mid]:
+        foot = np.array([[c - w / 2, floor], [c + w / 2, floor], [c + w / 2, floor + FOOT_HEIGHT_MM],
+                         [c - w / 2, floor + FOOT_HEIGHT_MM]])
+        grown = _hull2(np.concatenate([plate, foot]))
+        mask = ras.fill([grown])
+        if (not mask.any() or free[mask].min() >= clearance) and _fits_sheet(grown, mech, cat):
+            return (float(c - w / 2), float(c + w / 2)), None
+    return (0.0, 0.0), "no room below its body plate for a foot to the base, clear of the parts in its layer"
 
 
 def _plan_posts(mech: Mechanism, g: str, instances: list, manifolds: list, verts: dict[int, np.ndarray],

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from conftest import ROOT
@@ -109,3 +111,50 @@ def test_the_mitre_pair_turns_the_arm_the_way_the_model_says(mech):
         output_sense = crank_sense * (1 if y_side < 0 else -1)
         drive = next(j for j in mech["joints"] if j["kind"] == "drive" and j["child"] == f"{lb['name']}/drive/crank_pulley")
         assert output_sense == drive["ratio"]
+
+
+@pytest.fixture(scope="module")
+def framed(solved):
+    """The jumping jacks as built, frame and stand included, at 24 crank angles."""
+    import math
+
+    from cadgen.cad import part_instances
+    from cadgen.collide import part_manifolds
+    from cadgen.frame import apply_frame
+    from solver.kinematics import simulate
+
+    poses = simulate(solved, 2 * math.pi * np.arange(24) / 24)
+    inst = part_instances(solved, Fabrication(), poses)
+    return apply_frame(solved, Fabrication(), inst, part_manifolds(inst), poses)
+
+
+def _remade(mech, inst, mans, n):
+    """The instances with the frame's parts and body plates made again for ``mech`` (and their meshes)."""
+    from cadgen.cad import frame_instances
+    from cadgen.collide import part_manifolds
+
+    fresh = {i.id: i for i in frame_instances(mech, Fabrication(), n)}
+    pairs = [(fresh.get(i.id, i), None if i.id in fresh else m) for i, m in zip(inst, mans)]
+    new = iter(part_manifolds([i for i, m in pairs if m is None]))
+    return [i for i, _ in pairs], [m if m is not None else next(new) for _, m in pairs]
+
+
+def test_the_arm_plates_stand_on_the_base_by_their_own_feet(framed):
+    from solver.mechanism import BasePlate
+
+    mech, inst, mans, plan = framed
+    assert plan.status == "joined" and not plan.unjoined
+    (base,) = mech.parts_of(BasePlate)
+    assert {g for g, _, _ in base.side_feet} == {"left_arm", "right_arm"}
+    assert {"left_arm", "right_arm"} <= set(plan.feet)
+    rep = check_collisions(mech, Fabrication(), 24, instances=inst, manifolds=mans)
+    assert rep.ok, ([(c.a, c.b) for c in rep.collisions], rep.unsupported, rep.unheld)
+    tabs = {f["a"] for f in rep.fits if f["kind"] == "tab"} | {f["b"] for f in rep.fits if f["kind"] == "tab"}
+    assert {"left_arm/body_plate", "right_arm/body_plate"} <= tabs  # verified in their slots, not skipped
+    # Planted: the arms' feet moved 30 mm along the base, their tabs off the slots cut for them.
+    moved = tuple((g, y0 + 30.0, y1 + 30.0) for g, y0, y1 in base.side_feet)
+    bad = mech.replace_part(dataclasses.replace(base, side_feet=moved))
+    inst2, mans2 = _remade(bad, inst, mans, 24)
+    hit = check_collisions(bad, Fabrication(), 24, instances=inst2, manifolds=mans2)
+    assert {frozenset((f"{g}/body_plate", base.id)) for g, _, _ in moved} <= {frozenset((c.a, c.b))
+                                                                              for c in hit.collisions}

@@ -465,6 +465,8 @@ class BasePlate(LaserPart):
         tab_mm: Each tab's width along ``x_dir``.
         slots_mm: Its slots ``(x0, y0, x1, y1)`` in its own frame (x along ``x_dir``, y along the axis).
         holes_mm: Its round holes ``(x, y, d)`` in that frame (the posts' rods), if any.
+        side_feet: Upright body plates across the body (a coronal limb's) standing on it by a foot of their
+            own: ``(limb, y0, y1)``, the foot's span along the crank's axis in that frame, if any.
     """
 
     KIND: ClassVar[str] = "base_plate"
@@ -477,6 +479,7 @@ class BasePlate(LaserPart):
     tab_mm: float
     slots_mm: tuple[tuple[float, float, float, float], ...]
     holes_mm: tuple[tuple[float, float, float], ...] | None = field(default=None, metadata=_OPTIONAL)
+    side_feet: tuple[tuple[str, float, float], ...] | None = field(default=None, metadata=_OPTIONAL)
 
 
 # ---------------------------------------------------------------------------------------------- joints
