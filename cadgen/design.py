@@ -197,6 +197,7 @@ def load_design(path: str | Path) -> Design:
     from cadgen.fabrication import Fabrication
 
     fabrication = Fabrication(**fab)
+    layout = fabricated_layout(layout, fabrication)
     wall = (fabrication.bar_width_mm - fabrication.pin_diameter_mm) / 2
     if fabrication.kerf_mm >= wall:
         raise DesignError(f"kerf {fabrication.kerf_mm} mm would cut through the {wall:g} mm wall round a "
@@ -224,4 +225,14 @@ def design_for_clip(clip: str | Path, name: str, fixed_threshold_rad: float = DE
     check_name(name, field="name", error=DesignError)
     bvh = Path(clip).resolve()
     return Design(bvh, name, bvh, AnalysisOptions(fixed_threshold_rad=fixed_threshold_rad, source=str(bvh)),
-                  FitSettings(), LayoutSettings(), Fabrication(), {"name": name, "motion": {"bvh": str(bvh)}})
+                  FitSettings(), fabricated_layout(LayoutSettings(), Fabrication()), Fabrication(),
+                  {"name": name, "motion": {"bvh": str(bvh)}})
+
+
+def fabricated_layout(layout: LayoutSettings, fabrication: Any) -> LayoutSettings:
+    """The layout settings with the bars as they will be cut: their width and their ends' bosses (the
+    layout's clearances round the pivots are kept from them)."""
+    import dataclasses
+
+    return dataclasses.replace(layout, bar_width_mm=fabrication.bar_width_mm,
+                               bar_end_radius_mm=fabrication.bar_end_radius_mm)

@@ -47,6 +47,12 @@ class Fabrication:
     catalog: str | None = None
     sheet: str | None = None
 
+    @property
+    def bar_end_radius_mm(self) -> float:
+        """Radius of a bar's end round its pin: half its width, or its boss (the pin's hole with
+        ``min_wall_mm`` of wood round it) where that is more. The layout keeps its clearances from this."""
+        return max(self.bar_width_mm / 2, (self.pin_diameter_mm + self.clearance_mm) / 2 + self.min_wall_mm)
+
     def check(self, mech: Mechanism, source: str | None = None) -> None:
         """Refuse settings that cannot make these parts (e.g. a kerf wider than a bar)."""
         if self.kerf_mm >= (self.bar_width_mm - self.pin_diameter_mm) / 2:

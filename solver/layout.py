@@ -75,6 +75,8 @@ class LayoutSettings:
         belt_window_mm: Belts Q_1 offered span up to this much more than the
             smallest root module.
         bar_width_mm: Width of the bars (the crank's tip must clear the pivot).
+        bar_end_radius_mm: Radius of a bar's end round its pin, where the CAD layer grows a boss to keep its
+            least wall of wood (0: half the bar's width); the clearances below are kept from it.
         axle_radius_mm: Radius of the axles the gears and bars turn on.
         pivot_radius_mm: Radius of a pivot J where the coupler sweeps past it: its axle in the sleeve that holds
             the rocker off the plate below (a 6 mm tube on a 5 mm axle).
@@ -94,6 +96,7 @@ class LayoutSettings:
     max_belt_center_mm: float = 250.0
     belt_window_mm: float = 40.0
     bar_width_mm: float = 8.0
+    bar_end_radius_mm: float = 0.0
     axle_radius_mm: float = 2.5
     pivot_radius_mm: float = 3.0
     catalog: str | None = None
@@ -429,24 +432,27 @@ def solve_layout(analysis: MotionAnalysis, fit: MotionFit, settings: LayoutSetti
                 raise InfeasibleDesignError(
                     f"{cf.name} {bone.name}: bars of at least {s.min_bar_mm:g} mm need a linkage scale of "
                     f"{wmin:.0f} mm per ground length, above the largest linkage scale ({s.max_scale_mm:g} mm)")
-            # The crank B's tip (a bar of width bar_width) must pass the pivot J's axle: w (g - b) clear.
-            wmin = max(wmin, (s.bar_width_mm / 2 + s.axle_radius_mm + 0.5) / (mod.g - mod.b))
+            # The crank B's tip (a bar's end, its boss included) must pass the pivot J, in the sleeve that holds
+            # the rocker up (the sleeve spans the crank's layer): w (g - b) clear by 1 mm, like the coupler.
+            end = max(s.bar_width_mm / 2, s.bar_end_radius_mm)
+            wmin = max(wmin, (end + s.pivot_radius_mm + 1.0) / (mod.g - mod.b))
             if wmin > s.max_scale_mm:
                 raise InfeasibleDesignError(
                     f"{cf.name} {bone.name}: the crank needs a linkage scale of {wmin:.0f} mm to clear its "
                     f"pivot, above the largest linkage scale ({s.max_scale_mm:g} mm)")
-            # The coupler (a bar of width bar_width) sweeps past the pivot J's sleeve, in the sleeve's layer:
-            # its closest pass keeps 1 mm (twice the check's near-miss distance; laser parts are not exact).
+            # The coupler (a bar, its ends' bosses included) sweeps past the pivot J's sleeve, in the sleeve's
+            # layer: its closest pass keeps 1 mm (twice the check's near-miss distance; laser parts are not exact).
             near = coupler_pivot_clearance(mod.b, mod.c, mod.g, mod.h, mod.branch)
-            wmin = max(wmin, (s.bar_width_mm / 2 + s.pivot_radius_mm + 1.0) / max(near, 1e-9))
+            wmin = max(wmin, (end + s.pivot_radius_mm + 1.0) / max(near, 1e-9))
             if wmin > s.max_scale_mm:
                 raise InfeasibleDesignError(
                     f"{cf.name} {bone.name}: the coupler passes {near:.3f} ground lengths from its pivot J; "
                     f"clearing J's sleeve needs a linkage scale of {wmin:.0f} mm, above the largest "
                     f"({s.max_scale_mm:g} mm)")
             w = prob.add_variable(f"{cf.name}_w{k_bone + 1}", wmin, s.max_scale_mm)
-            # The pivot J must sit outside gear A: ground >= pitch radius + tip + axle + 1 mm.
-            prob += w * mod.g >= 0.5 * m * k + m + s.axle_radius_mm + 1.0
+            # The pivot J must sit outside gear A: ground >= pitch radius + tip + J's sleeve + 1 mm (the sleeve
+            # that holds the rocker up spans gear A's layer; its bare axle was counted once, 0.5 mm short).
+            prob += w * mod.g >= 0.5 * m * k + m + max(s.axle_radius_mm, s.pivot_radius_mm) + 1.0
             rec["k"].append(k)
             rec["w"].append(w)
         if not moving:

@@ -147,3 +147,31 @@ def test_impossible_bound_is_named(walker):
     with pytest.raises(InfeasibleDesignError) as info:
         solve_layout(a, fit, LayoutSettings(max_scale_mm=1.0))
     assert "largest linkage scale" in str(info.value)
+
+
+@pytest.mark.parametrize("name", ["walker", "walker_cc", "runner", "jumping_jacks"])
+def test_every_module_keeps_1mm_round_its_pivot_as_cut(name):
+    """Gear A's teeth, the crank's tip and the coupler keep 1 mm from pivot J's sleeve (it spans their layers),
+    counting the bosses the CAD layer grows round the bars' pin holes. The runner's gear A once passed 0.85 mm
+    from it (the bare axle was counted, not the sleeve) and the bars' ends were taken as half their width."""
+    from solver.fourbar import coupler_pivot_clearance
+
+    from cadgen.fabrication import Fabrication
+    from cadgen.mechfile import load_mechanism
+
+    from conftest import ROOT
+
+    mech = load_mechanism(ROOT / "tests" / "data" / "mechanisms" / f"{name}.json")
+    s, fab = LayoutSettings(), Fabrication()
+    sleeve = max(s.axle_radius_mm, s.pivot_radius_mm)
+    end = fab.bar_end_radius_mm
+    assert end > fab.bar_width_mm / 2  # the default pin hole needs a boss: the case this test is about
+    for j in mech.joints:
+        if j.kind != "fourbar":
+            continue
+        b, c, g, h = j.bars_mm
+        gear = mech.part(j.parent.rsplit("/", 1)[0] + "/A")
+        tip = gear.pitch_radius_mm + gear.module_mm
+        assert g - tip - sleeve >= 1.0 - 0.02, (j.child, g - tip - sleeve)  # bars cut to 0.01 mm
+        assert (g - b) - end - sleeve >= 1.0 - 0.02, j.child
+        assert coupler_pivot_clearance(b, c, g, h, j.branch) - end - s.pivot_radius_mm >= 1.0 - 0.02, j.child
