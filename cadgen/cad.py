@@ -233,9 +233,10 @@ def _bearing_plate(mech: Mechanism, p: BearingPlate, fab: Fabrication) -> Profil
         x, y = (float(v) for v in ax.position_mm)
         centers.append((x, y))
         holes.append(Hole(x, y, float(ax.diameter_mm)))
-    tx, ty = crank_trace(mech, limb)
-    centers.append((tx, ty))
-    holes.append(Hole(tx, ty, float(mech.part(CRANK_SHAFT).diameter_mm)))
+    if p.crank is not False:  # a mitre bracket carries only its output axle
+        tx, ty = crank_trace(mech, limb)
+        centers.append((tx, ty))
+        holes.append(Hole(tx, ty, float(mech.part(CRANK_SHAFT).diameter_mm)))
     for rod in mech.parts_of(TieRod):
         if p.id in rod.plates:
             x, y = _plane_coords(limb, np.asarray(rod.start_mm, dtype=float))

@@ -357,7 +357,8 @@ def fits(mech: Mechanism, inst: list[Instance]) -> list[Fit]:
     for b in mech.parts_of(BearingPlate):  # an axle's second bearing; the crank shaft passes through
         for aid in b.axles:
             add(aid, b.id, "bearing")
-        add("crank/shaft", b.id, "free")
+        if b.crank is not False:  # not a mitre bracket
+            add("crank/shaft", b.id, "free")
         if b.against:
             add(b.id, b.against, "clamp")
     for f in mech.parts_of(RodFitting):

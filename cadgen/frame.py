@@ -25,8 +25,8 @@ import numpy as np
 
 from cadgen.fabrication import Fabrication
 from parts_catalog import load_catalog
-from solver.mechanism import Axle, BasePlate, BearingPlate, Mechanism, Nut, RubberFoot, Stud, TieRod, Washer
-from solver.mechanism.build import BEARING_GAP_MM  # a bearing plate this far beyond the inner end of its stack
+from solver.mechanism import Axle, BasePlate, BearingPlate, BevelPair, Mechanism, Nut, RubberFoot, Stud, TieRod, Washer
+from solver.mechanism.build import BEARING_GAP_MM, BRACKET_GAP_MM  # bearing plates' and brackets' gaps
 
 ROD_NUT = "M4-NUT"
 ROD_WASHER = "M4-WASHER"
@@ -402,6 +402,8 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
     feet: list[str] = []
     posts: dict[str, list[tuple[float, float]]] = {}
     side_feet: dict[str, tuple[float, float]] = {}
+    brackets: dict[str, tuple[float, str]] = {}  # limb -> (the bracket's bottom along its normal, output axle)
+    bracket_parts: list[BearingPlate] = []
     rod_ab = [np.array([np.asarray(r.start_mm) @ ea, np.asarray(r.start_mm) @ UP]) for r in rods]
     extra = [_circle(c, margin) for c in rod_ab]
     if group:
@@ -459,12 +461,25 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
                 s0, s1 = min(s0, span[0] - BASE_MARGIN_MM), max(s1, span[1] + BASE_MARGIN_MM)
             if level:
                 for g in level:
-                    sites, why = _plan_posts(mech, g, instances, manifolds, verts, blocks, floor, T,
-                                             clearance_mm, margin, need_rod, stack, ea, axis)
+                    lb = mech.limb(g)
+                    bevel = next(mech.parts_of(BevelPair, g), None)
+                    bracket = None
+                    if bevel is not None and bevel.position_mm is not None and bevel.shaft_z_mm is not None:
+                        o = np.asarray(lb.origin_mm, dtype=float)
+                        pt = o + float(bevel.position_mm[0]) * np.asarray(lb.e1) + float(bevel.position_mm[1]) * np.asarray(lb.e2)
+                        zb = float(bevel.shaft_z_mm) + cat.get(bevel.catalog_id).pitch_diameter_mm / 2 + BRACKET_GAP_MM
+                        bracket = (np.array([pt @ ea, pt @ axis]), float(o @ UP) + zb, float(o @ UP) + zb + T,
+                                   bevel.axle)
+                    sites, why, held = _plan_posts(mech, g, instances, manifolds, verts, blocks, floor, T,
+                                                   clearance_mm, margin, need_rod, stack, ea, axis, bracket)
                     if why:
                         notes.append(f"{g}: {why}")
                         continue
                     posts[g] = sites
+                    if bracket is not None and held:
+                        brackets[g] = (bracket[1] - float(np.asarray(lb.origin_mm, dtype=float) @ UP), bevel.axle)
+                    elif bracket is not None:
+                        notes.append(f"{g}: no room for a bracket holding the mitre pair's output axle on the posts")
                     for a, sv in sites:
                         a_lo, a_hi = min(a_lo, a - BASE_MARGIN_MM), max(a_hi, a + BASE_MARGIN_MM)
                         s0, s1 = min(s0, sv - BASE_MARGIN_MM), max(s1, sv + BASE_MARGIN_MM)
@@ -486,13 +501,22 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
                 # Rod from just below the base's lower nut to just above the plate's upper one.
                 z_lo, z_hi = floor - T - stack - 0.5, pz + T + stack + 0.5
                 faces = [(floor - T - z_lo, -1), (floor - z_lo, 1), (pz - z_lo, -1), (pz + T - z_lo, 1)]
+                held: tuple[str, ...] = ()
+                if g in brackets:
+                    # The mitre bracket on the same posts, clamped like the plate, just above the output gear.
+                    zb, axle_id = brackets[g]
+                    bid = f"{g}/mitre_bracket"
+                    bracket_parts.append(BearingPlate(id=bid, limb=g, module=None, carrier="body", z_mm=(zb, zb + T),
+                                                      axles=(axle_id,), crank=False))
+                    faces[2:2] = [(pz + zb - z_lo, -1), (pz + zb + T - z_lo, 1)]
+                    held = (bid,)
                 for k, (a, sv) in enumerate(sites):
                     rid = f"frame/{g}_post_{k + 1}"
                     start = a * ea + sv * axis + z_lo * UP
                     rods.append(TieRod(id=rid, limb=None, module=None, carrier="body", catalog_id=_stock(cat, rod_d),
                                        start_mm=tuple(float(v) for v in start), axis=tuple(float(v) for v in UP),
                                        length_mm=float(z_hi - z_lo), diameter_mm=rod_d,
-                                       plates=(f"{g}/body_plate", "frame/base"),
+                                       plates=(f"{g}/body_plate",) + held + ("frame/base",),
                                        faces_mm=tuple(float(f) for f, _ in faces)))
                     fittings += _rod_fittings(rid, faces, washer, nut)
                     holes.append((float(a - a_lo), float(sv - s0), rod_d))
@@ -525,7 +549,7 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
                    and ax.id not in lengthened)
     plan = FramePlan(status, tuple(r.id for r in rods), joined, left, tuple(feet) + tuple(side_feet), tuple(notes),
                      tuple(sorted(lengthened)), single, tuple(posts))
-    return mech.replace(parts=mech.parts + tuple(rods) + tuple(fittings) + tuple(base)), plan
+    return mech.replace(parts=mech.parts + tuple(rods) + tuple(fittings) + tuple(base) + tuple(bracket_parts)), plan
 
 
 def _rod_fittings(rid: str, faces: list[tuple[float, int]], washer: Any, nut: Any) -> list[Any]:
@@ -604,9 +628,15 @@ def _plan_side_foot(mech: Mechanism, g: str, instances: list, manifolds: list, v
 
 def _plan_posts(mech: Mechanism, g: str, instances: list, manifolds: list, verts: dict[int, np.ndarray],
                 blocks: list[tuple[np.ndarray, float, float]], floor: float, T: float, clearance: float,
-                margin: float, need_rod: float, stack: float, ea: np.ndarray, axis: np.ndarray
-                ) -> tuple[list[tuple[float, float]], str | None]:
-    """Two sites (a, s) for posts from the base up through limb ``g``'s horizontal body plate, or why not.
+                margin: float, need_rod: float, stack: float, ea: np.ndarray, axis: np.ndarray,
+                bracket: tuple[np.ndarray, float, float, str] | None = None
+                ) -> tuple[list[tuple[float, float]], str | None, bool]:
+    """Two sites (a, s) for posts from the base up through limb ``g``'s horizontal body plate, or why not, and
+    whether a bracket on them can hold the mitre pair's output axle.
+
+    ``bracket``: the output axle's (a, s), the bracket's layer (bottom and top heights) and the axle's id; the
+    bracket (a plate round the axle and the two posts) must clear the parts in its layer, the posts are
+    chosen so that it does where they can be.
 
     Everything is seen from above: each part's convex outline in (a, s) and its height range, at every
     sampled angle. A post's rod, with the washers and nuts on the plate, must clear every part reaching
@@ -633,7 +663,7 @@ def _plan_posts(mech: Mechanism, g: str, instances: list, manifolds: list, verts
             if inst.id == f"{g}/body_plate" and plate_xy is None:
                 plate_xy = xy
     if plate_xy is None:
-        return [], "its body plate is not in the assembly"
+        return [], "its body plate is not in the assembly", False
     pts = np.concatenate([v for _, v, _, _ in views] + [b for b, _, _ in blocks])
     ras = _Raster(pts.min(axis=0) - 40.0, pts.max(axis=0) + 40.0)
     own = f"{g}/body_plate"
@@ -648,21 +678,41 @@ def _plan_posts(mech: Mechanism, g: str, instances: list, manifolds: list, verts
     iy, ix = np.nonzero(rod_free[::step, ::step] >= need_rod)
     cand = np.stack([ix * step, iy * step], axis=1) * ras.res + ras.lo
     if not len(cand):
-        return [], "no room for a post from the base to its body plate"
+        return [], "no room for a post from the base to its body plate", False
     order = np.argsort(_poly_distance(cand, plate_xy), kind="stable")
-    chosen: list[np.ndarray] = []
-    for idx in order[:4000]:
-        c = cand[idx]
-        if any(np.linalg.norm(c - q) < POST_SPACING_MM for q in chosen):
-            continue
-        grown = _hull2(np.concatenate([plate_xy] + [_circle(q, margin) for q in chosen + [c]]))
-        mask = ras.fill([grown])
-        if mask.any() and layer_free[mask].min() < clearance:
-            continue
-        chosen.append(c)
-        if len(chosen) == 2:
-            return [(float(q[0]), float(q[1])) for q in chosen], None
-    return [], f"room for {len(chosen)} of 2 posts from the base to its body plate"
+    slab_free = None
+    if bracket is not None:  # the mitre bracket's layer: everything but the output axle through it
+        axle_xy, b0, b1, axle_id = bracket
+        slab_free = ras.free_distance(ras.fill(
+            [xy for inst, xy, z0, z1 in views if inst.id != axle_id and z1 > b0 + 0.01 and z0 < b1 - 0.01]))
+
+    def pick(with_bracket: bool) -> list[np.ndarray]:
+        chosen: list[np.ndarray] = []
+        for idx in order[:4000]:
+            c = cand[idx]
+            if any(np.linalg.norm(c - q) < POST_SPACING_MM for q in chosen):
+                continue
+            grown = _hull2(np.concatenate([plate_xy] + [_circle(q, margin) for q in chosen + [c]]))
+            mask = ras.fill([grown])
+            if mask.any() and layer_free[mask].min() < clearance:
+                continue
+            if with_bracket:
+                held = _hull2(np.concatenate([_circle(axle_xy, margin)] + [_circle(q, margin) for q in chosen + [c]]))
+                mask = ras.fill([held])
+                if mask.any() and slab_free[mask].min() < clearance:
+                    continue
+            chosen.append(c)
+            if len(chosen) == 2:
+                break
+        return chosen
+
+    chosen = pick(slab_free is not None)
+    held = len(chosen) == 2 and slab_free is not None
+    if len(chosen) < 2 and slab_free is not None:
+        chosen = pick(False)
+    if len(chosen) < 2:
+        return [], f"room for {len(chosen)} of 2 posts from the base to its body plate", False
+    return [(float(q[0]), float(q[1])) for q in chosen], None, held
 
 
 def _stock(cat: Any, d: float) -> str | None:

@@ -162,7 +162,7 @@ def test_each_arm_plate_stands_on_two_posts_from_the_base(framed):
     corner = np.asarray(base.corner_mm, dtype=float)
     holes = {(round(x, 6), round(y, 6)) for x, y, _ in base.holes_mm}
     for g in plan.posts:
-        posts = [r for r in mech.parts_of(TieRod) if r.plates == (f"{g}/body_plate", base.id)]
+        posts = [r for r in mech.parts_of(TieRod) if r.plates[0] == f"{g}/body_plate" and r.plates[-1] == base.id]
         assert len(posts) == 2
         a, b = (np.asarray(r.start_mm, dtype=float) for r in posts)
         assert np.linalg.norm(a[:2] - b[:2]) >= 50.0  # two bearing points well apart
@@ -172,7 +172,7 @@ def test_each_arm_plate_stands_on_two_posts_from_the_base(framed):
             start = np.asarray(r.start_mm, dtype=float)
             # From below the base to above the plate, clamped on all four faces.
             assert start[2] < corner[2] and start[2] + r.length_mm > plate_z + mech.sheet.thickness_mm
-            assert len(r.faces_mm) == 4
+            assert len(r.faces_mm) == 2 * len(r.plates)  # a washer and nut on each face of each plate
             rel = start - corner
             assert (round(rel[0], 6), round(rel[1], 6)) in holes  # the base has its hole
     (feet,) = mech.parts_of(RubberFoot)
@@ -200,3 +200,45 @@ def test_the_framed_arms_out_is_clear_and_a_post_without_its_base_hole_is_caught
     mans2 = [m if m is not None else next(it) for _, m in pairs]
     hit = check_collisions(bad, Fabrication(), SAMPLES, instances=[i for i, _ in pairs], manifolds=mans2)
     assert {frozenset((c.a, c.b)) for c in hit.collisions} >= {frozenset((p, base.id)) for p in posts}
+
+
+def test_a_bracket_on_the_posts_holds_each_mitre_output_axle(framed):
+    import math
+
+    from cadgen.cad import frame_profiles, profile_solid
+    from cadgen.collide import part_manifolds
+    from solver.mechanism import BearingPlate, TieRod
+
+    mech, inst, mans, _ = framed
+    T = mech.sheet.thickness_mm
+    rep = check_collisions(mech, Fabrication(), SAMPLES, instances=inst, manifolds=mans)
+    bearing = {(f["a"], f["b"]) for f in rep.fits if f["kind"] == "bearing"}
+    for lb in _arms(mech):
+        bevel = mech.part(f"{lb.name}/drive/bevel_pair")
+        bracket = mech.part(f"{lb.name}/mitre_bracket")
+        assert isinstance(bracket, BearingPlate) and bracket.crank is False and bracket.axles == (bevel.axle,)
+        # Just above the output gear, on both posts, and far enough below the body plate (the axle's other
+        # bearing) to hold the axle in line.
+        r = CAT.get(bevel.catalog_id).pitch_diameter_mm / 2
+        assert bracket.z_mm[0] > bevel.shaft_z_mm + r
+        assert -bracket.z_mm[1] >= 15.0
+        posts = [r_ for r_ in mech.parts_of(TieRod) if bracket.id in r_.plates]
+        assert len(posts) == 2 and all(p.plates[0] == f"{lb.name}/body_plate" for p in posts)
+        assert len(posts[0].faces_mm) == 6
+        assert (bevel.axle, bracket.id) in bearing  # a verified fit, its ring of wood measured
+    # Planted: brackets cut without the output axle's hole (their outline and the posts' holes as they are).
+    profiles = frame_profiles(mech, Fabrication())
+    inst2, mans2 = list(inst), list(mans)
+    for k, i in enumerate(inst):
+        if i.id.endswith("mitre_bracket"):
+            x, y = mech.part(mech.part(i.id).axles[0]).position_mm
+            prof = profiles[i.id]
+            holes = tuple(h for h in prof.holes if math.hypot(h.x - x, h.y - y) > 1e-6)
+            assert len(holes) == len(prof.holes) - 1
+            solid = profile_solid(dataclasses.replace(prof, holes=holes), T, 0.0, Fabrication().clearance_mm)
+            inst2[k] = dataclasses.replace(i, solid=solid)
+            mans2[k] = part_manifolds([inst2[k]])[0]
+    hit = check_collisions(mech, Fabrication(), SAMPLES, instances=inst2, manifolds=mans2)
+    pairs_hit = {frozenset((c.a, c.b)) for c in hit.collisions}
+    for lb in _arms(mech):
+        assert frozenset((f"{lb.name}/drive/axle", f"{lb.name}/mitre_bracket")) in pairs_hit

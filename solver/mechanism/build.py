@@ -390,6 +390,9 @@ def _stack_extent(mech: Mechanism, limb: str) -> tuple[float, float]:
 
 # The frame's bearing plates lie this far beyond a limb's stack (cadgen.frame); two legs' meet at the midline.
 BEARING_GAP_MM = 2.0
+# A transverse limb's mitre bracket lies this far above the output gear (and at least the placement's gap below
+# the limb's stack).
+BRACKET_GAP_MM = 1.0
 
 
 def _spread_planes(mech: Mechanism, gap: float, bearings: bool = False) -> Mechanism:
@@ -523,6 +526,9 @@ def _place_bevel_limbs(mech: Mechanism, catalog: Catalog, gap: float) -> Mechani
             for other in placed:
                 if _plan_overlap(mech, catalog, here, other, gap):
                     bound = max(bound, float(other.origin_mm[2]) + _stack_extent(mech, other.name)[1])
+            # Room between the mitre pair's output gear and the stack for the bracket that holds the output
+            # axle just above the gear (a plate on the limb's posts, cadgen.frame): a sheet and a gap each side.
+            bound = max(bound, float(crank_mm[2]) + r + BRACKET_GAP_MM + float(mech.sheet.thickness_mm))
         if bound + gap > o[axis] + lo + 1e-9:
             changes["spread_mm"] = _r((lb.spread_mm or 0.0) + bound + gap - (o[axis] + lo))
             o[axis] = _r(bound + gap - lo)

@@ -402,15 +402,20 @@ class BearingPlate(LaserPart):
     """A second plate parallel to a limb's body plate, beyond the inner end of its stack: each axle it
     carries turns in two plates (the body plate and this one), and the crank shaft passes through it.
 
+    A transverse limb's mitre bracket is one too: a plate on the limb's posts just above the mitre pair's
+    output gear, holding its output axle in line (the crank shaft does not pass through it).
+
     Attributes:
         axles: The body axles whose inner ends it carries (each lengthened to reach it).
         against: Another bearing plate it lies face to face with (one laminate), if any.
+        crank: False for a plate the crank shaft does not pass through (a mitre bracket); absent: it does.
     """
 
     KIND: ClassVar[str] = "bearing_plate"
     axle: None = field(default=None, metadata=_NEVER)
     axles: tuple[str, ...]
     against: str | None = field(default=None, metadata=_OPTIONAL)
+    crank: bool | None = field(default=None, metadata=_OPTIONAL)
 
 
 @dataclass(frozen=True, kw_only=True)
