@@ -132,7 +132,8 @@ def assembly_steps(mech: Mechanism, instances: list) -> tuple[Step, ...]:
     # A horizontal body plate's posts stand in the base: they go in with the stand, the plate on them.
     posts = [r.id for r in mech.parts_of(TieRod) if r.plates and r.plates[-1] == "frame/base"]
     on_posts = posts + [f"{r}/{k}" for r in posts for k in ("washers", "nuts")]
-    post_plates = sorted({r_plate for r in mech.parts_of(TieRod) if r.id in posts for r_plate in r.plates[:-1]})
+    # From the base up: a limb's mitre bracket, then its body plate (a post lists its plates from the top).
+    post_plates = list(dict.fromkeys(q for r in mech.parts_of(TieRod) if r.id in posts for q in r.plates[-2::-1]))
     frame = [i for i in ids if by_id[i].kind in _FRAME_KINDS and i not in on_posts and i not in post_plates]
     plates = {i.limb: i for i in instances if i.kind == "body_plate"}
     bearings = {i.limb: i for i in instances if i.kind == "bearing_plate"}
@@ -159,10 +160,10 @@ def assembly_steps(mech: Mechanism, instances: list) -> tuple[Step, ...]:
     if posts:
         names = ", ".join(short_label(p) for p in post_plates)
         add("Posts", "Cut the posts (threaded rod) to the lengths of `cutlist.csv`. Stand each in its hole in the "
-            "base with a washer and a nut on both faces of the base, then set " + names + " on the posts with a "
-            "washer and a nut on both of its faces, at the heights of the layer list; level it before you "
-            "tighten.", [i for i in on_posts + post_plates if i in by_id],
-            [f"{names} is level and square to its posts; it does not rock when you press on its edge."])
+            "base with a washer and a nut on both faces of the base, then set " + names + " on the posts, in "
+            "that order from the base up, with a washer and a nut on both faces of each, at the heights of the "
+            "layer list (a mitre bracket's hole takes its output axle); level each before you tighten.", [i for i in on_posts + post_plates if i in by_id],
+            [f"{names}: each level and square to its posts; none rocks when you press on its edge."])
     for limb in mech.limbs:
         name = limb.name
         root_drive = f"{name}/{limb.modules[0]}/D" if limb.modules else None
