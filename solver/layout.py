@@ -433,9 +433,11 @@ def solve_layout(analysis: MotionAnalysis, fit: MotionFit, settings: LayoutSetti
                     f"{cf.name} {bone.name}: bars of at least {s.min_bar_mm:g} mm need a linkage scale of "
                     f"{wmin:.0f} mm per ground length, above the largest linkage scale ({s.max_scale_mm:g} mm)")
             # The crank B's tip (a bar's end, its boss included) must pass the pivot J, in the sleeve that holds
-            # the rocker up (the sleeve spans the crank's layer): w (g - b) clear by 1 mm, like the coupler.
+            # the rocker up (the sleeve spans the crank's layer): w (g - b) clear by 1 mm, like the coupler, and
+            # 0.5 mm more, which the retention's outline model adds round a bar's end for the motion between
+            # its sampled angles (with only 1 mm it found no room for J's sleeve: seen on two clips).
             end = max(s.bar_width_mm / 2, s.bar_end_radius_mm)
-            wmin = max(wmin, (end + s.pivot_radius_mm + 1.0) / (mod.g - mod.b))
+            wmin = max(wmin, (end + s.pivot_radius_mm + 1.5) / (mod.g - mod.b))
             if wmin > s.max_scale_mm:
                 raise InfeasibleDesignError(
                     f"{cf.name} {bone.name}: the crank needs a linkage scale of {wmin:.0f} mm to clear its "
