@@ -381,21 +381,12 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
                 rid = f"frame/rod_{k + 1}"
                 start = c[0] * ea + c[1] * UP + s_lo * axis
                 length = s_hi - s_lo
-                rel = [f - s_lo for f, _ in faces]
+                rel = [(f - s_lo, sd) for f, sd in faces]
                 rods.append(TieRod(id=rid, limb=None, module=None, carrier="body", catalog_id=_stock(cat, rod_d),
                                    start_mm=tuple(float(v) for v in start), axis=tuple(float(v) for v in axis),
                                    length_mm=float(length), diameter_mm=rod_d, plates=tuple(frame_plates),
-                                   faces_mm=tuple(float(f) for f in rel)))
-                sides = tuple(sd for _, sd in faces)
-                w_at = tuple(f + sd * WASHER_GAP_MM for f, sd in zip(rel, sides))
-                n_at = tuple(f + sd * (WASHER_GAP_MM + washer.length_mm) for f, sd in zip(rel, sides))
-                fittings.append(Washer(id=f"{rid}/washers", limb=None, module=None, carrier="body",
-                                       catalog_id=washer.id, rod=rid, at_mm=w_at, sides=sides,
-                                       thickness_mm=washer.length_mm, outer_mm=washer.head_diameter_mm,
-                                       quantity=len(rel)))
-                fittings.append(Nut(id=f"{rid}/nuts", limb=None, module=None, carrier="body", catalog_id=nut.id,
-                                    rod=rid, at_mm=n_at, sides=sides, thickness_mm=nut.length_mm,
-                                    outer_mm=nut.head_diameter_mm, quantity=len(rel)))
+                                   faces_mm=tuple(float(f) for f, _ in rel)))
+                fittings += _rod_fittings(rid, rel, washer, nut)
 
     # The stand: the outermost plates that can reach the floor in their own layer grow a foot each.
     base: list[BasePlate] = []
@@ -449,9 +440,10 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
             # A vertical body plate across the body (a coronal limb's, in front of the legs) grows its own foot
             # down to the base, its tabs in slots across the base's other slots.
             upright = [g for g in unjoined if abs(float(np.asarray(mech.limb(g).normal, dtype=float) @ ea)) > 0.999]
+            # Every part's placed hull vertices at the sampled angles, once for all the feet and posts planned.
+            worlds = _sampled_worlds(instances, manifolds, verts) if upright or level else []
             for g in upright:
-                span, why = _plan_side_foot(mech, g, instances, manifolds, verts, floor, T, clearance_mm, margin,
-                                            ea, axis, cat)
+                span, why = _plan_side_foot(mech, g, worlds, floor, T, clearance_mm, ea, axis, cat)
                 if why:
                     notes.append(f"{g}: {why}")
                     continue
@@ -460,6 +452,10 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
                 a_lo, a_hi = min(a_lo, xa - BASE_MARGIN_MM), max(a_hi, xb + BASE_MARGIN_MM)
                 s0, s1 = min(s0, span[0] - BASE_MARGIN_MM), max(s1, span[1] + BASE_MARGIN_MM)
             if level:
+                plan = np.stack([ea, axis])
+                plan_views = []
+                for inst, world in worlds:
+                    plan_views.append((inst, _hull2(world @ plan.T), float(world[:, 2].min()), float(world[:, 2].max())))
                 for g in level:
                     lb = mech.limb(g)
                     bevel = next(mech.parts_of(BevelPair, g), None)
@@ -470,8 +466,8 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
                         zb = float(bevel.shaft_z_mm) + cat.get(bevel.catalog_id).pitch_diameter_mm / 2 + BRACKET_GAP_MM
                         bracket = (np.array([pt @ ea, pt @ axis]), float(o @ UP) + zb, float(o @ UP) + zb + T,
                                    bevel.axle)
-                    sites, why, held = _plan_posts(mech, g, instances, manifolds, verts, blocks, floor, T,
-                                                   clearance_mm, margin, need_rod, stack, ea, axis, bracket)
+                    sites, why, held = _plan_posts(mech, g, plan_views, blocks, floor, T, clearance_mm, margin,
+                                                   need_rod, stack, bracket)
                     if why:
                         notes.append(f"{g}: {why}")
                         continue
@@ -565,6 +561,23 @@ def _rod_fittings(rid: str, faces: list[tuple[float, int]], washer: Any, nut: An
                 sides=sides, thickness_mm=nut.length_mm, outer_mm=nut.head_diameter_mm, quantity=len(rel))]
 
 
+def _sampled_worlds(instances: list, manifolds: list, verts: dict[int, np.ndarray]) -> list[tuple[Any, np.ndarray]]:
+    """Each part's convex hull vertices placed at (up to 72 of) the sampled angles: (instance, (n, 3) points).
+
+    A part that stands still gets one; the frame's own parts (an earlier plan's) none.
+    """
+    out = []
+    for inst, man in zip(instances, manifolds):
+        h = verts.get(id(man))
+        if h is None or is_frame_instance(inst):
+            continue
+        mats = inst.matrices[::max(1, len(inst.matrices) // 72)]
+        if np.abs(mats - mats[0]).max() < 1e-9:
+            mats = mats[:1]  # it stands still: one view
+        out += [(inst, h @ m[:3, :3].T + m[:3, 3]) for m in mats]
+    return out
+
+
 def _layer_along(mech: Mechanism, g: str, d: np.ndarray, T: float) -> tuple[float, float]:
     """Where limb ``g``'s body plate (0 to T along its normal) lies along the direction ``d``."""
     lb = mech.limb(g)
@@ -573,12 +586,13 @@ def _layer_along(mech: Mechanism, g: str, d: np.ndarray, T: float) -> tuple[floa
     return min(x0, x1), max(x0, x1)
 
 
-def _plan_side_foot(mech: Mechanism, g: str, instances: list, manifolds: list, verts: dict[int, np.ndarray],
-                    floor: float, T: float, clearance: float, margin: float, ea: np.ndarray, axis: np.ndarray,
-                    cat: Any) -> tuple[tuple[float, float], str | None]:
+def _plan_side_foot(mech: Mechanism, g: str, worlds: list[tuple[Any, np.ndarray]], floor: float, T: float,
+                    clearance: float, ea: np.ndarray, axis: np.ndarray, cat: Any
+                    ) -> tuple[tuple[float, float], str | None]:
     """The span along the crank's axis of a foot for limb ``g``'s upright body plate across the body, or why not.
 
-    Seen along the plate's normal: the outlines of the parts in its own layer at the sampled angles (the
+    Seen along the plate's normal (``worlds``, from :func:`_sampled_worlds`): the outlines of the parts in its
+    own layer at the sampled angles (the
     shafts through its holes excepted) on a raster; the plate grown down to a foot on the base must clear
     them by ``clearance``. The foot is ``FOOT_WIDTH_MM`` wide (or the plate's width, if less), under the
     plate's middle, or moved along the plate until it clears.
@@ -587,23 +601,15 @@ def _plan_side_foot(mech: Mechanism, g: str, instances: list, manifolds: list, v
     side = np.stack([axis, UP])
     studs = {p.id for p in mech.parts_of(Stud)}
     views, plate = [], None
-    for inst, man in zip(instances, manifolds):
-        h = verts.get(id(man))
-        if h is None or is_frame_instance(inst):
+    for inst, world in worlds:
+        if inst.id == f"{g}/body_plate":
+            plate = _hull2(world @ side.T) if plate is None else plate
             continue
-        mats = inst.matrices[::max(1, len(inst.matrices) // 72)]
-        if np.abs(mats - mats[0]).max() < 1e-9:
-            mats = mats[:1]
-        for m in mats:
-            world = h @ m[:3, :3].T + m[:3, 3]
-            xs = world @ ea
-            if inst.id == f"{g}/body_plate":
-                plate = _hull2(world @ side.T)
-                break
-            if inst.kind in ("axle", "stud") or inst.axle in studs:
-                continue
-            if xs.max() > xa + 0.01 and xs.min() < xb - 0.01:
-                views.append(_hull2(world @ side.T))
+        if inst.kind in ("axle", "stud") or inst.axle in studs:
+            continue
+        xs = world @ ea
+        if xs.max() > xa + 0.01 and xs.min() < xb - 0.01:
+            views.append(_hull2(world @ side.T))
     if plate is None:
         return (0.0, 0.0), "its body plate is not in the assembly"
     width = float(plate[:, 0].max() - plate[:, 0].min())
@@ -626,9 +632,9 @@ def _plan_side_foot(mech: Mechanism, g: str, instances: list, manifolds: list, v
     return (0.0, 0.0), "no room below its body plate for a foot to the base, clear of the parts in its layer"
 
 
-def _plan_posts(mech: Mechanism, g: str, instances: list, manifolds: list, verts: dict[int, np.ndarray],
+def _plan_posts(mech: Mechanism, g: str, plan_views: list[tuple[Any, np.ndarray, float, float]],
                 blocks: list[tuple[np.ndarray, float, float]], floor: float, T: float, clearance: float,
-                margin: float, need_rod: float, stack: float, ea: np.ndarray, axis: np.ndarray,
+                margin: float, need_rod: float, stack: float,
                 bracket: tuple[np.ndarray, float, float, str] | None = None
                 ) -> tuple[list[tuple[float, float]], str | None, bool]:
     """Two sites (a, s) for posts from the base up through limb ``g``'s horizontal body plate, or why not, and
@@ -638,30 +644,16 @@ def _plan_posts(mech: Mechanism, g: str, instances: list, manifolds: list, verts
     bracket (a plate round the axle and the two posts) must clear the parts in its layer, the posts are
     chosen so that it does where they can be.
 
-    Everything is seen from above: each part's convex outline in (a, s) and its height range, at every
-    sampled angle. A post's rod, with the washers and nuts on the plate, must clear every part reaching
+    Everything is seen from above (``plan_views``, from :func:`_sampled_worlds`): each part's convex outline
+    in (a, s) and its height range, at every sampled angle. A post's rod, with the washers and nuts on the plate, must clear every part reaching
     into its height (from the base up to the plate's upper nut) by ``need_rod``; the plate grown round the
     posts must clear the parts in its own layer by ``clearance`` (the shafts through its holes excepted).
     """
     lb = mech.limb(g)
     pz = float(np.asarray(lb.origin_mm, dtype=float) @ UP)
     z_top = pz + T + stack + 0.5
-    plan = np.stack([ea, axis])
-    views: list[tuple[Any, np.ndarray, float, float]] = []
-    plate_xy = None
-    for inst, man in zip(instances, manifolds):
-        h = verts.get(id(man))
-        if h is None or is_frame_instance(inst):
-            continue
-        mats = inst.matrices[::max(1, len(inst.matrices) // 72)]
-        if np.abs(mats - mats[0]).max() < 1e-9:
-            mats = mats[:1]  # it stands still: one view
-        for m in mats:
-            world = h @ m[:3, :3].T + m[:3, 3]
-            xy = _hull2(world @ plan.T)
-            views.append((inst, xy, float(world[:, 2].min()), float(world[:, 2].max())))
-            if inst.id == f"{g}/body_plate" and plate_xy is None:
-                plate_xy = xy
+    views = plan_views
+    plate_xy = next((xy for inst, xy, _, _ in views if inst.id == f"{g}/body_plate"), None)
     if plate_xy is None:
         return [], "its body plate is not in the assembly", False
     pts = np.concatenate([v for _, v, _, _ in views] + [b for b, _, _ in blocks])

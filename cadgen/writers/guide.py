@@ -162,7 +162,8 @@ def assembly_steps(mech: Mechanism, instances: list) -> tuple[Step, ...]:
         add("Posts", "Cut the posts (threaded rod) to the lengths of `cutlist.csv`. Stand each in its hole in the "
             "base with a washer and a nut on both faces of the base, then set " + names + " on the posts, in "
             "that order from the base up, with a washer and a nut on both faces of each, at the heights of the "
-            "layer list (a mitre bracket's hole takes its output axle); level each before you tighten.", [i for i in on_posts + post_plates if i in by_id],
+            "layer list (a mitre bracket's hole takes its output axle); level each before you tighten.",
+            [i for i in on_posts + post_plates if i in by_id],
             [f"{names}: each level and square to its posts; none rocks when you press on its edge."])
     for limb in mech.limbs:
         name = limb.name

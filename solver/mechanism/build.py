@@ -451,10 +451,15 @@ def _swept_discs(mech: Mechanism, catalog: Catalog, limb: Limb, poses: Any) -> l
     return pts
 
 
-def _sagittal_sweep(mech: Mechanism, catalog: Catalog) -> tuple[float, float, float]:
+def _sweep_poses(mech: Mechanism) -> Any:
+    """The poses the sweeps are taken at (in-plane: moving a plane changes none of them)."""
+    return simulate(mech, np.linspace(0.0, 2 * np.pi, 73))
+
+
+def _sagittal_sweep(mech: Mechanism, catalog: Catalog, poses: Any = None) -> tuple[float, float, float]:
     """How far forward (body x, mm) any sagittal limb's parts reach over a crank turn, how far out (|y|) and
     how high (body z), from :func:`_swept_discs` and the body plate's margin round its holes."""
-    poses = simulate(mech, np.linspace(0.0, 2 * np.pi, 73))
+    poses = _sweep_poses(mech) if poses is None else poses
     reach, outer, top = -math.inf, 0.0, -math.inf
     for lb in mech.limbs:
         if lb.plane != "sagittal":
@@ -470,9 +475,9 @@ def _sagittal_sweep(mech: Mechanism, catalog: Catalog) -> tuple[float, float, fl
     return reach, outer, top
 
 
-def _plan_overlap(mech: Mechanism, catalog: Catalog, a: Limb, b: Limb, margin: float) -> bool:
+def _plan_overlap(mech: Mechanism, catalog: Catalog, a: Limb, b: Limb, margin: float, poses: Any = None) -> bool:
     """True when two limbs in parallel planes sweep over each other's ground (their planes' common axes)."""
-    poses = simulate(mech, np.linspace(0.0, 2 * np.pi, 73))
+    poses = _sweep_poses(mech) if poses is None else poses
 
     def swept(lb: Limb) -> list[tuple[np.ndarray, float]]:
         o, e1, e2 = (np.asarray(v, dtype=float) for v in (lb.origin_mm, lb.e1, lb.e2))
@@ -501,7 +506,8 @@ def _place_bevel_limbs(mech: Mechanism, catalog: Catalog, gap: float) -> Mechani
     bevel_limbs = [lb for lb in mech.limbs if lb.plane in ("coronal", "transverse") and lb.bevel]
     if not bevel_limbs:
         return mech
-    reach, outer, top = _sagittal_sweep(mech, catalog)
+    poses = _sweep_poses(mech)
+    reach, outer, top = _sagittal_sweep(mech, catalog, poses)
     crank_mm = np.asarray(mech.crank.position_mm, dtype=float)
     placed: list[Limb] = []
     for lb in bevel_limbs:
@@ -524,7 +530,7 @@ def _place_bevel_limbs(mech: Mechanism, catalog: Catalog, gap: float) -> Mechani
             # limb whose ground the one placed before sweeps goes above that one's stack.
             here = replace(lb, origin_mm=tuple(o))
             for other in placed:
-                if _plan_overlap(mech, catalog, here, other, gap):
+                if _plan_overlap(mech, catalog, here, other, gap, poses):
                     bound = max(bound, float(other.origin_mm[2]) + _stack_extent(mech, other.name)[1])
             # Room between the mitre pair's output gear and the stack for the bracket that holds the output
             # axle just above the gear (a plate on the limb's posts, cadgen.frame): a sheet and a gap each side.
