@@ -60,6 +60,7 @@ def _add_analyze(sub: argparse._SubParsersAction) -> None:
 def _cmd_analyze(args: argparse.Namespace) -> int:
     from solver.analysis import DEFAULT_FIXED_THRESHOLD_RAD, AnalysisOptions, analyze
     from solver.bvh import read_bvh
+    from solver.harmonics import harmonic_analysis
 
     from cadgen.outdir import check_path_text
 
@@ -70,6 +71,7 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     if not (math.isfinite(threshold) and threshold >= 0):
         raise CadgenError(f"--fixed-threshold must be a non-negative number, got {threshold}")
     result = analyze(clip, AnalysisOptions(frames=args.frames, fixed_threshold_rad=threshold, source="--frames"))
+    harmonics = harmonic_analysis(result)
     plot_path = None
     if args.plot is not None:
         from cadgen.plots import plot_bone_angles
@@ -81,11 +83,14 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
                               file=args.plot) from None
     if args.json:
         doc = result.to_dict()
+        doc["harmonics"] = harmonics.to_dict()
         if plot_path is not None:
             doc["plot"] = str(plot_path)
         print(strict_json(doc))
     else:
         print(format_analysis(result))
+        print("")
+        print(format_harmonics(harmonics))
         if plot_path is not None:
             print(f"\nplot written to {plot_path}")
     return EXIT_OK
@@ -127,6 +132,26 @@ def format_analysis(result) -> str:  # noqa: ANN001 - MotionAnalysis, imported l
     )
     for w in result.warnings:
         lines.append(f"warning: {w}")
+    return "\n".join(lines)
+
+
+def format_harmonics(h) -> str:  # noqa: ANN001 - HarmonicAnalysis, imported lazily
+    """Per joint: the share of its angle in each harmonic and what one four-bar can reach at best."""
+    header = (f"{'limb':<10} {'bone':<10} {'rms':>6}  {'h1':>4} {'h2':>4} {'h3':>4} {'h4+':>4}  {'sinusoid':>8} "
+              f"{'four-bar':>8} {'turns':>5}")
+    lines = ["harmonics of each joint's angle (share of its variance) and the RMS error one module leaves at best",
+             header, "-" * len(header)]
+    for j in h.joints:
+        shares = " ".join(f"{x:>4.2f}" for x in j.shares)
+        fb = "fixed" if j.fourbar_rms_deg is None else f"{j.fourbar_rms_deg:.1f}°"
+        turns = "" if j.fourbar_turns is None else f"{j.fourbar_turns:+d}"
+        flag = "  needs more" if j.needs_more else ""
+        lines.append(f"{j.limb:<10} {j.bone:<10} {j.rms_deg:>5.1f}°  {shares}  {j.sinusoid_rms_deg:>7.1f}° "
+                     f"{fb:>8} {turns:>5}{flag}")
+    lines += ["", "rms: the angle's RMS about its mean; sinusoid: what the best single harmonic leaves; four-bar: "
+              "what the best single four-bar at a uniform whole speed (turns per cycle) leaves, its chain ignored "
+              f"(the solve's figure is the real one). \"needs more\": above {h.need_more_deg:g} deg, one four-bar "
+              "per joint cannot replay it that well."]
     return "\n".join(lines)
 
 

@@ -576,7 +576,8 @@ def part_manifolds(inst: list[Instance]) -> list[Any]:
 
 def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: int = 360,
                      min_clearance_mm: float = 0.5, instances: list[Instance] | None = None,
-                     manifolds: list[Any] | None = None, use_sections: bool = True) -> CollisionReport:
+                     manifolds: list[Any] | None = None, use_sections: bool = True,
+                     every_angle: bool = False) -> CollisionReport:
     """Check every pair of parts that may not touch, at ``samples`` crank angles over one turn.
 
     Args:
@@ -589,6 +590,9 @@ def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: i
         manifolds: Their meshes from :func:`part_manifolds`, to tessellate only once.
         use_sections: Measure two prisms with parallel axes by their sections (2-D); False: every pair by
             its meshes (3-D), as a test does to show both give one report.
+        every_angle: Measure every pair at every angle it may meet at (no pair measured once or at a few
+            angles because its shape to the other never changes), as a test does to show the shortcut changes
+            nothing.
     """
     t0 = time.perf_counter()
     fab = fab or Fabrication()
@@ -672,7 +676,7 @@ def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: i
 
         for ci in cis:
             a, b, _ = candidates[ci]
-            if ci in spin and k not in few:
+            if ci in spin and k not in few and not every_angle:
                 continue
             if ci in done:
                 v, d, gap = done[ci]
@@ -686,7 +690,7 @@ def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: i
                     measured = _prism_pair(pa, pb, inverse[a][k] @ inst[b].matrices[k], ci in fitted, search)
             if measured is not None:
                 v, d, gap = measured
-                if ci in rigid or ci in steady:
+                if (ci in rigid or ci in steady) and not every_angle:
                     done[ci] = (v, d, gap)
             elif ci not in done:
                 ma, mb = at(a), at(b)
@@ -700,7 +704,7 @@ def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: i
                     d, gap = float(np.min(bbx[1] - bbx[0])), -math.inf
                 else:
                     d = 0.0  # a fit's gap is its clearance by design, not a near miss
-                if ci in rigid or ci in steady:
+                if (ci in rigid or ci in steady) and not every_angle:
                     done[ci] = (v, d, gap)
             if v > VOLUME_EPS_MM3:
                 hits.setdefault(ci, []).append(float(np.degrees(angles[k])))
@@ -709,10 +713,13 @@ def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: i
                 clearance_by_angle[k] = min(clearance_by_angle[k], -d)
                 if -d < closest[3]:
                     closest = (inst[a].id, inst[b].id, float(np.degrees(angles[k])), -d, ci in rigid)
-            else:
+            elif ci not in rigid and ci not in steady:
+                # Only pairs in relative motion have a clearance: two parts of one link (or a washer turning
+                # about its own axis beside a bar of that link) keep one shape to each other, like two faces
+                # of one part, and only their overlap counts.
                 clearance_by_angle[k] = min(clearance_by_angle[k], gap)
                 if gap < closest[3]:
-                    closest = (inst[a].id, inst[b].id, float(np.degrees(angles[k])), float(gap), ci in rigid)
+                    closest = (inst[a].id, inst[b].id, float(np.degrees(angles[k])), float(gap), False)
                 same_layer = (inst[a].limb == inst[b].limb and inst[a].z_range and inst[b].z_range)
                 if gap < margin and same_layer:
                     near.append((inst[a].id, inst[b].id, float(np.degrees(angles[k])), float(gap)))

@@ -581,6 +581,9 @@ def fit_chain(chain: ChainAnalysis, settings: FitSettings | None = None) -> Chai
             continue
         mod, model, cont, free_speed = next(it)
         bb, cc, hh, th0, beta = (float(v) for v in mod.x)
+        # The phases are free in the fit and can wander by whole turns (2.4e6 rad was seen on a walk-in/out clip,
+        # which left a rocker and its link plate apart by float noise in every later pose): keep one turn.
+        th0, beta = float(_wrap(th0)), float(_wrap(beta))
         turns = int(round(mod.speed))  # signed: the sense of rotation relative to the parent
         ratio = float(abs(turns) if prev_turns is None else turns / prev_turns)
         prev_turns = turns

@@ -57,6 +57,27 @@ def test_intended_contacts_are_verified_fits_and_clear(report):
             assert fits.get(pair) == kind and pair not in pairs
 
 
+def test_the_smallest_clearance_is_between_parts_in_relative_motion(report, solids):
+    """Two parts that keep one shape to each other (on one link, or a washer turning about its own axis beside
+    a crank pin on that axle: the walker's 1.02 mm once) have no clearance to keep. The reported pair moves."""
+    import numpy as np
+
+    import cadgen.collide as collide
+
+    c = report.closest
+    inst = {i.id: (k, i) for k, i in enumerate(solids["instances"])}
+    (ka, a), (kb, b) = inst[c["a"]], inst[c["b"]]
+    every = np.arange(SAMPLES)
+    assert not c["fixed_relative"] and not collide._rigid(a, b, every)
+    for (k, i), other in (((ka, a), b), ((kb, b), a)):
+        m = solids["manifolds"][k]
+        for axis in collide._own_axes(i, m):
+            assert not (collide._spins(i, other, axis) and collide._round_about(m, axis)), (c, i.id, axis)
+    gap = solids["manifolds"][ka].transform(a.matrices[0][:3, :]).min_gap(
+        solids["manifolds"][kb].transform(b.matrices[0][:3, :]), 20.0)
+    assert gap >= report.min_clearance_mm - 0.02
+
+
 def test_a_forced_collision_is_caught(mech):
     # Put every module's rocker C into its crank B's layer: where the two sweep across each other
     # the check must name exactly that pair, at some angles only.
@@ -133,12 +154,12 @@ def test_turning_shafts_measured_at_a_few_angles_give_the_same_report(mech, soli
     monkeypatch.setattr(collide, "_spins", lambda *a: seen.append(real(*a)) or seen[-1])
     fast = check_collisions(mech, Fabrication(), SAMPLES, **solids)
     assert sum(seen) > 20
-    # Measuring those pairs at every angle finds the same overlaps (none) and the same fits, and the same
+    # Measuring those pairs (and the pairs that keep one shape to each other) at every angle finds the same
+    # overlaps (none) and the same fits, and the same
     # clearances to within the meshes' chordal error: a round part past another is measured once when it
     # turns, and its facets then face the other part one way only (a collar's facet against a passing pin
     # at one angle, its vertex at another).
-    monkeypatch.setattr(collide, "_spins", lambda *a: False)
-    slow = check_collisions(mech, Fabrication(), SAMPLES, **solids)
+    slow = check_collisions(mech, Fabrication(), SAMPLES, every_angle=True, **solids)
     assert [(c.a, c.b, c.angles_deg) for c in slow.collisions] == [(c.a, c.b, c.angles_deg) for c in fast.collisions]
     assert slow.fits == fast.fits
     assert slow.min_clearance_mm == pytest.approx(fast.min_clearance_mm, abs=collide.MESH_LINEAR_MM)

@@ -82,6 +82,8 @@ def test_whole_turns_and_reported_errors_match_the_curves():
             assert bone.max_deg >= bone.rms_deg
             if bone.module:
                 assert isinstance(bone.module.turns, int) and bone.module.turns != 0
+                # Phases within one turn: whole turns more put float noise into every pose downstream.
+                assert -np.pi <= bone.module.theta0 <= np.pi and -np.pi <= bone.module.beta <= np.pi, bone.module
                 rms.append(bone.rms_deg)
     # The goals on a shipped walk: median <= 6 deg, worst <= 12 deg.
     assert np.median(rms) <= 6.0 and max(rms) <= 12.0, rms
