@@ -7,7 +7,8 @@ eight limb joints frozen in turn; a still second first; a walk-in and walk-out (
 0.5x and 2x size; half (or twice) the frame rate; the left hip's swing plane turned 20 deg and the left
 shoulder's 40 deg about the vertical; both arms raised sideways (transverse) and the other way (across the
 chest). Each case is
-solved (``cadgen.solve``) and its mechanism turned through ``--samples`` crank angles by the collision check.
+solved (``cadgen.solve``), framed as ``cadgen build`` frames it, and turned through ``--samples`` crank angles by the
+assembly check (``cadgen.check``).
 Outcomes: ``clean`` (the check passes: no overlap, every fit, joint and axle stack real), ``refused`` (a
 one-line CadgenError: the reason is printed), ``fails`` (the check fails: what, is printed) or ``crashed`` (a
 traceback: a bug). Prints one row per case and the totals.
@@ -53,10 +54,8 @@ def cases(clip: Path) -> list:  # noqa: ANN001
 def main(argv: list[str] | None = None) -> int:
     from variants import write_variant
 
-    from cadgen.api import solve
-    from cadgen.collide import check_collisions
+    from cadgen.api import check, solve
     from cadgen.design import load_design
-    from cadgen.fabrication import Fabrication
     from cadgen_base.errors import CadgenError
 
     ap = argparse.ArgumentParser()
@@ -76,7 +75,8 @@ def main(argv: list[str] | None = None) -> int:
                 reason = ""
                 try:
                     sol = solve(load_design(write_variant(clip, v, Path(tmp) / name)))
-                    rep = check_collisions(sol.mechanism, Fabrication(), args.samples)
+                    # The machine as built: frame, stand and brackets planned, then turned.
+                    rep = check(sol, samples=args.samples, out=Path(tmp) / "checks" / str(sum(totals.values()))).report
                     vals = sorted(x for bones in sol.final.values() for x in bones.values())
                     rms = f"{statistics.median(vals):.2f}/{vals[-1]:.2f}"
                     clear = f"{rep.min_clearance_mm:.2f}"

@@ -325,10 +325,32 @@ def check(source: Any, *, samples: int = 360, clearance_mm: float = 0.5, out: st
         sol = solve(design, progress=progress)
         mech, fab = sol.mechanism, design.fabrication
     out_dir = prepare_folder(out_dir, "check output")
+    solids: dict[str, Any] = {}
+    if not any(p.kind == "base_plate" for p in mech.parts):
+        # A mechanism as solved (a design, a Solution, a solve's mechanism.json) has no frame yet: the machine
+        # checked is the one build makes, with its frame, stand and brackets.
+        (progress or (lambda _m: None))("frame and stand ...")
+        mech, solids = _framed(mech, fab, samples)
     (progress or (lambda _m: None))(f"checking {samples} crank angles ...")
-    report = check_collisions(mech, fab, samples, clearance_mm)
+    report = check_collisions(mech, fab, samples, clearance_mm, **solids)
     files = write_report(report, out_dir)
     return CheckResult(report, mech, out_dir, tuple(files))
+
+
+def _framed(mech: Mechanism, fab: Any, samples: int) -> tuple[Mechanism, dict[str, Any]]:
+    """The mechanism with its frame (as :func:`build` plans it), and its parts placed at ``samples`` crank
+    angles with their meshes, for :func:`cadgen.collide.check_collisions`."""
+    from cadgen.cad import part_instances
+    from cadgen.collide import part_manifolds
+    from cadgen.frame import apply_frame
+    from solver.kinematics import simulate
+
+    import numpy as np
+
+    poses = simulate(mech, 2 * math.pi * np.arange(samples) / samples)
+    inst = part_instances(mech, fab, poses)
+    framed, inst, mans, _ = apply_frame(mech, fab, inst, part_manifolds(inst), poses)
+    return framed, {"instances": inst, "manifolds": mans}
 
 
 @dataclass(frozen=True, eq=False)

@@ -242,6 +242,12 @@ def _bearing_plate(mech: Mechanism, p: BearingPlate, fab: Fabrication) -> Profil
             x, y = _plane_coords(limb, np.asarray(rod.start_mm, dtype=float))
             centers.append((x, y))
             holes.append(Hole(x, y, float(rod.diameter_mm)))
+    # A coronal limb's mitre bracket stands on the base on a foot of its own, like its body plate.
+    side = next(((b, (y0, y1)) for b in mech.parts_of(BasePlate) for g, y0, y1 in (b.side_feet or ()) if g == p.id),
+                None)
+    if side is not None:
+        return _standing_plate(p.id, limb, centers, fab.plate_margin_mm, holes, side[0],
+                               float(mech.sheet.thickness_mm), side[1], np.asarray(mech.crank.axis, dtype=float))
     return hull_plate(p.id, centers, fab.plate_margin_mm, holes)
 
 
@@ -575,7 +581,7 @@ def _belt_solid(c1: tuple[float, float], r1: float, c2: tuple[float, float], r2:
 
 
 def _bevel_solid(g, side: int = -1, out_bore: float = 5.0, shaft_bore: float = 5.0) -> bd.Part:  # noqa: ANN001
-    """A mitre pair as two 45-degree cones meeting at right angles (catalogue sizes).
+    """A mitre pair as two 45-degree cones meeting at right angles, each with its hub (catalogue sizes).
 
     Frame: origin at the common apex, on the crank shaft, which runs along local y; the output gear
     on the local z axis (the plane normal), its back face a pitch radius out at z = r; the shaft's gear
@@ -585,9 +591,12 @@ def _bevel_solid(g, side: int = -1, out_bore: float = 5.0, shaft_bore: float = 5
     fw = g.face_width_mm
     top = max(r - fw * math.sin(math.radians(45)), 0.5)
     cone = bd.Cone(top, r, fw, align=(bd.Align.CENTER, bd.Align.CENTER, bd.Align.MAX))  # base at z = 0
-    out = cone.moved(bd.Location((0, 0, r)))
+    # Each gear's hub (where its set screw grips the axle) stands on its back face, away from the apex.
+    hub = bd.Cylinder(g.hub_diameter_mm / 2, g.hub_length_mm, align=(bd.Align.CENTER, bd.Align.CENTER, bd.Align.MIN))
+    gear = cone + hub
+    out = gear.moved(bd.Location((0, 0, r)))
     # Base at y = side * r, narrowing towards the apex.
-    shaft_gear = (bd.Rot(-90 * side, 0, 0) * cone).moved(bd.Location((0, side * r, 0)))
+    shaft_gear = (bd.Rot(-90 * side, 0, 0) * gear).moved(bd.Location((0, side * r, 0)))
     # Bores: the output axle along z and the crank shaft along y (neither axis meets the other gear).
     long = 4 * r + 20
     out -= bd.Cylinder(out_bore / 2 + STOCK_BORE_ALLOWANCE_MM / 2, long)
@@ -663,7 +672,8 @@ def _frames(limb: Limb, uv: np.ndarray, ang: np.ndarray, z: float, height: float
 
 
 def axle_instances(mech: Mechanism, fab: Fabrication, poses: Poses, ids: set[str]) -> list[Instance]:
-    """Just these limb axles' instances (after their lengths changed), as :func:`part_instances` makes them."""
+    """Just these limb axles' (after their lengths changed), collars' and spacers' instances, as
+    :func:`part_instances` makes them."""
     return [i for i in part_instances(mech, fab, poses, only=ids) if i.id in ids]
 
 
@@ -671,7 +681,7 @@ def part_instances(mech: Mechanism, fab: Fabrication, poses: Poses, only: set[st
     """Every part as one solid in its own frame, with its placement at each crank angle of ``poses``.
 
     Args:
-        only: Make just these limb axles (:func:`axle_instances`).
+        only: Make just these limb axles, collars and spacers (:func:`axle_instances`).
     """
     cat = load_catalog(fab.catalog)
     T = float(mech.sheet.thickness_mm)
@@ -680,7 +690,7 @@ def part_instances(mech: Mechanism, fab: Fabrication, poses: Poses, only: set[st
     out: list[Instance] = []
     full = mech  # the keyed parts an axle turns with, when making axles only
     if only is not None:
-        mech = mech.replace(parts=tuple(p for p in mech.parts if p.id in only and isinstance(p, Axle)))
+        mech = mech.replace(parts=tuple(p for p in mech.parts if p.id in only and isinstance(p, (Axle, Collar, Spacer))))
         profiles: dict[str, Profile] = {}
     else:
         profiles = laser_profiles(mech, fab, kz)
@@ -792,7 +802,7 @@ def part_instances(mech: Mechanism, fab: Fabrication, poses: Poses, only: set[st
             solid = _bevel_solid(g, int(p.shaft_side if p.shaft_side is not None else -1),
                                  float(mech.part(p.axle).diameter_mm), float(mech.part(p.shaft).diameter_mm))
             uv, ang, z0 = poses.part_center[pid], zero, float(p.shaft_z_mm)
-            zr = (z0 - g.outer_diameter_mm / 2, z0 + g.pitch_diameter_mm / 2)
+            zr = (z0 - g.outer_diameter_mm / 2, z0 + g.pitch_diameter_mm / 2 + g.hub_length_mm)
         if solid is None:
             continue
         # A pulley, an idler, a mitre pair and a stud's nuts are round about their axle: drawn along the normal

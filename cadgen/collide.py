@@ -48,6 +48,7 @@ from solver.mechanism import (
     Belt,
     BeltDrive,
     BevelPair,
+    Collar,
     CouplerBar,
     Fixed,
     FourBar,
@@ -370,7 +371,8 @@ def fits(mech: Mechanism, inst: list[Instance]) -> list[Fit]:
             add(f.id, plate, "clamp")
     for b in mech.parts_of(BasePlate):
         for limb in tuple(b.feet) + tuple(g for g, _, _ in (b.side_feet or ())):
-            add(f"{limb}/body_plate", b.id, "tab")
+            # A foot of a limb's body plate, or of a plate of its own (a mitre bracket's id has its limb's first).
+            add(limb if "/" in limb else f"{limb}/body_plate", b.id, "tab")
     for f in mech.parts_of(RubberFoot):  # stuck under the base
         add(f.id, f.plate, "bond", ring=False)
     return list(out.values())
@@ -498,6 +500,7 @@ def unheld_axles(mech: Mechanism, inst: list[Instance], mans: list[Any]) -> list
     if "crank/shaft" in by_id and not held:
         out.append({"axle": "crank/shaft", "why": "nothing holds it along its axis (a collar against each face "
                                                   "of one plate it turns in)"})
+    out += _unheld_drive_axles(mech, inst, by_id, height)
     # A coupler turns on two parallel pins set in its crank and rocker: a retaining washer on one pin's end,
     # against the coupler's face away from the part the pin is set in, holds it on both.
     for cup in mech.parts_of(CouplerBar):
@@ -518,6 +521,56 @@ def unheld_axles(mech: Mechanism, inst: list[Instance], mans: list[Any]) -> list
         if not held_by:
             out.append({"axle": cup.id, "why": "nothing keeps the coupler on its pins (no retaining washer on a "
                                                "pin's end against it)"})
+    return out
+
+
+def _unheld_drive_axles(mech: Mechanism, inst: list[Instance], by_id: dict[str, int],
+                        height: Callable[[int], tuple[float, float]]) -> list[dict[str, str]]:
+    """A mitre pair's output axle (a limb's drive axle, no module's) turns in its bearings (the body plate, a
+    bracket) and carries parts that hold themselves on it (the gear on its hub's set screw, a set-screw
+    pulley). It is held along its length when, against each face of one bearing, a part that holds itself
+    sits (directly, or over one spacer washer), and the axle reaches through them."""
+    eps = 1e-3
+    out = []
+    for bevel in mech.parts_of(BevelPair):
+        ax = mech.get_part(bevel.axle)
+        if not isinstance(ax, Axle) or ax.id not in by_id or bevel.limb is None:
+            continue
+        bearings = {f"{bevel.limb}/body_plate"} | {b.id for b in mech.parts_of(BearingPlate, bevel.limb)
+                                                    if ax.id in b.axles}
+        stack = sorted((height(by_id[i.id]), i.id) for i in inst
+                       if (i.axle == ax.id and i.id != ax.id and i.kind != "belt") or i.id in bearings)
+        loose = [pid for _, pid in stack if pid not in bearings and not isinstance(mech.get_part(pid), Spacer)
+                 and not holds_on_axle(mech.part(pid))]
+        if loose:
+            out.append({"axle": ax.id, "why": f"nothing holds {loose[0]} on it"})
+            continue
+        lo, hi = height(by_id[ax.id])
+
+        def stop(k: int, step: int, face: float) -> bool:
+            """A self-holding part against ``face`` from stack item ``k`` on (over one spacer washer)."""
+            for _ in range(2):
+                k += step
+                if not 0 <= k < len(stack):
+                    return False
+                (z0, z1), pid = stack[k]
+                q = mech.part(pid)
+                # The axle reaches through a collar or washer, and into a geared hub (a mitre pair's shaft
+                # gear reaches further, round the crank shaft).
+                inside = (z0 >= lo - eps and z1 <= hi + eps) if isinstance(q, (Collar, Spacer)) else \
+                    (z1 > lo + eps and z0 < hi - eps)
+                if abs((z1 if step < 0 else z0) - face) > eps or not inside:
+                    return False
+                if holds_on_axle(q):
+                    return True
+                if not isinstance(q, Spacer):
+                    return False
+                face = z0 if step < 0 else z1
+            return False
+
+        if not any(pid in bearings and stop(k, -1, z[0]) and stop(k, 1, z[1]) for k, (z, pid) in enumerate(stack)):
+            out.append({"axle": ax.id, "why": "nothing holds it along its length (a part fixed on it against "
+                                              "each face of one plate it turns in)"})
     return out
 
 

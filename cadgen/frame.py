@@ -25,8 +25,10 @@ import numpy as np
 
 from cadgen.fabrication import Fabrication
 from parts_catalog import load_catalog
-from solver.mechanism import Axle, BasePlate, BearingPlate, BevelPair, Mechanism, Nut, RubberFoot, Stud, TieRod, Washer
-from solver.mechanism.build import BEARING_GAP_MM, BRACKET_GAP_MM  # bearing plates' and brackets' gaps
+from solver.mechanism import (Axle, BasePlate, BearingPlate, BevelPair, Collar, Mechanism, Nut, RubberFoot, Spacer, Stud,
+                              TieRod, Washer)
+from solver.mechanism.build import (BEARING_GAP_MM, bracket_collar,  # bearing plates' gap, brackets' place
+                                    bracket_z, fastener)
 
 ROD_NUT = "M4-NUT"
 ROD_WASHER = "M4-WASHER"
@@ -53,14 +55,42 @@ FRAME_PARTS = (TieRod, Nut, Washer, BasePlate, BearingPlate, RubberFoot)  # the 
 FRAMING = {c.KIND for c in FRAME_PARTS} | {"body_plate"}  # the instance kinds the frame makes or reshapes
 
 
+def _bracket_fitting(pid: str) -> bool:
+    """A mitre bracket's washer or collar (``<limb>/mitre_bracket/...``): the frame planner's too."""
+    return pid.split("/")[1:2] == ["mitre_bracket"] and pid.count("/") == 2
+
+
 def is_frame_part(p: Any) -> bool:
     """Whether a part is one the frame planner adds (the nuts and washers of an idler's stud are its limb's)."""
-    return isinstance(p, FRAME_PARTS) and (p.limb is None or isinstance(p, BearingPlate))
+    return (isinstance(p, FRAME_PARTS) and (p.limb is None or isinstance(p, BearingPlate))) or \
+        (isinstance(p, (Collar, Spacer)) and _bracket_fitting(p.id))
 
 
 def is_frame_instance(inst: Any) -> bool:
     """Whether an instance is one of the frame planner's parts (see :func:`is_frame_part`)."""
-    return inst.kind in FRAMING - {"body_plate"} and (inst.limb is None or inst.kind == "bearing_plate")
+    return (inst.kind in FRAMING - {"body_plate"} and (inst.limb is None or inst.kind == "bearing_plate")) or \
+        (inst.kind in ("collar", "spacer") and _bracket_fitting(inst.id))
+
+
+def bracket_fittings(mech: Mechanism, cat: Any, bracket: BearingPlate) -> list[Any]:
+    """What holds a mitre pair's output axle along its length at its bracket: the output gear's hub (its set
+    screw) against a spacer washer on the bracket's near face, and a collar on its far face."""
+    axle = mech.part(bracket.axles[0])
+    bevel = next(mech.parts_of(BevelPair, bracket.limb))
+    d = float(axle.diameter_mm)
+    z0, z1 = (float(v) for v in bracket.z_mm)
+    common = {"limb": bracket.limb, "module": None, "carrier": "body", "axle": axle.id,
+              "position_mm": bevel.position_mm}
+    out: list[Any] = []
+    washer = fastener(cat, "spacer_washer", d)
+    if washer is not None:
+        out.append(Spacer(id=f"{bracket.id}/washer", catalog_id=washer.id, diameter_mm=d,
+                          outer_mm=washer.head_diameter_mm, z_mm=(z0 - float(washer.length_mm), z0), **common))
+    collar = bracket_collar(cat, d)
+    if collar is not None:
+        out.append(Collar(id=f"{bracket.id}/collar", catalog_id=collar.id, quantity=1,
+                          z_mm=(z1, z1 + float(collar.width_mm)), **common))
+    return out
 
 
 @dataclass(frozen=True)
@@ -392,7 +422,8 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
     base: list[BasePlate] = []
     feet: list[str] = []
     posts: dict[str, list[tuple[float, float]]] = {}
-    side_feet: dict[str, tuple[float, float]] = {}
+    side_feet: dict[str, tuple[float, float]] = {}  # an upright plate's (a limb's body plate, a bracket) foot span
+    layers: dict[str, tuple[float, float]] = {}  # and where it lies along the base's x
     brackets: dict[str, tuple[float, str]] = {}  # limb -> (the bracket's bottom along its normal, output axle)
     bracket_parts: list[BearingPlate] = []
     rod_ab = [np.array([np.asarray(r.start_mm) @ ea, np.asarray(r.start_mm) @ UP]) for r in rods]
@@ -448,9 +479,34 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
                     notes.append(f"{g}: {why}")
                     continue
                 side_feet[g] = span
-                xa, xb = _layer_along(mech, g, ea, T)
+                layers[g] = _layer_along(mech, g, ea, T)
+                xa, xb = layers[g]
                 a_lo, a_hi = min(a_lo, xa - BASE_MARGIN_MM), max(a_hi, xb + BASE_MARGIN_MM)
                 s0, s1 = min(s0, span[0] - BASE_MARGIN_MM), max(s1, span[1] + BASE_MARGIN_MM)
+                # Its mitre pair's output axle runs forward from the crank shaft to this plate: a bracket standing
+                # on the base just past the output gear's hub is its second bearing (and holds it along its length).
+                bevel = next(mech.parts_of(BevelPair, g), None)
+                if bevel is None or bevel.position_mm is None or bevel.shaft_z_mm is None:
+                    continue
+                lb = mech.limb(g)
+                o, nrm = np.asarray(lb.origin_mm, dtype=float), np.asarray(lb.normal, dtype=float)
+                zb = bracket_z(cat.get(bevel.catalog_id), float(bevel.shaft_z_mm))
+                pt = o + float(bevel.position_mm[0]) * np.asarray(lb.e1) + float(bevel.position_mm[1]) * np.asarray(lb.e2)
+                x0 = float((o + zb * nrm) @ ea)
+                layer = (min(x0, x0 + T * float(nrm @ ea)), max(x0, x0 + T * float(nrm @ ea)))
+                bid = f"{g}/mitre_bracket"
+                bspan, why = _plan_side_foot(mech, g, worlds, floor, T, clearance_mm, ea, axis, cat, layer,
+                                             _circle(np.array([pt @ axis, pt @ UP]), margin), 4 * TAB_WIDTH_MM,
+                                             "its mitre bracket")
+                if why:
+                    notes.append(f"{g}: {why} (the mitre pair's output axle keeps one bearing)")
+                    continue
+                side_feet[bid], layers[bid] = bspan, layer
+                bracket_parts.append(BearingPlate(id=bid, limb=g, module=None, carrier="body", z_mm=(zb, zb + T),
+                                                  axles=(bevel.axle,), crank=False))
+                fittings += bracket_fittings(mech, cat, bracket_parts[-1])
+                a_lo, a_hi = min(a_lo, layer[0] - BASE_MARGIN_MM), max(a_hi, layer[1] + BASE_MARGIN_MM)
+                s0, s1 = min(s0, bspan[0] - BASE_MARGIN_MM), max(s1, bspan[1] + BASE_MARGIN_MM)
             if level:
                 plan = np.stack([ea, axis])
                 plan_views = []
@@ -463,7 +519,7 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
                     if bevel is not None and bevel.position_mm is not None and bevel.shaft_z_mm is not None:
                         o = np.asarray(lb.origin_mm, dtype=float)
                         pt = o + float(bevel.position_mm[0]) * np.asarray(lb.e1) + float(bevel.position_mm[1]) * np.asarray(lb.e2)
-                        zb = float(bevel.shaft_z_mm) + cat.get(bevel.catalog_id).pitch_diameter_mm / 2 + BRACKET_GAP_MM
+                        zb = bracket_z(cat.get(bevel.catalog_id), float(bevel.shaft_z_mm))
                         bracket = (np.array([pt @ ea, pt @ axis]), float(o @ UP) + zb, float(o @ UP) + zb + T,
                                    bevel.axle)
                     sites, why, held = _plan_posts(mech, g, plan_views, blocks, floor, T, clearance_mm, margin,
@@ -486,7 +542,7 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
                 for t0, t1 in _tabs((f0, f1)):
                     slots.append((t0 - a_lo - c, plates[g][1] - s0 - c, t1 - a_lo + c, plates[g][2] - s0 + c))
             for g, (y0, y1) in side_feet.items():
-                xa, xb = _layer_along(mech, g, ea, T)
+                xa, xb = layers[g]
                 for t0, t1 in _tabs((y0, y1)):
                     slots.append((xa - a_lo - c, t0 - s0 - c, xb - a_lo + c, t1 - s0 + c))
             corner = a_lo * ea + s0 * axis + (floor - T) * UP
@@ -504,6 +560,7 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
                     bid = f"{g}/mitre_bracket"
                     bracket_parts.append(BearingPlate(id=bid, limb=g, module=None, carrier="body", z_mm=(zb, zb + T),
                                                       axles=(axle_id,), crank=False))
+                    fittings += bracket_fittings(mech, cat, bracket_parts[-1])
                     faces[2:2] = [(pz + zb - z_lo, -1), (pz + zb + T - z_lo, 1)]
                     held = (bid,)
                 for k, (a, sv) in enumerate(sites):
@@ -537,13 +594,16 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
                 if rf.length_mm <= stack + 0.5:
                     notes.append(f"the rubber feet ({rf.length_mm:g} mm) are no taller than the posts' lower nuts")
     left = tuple(g for g in unjoined if g not in posts and g not in side_feet)
+    brackets_on_feet = {g for g in side_feet if "/" in g}
     if left:
         notes.insert(0, f"body plates of {', '.join(left)} are not parallel to the frame's and are not joined to it")
     status = "none" if len(group) < 2 and not base else (
         "joined" if len(joined) == len(group) and base and not left else "partial")
+    in_brackets = {a for b in bracket_parts for a in b.axles}
     single = tuple(ax.id for ax in mech.parts_of(Axle) if ax.limb is not None and ax.carrier == "body"
-                   and ax.id not in lengthened)
-    plan = FramePlan(status, tuple(r.id for r in rods), joined, left, tuple(feet) + tuple(side_feet), tuple(notes),
+                   and ax.id not in lengthened and ax.id not in in_brackets)
+    plan = FramePlan(status, tuple(r.id for r in rods), joined, left,
+                     tuple(feet) + tuple(g for g in side_feet if g not in brackets_on_feet), tuple(notes),
                      tuple(sorted(lengthened)), single, tuple(posts))
     return mech.replace(parts=mech.parts + tuple(rods) + tuple(fittings) + tuple(base) + tuple(bracket_parts)), plan
 
@@ -587,8 +647,9 @@ def _layer_along(mech: Mechanism, g: str, d: np.ndarray, T: float) -> tuple[floa
 
 
 def _plan_side_foot(mech: Mechanism, g: str, worlds: list[tuple[Any, np.ndarray]], floor: float, T: float,
-                    clearance: float, ea: np.ndarray, axis: np.ndarray, cat: Any
-                    ) -> tuple[tuple[float, float], str | None]:
+                    clearance: float, ea: np.ndarray, axis: np.ndarray, cat: Any,
+                    layer: tuple[float, float] | None = None, outline: np.ndarray | None = None,
+                    width: float = 0.0, what: str = "its body plate") -> tuple[tuple[float, float], str | None]:
     """The span along the crank's axis of a foot for limb ``g``'s upright body plate across the body, or why not.
 
     Seen along the plate's normal (``worlds``, from :func:`_sampled_worlds`): the outlines of the parts in its
@@ -596,13 +657,17 @@ def _plan_side_foot(mech: Mechanism, g: str, worlds: list[tuple[Any, np.ndarray]
     shafts through its holes excepted) on a raster; the plate grown down to a foot on the base must clear
     them by ``clearance``. The foot is ``FOOT_WIDTH_MM`` wide (or the plate's width, if less), under the
     plate's middle, or moved along the plate until it clears.
+
+    A mitre bracket standing in front of the crank shaft is planned the same way: its ``layer`` along ``ea``,
+    its ``outline`` seen along its normal (round its axle's hole) and its foot's ``width``, from under the
+    axle outwards.
     """
-    xa, xb = _layer_along(mech, g, ea, T)
+    xa, xb = _layer_along(mech, g, ea, T) if layer is None else layer
     side = np.stack([axis, UP])
     studs = {p.id for p in mech.parts_of(Stud)}
-    views, plate = [], None
+    views, plate = [], outline
     for inst, world in worlds:
-        if inst.id == f"{g}/body_plate":
+        if inst.id == f"{g}/body_plate" and outline is None:
             plate = _hull2(world @ side.T) if plate is None else plate
             continue
         if inst.kind in ("axle", "stud") or inst.axle in studs:
@@ -611,16 +676,22 @@ def _plan_side_foot(mech: Mechanism, g: str, worlds: list[tuple[Any, np.ndarray]
         if xs.max() > xa + 0.01 and xs.min() < xb - 0.01:
             views.append(_hull2(world @ side.T))
     if plate is None:
-        return (0.0, 0.0), "its body plate is not in the assembly"
-    width = float(plate[:, 0].max() - plate[:, 0].min())
-    w = min(FOOT_WIDTH_MM, width)
-    if w < 4 * TAB_WIDTH_MM:
-        return (0.0, 0.0), f"its body plate is {width:.0f} mm wide: too narrow for a foot with two tabs"
+        return (0.0, 0.0), f"{what} is not in the assembly"
+    if outline is None:
+        span = float(plate[:, 0].max() - plate[:, 0].min())
+        w = min(FOOT_WIDTH_MM, span)
+        if w < 4 * TAB_WIDTH_MM:
+            return (0.0, 0.0), f"its body plate is {span:.0f} mm wide: too narrow for a foot with two tabs"
+        mid = float(plate[:, 0].min() + plate[:, 0].max()) / 2
+        lo, hi = float(plate[:, 0].min()) + w / 2, float(plate[:, 0].max()) - w / 2
+    else:  # a bracket: its foot from under its axle outwards, away from the body's middle, up to a foot's width
+        w = width
+        mid = float(plate[:, 0].min() + plate[:, 0].max()) / 2
+        out = 1.0 if mid >= 0 else -1.0
+        lo, hi = sorted((mid, mid + out * FOOT_WIDTH_MM))
     pts = np.concatenate([plate] + views + [np.array([[plate[:, 0].min(), floor]])])
-    ras = _Raster(pts.min(axis=0) - 40.0, pts.max(axis=0) + 40.0)
+    ras = _Raster(pts.min(axis=0) - 40.0 - w, pts.max(axis=0) + 40.0 + w)
     free = ras.free_distance(ras.fill(views))
-    mid = float(plate[:, 0].min() + plate[:, 0].max()) / 2
-    lo, hi = float(plate[:, 0].min()) + w / 2, float(plate[:, 0].max()) - w / 2
     # From the middle outwards, 2 mm at a time.
     for c in sorted(np.arange(lo, hi + 1e-9, 2.0), key=lambda v: abs(v - mid)) or [mid]:
         foot = np.array([[c - w / 2, floor], [c + w / 2, floor], [c + w / 2, floor + FOOT_HEIGHT_MM],
@@ -629,7 +700,7 @@ def _plan_side_foot(mech: Mechanism, g: str, worlds: list[tuple[Any, np.ndarray]
         mask = ras.fill([grown])
         if (not mask.any() or free[mask].min() >= clearance) and _fits_sheet(grown, mech, cat):
             return (float(c - w / 2), float(c + w / 2)), None
-    return (0.0, 0.0), "no room below its body plate for a foot to the base, clear of the parts in its layer"
+    return (0.0, 0.0), f"no room below {what} for a foot to the base, clear of the parts in its layer"
 
 
 def _plan_posts(mech: Mechanism, g: str, plan_views: list[tuple[Any, np.ndarray, float, float]],
@@ -754,7 +825,10 @@ def apply_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: l
         pairs = [fresh.get(i.id, (i, m)) for i, m in zip(instances, manifolds)]
         instances, manifolds = [i for i, _ in pairs], [m for _, m in pairs]
     framed, plan = plan_frame(mech, fab, instances, manifolds)
-    changed = set(plan.bearings)
+    # The lengthened axles, and the brackets' washers and collars (on their output axles), are drawn like a
+    # limb's parts.
+    changed = set(plan.bearings) | {p.id for p in framed.parts
+                                    if isinstance(p, (Collar, Spacer)) and _bracket_fitting(p.id)}
     # Everything the frame makes is made again (a framed mechanism read back has its old frame in it).
     keep = [k for k, i in enumerate(instances) if not is_frame_instance(i) and i.kind != "body_plate"
             and i.id not in changed]

@@ -86,7 +86,10 @@ def test_every_coupler_clears_its_pivot(mech):
 
 def test_jumping_jacks_turn_without_a_collision(solved):
     rep = check_collisions(solved, Fabrication(), 24)
-    assert rep.ok, [(c.a, c.b) for c in rep.collisions]
+    # Without its frame the mitre pairs' output axles have no bracket (their second bearing and stop): only
+    # they are loose (the framed assembly's test holds them).
+    assert not rep.collisions and not rep.unsupported and not rep.unrealised, [(c.a, c.b) for c in rep.collisions]
+    assert {u["axle"] for u in rep.unheld} == {f"{g}/drive/axle" for g in ("left_arm", "right_arm")}
     assert rep.min_clearance_mm > 0.5
     assert rep.closest is not None and rep.closest["clearance_mm"] == pytest.approx(rep.min_clearance_mm)
 
@@ -145,16 +148,56 @@ def test_the_arm_plates_stand_on_the_base_by_their_own_feet(framed):
     mech, inst, mans, plan = framed
     assert plan.status == "joined" and not plan.unjoined
     (base,) = mech.parts_of(BasePlate)
-    assert {g for g, _, _ in base.side_feet} == {"left_arm", "right_arm"}
+    assert {g for g, _, _ in base.side_feet} == {"left_arm", "right_arm", "left_arm/mitre_bracket",
+                                                 "right_arm/mitre_bracket"}
     assert {"left_arm", "right_arm"} <= set(plan.feet)
     rep = check_collisions(mech, Fabrication(), 24, instances=inst, manifolds=mans)
     assert rep.ok, ([(c.a, c.b) for c in rep.collisions], rep.unsupported, rep.unheld)
     tabs = {f["a"] for f in rep.fits if f["kind"] == "tab"} | {f["b"] for f in rep.fits if f["kind"] == "tab"}
     assert {"left_arm/body_plate", "right_arm/body_plate"} <= tabs  # verified in their slots, not skipped
     # Planted: the arms' feet moved 30 mm along the base, their tabs off the slots cut for them.
-    moved = tuple((g, y0 + 30.0, y1 + 30.0) for g, y0, y1 in base.side_feet)
+    moved = tuple((g, y0 + 30.0, y1 + 30.0) for g, y0, y1 in base.side_feet if "/" not in g)
+    moved += tuple(f for f in base.side_feet if "/" in f[0])
     bad = mech.replace_part(dataclasses.replace(base, side_feet=moved))
     inst2, mans2 = _remade(bad, inst, mans, 24)
     hit = check_collisions(bad, Fabrication(), 24, instances=inst2, manifolds=mans2)
-    assert {frozenset((f"{g}/body_plate", base.id)) for g, _, _ in moved} <= {frozenset((c.a, c.b))
+    assert {frozenset((f"{g}/body_plate", base.id)) for g, _, _ in moved if "/" not in g} <= {frozenset((c.a, c.b))
                                                                               for c in hit.collisions}
+
+
+def _without(mech, inst, mans, ids):
+    """The mechanism, instances and meshes with the parts ``ids`` taken out."""
+    keep = [k for k, i in enumerate(inst) if i.id not in ids]
+    return (mech.replace(parts=tuple(p for p in mech.parts if p.id not in ids)), [inst[k] for k in keep],
+            [mans[k] for k in keep])
+
+
+def test_a_bracket_on_the_base_holds_each_mitre_output_axle(framed):
+    """The arm's output axle runs some 380 mm forward from the crank shaft to the arm's plate: a bracket
+    standing on the base just past the output gear's hub is its second bearing, and the gear's hub, a washer
+    and a collar hold it along its length against the bracket's two faces."""
+    from solver.mechanism import BearingPlate, Collar, Spacer
+
+    mech, inst, mans, _ = framed
+    rep = check_collisions(mech, Fabrication(), 24, instances=inst, manifolds=mans)
+    assert rep.ok, ([(c.a, c.b) for c in rep.collisions], rep.unheld)
+    fits = {(f["a"], f["b"], f["kind"]) for f in rep.fits}
+    for g in ("left_arm", "right_arm"):
+        bevel = mech.part(f"{g}/drive/bevel_pair")
+        bracket = mech.part(f"{g}/mitre_bracket")
+        assert isinstance(bracket, BearingPlate) and bracket.crank is False and bracket.axles == (bevel.axle,)
+        g_cat = CAT.get(bevel.catalog_id)
+        # Past the gear's back face and hub, a washer between; far from the body plate (the other bearing).
+        assert bracket.z_mm[0] == pytest.approx(bevel.shaft_z_mm + g_cat.pitch_diameter_mm / 2
+                                                + g_cat.hub_length_mm + 1.0)
+        assert -bracket.z_mm[1] >= 15.0
+        assert (bevel.axle, bracket.id, "bearing") in fits and (bracket.id, "frame/base", "tab") in fits
+        washer, collar = mech.part(f"{bracket.id}/washer"), mech.part(f"{bracket.id}/collar")
+        assert isinstance(washer, Spacer) and washer.z_mm[1] == pytest.approx(bracket.z_mm[0])
+        assert isinstance(collar, Collar) and collar.z_mm[0] == pytest.approx(bracket.z_mm[1])
+    # Planted: the collars left off, then the brackets themselves: each output axle is then loose.
+    for ids in ({f"{g}/mitre_bracket/collar" for g in ("left_arm", "right_arm")},
+                {f"{g}/mitre_bracket{s}" for g in ("left_arm", "right_arm") for s in ("", "/washer", "/collar")}):
+        m2, i2, ms2 = _without(mech, inst, mans, ids)
+        bad = check_collisions(m2, Fabrication(), 24, instances=i2, manifolds=ms2)
+        assert {u["axle"] for u in bad.unheld} >= {"left_arm/drive/axle", "right_arm/drive/axle"}, bad.unheld

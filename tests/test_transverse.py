@@ -97,7 +97,10 @@ def test_the_mitre_pair_turns_the_arm_the_way_the_model_says(solved):
 
 def test_arms_out_turns_without_a_collision(solved):
     rep = check_collisions(solved, Fabrication(), SAMPLES)
-    assert rep.ok, [(c.a, c.b) for c in rep.collisions]
+    # Without its frame the mitre pairs' output axles have no bracket (their second bearing and stop): only
+    # they are loose (the framed assembly's test holds them).
+    assert not rep.collisions and not rep.unsupported and not rep.unrealised, [(c.a, c.b) for c in rep.collisions]
+    assert {u["axle"] for u in rep.unheld} == {f"{g}/drive/axle" for g in ("left_arm", "right_arm")}
     assert rep.min_clearance_mm >= 0.9
 
 
@@ -116,7 +119,7 @@ def test_arms_held_across_the_chest_are_stacked_and_collide_at_one_height(tmp_pa
     assert _plan_overlap(mech, CAT, a, b, 2.0)
     assert b.origin_mm[2] + _own_extent(mech, b)[0] >= a.origin_mm[2] + _stack_extent(mech, a.name)[1]
     rep = check_collisions(mech, Fabrication(), SAMPLES)
-    assert rep.ok, [(c.a, c.b) for c in rep.collisions]
+    assert not rep.collisions and {u["axle"] for u in rep.unheld} <= {"left_arm/drive/axle", "right_arm/drive/axle"}
     # Planted: the upper arm put back at the lower one's height (with its mitre pair and axle along).
     drop = b.origin_mm[2] - a.origin_mm[2]
     planted = mech.replace_limb(dataclasses.replace(b, origin_mm=(*b.origin_mm[:2], a.origin_mm[2])))
@@ -220,12 +223,18 @@ def test_a_bracket_on_the_posts_holds_each_mitre_output_axle(framed):
         # Just above the output gear, on both posts, and far enough below the body plate (the axle's other
         # bearing) to hold the axle in line.
         r = CAT.get(bevel.catalog_id).pitch_diameter_mm / 2
-        assert bracket.z_mm[0] > bevel.shaft_z_mm + r
+        assert bracket.z_mm[0] > bevel.shaft_z_mm + r + CAT.get(bevel.catalog_id).hub_length_mm  # past the hub
         assert -bracket.z_mm[1] >= 15.0
         posts = [r_ for r_ in mech.parts_of(TieRod) if bracket.id in r_.plates]
         assert len(posts) == 2 and all(p.plates[0] == f"{lb.name}/body_plate" for p in posts)
         assert len(posts[0].faces_mm) == 6
         assert (bevel.axle, bracket.id) in bearing  # a verified fit, its ring of wood measured
+    # Held along its length: the gear's hub and a washer under the bracket, a collar on it.
+    assert not rep.unheld, rep.unheld
+    keep = [k for k, i in enumerate(inst) if not i.id.endswith("mitre_bracket/collar")]
+    loose = check_collisions(mech.replace(parts=tuple(p for p in mech.parts if not p.id.endswith("mitre_bracket/collar"))),
+                             Fabrication(), SAMPLES, instances=[inst[k] for k in keep], manifolds=[mans[k] for k in keep])
+    assert {u["axle"] for u in loose.unheld} == {f"{lb.name}/drive/axle" for lb in _arms(mech)}
     # Planted: brackets cut without the output axle's hole (their outline and the posts' holes as they are).
     profiles = frame_profiles(mech, Fabrication())
     inst2, mans2 = list(inst), list(mans)

@@ -136,8 +136,12 @@ def assembly_steps(mech: Mechanism, instances: list) -> tuple[Step, ...]:
     post_plates = list(dict.fromkeys(q for r in mech.parts_of(TieRod) if r.id in posts for q in r.plates[-2::-1]))
     frame = [i for i in ids if by_id[i].kind in _FRAME_KINDS and i not in on_posts and i not in post_plates]
     plates = {i.limb: i for i in instances if i.kind == "body_plate"}
-    bearings = {i.limb: i for i in instances if i.kind == "bearing_plate"}
-    checks = []
+    # The bearing plates on the tie rods; a mitre bracket (no crank shaft through it) holds its output axle.
+    bearings = {i.limb: i for i in instances if i.kind == "bearing_plate" and mech.part(i.id).crank is not False}
+    brackets = [i.id for i in instances if i.kind == "bearing_plate" and mech.part(i.id).crank is False]
+    checks = [f"{short_label(b)}: the output gear's hub against the spacer washer on one face, the collar pushed "
+              "against the other face and its set screw tight: the output axle turns freely with no end play."
+              for b in brackets]
     for limb, b in bearings.items():
         body = plates.get(limb)
         if body is not None and body.z_range and b.z_range:

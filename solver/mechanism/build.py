@@ -390,9 +390,20 @@ def _stack_extent(mech: Mechanism, limb: str) -> tuple[float, float]:
 
 # The frame's bearing plates lie this far beyond a limb's stack (cadgen.frame); two legs' meet at the midline.
 BEARING_GAP_MM = 2.0
-# A transverse limb's mitre bracket lies this far above the output gear (and at least the placement's gap below
-# the limb's stack).
+# A mitre bracket lies this far beyond the output gear's hub: a spacer washer between them (and the placement's
+# gap between its collar and the limb's stack).
 BRACKET_GAP_MM = 1.0
+
+
+def bracket_z(gear, shaft_z: float) -> float:  # noqa: ANN001 - a catalogue bevel gear
+    """Where a mitre bracket's near face lies along the limb's normal: past the output gear's back face and its
+    hub (the set screw's), with a spacer washer between."""
+    return float(shaft_z) + gear.pitch_diameter_mm / 2 + gear.hub_length_mm + BRACKET_GAP_MM
+
+
+def bracket_collar(catalog: Catalog, d: float):  # noqa: ANN001, ANN201
+    """The collar that holds a mitre pair's output axle against its bracket's far face."""
+    return next((c for c in catalog.collars if abs(c.bore_mm - d) < 1e-9), None)
 
 
 def _spread_planes(mech: Mechanism, gap: float, bearings: bool = False) -> Mechanism:
@@ -534,7 +545,11 @@ def _place_bevel_limbs(mech: Mechanism, catalog: Catalog, gap: float) -> Mechani
                     bound = max(bound, float(other.origin_mm[2]) + _stack_extent(mech, other.name)[1])
             # Room between the mitre pair's output gear and the stack for the bracket that holds the output
             # axle just above the gear (a plate on the limb's posts, cadgen.frame): a sheet and a gap each side.
-            bound = max(bound, float(crank_mm[2]) + r + BRACKET_GAP_MM + float(mech.sheet.thickness_mm))
+            # The collar on the bracket's far face holds the output axle along its length (with the gear's hub
+            # and a washer on the near face), 1 mm clear of the stack.
+            collar = bracket_collar(catalog, float(mech.part(bevel.axle).diameter_mm))
+            bound = max(bound, bracket_z(g, float(crank_mm[2])) + float(mech.sheet.thickness_mm)
+                        + (float(collar.width_mm) + COLLAR_CLEARANCE_MM if collar is not None else 0.0))
         if bound + gap > o[axis] + lo + 1e-9:
             changes["spread_mm"] = _r((lb.spread_mm or 0.0) + bound + gap - (o[axis] + lo))
             o[axis] = _r(bound + gap - lo)
@@ -549,7 +564,7 @@ def _place_bevel_limbs(mech: Mechanism, catalog: Catalog, gap: float) -> Mechani
         uv = (_r(float(d @ e1)), _r(float(d @ e2)))
         z_shaft = float((crank_mm - joint) @ np.asarray(lb.normal, dtype=float))  # the shaft's height in the stack
         mech = mech.replace_part(replace(bevel, position_mm=uv, shaft_z_mm=_r(z_shaft),
-                                         z_mm=(_r(z_shaft + r - g.face_width_mm), _r(z_shaft + r))))
+                                         z_mm=(_r(z_shaft + r - g.face_width_mm), _r(z_shaft + r + g.hub_length_mm))))
         mech = mech.replace_part(replace(mech.part(bevel.axle), position_mm=uv))
     return mech
 

@@ -732,9 +732,9 @@ def keyed(p: Part) -> bool:
 
 
 def holds_place(p: Part) -> bool:
-    """True when the part holds its place on its axle by itself: a collar (or push-on retainer), or a pulley
-    on its set screw."""
-    return isinstance(p, Collar) or (isinstance(p, Pulley) and p.fixed_to_axle is not False)
+    """True when the part holds its place on its axle by itself: a collar (or push-on retainer), a pulley
+    on its set screw, or a mitre pair (each gear on its hub's set screw)."""
+    return isinstance(p, (Collar, BevelPair)) or (isinstance(p, Pulley) and p.fixed_to_axle is not False)
 
 
 def turns_with_axle(p: Part) -> bool:
