@@ -379,6 +379,8 @@ def solve_document(design: Any, analysis: Any, fit: Any, timings: dict[str, floa
     """The ``cadgen solve --json`` document (fit figures per bone, summary, timings)."""
     import numpy as np
 
+    from solver.harmonics import spectrum_shares
+
     chains = []
     rms = []
     for ch in fit.chains:
@@ -393,6 +395,8 @@ def solve_document(design: Any, analysis: Any, fit: Any, timings: dict[str, floa
                 "rms_deg": b.rms_deg,
                 "max_deg": b.max_deg,
                 "rms_continuous_deg": b.rms_continuous_deg,
+                # What one four-bar cannot follow: the share of the angle's variance outside harmonic 1.
+                "outside_h1": 1.0 - spectrum_shares(b.target)[0] if np.ptp(b.target) > 0 else 0.0,
                 "module": None if mod is None else {
                     "b": mod.b, "c": mod.c, "g": mod.g, "h": mod.h, "branch": mod.branch,
                     "theta0": mod.theta0, "phi0": mod.phi0, "beta": mod.beta,

@@ -446,6 +446,19 @@ def test_preview_and_fidelity_plots(built):
     assert "preview.gif" in (out / "report.md").read_text()
 
 
+def test_the_fidelity_table_says_what_is_outside_harmonic_1(built, walker_solution):
+    """The report's fidelity table gives each bone's share of its variance outside harmonic 1 (the walker's
+    shins the most)."""
+    from cadgen.writers.report import report_markdown
+
+    mech, fig, _ = built
+    text = report_markdown(mech, fig, [], [], walker_solution.summary)
+    rows = {tuple(c.strip() for c in line.split("|")[1:3]): line.split("|")[-2].strip()
+            for line in text.splitlines() if line.startswith("| left_leg") or line.startswith("| right_leg")}
+    for side in ("left_leg", "right_leg"):
+        assert int(rows[(side, "shin")].rstrip("%")) > int(rows[(side, "thigh")].rstrip("%")) + 20
+
+
 def test_assembly_picture(built):
     from PIL import Image
 

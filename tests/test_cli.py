@@ -88,6 +88,13 @@ def test_solve_json_and_plots(tmp_path, capsys):
         for b in c["bones"]:
             assert set(b) >= {"name", "range_deg", "rms_deg", "max_deg", "fixed"}
             assert b["fixed"] or b["module"]["turns"] in (-3, -2, -1, 1, 2, 3)
+            assert 0.0 <= b["outside_h1"] <= 1.0
+    # The run's shins flex twice per stride: about a third of their variance is outside harmonic 1, and they
+    # are the bones one four-bar replays worst.
+    legs = {(c["name"], b["name"]): b for c in doc["chains"] if c["name"].endswith("leg") for b in c["bones"]}
+    for side in ("left_leg", "right_leg"):
+        shin, thigh = legs[(side, "shin")], legs[(side, "thigh")]
+        assert shin["outside_h1"] > 0.25 > thigh["outside_h1"] and shin["rms_deg"] > thigh["rms_deg"]
     assert set(doc["timings"]) >= {"read_s", "analysis_s", "fit_s", "plot_s"}
     assert len(doc["plots"]) == 4
     for p in doc["plots"]:

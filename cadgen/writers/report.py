@@ -30,16 +30,21 @@ def report_markdown(mech: Mechanism, fig: dict[str, Any], bom: list[dict[str, An
                   "![preview](preview.gif)", ""]
     if summary.get("chains"):
         lines += ["## Fidelity (mocap vs mechanism, degrees, over one cycle)", "",
-                  "| limb | bone | range | RMS (fit) | max | RMS (built) | m |", "|---|---|---|---|---|---|---|"]
+                  "| limb | bone | range | RMS (fit) | max | RMS (built) | m | outside harmonic 1 |",
+                  "|---|---|---|---|---|---|---|---|"]
         for ch in summary["chains"]:
             for b in ch["bones"]:
+                out = f"{b['outside_h1']:.0%}" if "outside_h1" in b else ""
                 if b["fixed"]:
-                    lines.append(f"| {ch['name']} | {b['name']} | {b['range_deg']:.1f} | fixed | | | |")
+                    lines.append(f"| {ch['name']} | {b['name']} | {b['range_deg']:.1f} | fixed | | | | {out} |")
                 else:
                     lines.append(f"| {ch['name']} | {b['name']} | {b['range_deg']:.1f} | {b['rms_deg']:.2f} | "
                                  f"{b['max_deg']:.1f} | {b.get('rms_final_deg', float('nan')):.2f} | "
-                                 f"{b['module']['turns']:+d} |")
-        lines.append("")
+                                 f"{b['module']['turns']:+d} | {out} |")
+        lines += ["", "Outside harmonic 1: the share of the bone angle's variance in harmonics 2 and up (a knee "
+                  "that flexes twice per stride). One four-bar makes a nearly single-harmonic swing, so the bones "
+                  "with a large share are the ones it replays worst; `cadgen analyze` shows each joint's "
+                  "harmonics and what one four-bar can reach at best.", ""]
         for v in fig.get("visuals", []):
             if v.startswith("fidelity/"):
                 lines.append(f"![{v}]({v})")
