@@ -248,7 +248,29 @@ def _bearing_plate(mech: Mechanism, p: BearingPlate, fab: Fabrication) -> Profil
     if side is not None:
         return _standing_plate(p.id, limb, centers, fab.plate_margin_mm, holes, side[0],
                                float(mech.sheet.thickness_mm), side[1], np.asarray(mech.crank.axis, dtype=float))
-    return hull_plate(p.id, centers, fab.plate_margin_mm, holes)
+    prof = hull_plate(p.id, centers, fab.plate_margin_mm, holes)
+    if p.head_mm is None:
+        return prof
+    # The figure's head on a spine (the legs' midline laminate): the plate's outline joined to them.
+    import manifold3d as m3
+
+    x0, y0, x1, y1, d, w = (float(v) for v in p.head_mm)
+
+    def disc(x: float, y: float, r: float) -> Any:
+        return m3.CrossSection.circle(r, 64).translate((x, y))
+
+    spine = m3.CrossSection.batch_hull([disc(x0, y0, w / 2), disc(x1, y1, w / 2)])
+    union = m3.CrossSection([[(x, y) for x, y, _ in prof.outer]]) + spine + disc(x1, y1, d / 2)
+    outer = max(union.to_polygons(), key=lambda q: abs(_area(np.asarray(q))))
+    pts = np.asarray(outer, dtype=float)
+    if _area(pts) < 0:
+        pts = pts[::-1]
+    return dataclasses.replace(prof, outer=[(float(x), float(y), 0.0) for x, y in pts], polygon=True)
+
+
+def _area(p: np.ndarray) -> float:
+    """Signed area of a closed polygon (counter-clockwise: positive)."""
+    return 0.5 * float(np.sum(p[:, 0] * np.roll(p[:, 1], -1) - np.roll(p[:, 0], -1) * p[:, 1]))
 
 
 def frame_instances(mech: Mechanism, fab: Fabrication, n: int) -> list[Instance]:

@@ -593,6 +593,13 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
                                                   (inset, h - inset))))
                 if rf.length_mm <= stack + 0.5:
                     notes.append(f"the rubber feet ({rf.length_mm:g} mm) are no taller than the posts' lower nuts")
+    # The figure's head, on a spine grown up from the legs' bearing plates where they meet at the midline.
+    heads, why = _plan_head(mech, bearings, plates, free_of, ras, clearance_mm, ea, axis, rods, cat)
+    if why:
+        notes.append(why)
+    for b in bearings:
+        if b.id in heads:
+            mech = mech.replace_part(replace(b, head_mm=heads[b.id]))
     left = tuple(g for g in unjoined if g not in posts and g not in side_feet)
     brackets_on_feet = {g for g in side_feet if "/" in g}
     if left:
@@ -606,6 +613,73 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
                      tuple(feet) + tuple(g for g in side_feet if g not in brackets_on_feet), tuple(notes),
                      tuple(sorted(lengthened)), single, tuple(posts))
     return mech.replace(parts=mech.parts + tuple(rods) + tuple(fittings) + tuple(base) + tuple(bracket_parts)), plan
+
+
+# The head's proportions, from the torso (hip to shoulder height; an adult's is some 50 cm, the head 23 cm):
+HEAD_OF_TORSO = 0.45  # the head's diameter
+NECK_OF_TORSO = 0.12  # from the shoulders to the head's lower edge
+SPINE_OF_HEAD = 0.35  # the spine's width
+
+
+def _plan_head(mech: Mechanism, bearings: list[BearingPlate], plates: dict[str, tuple[np.ndarray, float, float]],
+               free_of: dict[str, np.ndarray], ras: _Raster, clearance: float, ea: np.ndarray, axis: np.ndarray,
+               rods: list[TieRod], cat: Any) -> tuple[dict[str, tuple[float, ...]], str | None]:
+    """A head and spine for the legs' bearing plates where they meet at the midline (one laminate), or why not.
+
+    The head is a disc ``HEAD_OF_TORSO`` of the torso (hip to shoulder) across, its lower edge
+    ``NECK_OF_TORSO`` of the torso above the shoulders or the frame's plates (the higher: a head inside the
+    box of plates would not be seen; raised arms may still reach above it, as a jumping jack's do), over the
+    hips; the spine, ``SPINE_OF_HEAD`` of the head wide, runs
+    from the plate's middle up to it. Both must clear every part in the laminate's layer over the turn by
+    ``clearance`` (on the frame's raster), keep off the posts and fit the sheet.
+
+    Returns:
+        ``head_mm`` per bearing plate id (in its limb's plane coordinates), and a note when there is none.
+    """
+    legs = [mech.limb(b.limb) for b in bearings if b.against is not None and b.limb.endswith("leg")]
+    # Shoulders where the arms' joints are; a transverse arm's plane was lifted above the legs' sweep.
+    arms = [lb for lb in mech.limbs if lb.name.endswith("arm") and lb.plane != "transverse"]
+    if len(legs) != 2 or not arms:
+        return {}, None if len(legs) != 2 else "no head: no arm joint marks the shoulders"
+    hip = float(np.mean([np.asarray(lb.origin_mm, dtype=float) @ UP for lb in legs]))
+    shoulder = float(np.mean([np.asarray(lb.origin_mm, dtype=float) @ UP for lb in arms]))
+    torso = shoulder - hip
+    if torso <= 0:
+        return {}, "no head: the shoulders are not above the hips"
+    d = HEAD_OF_TORSO * torso
+    w = SPINE_OF_HEAD * d
+    a_c = float(np.mean([np.asarray(lb.origin_mm, dtype=float) @ ea for lb in legs]))
+    # Over the hips, above the shoulders and above the frame's plates (which reach round the crank shaft and
+    # the arms' stacks): the head tops the body.
+    crown = max([shoulder] + [float(q[0][:, 1].max()) for k, q in plates.items() if "/" in k])
+    top = np.array([a_c, crown + NECK_OF_TORSO * torso + d / 2])
+    ids = [f"{lb.name}/bearing_plate" for lb in legs]
+    start = np.mean(plates[ids[0]][0], axis=0)
+    shape = [_hull2(np.concatenate([_circle(start, w / 2), _circle(top, w / 2)])), _circle(top, d / 2, 48)]
+    mask = ras.fill(shape)
+    for pid in ids:
+        if mask.any() and free_of[pid][mask].min() < clearance:
+            return {}, "no head: the spine or head would meet a part moving in the legs' midline layer"
+    s0 = min(plates[pid][1] for pid in ids)
+    s1 = max(plates[pid][2] for pid in ids)
+    pts = np.concatenate(shape)
+    for r in rods:
+        c0, ax_ = np.asarray(r.start_mm, dtype=float), np.asarray(r.axis, dtype=float)
+        if abs(float(ax_ @ UP)) > 0.999 and s0 - 10 < float(c0 @ axis) < s1 + 10 and \
+                pts[:, 0].min() - 10 < float(c0 @ ea) < pts[:, 0].max() + 10:
+            return {}, "no head: a post stands where the spine would go"
+    if not _fits_sheet(np.concatenate([plates[ids[0]][0], pts]), mech, cat):
+        return {}, "no head: the bearing plate grown to the head does not fit the sheet"
+    out = {}
+    for lb, pid in zip(legs, ids):
+        o, e1, e2 = (np.asarray(v, dtype=float) for v in (lb.origin_mm, lb.e1, lb.e2))
+
+        def plane(ab: np.ndarray) -> tuple[float, float]:
+            q = float(ab[0]) * ea + float(ab[1]) * UP - o
+            return float(q @ e1), float(q @ e2)
+
+        out[pid] = (*plane(start), *plane(top), float(d), float(w))
+    return out, None
 
 
 def _rod_fittings(rid: str, faces: list[tuple[float, int]], washer: Any, nut: Any) -> list[Any]:

@@ -178,3 +178,56 @@ def test_planning_a_framed_mechanism_again_gives_the_same_frame(framed_walker_24
         assert b2.z_mm == pytest.approx(mech.part(b2.id).z_mm, abs=1e-6)
     for r2 in mech2.parts_of(TieRod):
         assert np.linalg.norm(np.subtract(r2.start_mm, mech.part(r2.id).start_mm)) < 5.0
+
+
+def test_the_figure_has_a_head_on_top(framed_walker, good):
+    """The legs' bearing plates, one laminate at the midline, grow a spine and a head over the hips, a neck
+    above every other plate of the frame; cut as one outline with the plate, and checked like it (clear)."""
+    from cadgen.frame import HEAD_OF_TORSO, NECK_OF_TORSO
+
+    mech, inst, mans, _ = framed_walker
+    assert good.ok
+    heads = {b.id: b.head_mm for b in mech.parts_of(BearingPlate) if b.head_mm is not None}
+    assert set(heads) == {"left_leg/bearing_plate", "right_leg/bearing_plate"}
+    hip = np.mean([mech.limb(g).origin_mm[2] for g in ("left_leg", "right_leg")])
+    shoulder = np.mean([mech.limb(g).origin_mm[2] for g in ("left_arm", "right_arm")])
+    d = heads["left_leg/bearing_plate"][4]
+    assert d == pytest.approx(HEAD_OF_TORSO * (shoulder - hip))
+    by_id = {i.id: (i, m) for i, m in zip(inst, mans)}
+    tops = {i.id: float(_world_points(i, m)[:, 2].max()) for i, m in zip(inst, mans)}
+    others = max(z for pid, z in tops.items() if pid not in heads and by_id[pid][0].kind in ("body_plate",
+                                                                                             "bearing_plate"))
+    for pid in heads:
+        # The solid reaches the head's crown: the head is in the cut outline, a neck above the rest.
+        assert tops[pid] >= others + NECK_OF_TORSO * (shoulder - hip) + d - 1.0
+        assert by_id[pid][0].kind == "bearing_plate"
+
+
+def test_a_head_in_a_moving_parts_way_is_not_grown():
+    """The planner keeps the head off any part moving in the midline layer: with that layer's distance field
+    planted full of parts, there is no head, and a note says why."""
+    import math
+
+    from cadgen.frame import _Raster, _plan_head
+    from cadgen.mechfile import load_mechanism
+    from conftest import ROOT
+
+    mech = load_mechanism(ROOT / "tests" / "data" / "mechanisms" / "walker.json")
+    plates, free_of = {}, {}
+    bearings = []
+    for g, other in (("left_leg", "right_leg"), ("right_leg", "left_leg")):
+        pid = f"{g}/bearing_plate"
+        bearings.append(BearingPlate(id=pid, limb=g, module=None, carrier="body", z_mm=(-10.0, -7.0), axles=(),
+                                     against=f"{other}/bearing_plate"))
+        plates[pid] = (np.array([[-60.0, -20.0], [0.0, -20.0], [0.0, 20.0], [-60.0, 20.0]]), -3.0, 3.0)
+    ras = _Raster(np.array([-300.0, -300.0]), np.array([300.0, 300.0]))
+    ea, axis = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
+    from parts_catalog import load_catalog
+
+    cat = load_catalog()
+    clear = {pid: np.full(ras.shape, math.inf) for pid in plates}
+    heads, why = _plan_head(mech, bearings, plates, clear, ras, 1.0, ea, axis, [], cat)
+    assert set(heads) == set(plates) and why is None
+    blocked = {pid: np.zeros(ras.shape) for pid in plates}
+    heads, why = _plan_head(mech, bearings, plates, blocked, ras, 1.0, ea, axis, [], cat)
+    assert heads == {} and "would meet a part" in why

@@ -409,6 +409,9 @@ class BearingPlate(LaserPart):
         axles: The body axles whose inner ends it carries (each lengthened to reach it).
         against: Another bearing plate it lies face to face with (one laminate), if any.
         crank: False for a plate the crank shaft does not pass through (a mitre bracket); absent: it does.
+        head_mm: The figure's head and spine grown on the plate (the legs' laminate at the midline), in its
+            limb's plane coordinates: ``(x0, y0, x1, y1, d, w)``, a spine ``w`` wide from ``(x0, y0)`` inside
+            the plate up to the head, a disc of diameter ``d`` centred on ``(x1, y1)``; absent: none.
     """
 
     KIND: ClassVar[str] = "bearing_plate"
@@ -416,6 +419,7 @@ class BearingPlate(LaserPart):
     axles: tuple[str, ...]
     against: str | None = field(default=None, metadata=_OPTIONAL)
     crank: bool | None = field(default=None, metadata=_OPTIONAL)
+    head_mm: tuple[float, float, float, float, float, float] | None = field(default=None, metadata=_OPTIONAL)
 
 
 @dataclass(frozen=True, kw_only=True)
