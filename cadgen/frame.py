@@ -477,14 +477,15 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
                 span, why = _plan_side_foot(mech, g, worlds, floor, T, clearance_mm, ea, axis, cat)
                 if why:
                     notes.append(f"{g}: {why}")
-                    continue
-                side_feet[g] = span
-                layers[g] = _layer_along(mech, g, ea, T)
-                xa, xb = layers[g]
-                a_lo, a_hi = min(a_lo, xa - BASE_MARGIN_MM), max(a_hi, xb + BASE_MARGIN_MM)
-                s0, s1 = min(s0, span[0] - BASE_MARGIN_MM), max(s1, span[1] + BASE_MARGIN_MM)
+                else:
+                    side_feet[g] = span
+                    layers[g] = _layer_along(mech, g, ea, T)
+                    xa, xb = layers[g]
+                    a_lo, a_hi = min(a_lo, xa - BASE_MARGIN_MM), max(a_hi, xb + BASE_MARGIN_MM)
+                    s0, s1 = min(s0, span[0] - BASE_MARGIN_MM), max(s1, span[1] + BASE_MARGIN_MM)
                 # Its mitre pair's output axle runs forward from the crank shaft to this plate: a bracket standing
-                # on the base just past the output gear's hub is its second bearing (and holds it along its length).
+                # on the base just past the output gear's hub is its second bearing (and holds it along its length),
+                # whether or not the plate found a foot (23_15 with an upper arm frozen: it did not).
                 bevel = next(mech.parts_of(BevelPair, g), None)
                 if bevel is None or bevel.position_mm is None or bevel.shaft_z_mm is None:
                     continue
