@@ -44,13 +44,12 @@ def main(argv: list[str] | None = None) -> int:
                     parent = None
                     continue
                 n = bone.target.size - 1
-                t = np.arange(n + 1) / n
                 turn = np.zeros(n + 1) if parent is None else parent.fitted - parent.fitted[0]
                 sense = 1 if bone.module.turns > 0 else -1
                 t0 = time.perf_counter()
                 cells, rms = [], [bone.rms_deg]
                 for ratio in (1.0, 2.0, 3.0):
-                    d = design_cam(bone.target, t, turn, sense, ratio=ratio)
+                    d = design_cam(bone.target, turn, sense, ratio=ratio)
                     if d.status is CamStatus.OK:
                         rms.append(d.rms_deg)
                         cells.append(f"{d.rms_deg:5.2f} R{d.outer_radius_mm:4.0f} {d.max_pressure_deg:3.0f}°")

@@ -22,7 +22,7 @@ import numpy as np
 from cadgen.fabrication import Fabrication
 from cadgen.gears import GearSpec, gear_outline, gear_solid
 from cadgen.profiles import (
-    D_FLAT, Hole, Profile, bar, contour_points, hull_of_circles, hull_plate, point_in_polygon, timing_mark)
+    D_FLAT, Hole, Profile, bar, contour_area, contour_points, hull_of_circles, hull_plate, point_in_polygon, timing_mark)
 from parts_catalog import load_catalog
 from solver.kinematics import Poses, frame_angle, frame_origin, plane_crank_trace, simulate, to_frame
 from solver.mechanism.build import CAP_MM
@@ -261,16 +261,11 @@ def _bearing_plate(mech: Mechanism, p: BearingPlate, fab: Fabrication) -> Profil
 
     spine = m3.CrossSection.batch_hull([disc(x0, y0, w / 2), disc(x1, y1, w / 2)])
     union = m3.CrossSection([[(x, y) for x, y, _ in prof.outer]]) + spine + disc(x1, y1, d / 2)
-    outer = max(union.to_polygons(), key=lambda q: abs(_area(np.asarray(q))))
-    pts = np.asarray(outer, dtype=float)
-    if _area(pts) < 0:
-        pts = pts[::-1]
-    return dataclasses.replace(prof, outer=[(float(x), float(y), 0.0) for x, y in pts], polygon=True)
-
-
-def _area(p: np.ndarray) -> float:
-    """Signed area of a closed polygon (counter-clockwise: positive)."""
-    return 0.5 * float(np.sum(p[:, 0] * np.roll(p[:, 1], -1) - np.roll(p[:, 0], -1) * p[:, 1]))
+    outer = max(([(float(x), float(y), 0.0) for x, y in q] for q in union.to_polygons()),
+                key=lambda c: abs(contour_area(c)))
+    if contour_area(outer) < 0:
+        outer = outer[::-1]
+    return dataclasses.replace(prof, outer=outer, polygon=True)
 
 
 def frame_instances(mech: Mechanism, fab: Fabrication, n: int) -> list[Instance]:

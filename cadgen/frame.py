@@ -93,6 +93,25 @@ def bracket_fittings(mech: Mechanism, cat: Any, bracket: BearingPlate) -> list[A
     return out
 
 
+def _bracket_site(mech: Mechanism, cat: Any, g: str) -> tuple[BevelPair, np.ndarray, float] | None:
+    """Limb ``g``'s mitre pair, where its output axle is (body coordinates, in the limb's plane) and where a
+    bracket's near face goes along the limb's normal (:func:`bracket_z`); None for a limb without a placed pair."""
+    bevel = next(mech.parts_of(BevelPair, g), None)
+    if bevel is None or bevel.position_mm is None or bevel.shaft_z_mm is None:
+        return None
+    lb = mech.limb(g)
+    pt = np.asarray(lb.origin_mm, dtype=float) + float(bevel.position_mm[0]) * np.asarray(lb.e1) \
+        + float(bevel.position_mm[1]) * np.asarray(lb.e2)
+    return bevel, pt, bracket_z(cat.get(bevel.catalog_id), float(bevel.shaft_z_mm))
+
+
+def _bracket(mech: Mechanism, cat: Any, g: str, zb: float, axle: str) -> tuple[BearingPlate, list[Any]]:
+    """Limb ``g``'s mitre bracket from ``zb`` along its normal, carrying ``axle``, and its washer and collar."""
+    plate = BearingPlate(id=f"{g}/mitre_bracket", limb=g, module=None, carrier="body",
+                         z_mm=(zb, zb + float(mech.sheet.thickness_mm)), axles=(axle,), crank=False)
+    return plate, bracket_fittings(mech, cat, plate)
+
+
 @dataclass(frozen=True)
 class FramePlan:
     """What the frame planner did.
@@ -486,13 +505,12 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
                 # Its mitre pair's output axle runs forward from the crank shaft to this plate: a bracket standing
                 # on the base just past the output gear's hub is its second bearing (and holds it along its length),
                 # whether or not the plate found a foot (23_15 with an upper arm frozen: it did not).
-                bevel = next(mech.parts_of(BevelPair, g), None)
-                if bevel is None or bevel.position_mm is None or bevel.shaft_z_mm is None:
+                site = _bracket_site(mech, cat, g)
+                if site is None:
                     continue
+                bevel, pt, zb = site
                 lb = mech.limb(g)
                 o, nrm = np.asarray(lb.origin_mm, dtype=float), np.asarray(lb.normal, dtype=float)
-                zb = bracket_z(cat.get(bevel.catalog_id), float(bevel.shaft_z_mm))
-                pt = o + float(bevel.position_mm[0]) * np.asarray(lb.e1) + float(bevel.position_mm[1]) * np.asarray(lb.e2)
                 x0 = float((o + zb * nrm) @ ea)
                 layer = (min(x0, x0 + T * float(nrm @ ea)), max(x0, x0 + T * float(nrm @ ea)))
                 bid = f"{g}/mitre_bracket"
@@ -503,9 +521,9 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
                     notes.append(f"{g}: {why} (the mitre pair's output axle keeps one bearing)")
                     continue
                 side_feet[bid], layers[bid] = bspan, layer
-                bracket_parts.append(BearingPlate(id=bid, limb=g, module=None, carrier="body", z_mm=(zb, zb + T),
-                                                  axles=(bevel.axle,), crank=False))
-                fittings += bracket_fittings(mech, cat, bracket_parts[-1])
+                plate, held_by = _bracket(mech, cat, g, zb, bevel.axle)
+                bracket_parts.append(plate)
+                fittings += held_by
                 a_lo, a_hi = min(a_lo, layer[0] - BASE_MARGIN_MM), max(a_hi, layer[1] + BASE_MARGIN_MM)
                 s0, s1 = min(s0, bspan[0] - BASE_MARGIN_MM), max(s1, bspan[1] + BASE_MARGIN_MM)
             if level:
@@ -515,12 +533,11 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
                     plan_views.append((inst, _hull2(world @ plan.T), float(world[:, 2].min()), float(world[:, 2].max())))
                 for g in level:
                     lb = mech.limb(g)
-                    bevel = next(mech.parts_of(BevelPair, g), None)
+                    site = _bracket_site(mech, cat, g)
                     bracket = None
-                    if bevel is not None and bevel.position_mm is not None and bevel.shaft_z_mm is not None:
+                    if site is not None:
+                        bevel, pt, zb = site
                         o = np.asarray(lb.origin_mm, dtype=float)
-                        pt = o + float(bevel.position_mm[0]) * np.asarray(lb.e1) + float(bevel.position_mm[1]) * np.asarray(lb.e2)
-                        zb = bracket_z(cat.get(bevel.catalog_id), float(bevel.shaft_z_mm))
                         bracket = (np.array([pt @ ea, pt @ axis]), float(o @ UP) + zb, float(o @ UP) + zb + T,
                                    bevel.axle)
                     sites, why, held = _plan_posts(mech, g, plan_views, blocks, floor, T, clearance_mm, margin,
@@ -558,12 +575,11 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
                 if g in brackets:
                     # The mitre bracket on the same posts, clamped like the plate, just above the output gear.
                     zb, axle_id = brackets[g]
-                    bid = f"{g}/mitre_bracket"
-                    bracket_parts.append(BearingPlate(id=bid, limb=g, module=None, carrier="body", z_mm=(zb, zb + T),
-                                                      axles=(axle_id,), crank=False))
-                    fittings += bracket_fittings(mech, cat, bracket_parts[-1])
+                    plate, held_by = _bracket(mech, cat, g, zb, axle_id)
+                    bracket_parts.append(plate)
+                    fittings += held_by
                     faces[2:2] = [(pz + zb - z_lo, -1), (pz + zb + T - z_lo, 1)]
-                    held = (bid,)
+                    held = (plate.id,)
                 for k, (a, sv) in enumerate(sites):
                     rid = f"frame/{g}_post_{k + 1}"
                     start = a * ea + sv * axis + z_lo * UP

@@ -170,14 +170,14 @@ def cam_figures(psi: np.ndarray, theta: np.ndarray, g: float, L: float, alpha0: 
     return float(mu.max()), float(rho.min()), float(radius.min() - r), float(radius.max() - r)
 
 
-def design_cam(target: np.ndarray, t: np.ndarray, parent_turn: np.ndarray, turns: int = 1,
+def design_cam(target: np.ndarray, parent_turn: np.ndarray, turns: int = 1,
                theta0: float = 0.0, settings: CamSettings | None = None, ratio: float = 1.0) -> CamDesign:
     """The smallest cam (outer radius) whose follower replays ``target`` within the limits of ``settings``.
 
     Args:
-        target: Bone angle relative to the parent over one cycle, radians (last sample closes it).
-        t: Phases of the samples, 0..1.
-        parent_turn: The parent link's rotation since t = 0 at those phases (zero for a root module).
+        target: Bone angle relative to the parent over one cycle, radians, at evenly spaced phases (the last
+            sample closes it).
+        parent_turn: The parent link's rotation since phase 0 at those phases (zero for a root module).
         turns: Cam turns per cycle relative to the body (signed; the chain's sense).
         theta0: Cam angle at t = 0 (its outline turns with it; only the drawing depends on it).
         settings: Limits and search ranges.

@@ -109,7 +109,11 @@ def _power(angles: np.ndarray) -> np.ndarray:
 
 def spectrum_shares(angles: np.ndarray) -> tuple[float, float, float, float]:
     """Shares of the variance of one cycle in harmonics 1, 2, 3 and >= 4 (all 0 when still)."""
-    p = _power(angles)
+    return _shares(_power(angles))
+
+
+def _shares(p: np.ndarray) -> tuple[float, float, float, float]:
+    """:func:`spectrum_shares` from the per-harmonic shares :func:`_power` gives."""
     if not p.size:
         return (0.0, 0.0, 0.0, 0.0)
     head = [float(p[k]) if k < p.size else 0.0 for k in range(3)]
@@ -155,8 +159,8 @@ def harmonic_analysis(analysis: MotionAnalysis, need_more_deg: float = DEFAULT_N
             y = np.unwrap(np.asarray(b.angles, dtype=float))
             cyc = y[:-1]
             rms = float(np.degrees(np.std(cyc))) if cyc.size else 0.0
-            shares = spectrum_shares(y)
             p = _power(y)
+            shares = _shares(p)
             sinus = rms * math.sqrt(max(0.0, 1.0 - float(p.max()))) if p.size else 0.0
             if b.fixed or cyc.size < 4:
                 joints.append(JointHarmonics(chain.name, b.name, b.joint, True, rms, shares, sinus, None, None,

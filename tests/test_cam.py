@@ -53,7 +53,7 @@ def _double_flex() -> np.ndarray:
 
 
 def test_a_double_flex_is_replayed_and_the_limits_hold():
-    d = design_cam(_double_flex(), T, np.zeros(N + 1), 1, ratio=3.0)
+    d = design_cam(_double_flex(), np.zeros(N + 1), 1, ratio=3.0)
     s = CamSettings()
     assert d.status is CamStatus.OK, d
     assert d.rms_deg < 0.01  # two harmonics: the truncation to 8 keeps them exactly
@@ -69,14 +69,14 @@ def test_a_double_flex_is_replayed_and_the_limits_hold():
 def test_a_cam_that_cannot_meet_the_limits_says_so():
     # 1:1, with only short centre distances to try: the swing is too fast for 30 deg.
     s = CamSettings(ground_mm=(30.0,), arm_mm=(20.0,))
-    d = design_cam(3.0 * _double_flex(), T, np.zeros(N + 1), 1, settings=s)
+    d = design_cam(3.0 * _double_flex(), np.zeros(N + 1), 1, settings=s)
     assert d.status is CamStatus.NO_GEOMETRY and "pressure angle" in d.message
     assert d.max_pressure_deg > s.max_pressure_deg
 
 
 def test_a_parent_that_outruns_the_cam_is_refused():
     parent = 1.5 * np.sin(2 * np.pi * T)  # up to 3 pi rad per cycle: faster than the cam's 2 pi
-    d = design_cam(_double_flex(), T, parent, 1)
+    d = design_cam(_double_flex(), parent, 1)
     assert d.status is CamStatus.INPUT_REVERSES and "reverse" in d.message
 
 
@@ -94,12 +94,10 @@ def test_the_walker_knees_need_the_gear_pair_and_then_come_within_a_degree():
     fit = fit_motion(analyze(read_bvh(clip_path("07_01"))), workers=1)
     for name in ("left_leg", "right_leg"):
         thigh, shin = fit.chain(name).bones
-        n = shin.target.size - 1
-        t = np.arange(n + 1) / n
         sense = 1 if shin.module.turns > 0 else -1
         parent = thigh.fitted - thigh.fitted[0]
-        direct = design_cam(shin.target, t, parent, sense)
+        direct = design_cam(shin.target, parent, sense)
         assert direct.status is CamStatus.NO_GEOMETRY
-        geared = design_cam(shin.target, t, parent, sense, ratio=3.0)
+        geared = design_cam(shin.target, parent, sense, ratio=3.0)
         assert geared.status is CamStatus.OK, geared
         assert geared.rms_deg < 1.5 < shin.rms_deg and geared.outer_radius_mm < 30.0
