@@ -278,7 +278,7 @@ def build(source: Any, out: str | Path | None = None, *, angle_deg: float = 0.0,
         return BuildResult(staging.target, fig, mech)
 
 
-def check(source: Any, *, samples: int = 360, clearance_mm: float = 0.5, out: str | Path | None = None,
+def check(source: Any, *, samples: int = 360, clearance_mm: float | None = None, out: str | Path | None = None,
           progress: Progress = None) -> CheckResult:
     """Move every part through one crank turn and test every pair for collisions (manifold3d).
 
@@ -286,7 +286,8 @@ def check(source: Any, *, samples: int = 360, clearance_mm: float = 0.5, out: st
         source: A :class:`~solver.mechanism.Mechanism` (or its JSON document), a mechanism.json or output folder,
             a design, or a :class:`Solution`.
         samples: Crank angles over the turn.
-        clearance_mm: Near-miss distance.
+        clearance_mm: Least room between parts in relative motion; closer pairs fail (default: the
+            mechanism's ``layout.clearance_mm``).
         out: Where collision.json/.md/.png go (default: beside the mechanism if that folder is a cadgen output,
             else ``outputs/<name>/``).
 
@@ -300,7 +301,8 @@ def check(source: Any, *, samples: int = 360, clearance_mm: float = 0.5, out: st
 
     if not (isinstance(samples, int) and 1 <= samples <= MAX_SAMPLES):
         raise CadgenError(f"--samples must be 1..{MAX_SAMPLES}, got {samples}")
-    if not (isinstance(clearance_mm, (int, float)) and math.isfinite(clearance_mm) and 0 <= clearance_mm <= 50):
+    if clearance_mm is not None and not (isinstance(clearance_mm, (int, float)) and math.isfinite(clearance_mm)
+                                         and 0 <= clearance_mm <= 50):
         raise CadgenError(f"--clearance must be 0..50 mm, got {clearance_mm}")
     fab = Fabrication()
     design = None

@@ -240,7 +240,9 @@ def _add_check(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("input", type=Path, help="design.json, mechanism.json, or an output folder holding one")
     p.add_argument("--samples", type=int, default=360, help="crank angles over one turn (default 360)")
-    p.add_argument("--clearance", type=float, default=0.5, metavar="MM", help="near-miss distance (default 0.5)")
+    p.add_argument("--clearance", type=float, default=None, metavar="MM",
+                   help="least room between parts in relative motion; closer pairs fail "
+                        "(default: the mechanism's layout.clearance_mm, 1 mm unless the design sets it)")
     p.add_argument("--out", type=Path, metavar="DIR",
                    help="where collision.* go (default: beside the mechanism if that folder is a cadgen output, "
                         "else outputs/<name>/)")
@@ -261,7 +263,7 @@ def _cmd_check(args: argparse.Namespace) -> int:
         print(f"{mech.name}: {report.state} at {report.samples} crank angles ({len(report.fits)} fits verified, "
               f"{report.pairs_checked} pairs, "
               f"{report.pairs_after_broad_phase} after the broad phase, {report.time_s:.1f} s); "
-              f"smallest clearance {report.min_clearance_mm:.2f} mm")
+              f"smallest clearance {report.clearance_text}")
         if report.closest:
             c = report.closest
             print(f"  closest: {c['a']} / {c['b']} " + ("(fixed to each other: the same at every angle)"
@@ -354,9 +356,11 @@ def _cmd_build(args: argparse.Namespace) -> int:
     if col is None:
         print(f"  collisions         not checked (--check-samples 0); run: cadgen check {out}")
         return EXIT_OK
+    from cadgen.collide import clearance_text
+
     state = col["state"] if col["ok"] else f"{col['state']} (see collision.md)"
     print(f"  assembly check     {state} at {col['samples']} crank angles, {col['fits']} fits verified; "
-          f"smallest clearance {col['min_clearance_mm']:.2f} mm")
+          f"smallest clearance {clearance_text(col['min_clearance_mm'], col['measured_to_mm'])}")
     return EXIT_OK if res.ok else EXIT_FAILED
 
 

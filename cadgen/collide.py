@@ -14,8 +14,10 @@ angle it is moved by its pose from the kinematic model. Then:
    handle, a pin in the two parts it joins) is verified on the solids: a
    ring of the holder's material round the shaft must be there, so a plate
    cut mirrored, a missing hole's boss or a pin beside its part fail.
-3. Pairs in relative motion that are not fits keep ``min_clearance_mm``
-   apart (near misses otherwise).
+3. Pairs in relative motion that are not fits keep the mechanism's
+   clearance apart (``layout.clearance_mm``, the one setting the layout, the
+   retention, the tensioners and the frame keep; :data:`CLEARANCE_SLACK_MM`
+   less is allowed for the tessellation): closer pairs fail the check.
 
 A broad phase on axis-aligned boxes (and, within a limb, on layers along the
 plane normal) skips pairs that cannot meet. Pairs that keep one pose to each
@@ -69,6 +71,7 @@ from solver.mechanism import (
     keyed,
     turns_with_axle,
 )
+from solver.mechanism.build import AXIAL_CLEARANCE_MM
 from solver.mechanism.tension import belt_fits
 
 VOLUME_EPS_MM3 = 1e-3
@@ -99,7 +102,7 @@ class CollisionReport:
     pairs_checked: int
     pairs_after_broad_phase: int
     collisions: tuple[Collision, ...]
-    near_misses: tuple[dict[str, Any], ...]
+    too_close: tuple[dict[str, Any], ...]  # pairs in relative motion closer than the clearance: a, b, gap, angles
     min_clearance_mm: float
     clearance_by_angle: tuple[float, ...] = field(repr=False)
     time_s: float = 0.0
@@ -110,13 +113,24 @@ class CollisionReport:
     unheld: tuple[dict[str, Any], ...] = ()  # module axles whose stack nothing holds together (see unheld_axles)
     belts: tuple[dict[str, Any], ...] = ()  # belts whose path is not their length (solver.mechanism.tension.belt_fits)
     untensioned: tuple[str, ...] = ()  # belts with no idler to take them up (reported, not a failure)
+    clearance_mm: float = 1.0  # the clearance asked of pairs in relative motion
+    measured_to_mm: float = math.inf  # gaps are measured up to this; a larger one reads as this
+    axial_clearance_mm: float = 0.5  # asked of two layers of a limb whose parts sweep across each other
+    closest_axial: dict[str, Any] | None = None  # such a pair closer than the clearance: a, b, angle, gap
 
     @property
     def ok(self) -> bool:
-        """True when nothing overlaps (intended contacts included), every fit is there, every joint real, every
-        axle's stack held and every belt the length of its path."""
-        return (not self.collisions and not self.unsupported and not self.unrealised and not self.unheld
-                and not self.belts)
+        """True when nothing overlaps (intended contacts included), parts in relative motion keep their
+        clearance, every fit is there, every joint real, every axle's stack held and every belt the length of
+        its path."""
+        return (not self.collisions and not self.too_close and not self.unsupported and not self.unrealised
+                and not self.unheld and not self.belts)
+
+    @property
+    def clearance_text(self) -> str:
+        """The smallest clearance as a reader should take it: ``1.45 mm``, or ``2.00 mm or more`` where no
+        pair came within the distance gaps are measured to."""
+        return clearance_text(self.min_clearance_mm, self.measured_to_mm)
 
     @property
     def state(self) -> str:
@@ -124,6 +138,8 @@ class CollisionReport:
         if self.ok:
             return "clear"
         return ", ".join(f"{n} {what}" for n, what in ((len(self.collisions), "overlapping pairs"),
+                                                        (len(self.too_close), f"pairs closer than "
+                                                                              f"{self.clearance_mm:g} mm"),
                                                         (len(self.unsupported), "fits without their holder"),
                                                         (len(self.unrealised), "joints with no feature"),
                                                         (len(self.unheld), "axles not held"),
@@ -136,11 +152,18 @@ class CollisionReport:
             "pairs_after_broad_phase": self.pairs_after_broad_phase,
             "collisions": [{"a": c.a, "b": c.b, "angles_deg": list(c.angles_deg), "max_depth_mm": c.max_depth_mm,
                             "max_volume_mm3": c.max_volume_mm3, "fit": c.fit} for c in self.collisions],
-            "near_misses": list(self.near_misses), "min_clearance_mm": self.min_clearance_mm,
+            "too_close": list(self.too_close), "clearance_mm": self.clearance_mm,
+            "min_clearance_mm": self.min_clearance_mm, "measured_to_mm": self.measured_to_mm,
+            "axial_clearance_mm": self.axial_clearance_mm, "closest_axial": self.closest_axial,
             "time_s": self.time_s, "ok": self.ok, "closest": self.closest,
             "fits": list(self.fits), "unsupported": list(self.unsupported), "unrealised": list(self.unrealised),
             "unheld": list(self.unheld), "belts": list(self.belts), "untensioned": list(self.untensioned),
         }
+
+
+def clearance_text(gap: float, measured_to: float) -> str:
+    """``1.45 mm``, or ``2.00 mm or more`` when ``gap`` is the distance gaps were measured to."""
+    return f"{gap:.2f} mm" + (" or more" if gap >= measured_to - 1e-9 else "")
 
 
 _STL_RECORD = np.dtype([("normal", "<f4", 3), ("v", "<f4", (3, 3)), ("attr", "<u2")])
@@ -628,7 +651,7 @@ def part_manifolds(inst: list[Instance]) -> list[Any]:
 
 
 def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: int = 360,
-                     min_clearance_mm: float = 0.5, instances: list[Instance] | None = None,
+                     min_clearance_mm: float | None = None, instances: list[Instance] | None = None,
                      manifolds: list[Any] | None = None, use_sections: bool = True,
                      every_angle: bool = False) -> CollisionReport:
     """Check every pair of parts that may not touch, at ``samples`` crank angles over one turn.
@@ -637,7 +660,8 @@ def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: i
         mech: The mechanism.
         fab: Fabrication settings (hole clearances, bar widths).
         samples: Crank angles, evenly over one turn.
-        min_clearance_mm: Pairs in one layer closer than this are near misses.
+        min_clearance_mm: Pairs in relative motion closer than this (less :data:`CLEARANCE_SLACK_MM`) fail
+            (default: the mechanism's ``layout.clearance_mm``, which its layout kept).
         instances: Parts already placed at exactly those angles (from
             :func:`cadgen.cad.part_instances`), to avoid making the solids twice.
         manifolds: Their meshes from :func:`part_manifolds`, to tessellate only once.
@@ -658,14 +682,22 @@ def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: i
     fit_of = {frozenset((f.a, f.b)): f for f in fit_list}
     pairs_checked = 0
     candidates: list[tuple[int, int, np.ndarray]] = []
-    margin = min_clearance_mm
+    clearance = float(mech.layout.clearance_mm if min_clearance_mm is None else min_clearance_mm)
+    axial_need = min(clearance, AXIAL_CLEARANCE_MM)
+    axial: set[int] = set()  # pairs of one limb in parallel layers that lie closer than the clearance
+    margin = clearance
     for a in range(len(inst)):
         for b in range(a + 1, len(inst)):
             ia, ib = inst[a], inst[b]
             pairs_checked += 1
             if ia.limb and ia.limb == ib.limb and ia.z_range and ib.z_range:
-                if ia.z_range[1] <= ib.z_range[0] + 1e-9 or ib.z_range[1] <= ia.z_range[0] + 1e-9:
-                    continue  # parallel layers that do not overlap
+                apart = max(ib.z_range[0] - ia.z_range[1], ia.z_range[0] - ib.z_range[1])
+                # Parallel layers that do not overlap cannot meet; they keep the clearance along the normal
+                # unless they lie closer than it (touching faces, a washer on a part, are no gap to keep).
+                if apart >= -1e-9:
+                    if not LAYER_CONTACT_MM < apart < clearance - CLEARANCE_SLACK_MM:
+                        continue
+                    axial.add(len(candidates))  # told apart below: they keep AXIAL_CLEARANCE_MM
             ba, bb = boxes[a], boxes[b]
             hit = np.all((ba[:, 0] <= bb[:, 1] + margin) & (bb[:, 0] <= ba[:, 1] + margin), axis=1)
             if hit.any():
@@ -679,6 +711,7 @@ def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: i
             by_angle.setdefault(int(k), []).append(ci)
     hits: dict[int, list[float]] = {}
     closest: tuple[str, str, float, float, bool] = ("", "", 0.0, math.inf, False)
+    closest_axial = closest
     depth: dict[int, float] = {}
     vmax: dict[int, float] = {}
     # Pairs whose relative pose never changes (two parts on one link, a belt and the shaft beside it) have
@@ -689,7 +722,7 @@ def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: i
     # (a plain rod, a spacer, a washer: read off its mesh) the two keep one shape to each other and are
     # measured once, like a rigid pair.
     fitted = {ci for ci, (a, b, _) in enumerate(candidates) if frozenset((inst[a].id, inst[b].id)) in fit_of}
-    search = margin * 4
+    search = margin * 2  # gaps are measured this far: enough to tell a pair too close, and to report some room
     prisms: dict[int, _Prism | None] = {}
     inverse: dict[int, np.ndarray] = {}
 
@@ -749,7 +782,7 @@ def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: i
                 ma, mb = at(a), at(b)
                 # A pair that is no fit is apart when its gap is: the gap (which is 0 for touching, overlapping
                 # or nested meshes) first, the boolean only when it is 0. A fit's overlap is always measured.
-                gap = math.inf if ci in fitted else ma.min_gap(mb, margin * 4)
+                gap = math.inf if ci in fitted else ma.min_gap(mb, search)
                 inter = ma ^ mb if ci in fitted or gap <= 0.0 else None
                 v = inter.volume() if inter is not None else 0.0
                 if v > VOLUME_EPS_MM3:
@@ -766,6 +799,12 @@ def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: i
                 clearance_by_angle[k] = min(clearance_by_angle[k], -d)
                 if -d < closest[3]:
                     closest = (inst[a].id, inst[b].id, float(np.degrees(angles[k])), -d, ci in rigid)
+            elif ci in axial:
+                if ci not in rigid and ci not in steady:
+                    if gap < closest_axial[3]:
+                        closest_axial = (inst[a].id, inst[b].id, float(np.degrees(angles[k])), float(gap), False)
+                    if gap < axial_need - CLEARANCE_SLACK_MM:
+                        near.append((inst[a].id, inst[b].id, float(np.degrees(angles[k])), float(gap)))
             elif ci not in rigid and ci not in steady:
                 # Only pairs in relative motion have a clearance: two parts of one link (or a washer turning
                 # about its own axis beside a bar of that link) keep one shape to each other, like two faces
@@ -773,8 +812,7 @@ def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: i
                 clearance_by_angle[k] = min(clearance_by_angle[k], gap)
                 if gap < closest[3]:
                     closest = (inst[a].id, inst[b].id, float(np.degrees(angles[k])), float(gap), False)
-                same_layer = (inst[a].limb == inst[b].limb and inst[a].z_range and inst[b].z_range)
-                if gap < margin and same_layer:
+                if gap < clearance - CLEARANCE_SLACK_MM:
                     near.append((inst[a].id, inst[b].id, float(np.degrees(angles[k])), float(gap)))
     for ci, hh in hits.items():
         a, b, _ = candidates[ci]
@@ -798,10 +836,20 @@ def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: i
                            {"a": closest[0], "b": closest[1], "angle_deg": closest[2], "clearance_mm": closest[3],
                             "fixed_relative": closest[4]}, tuple(fit_rows), tuple(unsupported),
                            tuple(unrealised_joints(mech)), tuple(unheld_axles(mech, inst, mans)),
-                           tuple(bad_belts), tuple(untensioned))
+                           tuple(bad_belts), tuple(untensioned), clearance, search, axial_need,
+                           None if not math.isfinite(closest_axial[3]) else
+                           {"a": closest_axial[0], "b": closest_axial[1], "angle_deg": closest_axial[2],
+                            "clearance_mm": closest_axial[3]})
 
 
 SPIN_SAMPLES = 8
+# The check's meshes are the solids tessellated to MESH_LINEAR_MM; a gap the layout kept at exactly the clearance
+# may read this much less.
+CLEARANCE_SLACK_MM = 0.02
+LAYER_CONTACT_MM = 0.01  # two layers of a limb closer than this along its normal touch: a face contact
+# Along a limb's normal its layers are one spacer washer (the layer gap, at least the clearance) apart, and what
+# stands proud in that gap (an axle's end with its push-on retainer, a pivot pin's end) keeps AXIAL_CLEARANCE_MM
+# from the part sweeping over it: the retention's figure, asked by the check (a setting below it asks less).
 # A ring of the holder's material round a shaft: from just outside the hole's clearance to this far out.
 RING_INNER_MM, RING_OUTER_MM = 0.4, 1.5
 # Share of that ring that must be the holder's material (the rest: a keyed hole's flat, polygon facets).
@@ -1037,7 +1085,8 @@ def write_report(report: CollisionReport, out_dir: Path) -> list[Path]:
     ax.axhline(0, color="red", lw=1)
     ax.set_xlabel("crank angle (deg)")
     ax.set_ylabel("smallest clearance (mm)\n(negative: overlap depth)")
-    ax.set_title(f"{len(report.collisions)} colliding pairs, {len(report.near_misses)} near misses, "
+    ax.set_title(f"{len(report.collisions)} colliding pairs, {len(report.too_close)} closer than "
+                 f"{report.clearance_mm:g} mm, "
                  f"{report.samples} angles")
     ax.grid(True, alpha=0.3)
     fig.tight_layout()
@@ -1054,7 +1103,11 @@ def write_report(report: CollisionReport, out_dir: Path) -> list[Path]:
              f"(intended contacts included), {report.pairs_after_broad_phase} after the broad phase, "
              f"{report.time_s:.1f} s.", "",
              f"**{report.state}**; smallest clearance between parts in relative motion "
-             f"{report.min_clearance_mm:.2f} mm{_closest(report)}.", "",
+             f"{report.clearance_text}{_closest(report)} (asked: {report.clearance_mm:g} mm)"
+             + ("." if report.closest_axial is None else
+                f"; along a limb's normal, where an axle's or a pin's end stands proud in a layer gap, "
+                f"{report.closest_axial['clearance_mm']:.2f} mm ({report.closest_axial['a']} / "
+                f"{report.closest_axial['b']}; asked: {report.axial_clearance_mm:g} mm)."), "",
              f"Fits verified on the solids ({len(report.fits)}): "
              + ", ".join(f"{n} {k}" for k, n in sorted(kinds.items())) + ". Each is measured for overlap like "
              "any other pair; for shafts in laser-cut parts, the holder's material round the shaft is checked too.",
@@ -1081,10 +1134,11 @@ def write_report(report: CollisionReport, out_dir: Path) -> list[Path]:
     if report.untensioned:
         lines += ["", f"Belts with no tensioner (no room for an idler beside them; they fit their pulleys exactly "
                   f"and cannot be taken up): {', '.join(report.untensioned)}."]
-    if report.near_misses:
-        lines += ["", "Near misses (same layer, closer than the minimum clearance):", ""]
-        for nm in report.near_misses:
-            lines.append(f"- {nm['a']} / {nm['b']}: {nm['min_gap_mm']:.2f} mm")
+    if report.too_close:
+        lines += ["", f"Pairs in relative motion closer than the clearance ({report.clearance_mm:g} mm):", ""]
+        for nm in report.too_close:
+            lines.append(f"- {nm['a']} / {nm['b']}: {nm['min_gap_mm']:.2f} mm at "
+                         f"{_ranges(nm['angles_deg'], 360.0 / report.samples)} deg")
     write_atomic(md, "\n".join(lines) + "\n")
     return [js, md, png]
 

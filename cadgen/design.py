@@ -194,6 +194,14 @@ def load_design(path: str | Path) -> Design:
                               line=_line_of(text, ["fabrication", "catalog"]), field="fabrication.catalog")
         fab["catalog"] = lay["catalog"] = str(cat)
     layout = LayoutSettings(**lay)
+    if "clearance_mm" in lay:  # refused now, not after the fit: the layers keep no more than their washers
+        from parts_catalog import load_catalog
+        from solver.mechanism.build import clearance_error, layer_gap
+
+        gap = layer_gap(load_catalog(layout.catalog))
+        if gap > 0 and layout.clearance_mm > gap + 1e-9:
+            raise DesignError(clearance_error(layout.clearance_mm, gap), file=p,
+                              line=_line_of(text, ["layout", "clearance_mm"]), field="layout.clearance_mm")
     from cadgen.fabrication import Fabrication
 
     fabrication = Fabrication(**fab)

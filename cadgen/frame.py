@@ -27,7 +27,7 @@ from cadgen.fabrication import Fabrication
 from parts_catalog import load_catalog
 from solver.mechanism import (Axle, BasePlate, BearingPlate, BevelPair, Collar, Mechanism, Nut, RubberFoot, Spacer, Stud,
                               TieRod, Washer)
-from solver.mechanism.build import (BEARING_GAP_MM, bracket_collar,  # bearing plates' gap, brackets' place
+from solver.mechanism.build import (bearing_gap, bracket_collar,  # bearing plates' gap, brackets' place
                                     bracket_z, fastener)
 
 ROD_NUT = "M4-NUT"
@@ -48,6 +48,7 @@ SEAT_GAP_MM = 0.05  # a foot drawn a hair above the base it stands on (and its t
 # twice this between their ends and each keeps this much from the partner plate (the clearance the check asks
 # of parts in relative motion); each still bears on two thirds of its 3 mm plate.
 AXLE_END_INSET_MM = 1.0
+MIN_BEARING_MM = 1.0  # a lengthened axle bears on at least this much of its bearing plate
 UP = np.array([0.0, 0.0, 1.0])
 POST_SPACING_MM = 50.0  # a horizontal plate's two posts at least this far apart
 RUBBER_FOOT = "FOOT-12x6"  # under the base's corners when posts' nuts are below it
@@ -210,7 +211,7 @@ def _poly_distance(pts: np.ndarray, poly: np.ndarray) -> np.ndarray:
 
 
 def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: list,
-               clearance_mm: float = 1.0) -> tuple[Mechanism, FramePlan]:
+               clearance_mm: float | None = None) -> tuple[Mechanism, FramePlan]:
     """Add tie rods, their nuts and washers, and the stand's base to the mechanism.
 
     Args:
@@ -218,11 +219,14 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
         fab: Fabrication settings (plate margin, clearances).
         instances: Its parts (:func:`cadgen.cad.part_instances`) at the sampled crank angles.
         manifolds: Their meshes (:func:`cadgen.collide.part_manifolds`), in the same order.
-        clearance_mm: Room kept between the frame and every part that moves.
+        clearance_mm: Room kept between the frame and every part that moves (default: the mechanism's,
+            ``layout.clearance_mm``).
 
     Returns:
         The mechanism with the frame's parts, and what the planner did.
     """
+    if clearance_mm is None:
+        clearance_mm = float(mech.layout.clearance_mm)
     cat = load_catalog(fab.catalog)
     mech = mech.replace(parts=tuple(p for p in mech.parts if not is_frame_part(p)))
     T = float(mech.sheet.thickness_mm)
@@ -327,7 +331,7 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
         o, nrm = np.asarray(lb.origin_mm, dtype=float), np.asarray(lb.normal, dtype=float)
         # The stack's parts, not its axles: an axle lengthened by an earlier plan must not move the plate.
         zs = [z for q in mech.parts if q.limb == g and q.z_mm is not None and not isinstance(q, Axle) for z in q.z_mm]
-        zb1 = min(zs + [0.0]) - BEARING_GAP_MM
+        zb1 = min(zs + [0.0]) - bearing_gap(mech)
         where[g] = sorted((float(o @ axis + float(nrm @ axis) * (zb1 - T)), float(o @ axis + float(nrm @ axis) * zb1)))
     # Two bearing plates too close for a washer and nut between them (the legs' at the midline) are moved
     # to meet: one laminate, clamped by the nuts on its outer faces.
@@ -371,7 +375,8 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
                                      against=f"{laminate[g]}/bearing_plate" if g in laminate else None))
         for ax, ab, ends in kept:
             # Through the plate; in a laminate, to just inside its far face (the partner plate is beyond).
-            inset = AXLE_END_INSET_MM if g in laminate else 0.0
+            # The inset is the clearance (at least AXLE_END_INSET_MM), leaving at least MIN_BEARING_MM of plate.
+            inset = min(max(AXLE_END_INSET_MM, clearance_mm), T - MIN_BEARING_MM) if g in laminate else 0.0
             lengthened[ax.id] = (zb0 + inset, float(ax.z_mm[1]))
             # The lengthened rod is in the way of the tie rods too.
             polys.append((ax, _circle(ab, float(ax.diameter_mm) / 2, 16), ends[0], ends[1]))

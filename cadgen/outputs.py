@@ -309,7 +309,8 @@ def build_outputs(
                 "state": collision.state,
                 "fits": len(collision.fits), "unsupported": len(collision.unsupported),
                 "unrealised": len(collision.unrealised),
-                "near_misses": len(collision.near_misses), "min_clearance_mm": collision.min_clearance_mm,
+                "too_close": len(collision.too_close), "clearance_mm": collision.clearance_mm,
+                "min_clearance_mm": collision.min_clearance_mm, "measured_to_mm": collision.measured_to_mm,
                 "closest": collision.closest,
                 "pairs": [(c.a, c.b) for c in collision.collisions[:20]]},
         }

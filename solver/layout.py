@@ -68,6 +68,10 @@ class LayoutSettings:
         min_bar_mm: Shortest four-bar bar (hole to hole).
         max_slack_teeth: Most belt slack allowed, in teeth.
         pulley_clearance_mm: Gap between two pulleys' outer diameters on one belt.
+        clearance_mm: Least room between parts in relative motion: the crank's tip and the coupler past the
+            pivot J here, and (read off the mechanism's layout) collars, idlers, limb planes and the frame in
+            :mod:`solver.mechanism` and :mod:`cadgen.frame`, and the check's threshold. At most the spacer
+            washers' thickness, which keeps the layers apart along an axle.
         weights: (proportions, symmetry, belt slack, size).
         max_scale_mm: Largest linkage scale w (mm per ground length).
         max_belt_center_mm: Longest belt span considered (a tabletop figure
@@ -91,6 +95,7 @@ class LayoutSettings:
     min_bar_mm: float = 8.0
     max_slack_teeth: float = 1.0
     pulley_clearance_mm: float = 3.0
+    clearance_mm: float = 1.0
     weights: tuple[float, float, float, float] = (5.0, 5.0, 1.0, 1.0)
     max_scale_mm: float = 400.0
     max_belt_center_mm: float = 250.0
@@ -433,28 +438,28 @@ def solve_layout(analysis: MotionAnalysis, fit: MotionFit, settings: LayoutSetti
                     f"{cf.name} {bone.name}: bars of at least {s.min_bar_mm:g} mm need a linkage scale of "
                     f"{wmin:.0f} mm per ground length, above the largest linkage scale ({s.max_scale_mm:g} mm)")
             # The crank B's tip (a bar's end, its boss included) must pass the pivot J, in the sleeve that holds
-            # the rocker up (the sleeve spans the crank's layer): w (g - b) clear by 1 mm, like the coupler, and
-            # 0.5 mm more, which the retention's outline model adds round a bar's end for the motion between
+            # the rocker up (the sleeve spans the crank's layer): w (g - b) clear by the clearance, like the
+            # coupler, and 0.5 mm more, which the retention's outline model adds round a bar's end for the motion between
             # its sampled angles (with only 1 mm it found no room for J's sleeve: seen on two clips).
             end = max(s.bar_width_mm / 2, s.bar_end_radius_mm)
-            wmin = max(wmin, (end + s.pivot_radius_mm + 1.5) / (mod.g - mod.b))
+            wmin = max(wmin, (end + s.pivot_radius_mm + s.clearance_mm + 0.5) / (mod.g - mod.b))
             if wmin > s.max_scale_mm:
                 raise InfeasibleDesignError(
                     f"{cf.name} {bone.name}: the crank needs a linkage scale of {wmin:.0f} mm to clear its "
                     f"pivot, above the largest linkage scale ({s.max_scale_mm:g} mm)")
             # The coupler (a bar, its ends' bosses included) sweeps past the pivot J's sleeve, in the sleeve's
-            # layer: its closest pass keeps 1 mm (twice the check's near-miss distance; laser parts are not exact).
+            # layer: its closest pass keeps the clearance.
             near = coupler_pivot_clearance(mod.b, mod.c, mod.g, mod.h, mod.branch)
-            wmin = max(wmin, (end + s.pivot_radius_mm + 1.0) / max(near, 1e-9))
+            wmin = max(wmin, (end + s.pivot_radius_mm + s.clearance_mm) / max(near, 1e-9))
             if wmin > s.max_scale_mm:
                 raise InfeasibleDesignError(
                     f"{cf.name} {bone.name}: the coupler passes {near:.3f} ground lengths from its pivot J; "
                     f"clearing J's sleeve needs a linkage scale of {wmin:.0f} mm, above the largest "
                     f"({s.max_scale_mm:g} mm)")
             w = prob.add_variable(f"{cf.name}_w{k_bone + 1}", wmin, s.max_scale_mm)
-            # The pivot J must sit outside gear A: ground >= pitch radius + tip + J's sleeve + 1 mm (the sleeve
+            # The pivot J must sit outside gear A: ground >= pitch radius + tip + J's sleeve + clearance (the sleeve
             # that holds the rocker up spans gear A's layer; its bare axle was counted once, 0.5 mm short).
-            prob += w * mod.g >= 0.5 * m * k + m + max(s.axle_radius_mm, s.pivot_radius_mm) + 1.0
+            prob += w * mod.g >= 0.5 * m * k + m + max(s.axle_radius_mm, s.pivot_radius_mm) + s.clearance_mm
             rec["k"].append(k)
             rec["w"].append(w)
         if not moving:

@@ -155,8 +155,15 @@ def report_markdown(mech: Mechanism, fig: dict[str, Any], bom: list[dict[str, An
         closest = col.get("closest")
         where = "" if not closest else f" ({closest['a']} / {closest['b']}, " + (
             "fixed to each other)" if closest.get("fixed_relative") else f"at crank angle {closest['angle_deg']:.0f} deg)")
-        lines += [f"At {col['samples']} crank angles: {state}; {col['near_misses']} near misses; smallest clearance "
-                  f"{col['min_clearance_mm']:.2f} mm{where}. Details: [collision.md](collision.md).", "",
+        from cadgen.collide import clearance_text
+
+        close = col.get("too_close", 0)
+        lines += [f"At {col['samples']} crank angles: {state}; "
+                  + (f"**{close} pairs closer than {col['clearance_mm']:g} mm**" if close else
+                     f"every pair in relative motion at least {col.get('clearance_mm', 1.0):g} mm apart")
+                  + "; smallest clearance "
+                  f"{clearance_text(col['min_clearance_mm'], col.get('measured_to_mm', float('inf')))}{where}. "
+                  "Details: [collision.md](collision.md).", "",
                   "![clearance over the crank angle](collision.png)"]
         lines += [f"- {a} x {b}" for a, b in col["pairs"]]
     return "\n".join(lines) + "\n"

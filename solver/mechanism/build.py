@@ -87,7 +87,9 @@ def build_mechanism(
     catalog: Catalog = load_catalog(s.catalog)
     sheet = catalog.sheet(sheet_id)
     T = sheet.thickness_mm
-    g = _layer_gap(catalog)  # room for a spacer washer between layers that turn against each other
+    g = layer_gap(catalog)  # room for a spacer washer between layers that turn against each other
+    if g > 0 and s.clearance_mm > g + 1e-9:
+        raise DesignError(clearance_error(s.clearance_mm, g), field="layout.clearance_mm")
     parts: list[dict[str, Any]] = []
     joints: list[dict[str, Any]] = []
     links: list[dict[str, Any]] = [{"id": "body", "kind": "body", "plane": None}]
@@ -214,9 +216,12 @@ def build_mechanism(
             # Pins: the four-bar's two pivots (in crank B and rocker C, the coupler turning on them), and two
             # pins bonding rocker C to the link plate (both turn free on the pivot, which is the next
             # module's hub, so the pins are what fixes the link to the rocker).
-            # A pivot pin spans two layers and the washer gap between them, standing equally proud of both
-            # (less than the gap to the next layer); a bond's two pins go through two touching layers.
-            pivot_pin, pivot_len = _pin_id(catalog, PIN_DIAMETER_MM, 2 * T + g, most=2 * T + 3 * g)
+            # A pivot pin spans two layers and the washer gap between them, standing equally proud of both by
+            # at least a push-on retainer's thickness (less than the gap to the next layer); a bond's two pins
+            # go through two touching layers.
+            ret = fastener(catalog, "push_on_retainer", PIN_DIAMETER_MM)
+            held = 2 * float(ret.length_mm) if ret is not None else 0.0
+            pivot_pin, pivot_len = _pin_id(catalog, PIN_DIAMETER_MM, 2 * T + g + held, most=2 * T + 3 * g)
             bond_pin, bond_len = _pin_id(catalog, PIN_DIAMETER_MM, 2 * T, most=2 * T + 2 * g)
             pin_doc = {"kind": "pin", "source": "catalog", "diameter_mm": PIN_DIAMETER_MM,
                        "limb": cf.name, "module": mname, "carrier": carrier}
@@ -348,14 +353,15 @@ def build_mechanism(
         "joints": joints,
         "layout": {"scale_mm": _r(layout.scale_mm), "status": layout.status.value,
                    "energy": {k: _r(v) for k, v in layout.energy.items()},
-                   "variables": layout.variables, "binaries": layout.binaries, "constraints": layout.constraints},
+                   "variables": layout.variables, "binaries": layout.binaries, "constraints": layout.constraints,
+                   "clearance_mm": s.clearance_mm},
     }
     mech = Mechanism.from_json(_canonical(doc))
     # Spread the limb planes so that no two limbs' layer stacks overlap: legs just clear of the midline,
     # each arm just clear of the leg on its side (mocap hips and shoulders are closer than the stacks are
     # thick). Positions in a plane do not change, so the motion and the belts do not either.
-    mech = _spread_planes(mech, gap=2.0)
-    mech = _place_bevel_limbs(mech, catalog, gap=2.0)
+    mech = _spread_planes(mech, gap=2 * s.clearance_mm)
+    mech = _place_bevel_limbs(mech, catalog, gap=2 * s.clearance_mm)
     # Axles cut to their stacks first (other axles are obstacles where the stops go), then once more to reach
     # through the stops.
     mech = _fit_axles(mech, T)
@@ -368,14 +374,14 @@ def build_mechanism(
     from solver.mechanism.tension import hold_crank_shaft, tension_belts
 
     mech = tension_belts(mech, catalog)
-    mech = _spread_planes(mech, gap=2.0, bearings=True)
-    mech = _place_bevel_limbs(mech, catalog, gap=2.0)
+    mech = _spread_planes(mech, gap=2 * s.clearance_mm, bearings=True)
+    mech = _place_bevel_limbs(mech, catalog, gap=2 * s.clearance_mm)
     mech = _fit_axles(mech, T)  # a mitre pair moved with its plane: its output axle follows
     # The crank shaft is held along its axis by a collar on each face of one body plate.
     mech = hold_crank_shaft(mech, catalog)
     # Those collars are the legs' too: a plane that must clear all the legs sweep (a transverse arm's, above
     # them) is placed once more.
-    placed = _place_bevel_limbs(mech, catalog, gap=2.0)
+    placed = _place_bevel_limbs(mech, catalog, gap=2 * s.clearance_mm)
     if placed != mech:
         mech = _fit_axles(placed, T)
     # What is in memory is exactly what mechanism.json holds (rounded as written).
@@ -390,6 +396,11 @@ def _stack_extent(mech: Mechanism, limb: str) -> tuple[float, float]:
 
 # The frame's bearing plates lie this far beyond a limb's stack (cadgen.frame); two legs' meet at the midline.
 BEARING_GAP_MM = 2.0
+
+
+def bearing_gap(mech: Mechanism) -> float:
+    """How far beyond a limb's stack its bearing plate lies: :data:`BEARING_GAP_MM`, or the clearance if more."""
+    return max(BEARING_GAP_MM, float(mech.layout.clearance_mm))
 # A mitre bracket lies this far beyond the output gear's hub: a spacer washer between them (and the placement's
 # gap between its collar and the limb's stack).
 BRACKET_GAP_MM = 1.0
@@ -411,7 +422,7 @@ def _spread_planes(mech: Mechanism, gap: float, bearings: bool = False) -> Mecha
     ``bearings``, until the legs' stacks leave room at the midline for their bearing plates, which meet there)."""
     extent = {lb.name: _stack_extent(mech, lb.name) for lb in mech.limbs}
     names = {lb.name for lb in mech.limbs}
-    room = BEARING_GAP_MM + float(mech.sheet.thickness_mm) if bearings else 0.0
+    room = bearing_gap(mech) + float(mech.sheet.thickness_mm) if bearings else 0.0
     for side in ("left", "right"):
         inner_limit = gap / 2 + room  # distance from the midline that the next stack must clear
         for kind in ("leg", "arm"):
@@ -546,10 +557,10 @@ def _place_bevel_limbs(mech: Mechanism, catalog: Catalog, gap: float) -> Mechani
             # Room between the mitre pair's output gear and the stack for the bracket that holds the output
             # axle just above the gear (a plate on the limb's posts, cadgen.frame): a sheet and a gap each side.
             # The collar on the bracket's far face holds the output axle along its length (with the gear's hub
-            # and a washer on the near face), 1 mm clear of the stack.
+            # and a washer on the near face), the clearance off the stack.
             collar = bracket_collar(catalog, float(mech.part(bevel.axle).diameter_mm))
             bound = max(bound, bracket_z(g, float(crank_mm[2])) + float(mech.sheet.thickness_mm)
-                        + (float(collar.width_mm) + COLLAR_CLEARANCE_MM if collar is not None else 0.0))
+                        + (float(collar.width_mm) + mech.layout.clearance_mm if collar is not None else 0.0))
         if bound + gap > o[axis] + lo + 1e-9:
             changes["spread_mm"] = _r((lb.spread_mm or 0.0) + bound + gap - (o[axis] + lo))
             o[axis] = _r(bound + gap - lo)
@@ -569,7 +580,14 @@ def _place_bevel_limbs(mech: Mechanism, catalog: Catalog, gap: float) -> Mechani
     return mech
 
 
-def _layer_gap(catalog: Catalog) -> float:
+def clearance_error(clearance: float, gap: float) -> str:
+    """Why a clearance is more than the layers along an axle can keep (they are a spacer washer apart)."""
+    return (f"a clearance of {clearance:g} mm is more than the {gap:g} mm spacer washers keep between layers that "
+            f"turn against each other; ask for at most {gap:g} mm, or give a catalogue whose spacer washers "
+            f"(fasteners.csv) are at least {clearance:g} mm thick")
+
+
+def layer_gap(catalog: Catalog) -> float:
     """The gap between layers that turn against each other: the catalogue's spacer washers' thickness (0 when
     it has none: parts then sit face to face, as a catalogue without spacers asks)."""
     spacers = [f for f in catalog.fasteners if f.kind == "spacer_washer"]
@@ -583,8 +601,10 @@ def _layer_gap(catalog: Catalog) -> float:
     return float(thick.pop())
 
 
+# Along a limb's normal what stands proud in a layer gap (an axle's end with its stop, a pin's end) keeps this
+# much from a part sweeping over it (the layer gap is one washer: the clearance is kept in the plane).
+AXIAL_CLEARANCE_MM = 0.5
 RETAIN_SAMPLES = 72  # crank angles at which a collar's place is tested against the parts sweeping past it
-COLLAR_CLEARANCE_MM = 1.0  # room kept between a collar and any part moving past it
 STILL_CLEARANCE_MM = 0.2  # a collar beside a part fixed relative to its axle's plate: only a gap
 SLEEVE_CLEARANCE_MM = 0.5  # and a sleeve (the bare axle it covers came this close before: 1 mm more than the rod)
 
@@ -597,7 +617,7 @@ def _retain(mech: Mechanism, catalog: Catalog, gap: float) -> Mechanism:
     sleeve of tube stock; two parts both held by set screws need nothing. Each end of the stack is then held
     by a collar (over a spacer washer when the part it rests on turns against the axle) unless that part holds
     itself (a set-screw pulley). A collar goes only where no part of the limb passes within
-    :data:`COLLAR_CLEARANCE_MM` of it over a crank turn (a coupler sweeps over its crank's axle end); where it
+    the mechanism's clearance (``layout.clearance_mm``) of it over a crank turn (a coupler sweeps over its crank's axle end); where it
     cannot, a part keyed to the axle is glued on it instead, and a free part is left unheld (the assembly
     check reports it).
     """
@@ -650,8 +670,10 @@ def _retain(mech: Mechanism, catalog: Catalog, gap: float) -> Mechanism:
             under = 0.0 if (q is not None and turns_with_axle(q)) or washer is None else gap
             for cid, w, r in stops:
                 zc = (zq[1] + under, zq[1] + under + w) if end == "top" else (zq[0] - under - w, zq[0] - under)
-                zr = (zq[1], zc[1]) if end == "top" else (zc[0], zq[0])  # the stop and its washer
-                if _clear(mech, catalog, poses, ax, zr, r + COLLAR_CLEARANCE_MM, own) is None:
+                # The stop and its washer, and the axial clearance beyond them: a pin's end standing proud into
+                # the same layer gap from the part sweeping over it (a crank pin over gear D's axle) blocks it.
+                zr = (zq[1], zc[1] + AXIAL_CLEARANCE_MM) if end == "top" else (zc[0] - AXIAL_CLEARANCE_MM, zq[0])
+                if _clear(mech, catalog, poses, ax, zr, r + mech.layout.clearance_mm, own) is None:
                     added.append(Collar(id=f"{ax.id}/collar_{end}", catalog_id=cid, quantity=1, z_mm=zc, **common))
                     if under > 0:
                         wz = (zq[1], zq[1] + under) if end == "top" else (zq[0] - under, zq[0])
@@ -677,7 +699,7 @@ def _retain_couplers(mech: Mechanism, catalog: Catalog) -> Mechanism:
     """A push-on retaining washer on the free end of each coupler's crank pin, pressed on against the coupler:
     the pin is glued in the crank bar, the coupler turns on it between the crank and the washer, and held at
     that end the coupler cannot slide off either of its pins (they are parallel). Where the washer would come
-    within :data:`COLLAR_CLEARANCE_MM` of a part passing over it at some sampled angle, or the pin does not
+    within the mechanism's clearance (``layout.clearance_mm``) of a part passing over it at some sampled angle, or the pin does not
     reach through it, there is none (the check reports the coupler loose)."""
     poses = simulate(mech, 2 * math.pi * np.arange(RETAIN_SAMPLES) / RETAIN_SAMPLES)
     added: list[Part] = []
@@ -693,11 +715,12 @@ def _retain_couplers(mech: Mechanism, catalog: Catalog) -> Mechanism:
         above = float(cup.z_mm[0]) >= float(src.z_mm[1]) - 1e-9  # the coupler's far face from the crank
         face = float(cup.z_mm[1]) if above else float(cup.z_mm[0])
         zr = (face, face + ret.length_mm) if above else (face - ret.length_mm, face)
+        reach = (zr[0], zr[1] + AXIAL_CLEARANCE_MM) if above else (zr[0] - AXIAL_CLEARANCE_MM, zr[1])
         if (above and float(pin.z_mm[1]) < zr[1] - 1e-9) or (not above and float(pin.z_mm[0]) > zr[0] + 1e-9):
             continue  # the pin ends inside the washer
         x, y = pin.at_mm[0]
-        if _blocked(mech, catalog, poses, pin.limb, pin_track(poses, mech, pin), zr,
-                    ret.head_diameter_mm / 2 + COLLAR_CLEARANCE_MM,
+        if _blocked(mech, catalog, poses, pin.limb, pin_track(poses, mech, pin), reach,
+                    ret.head_diameter_mm / 2 + mech.layout.clearance_mm,
                     {pin.id, cup.id, src.id}):
             continue
         added.append(Collar(id=f"{pin.id}/retainer", limb=pin.limb, module=pin.module, carrier=pin.carrier,
@@ -775,7 +798,7 @@ def _cap(mech: Mechanism, catalog: Catalog, poses, ax: Axle, z: float, below: bo
             return p.id
         # Growing the rocker may reach round the pins set in it (they stay in their holes).
         mine = tuple(q.id for q in mech.parts_of(Pin, p.limb) if p.id in q.joins)
-        if isinstance(p, RockerBar) and _clear(mech, catalog, poses, ax, tuple(p.z_mm), r + CAP_MM + COLLAR_CLEARANCE_MM,
+        if isinstance(p, RockerBar) and _clear(mech, catalog, poses, ax, tuple(p.z_mm), r + CAP_MM + mech.layout.clearance_mm,
                                                own + (p.id,) + mine) is None:
             return p.id
     return None
@@ -841,7 +864,7 @@ def _clear(mech: Mechanism, catalog: Catalog, poses, ax: Axle, zr: tuple[float, 
         # A part that keeps its place relative to the axle (the rocker bonded on the axle's plate) only has to
         # miss it; one that moves past it keeps the full clearance.
         still = float(dist.max() - dist.min()) < 1e-6
-        if float(dist.min()) < (radius - COLLAR_CLEARANCE_MM + STILL_CLEARANCE_MM if still else radius):
+        if float(dist.min()) < (radius - mech.layout.clearance_mm + STILL_CLEARANCE_MM if still else radius):
             return p.id
     return None
 

@@ -713,7 +713,12 @@ class Cycle:
 
 @dataclass(frozen=True, kw_only=True)
 class LayoutSummary:
-    """The layout solve's figures (scale, status, energy terms, problem size)."""
+    """The layout solve's figures (scale, status, energy terms, problem size) and the clearance it kept.
+
+    ``clearance_mm`` is the least room the layout keeps between parts in relative motion
+    (:attr:`solver.layout.LayoutSettings.clearance_mm`); the retention, the belt tensioners, the frame and the
+    check read it here so that one setting rules them all.
+    """
 
     scale_mm: float
     status: str
@@ -721,6 +726,7 @@ class LayoutSummary:
     variables: int
     binaries: int
     constraints: int
+    clearance_mm: float = 1.0
 
 
 def keyed(p: Part) -> bool:

@@ -11,8 +11,8 @@ the pitch length at the other).
 
 Where the idler goes is decided on the kinematic model like the axles' stops (:mod:`solver.mechanism.build`):
 along each span, at a few places, the idler, its stud, sleeve, washers and nuts must keep
-:data:`CLEARANCE_MM` from every part of the limb that reaches their heights, over the whole slot and at every
-sampled crank angle; the slot keeps wood round the plate's other holes; the belt keeps
+the mechanism's clearance (``layout.clearance_mm``) from every part of the limb that reaches their heights,
+over the whole slot and at every sampled crank angle; the slot keeps wood round the plate's other holes; the belt keeps
 :data:`MIN_TEETH_IN_MESH` teeth on each pulley. A belt with no such place keeps its exact fit and no idler (the
 build report lists it).
 """
@@ -49,7 +49,6 @@ TAKE_UP_MM = 1.5  # pushed out to the tight end, the path is this much longer th
 MIN_EXTRA_MM = 2.0  # the belt is at least this much longer than the path round its two pulleys alone
 BELT_CHOICES = 3  # the next longer belts tried when the shortest finds no room
 FRACTIONS = (0.5, 0.35, 0.65, 0.2, 0.8)  # where along a span the idler is tried, from the middle out
-CLEARANCE_MM = 1.0  # between the tensioner and any part of the limb (they all turn, or move, against it)
 MIN_TEETH_IN_MESH = 6  # GT2 teeth the belt must keep on each pulley
 FIT_GAP_MM = 0.05  # washers, sleeve and nuts drawn a hair apart along the stud: a clamp, not an overlap
 WOOD_MM = 2.5  # between the slot and the plate's other holes
@@ -218,7 +217,7 @@ def _tensioner(mech: Mechanism, catalog: Catalog, poses, belt: Belt, row) -> tup
                 # slot stops short of them, and must still give the belt some slack to slip it on.
                 inner = -float((at(0.0) - (ca + ra * m_other)) @ m_other)
                 grow = -float(m @ m_other)  # how fast the push opens that gap
-                loose = max(loose, (ri + CLEARANCE_MM - inner) / max(grow, 1e-9))
+                loose = max(loose, (ri + mech.layout.clearance_mm - inner) / max(grow, 1e-9))
                 if loose >= nominal or path(loose) > length - MIN_LOOSE_MM:
                     continue
                 _, wraps = loop(nominal)
@@ -228,7 +227,7 @@ def _tensioner(mech: Mechanism, catalog: Catalog, poses, belt: Belt, row) -> tup
                 if not _slot_clear(ends, row.bore_mm, holes):
                     continue
                 pts = np.array([ends[0] + s * (ends[1] - ends[0]) for s in np.linspace(0.0, 1.0, 9)])
-                if any(_touches(mech, catalog, poses, belt.limb, {belt.id}, pts, zr, r + CLEARANCE_MM)
+                if any(_touches(mech, catalog, poses, belt.limb, {belt.id}, pts, zr, r + mech.layout.clearance_mm)
                        for zr, r in regions):
                     continue
                 return _parts(mech, belt, row, bid, length, path, (loose, nominal, tight), at, wraps,
@@ -426,7 +425,7 @@ def hold_crank_shaft(mech: Mechanism, catalog: Catalog) -> Mechanism:
     for lb in limbs:
         trace = plane_crank_trace(mech, lb.name)
         faces = ((T, T + collar.width_mm), (-collar.width_mm, 0.0))
-        r = collar.outer_diameter_mm / 2 + CLEARANCE_MM
+        r = collar.outer_diameter_mm / 2 + mech.layout.clearance_mm
         if any(_touches(mech, catalog, poses, lb.name, set(), trace[None, :], zr, r, shaft=False) for zr in faces):
             continue
         added = tuple(Collar(id=f"{lb.name}/drive/shaft_collar_{k + 1}", limb=lb.name, module=None, carrier="body",
