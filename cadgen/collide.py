@@ -639,14 +639,22 @@ def part_manifolds(inst: list[Instance]) -> list[Any]:
     """Each part's closed mesh (``manifold3d.Manifold``) in its own frame, one per instance.
 
     Instances that share one solid (parts of one size) share its mesh.
+
+    Raises:
+        InfeasibleDesignError: A solid that does not mesh closed (an invalid solid), naming its part.
     """
     import tempfile
+
+    from cadgen_base.errors import InfeasibleDesignError
 
     done: dict[int, Any] = {}
     with tempfile.TemporaryDirectory() as scratch:
         for i in inst:
             if id(i.solid) not in done:
-                done[id(i.solid)] = _manifold(i.solid, scratch)
+                try:
+                    done[id(i.solid)] = _manifold(i.solid, scratch)
+                except ValueError as exc:
+                    raise InfeasibleDesignError(f"invalid solids: {i.id} ({exc})") from None
     return [done[id(i.solid)] for i in inst]
 
 

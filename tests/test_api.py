@@ -30,6 +30,39 @@ def test_script_a_build(tmp_path):
     assert chk.report.samples == 8 and chk.ok == chk.report.ok
 
 
+def test_an_invalid_solid_fails_the_build_and_keeps_the_old_output(tmp_path, monkeypatch):
+    """A planted invalid solid (a solid of one open face) fails the build with a one-line error naming the
+    part (its mesh is found open before BRepCheck sees it: this was a traceback), and the folder keeps what it
+    held."""
+    import dataclasses
+
+    import build123d as bd
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeSolid
+    from OCP.TopoDS import TopoDS
+
+    import cadgen.cad
+
+    clip = tmp_path / "walk.bvh"
+    clip.write_text(synthetic_walker(fps=30.0, cycles=3.0))
+    (tmp_path / "design.json").write_text(json.dumps({"name": "broken", "motion": {"bvh": "walk.bvh"}}))
+    sol = cadgen.solve(tmp_path / "design.json")
+    out = tmp_path / "out"
+    res = cadgen.build(sol, out=out, check_samples=0)
+    before = (out / "assembly.step").read_bytes()
+    open_face = bd.Solid(BRepBuilderAPI_MakeSolid(TopoDS.Shell_s(bd.Shell([bd.Face.make_rect(9, 9)]).wrapped)).Solid())
+    assert not open_face.is_valid
+    real = cadgen.cad.part_instances
+    victim = next(p.id for p in sol.mechanism.parts if p.id.endswith("/m1/B"))
+
+    def planted(*args, **kwargs):
+        return [dataclasses.replace(i, solid=open_face) if i.id == victim else i for i in real(*args, **kwargs)]
+
+    monkeypatch.setattr(cadgen.cad, "part_instances", planted)
+    with pytest.raises(CadgenError, match=f"invalid solids: {victim}"):
+        cadgen.build(sol, out=out, check_samples=0)
+    assert (out / "assembly.step").read_bytes() == before and res.ok
+
+
 def test_api_refuses_bad_options_before_work(tmp_path):
     with pytest.raises(CadgenError, match="--check-samples"):
         cadgen.build(ROOT / "examples" / "walker" / "design.json", out=tmp_path / "o", check_samples=-1)
