@@ -336,11 +336,13 @@ def _body_plate(mech: Mechanism, limb: Limb, fab: Fabrication) -> Profile:
     """The plate on the body carrying a limb's root module, its joint and the crank's drive."""
     centers = [(0.0, 0.0)]
     holes = []
+    # An axle's bushing is glued into the plate: its hole is cut to the bushing's outside.
+    bushes = {q.axle: float(q.outer_mm) for q in mech.parts_of(Spacer, limb.name) if q.in_plate}
     for q in mech.parts_of(Axle, limb.name):
         if q.carrier == "body":
             x, y = (float(v) for v in q.position_mm)
             centers.append((x, y))
-            holes.append(Hole(x, y, float(q.diameter_mm)))
+            holes.append(Hole(x, y, bushes.get(q.id, float(q.diameter_mm))))
     tx, ty = crank_trace(mech, limb)
     if not any(math.hypot(h.x - tx, h.y - ty) < 1e-6 for h in holes):  # a mitre pair's output axle is there
         centers.append((tx, ty))

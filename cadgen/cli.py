@@ -328,6 +328,8 @@ def _cmd_build(args: argparse.Namespace) -> int:
         print(f"  frame              {fr['status']}: {len(fr['rods'])} tie rods through {len(fr['plates'])} body "
               f"plates, {stand}" + (f"; {', '.join(fr['posts'])} on two posts each from the base" if fr.get("posts") else "")
               + f"; {len(fr.get('bearings', []))} body axles in two plates"
+              + (f", {len(fr['bushed'])} in a bushing" if fr.get("bushed") else "")
+              + (f", {len(fr['single'])} in one plate only" if fr.get("single") else "")
               + (f"; {fr['notes'][0]}" if fr["notes"] else ""))
     ten = fig.get("tension")
     if ten and ten["belts"]:

@@ -338,12 +338,19 @@ def fits(mech: Mechanism, inst: list[Instance]) -> list[Fit]:
     # An axle turns in the plate that carries it: the body plate, or a link plate. A fixed root bone's link
     # plate lies on the body plate, and the axle at its joint passes through the body plate's joint hole.
     on_body = {j.child for j in mech.joints_of(Rigid) if j.parent == "body"}
+    # A bushing is glued in its plate, its axle turning in it (a spacer on its axle: a free fit, above).
+    bushes = {q.axle: q for q in mech.parts_of(Spacer) if q.in_plate}
+    for q in bushes.values():
+        add(q.id, q.in_plate, "bond")
     for ax in mech.parts_of(Axle):
         if ax.limb is None:
             continue
         at_joint = ax.position_mm is not None and math.hypot(*ax.position_mm) < 1e-6
         if ax.carrier == "body" or (ax.carrier in on_body and at_joint):
-            add(ax.id, f"{ax.limb}/body_plate", "bearing")
+            # Bushed, the rod passes through the plate inside its bushing: no bearing of its own there, and
+            # the bushing's wall between them is their gap by design (overlap is still measured).
+            add(ax.id, f"{ax.limb}/body_plate", "through" if ax.id in bushes else "bearing",
+                ring=ax.id not in bushes)
         if ax.carrier != "body":
             add(ax.id, f"{ax.carrier}/plate", "bearing")
     for pin in mech.parts_of(Pin):

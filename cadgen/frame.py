@@ -127,6 +127,7 @@ class FramePlan:
         notes: Why something is missing.
         bearings: Body axles that turn in a second plate (a bearing plate) as well as their body plate.
         single: Body axles with their body plate as their only bearing.
+        bushed: Body axles that turn in a bushing glued into their body plate (no bearing plate reaches them).
         posts: Limbs whose horizontal body plates (a transverse limb's) stand on two posts from the base.
     """
 
@@ -139,12 +140,14 @@ class FramePlan:
     bearings: tuple[str, ...] = ()
     single: tuple[str, ...] = ()
     posts: tuple[str, ...] = ()
+    bushed: tuple[str, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data for the report and the build figures."""
         return {"status": self.status, "rods": list(self.rods), "plates": list(self.plates),
                 "unjoined": list(self.unjoined), "feet": list(self.feet), "notes": list(self.notes),
-                "bearings": list(self.bearings), "single": list(self.single), "posts": list(self.posts)}
+                "bearings": list(self.bearings), "single": list(self.single), "posts": list(self.posts),
+                "bushed": list(self.bushed)}
 
 
 def _hull2(p: np.ndarray) -> np.ndarray:
@@ -292,21 +295,26 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
     stack = washer.length_mm + WASHER_GAP_MM + nut.length_mm
     need_rod = washer.head_diameter_mm / 2 + clearance_mm + SWEEP_ALLOWANCE_MM
 
-    def free_in(s0: float, s1: float, skip: tuple[str, ...] = ("body_plate", "axle", "stud"), but: str | None = None,
-                eps: float = 0.01) -> np.ndarray:
+    def free_in(s0: float, s1: float, skip: tuple[str, ...] = ("body_plate", "axle", "stud"),
+                but: str | set[str] | None = None, eps: float = 0.01) -> np.ndarray:
         """Distance to the nearest part reaching into the span (s0, s1) along the axis, over the turn; parts of
         the ``skip`` kinds (by default the plates and the shafts and idlers' studs through their holes and
         slots) and ``but`` left out."""
         # A stud's washers and nuts are one solid from its lower nut to its upper one: where studs are left out
         # (a plate's own layer, which they pass through in its slot), so are they.
         mine = [p for inst, p, a0, a1 in polys
-                if inst.kind not in skip and not ("stud" in skip and inst.axle in studs) and inst.id != but
+                if inst.kind not in skip and not ("stud" in skip and inst.axle in studs)
+                and inst.id not in ({but} if isinstance(but, str) else but or ())
                 and a1 > s0 + eps and a0 < s1 - eps]
         return ras.free_distance(ras.fill(mine))
 
+    # Bushings glued into a body plate (a framed mechanism planned again has them) are part of the plate there.
+    in_plates = {q.id for q in mech.parts_of(Spacer) if q.in_plate}
+
     def layer_free(limb: str) -> np.ndarray:
-        """Distance to the nearest part in a plate's own layer (shafts through its holes excepted)."""
-        return free_in(plates[limb][1], plates[limb][2])
+        """Distance to the nearest part in a plate's own layer (shafts through its holes, and bushings glued in
+        them, excepted)."""
+        return free_in(plates[limb][1], plates[limb][2], but=in_plates)
 
     def fits_layer(limb: str, free: np.ndarray, extra: np.ndarray) -> bool:
         """True when the plate grown to the hull of itself and ``extra`` clears its layer's parts."""
@@ -386,6 +394,34 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
     for aid, z in lengthened.items():
         mech = mech.replace_part(replace(mech.part(aid), z_mm=(float(z[0]), float(z[1]))))
     mech = mech.replace(parts=mech.parts + tuple(bearings))
+    # A body axle that reaches no bearing plate gets a bushing: a sleeve of tube stock glued into its body plate,
+    # standing out of the face on the side of its free end, with the collar there moved out past it.
+    bushed: list[str] = []
+    for g in group:
+        lb = mech.limb(g)
+        o, e1, e2, nrm = (np.asarray(v, dtype=float) for v in (lb.origin_mm, lb.e1, lb.e2, lb.normal))
+        sgn = float(nrm @ axis)
+        for ax in mech.parts_of(Axle, g):
+            if ax.carrier != "body" or ax.id in lengthened or ax.position_mm is None or ax.z_mm is None:
+                continue
+            pt = o + float(ax.position_mm[0]) * e1 + float(ax.position_mm[1]) * e2
+            ab = np.array([pt @ ea, pt @ UP])
+
+            def span(z0: float, z1: float) -> tuple[float, float]:
+                w0, w1 = float(o @ axis) + sgn * z0, float(o @ axis) + sgn * z1
+                return min(w0, w1), max(w0, w1)
+
+            def clear(z0: float, z1: float, r: float, own: set[str]) -> bool:
+                return bool(free_in(*span(z0, z1), skip=("body_plate",), but=own)[ras.cell(ab)]
+                            >= r + clearance_mm + SWEEP_ALLOWANCE_MM)
+
+            done = _bushing(mech, cat, ax, T, clear)
+            if done is None:
+                continue
+            mech, parts = done
+            bushed.append(ax.id)
+            for q in parts:  # the rod planning keeps clear of the moved collar and the sleeve
+                polys.append((q, _circle(ab, _outer_radius(cat, q), 16), *span(*q.z_mm)))
     frame_plates = [f"{g}/body_plate" for g in group] + [b.id for b in bearings]
     plates.update({f"{g}/body_plate": plates[g] for g in group})
     free_of.update({f"{g}/body_plate": free_of[g] for g in group})
@@ -630,11 +666,74 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
         "joined" if len(joined) == len(group) and base and not left else "partial")
     in_brackets = {a for b in bracket_parts for a in b.axles}
     single = tuple(ax.id for ax in mech.parts_of(Axle) if ax.limb is not None and ax.carrier == "body"
-                   and ax.id not in lengthened and ax.id not in in_brackets)
+                   and ax.id not in lengthened and ax.id not in in_brackets and ax.id not in bushed)
     plan = FramePlan(status, tuple(r.id for r in rods), joined, left,
                      tuple(feet) + tuple(g for g in side_feet if g not in brackets_on_feet), tuple(notes),
-                     tuple(sorted(lengthened)), single, tuple(posts))
+                     tuple(sorted(lengthened)), single, tuple(posts), tuple(sorted(bushed)))
     return mech.replace(parts=mech.parts + tuple(rods) + tuple(fittings) + tuple(base) + tuple(bracket_parts)), plan
+
+
+BUSHING_OUT_MM = (5.0, 4.0, 3.0, 2.0)  # how far a bushing stands out of its plate: the longest that has room
+
+
+def _outer_radius(cat: Any, q: Any) -> float:
+    """A collar's or a sleeve's outer radius (a collar's catalogue record, a push-on retainer's too)."""
+    return float(q.outer_mm) / 2 if isinstance(q, Spacer) else float(cat.get(q.catalog_id).outer_diameter_mm) / 2
+
+
+def _bushing(mech: Mechanism, cat: Any, ax: Axle, T: float, clear: Any) -> tuple[Mechanism, list[Any]] | None:
+    """The mechanism with a bushing on body axle ``ax`` and the parts it moved (the collar, the bushing), or
+    None where it cannot have one.
+
+    The axle's parts must all lie on one side of its body plate (0..T along the limb's normal), its free end on
+    the other held by a collar over a spacer washer on the plate's face. The washer becomes a sleeve of tube
+    stock glued into the plate's hole (cut to the sleeve's outside) and standing ``BUSHING_OUT_MM`` out of the
+    face, the collar moves out against its end and the rod is cut longer, where ``clear(z0, z1, r, own)`` says
+    the collar's new place keeps its clearance. A bushing already there (a framed mechanism planned again) is
+    kept.
+    """
+    from solver.mechanism.build import AXIAL_CLEARANCE_MM, sleeve_tube
+
+    on = [q for q in mech.on_axle(ax.id) if q.id != ax.id and q.z_mm is not None]
+    if any(isinstance(q, Spacer) and q.in_plate for q in on):
+        return mech, []
+    stack = [q for q in on if not isinstance(q, (Spacer, Collar))]
+    eps = 1e-6
+    if stack and all(float(q.z_mm[0]) >= T - eps for q in stack):
+        below, face = True, 0.0
+    elif stack and all(float(q.z_mm[1]) <= eps for q in stack):
+        below, face = False, T
+    else:
+        return None
+    washer = next((q for q in on if isinstance(q, Spacer) and abs(float(q.z_mm[1 if below else 0]) - face) < eps),
+                  None)
+    if washer is None:
+        return None
+    w0, w1 = float(washer.z_mm[0]), float(washer.z_mm[1])
+    collar = next((q for q in on if isinstance(q, Collar)
+                   and abs(float(q.z_mm[1 if below else 0]) - (w0 if below else w1)) < eps), None)
+    tube = sleeve_tube(cat, float(ax.diameter_mm))
+    if collar is None or tube is None:
+        return None
+    width = float(collar.z_mm[1]) - float(collar.z_mm[0])
+    own = {ax.id, washer.id, collar.id}
+    for out in BUSHING_OUT_MM:
+        if below:
+            sleeve, ring = (-out, T), (-out - width, -out)
+            new = (ring[0] - AXIAL_CLEARANCE_MM, float(collar.z_mm[0]))
+        else:
+            sleeve, ring = (0.0, T + out), (T + out, T + out + width)
+            new = (float(collar.z_mm[1]), ring[1] + AXIAL_CLEARANCE_MM)
+        if not clear(new[0], new[1], _outer_radius(cat, collar), own):
+            continue
+        bush = replace(washer, id=f"{ax.id}/bushing", catalog_id=tube.id, outer_mm=float(tube.diameter_mm),
+                       z_mm=sleeve, in_plate=f"{ax.limb}/body_plate")
+        moved = replace(collar, z_mm=ring)
+        z0, z1 = float(ax.z_mm[0]), float(ax.z_mm[1])
+        rod = replace(ax, z_mm=(min(z0, ring[0]), z1) if below else (z0, max(z1, ring[1])))
+        mech = mech.replace(parts=tuple(p for p in mech.parts if p.id != washer.id) + (bush,))
+        return mech.replace_part(moved).replace_part(rod), [moved, bush]
+    return None
 
 
 # The head's proportions, from the torso (hip to shoulder height; an adult's is some 50 cm, the head 23 cm):
@@ -925,9 +1024,13 @@ def apply_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: l
     # limb's parts.
     changed = set(plan.bearings) | {p.id for p in framed.parts
                                     if isinstance(p, (Collar, Spacer)) and _bracket_fitting(p.id)}
+    # A bushed axle, its moved collar and its bushing too (the washer the bushing replaced is gone).
+    changed |= set(plan.bushed) | {q.id for a in plan.bushed for q in framed.on_axle(a)
+                                   if isinstance(q, (Collar, Spacer))}
+    gone = {i.id for i in instances if i.axle in plan.bushed and not framed.get_part(i.id)}
     # Everything the frame makes is made again (a framed mechanism read back has its old frame in it).
     keep = [k for k, i in enumerate(instances) if not is_frame_instance(i) and i.kind != "body_plate"
-            and i.id not in changed]
+            and i.id not in changed and i.id not in gone]
     extra = axle_instances(framed, fab, poses, changed) if changed else []
     extra += frame_instances(framed, fab, len(poses.crank))
     return (framed, [instances[k] for k in keep] + extra, [manifolds[k] for k in keep] + part_manifolds(extra),

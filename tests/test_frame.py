@@ -154,8 +154,59 @@ def test_body_axles_turn_in_two_plates_at_least_15_mm_apart(framed_walker, good)
                 s_ = _world_points(by_id[h], mesh[h]) @ axis
                 mids.append((s_.min() + s_.max()) / 2)
             assert abs(mids[0] - mids[1]) >= 15.0, (aid, mids)
-    assert set(plan.single) == {ax.id for ax in mech.parts_of(Axle) if ax.limb and ax.carrier == "body"} - set(
-        plan.bearings)
+    assert set(plan.single) | set(plan.bushed) == {
+        ax.id for ax in mech.parts_of(Axle) if ax.limb and ax.carrier == "body"} - set(plan.bearings)
+
+
+def test_a_body_axle_no_bearing_plate_reaches_turns_in_a_bushing(framed_walker, good):
+    """The root crank axles (gear A and crank B on them) reach no bearing plate past the pulleys and belts:
+    each gets a sleeve of tube stock glued into its body plate, standing out of the face on its free end's side,
+    its collar against the sleeve's end; the plate's hole is cut to the sleeve's outside. Read back off the
+    solids: the sleeve fills the plate's hole (a bond fit, no overlap), the rod passes through it, and the
+    axle bears along the whole sleeve, at least twice the plate's thickness."""
+    from solver.mechanism import Collar, Spacer
+
+    mech, inst, mans, plan = framed_walker
+    T = float(mech.sheet.thickness_mm)
+    assert plan.bushed and not plan.single and good.ok
+    assert set(plan.bushed) == {f"{lb.name}/m1/axle_A" for lb in mech.limbs}
+    by_id = {i.id: (i, m) for i, m in zip(inst, mans)}
+    fits = {frozenset((f["a"], f["b"])): f for f in good.fits}
+    for aid in plan.bushed:
+        ax = mech.part(aid)
+        bush = next(q for q in mech.on_axle(aid) if isinstance(q, Spacer) and q.in_plate)
+        plate = f"{ax.limb}/body_plate"
+        assert bush.in_plate == plate and bush.catalog_id.startswith("TUBE-")
+        lo, hi = bush.z_mm
+        assert lo <= 0.0 + 1e-9 and hi >= T - 1e-9 and hi - lo >= 2 * T  # through the plate and out of it
+        collar = next(q for q in mech.on_axle(aid) if isinstance(q, Collar) and q.z_mm[1] <= lo + 1e-9)
+        assert collar.z_mm[1] == pytest.approx(lo) and ax.z_mm[0] <= collar.z_mm[0] + 1e-9
+        assert fits[frozenset((bush.id, plate))]["kind"] == "bond"
+        assert fits[frozenset((aid, plate))]["kind"] == "through" and fits[frozenset((aid, bush.id))]["kind"] == "free"
+        assert not any({c.a, c.b} & {bush.id} for c in good.collisions)
+        # The sleeve's solid: its length along the axle is the bearing length.
+        i, m = by_id[bush.id]
+        s_ = _world_points(i, m) @ i.matrices[0][:3, 2]
+        assert s_.max() - s_.min() == pytest.approx(hi - lo, abs=0.05)
+
+
+def test_a_bushing_in_a_plate_cut_for_the_bare_rod_fails(framed_walker):
+    """The planted defect: the body plate cut with the rod's hole, not the bushing's (the sleeve kept), makes
+    the sleeve and the plate overlap, and the check names the pair."""
+    from cadgen.cad import frame_instances
+    from cadgen.collide import part_manifolds
+    from solver.mechanism import Spacer
+
+    mech, inst, mans, plan = framed_walker
+    aid = plan.bushed[0]
+    bush = next(q for q in mech.on_axle(aid) if isinstance(q, Spacer) and q.in_plate)
+    bad = mech.replace_part(dataclasses.replace(bush, in_plate=None))
+    plate = f"{bush.limb}/body_plate"
+    fresh = [i for i in frame_instances(bad, Fabrication(), FRAMED_SAMPLES) if i.id == plate]
+    inst2 = [fresh[0] if i.id == plate else i for i in inst]
+    mans2 = [part_manifolds(fresh)[0] if i.id == plate else m for i, m in zip(inst, mans)]
+    rep = _check(mech, inst2, mans2)
+    assert not rep.ok and any({c.a, c.b} == {bush.id, plate} for c in rep.collisions), rep.state
 
 
 def test_planning_a_framed_mechanism_again_gives_the_same_frame(framed_walker_24):

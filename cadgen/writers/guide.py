@@ -507,7 +507,10 @@ def _part_line(pid: str, stock: Any, by_item: dict[str, dict], cut_of: dict[str,
                 "source": r["note"]}
     if pid in cut_of:
         c = cut_of[pid]
-        what = "spacer sleeve cut" if c["profile"] == "tube" else f"{c['profile'].replace('_', '-')} rod cut"
+        bushing = getattr(stock, "in_plate", None)
+        what = (f"bushing cut (glue it into {bushing}'s hole, flush with the face its axle's stack is on)"
+                if bushing else "spacer sleeve cut" if c["profile"] == "tube"
+                else f"{c['profile'].replace('_', '-')} rod cut")
         return {"label": short_label(pid), "part": pid, "what": what,
                 "qty": "1", "source": f"{c['length_mm']:g} mm from rod {c['rod']} ({c['stock_id']}, cutlist.csv)"}
     if stock is not None and stock.catalog_id:

@@ -298,14 +298,20 @@ class Spacer(StockPart):
     catalogue's fasteners) where the two are one layer gap apart, a sleeve cut from tube stock where layers
     of other parts lie between them (a rocker held off the plate its pivot stands in).
 
+    A sleeve can also be an axle's **bushing**: glued into the plate that carries the axle (``in_plate``: its
+    hole cut to the sleeve's outside) and standing out of its face, so the axle bears along the sleeve's length,
+    not only the plate's thickness (the frame gives one to a body axle that gets no second bearing plate).
+
     Attributes:
         diameter_mm: The axle it sits on.
         outer_mm: Its outer diameter.
+        in_plate: The plate it is glued into as the axle's bushing (absent: a spacer between parts).
     """
 
     KIND: ClassVar[str] = "spacer"
     diameter_mm: float
     outer_mm: float
+    in_plate: str | None = field(default=None, metadata=_OPTIONAL)
 
 
 @dataclass(frozen=True, kw_only=True)
