@@ -2,6 +2,9 @@
 
     python benchmarks/bench_generalisation.py [CLIP ...] [--samples N]
 
+CLIP is a shipped clip's name (``examples/clips/NAME.bvh``) or a path to any BVH file (e.g. the held-out
+``benchmarks/heldout/35_17_30fps.bvh``, which no test or example uses).
+
 Per clip: played 0.6x and 1.6x as fast; the thigh and upper arm at 0.5x and 1.5x amplitude; each of the
 eight limb joints frozen in turn; a still second first; a walk-in and walk-out (0.4 s fades); the skeleton at
 0.5x and 2x size; half (or twice) the frame rate; the left hip's swing plane turned 20 deg and the left
@@ -59,7 +62,8 @@ def main(argv: list[str] | None = None) -> int:
     from cadgen_base.errors import CadgenError
 
     ap = argparse.ArgumentParser()
-    ap.add_argument("clips", nargs="*", default=["07_01", "002_01", "09_01", "23_15"])
+    ap.add_argument("clips", nargs="*", default=["07_01", "002_01", "09_01", "23_15"],
+                    help="shipped clip names (examples/clips) or paths to BVH files")
     ap.add_argument("--samples", type=int, default=24)
     ap.add_argument("--only", default="", help="run only the variants whose name contains this text")
     args = ap.parse_args(argv)
@@ -68,7 +72,8 @@ def main(argv: list[str] | None = None) -> int:
     totals: dict[str, int] = {}
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.clips:
-            clip = ROOT / "examples" / "clips" / f"{name}.bvh"
+            clip = Path(name) if name.endswith(".bvh") else ROOT / "examples" / "clips" / f"{name}.bvh"
+            name = clip.stem
             for v in (v for v in cases(clip) if args.only in v.name):
                 t0 = time.perf_counter()
                 rms = clear = ""
@@ -85,7 +90,9 @@ def main(argv: list[str] | None = None) -> int:
                         what = [f"{c.a} x {c.b}" for c in rep.collisions[:2]] + \
                             [f"{u['axle']} not held" for u in rep.unheld[:2]] + \
                             [f"{u['a']} in {u['b']} unsupported" for u in rep.unsupported[:2]] + \
-                            [f"{u['belt']} {u['why']}" for u in rep.belts[:2]]
+                            [f"{u['belt']} {u['why']}" for u in rep.belts[:2]] + \
+                            [f"{u['axle']} in {u['span_mm']:g} mm" for u in rep.tilting[:2]] + \
+                            [f"{pid} loose" for pid in rep.loose[:2]]
                         reason = f"{rep.state}: " + ", ".join(what)
                 except CadgenError as exc:
                     outcome, reason = "refused", str(exc).replace(tmp, "")
