@@ -28,7 +28,7 @@ from solver.kinematics import Poses, frame_angle, frame_origin, plane_crank_trac
 from solver.mechanism.build import CAP_MM
 from solver.mechanism import (
     Axle, BasePlate, BearingPlate, Belt, BevelPair, Collar, CouplerBar, CrankBar, CrankHandle, LaserPart, Limb, LinkPlate,
-    Idler, Mechanism, Mesh, Nut, Part, Pin, Pulley, RockerBar, RodFitting, RubberFoot, Spacer, SpurGear, Stud, TieRod,
+    Idler, Mechanism, Mesh, Nut, Part, Pin, Pulley, Rigid, RockerBar, RodFitting, RubberFoot, Spacer, SpurGear, Stud, TieRod,
     keyed)
 
 
@@ -318,14 +318,25 @@ def _link_plate(mech: Mechanism, p: LinkPlate, fab: Fabrication, bond: list[Hole
     for each of its rocker's pins that reaches into it."""
     L = float(p.length_mm)
     half = max(fab.bar_width_mm, 2 * fab.plate_margin_mm) / 2
-    circles = [(0.0, 0.0, _bond_boss(bond, fab) if bond else half), (L, 0.0, half)]
-    holes = [Hole(0.0, 0.0, _axle_diameter(mech, p))] + list(bond or [])
+    # Bond pins at its joint (to its rocker, or to the plate it is fixed on) share one boss there; pins at its
+    # far end (a fixed forearm's plate bonded on it) each get wood round them.
+    near = [h for h in bond or [] if math.hypot(h.x, h.y) < L / 2]
+    far = [h for h in bond or [] if math.hypot(h.x, h.y) >= L / 2]
+    circles = [(0.0, 0.0, _bond_boss(near, fab) if near else half), (L, 0.0, half)]
+    circles += [(h.x, h.y, (h.d + fab.clearance_mm) / 2 + fab.min_wall_mm) for h in far]
+    # An axle's bushing is glued into the plate (or passes through it into the body plate under a fixed root
+    # plate): its hole is cut to the bushing's outside.
+    bushes = {q.axle: float(q.outer_mm) for q in mech.parts_of(Spacer, p.limb) if q.in_plate and q.z_mm is not None
+              and float(q.z_mm[0]) < float(p.z_mm[1]) - 1e-6 and float(q.z_mm[1]) > float(p.z_mm[0]) + 1e-6}
+    at_joint = next((q.id for q in mech.parts_of(Axle) if q.carrier == p.link and q.position_mm is not None
+                     and math.hypot(*q.position_mm) < 1e-6), p.axle)
+    holes = [Hole(0.0, 0.0, bushes.get(at_joint, _axle_diameter(mech, p)))] + list(bond or [])
     for q in mech.parts_of(Axle):
         if q.carrier == p.link:
             x, y = q.position_mm
             if math.hypot(x, y) < 1e-6:
                 continue  # the link's own joint (already a hole)
-            holes.append(Hole(float(x), float(y), float(q.diameter_mm)))
+            holes.append(Hole(float(x), float(y), bushes.get(q.id, float(q.diameter_mm))))
             circles.append((float(x), float(y), half))
     # A pin reaching into the plate: a hole with wood round it (the plate grows a boss there if it must).
     circles += [(x, y, _boss(d, 0.0, fab)) for x, y, d in reaching]
@@ -338,11 +349,25 @@ def _body_plate(mech: Mechanism, limb: Limb, fab: Fabrication) -> Profile:
     holes = []
     # An axle's bushing is glued into the plate: its hole is cut to the bushing's outside.
     bushes = {q.axle: float(q.outer_mm) for q in mech.parts_of(Spacer, limb.name) if q.in_plate}
+    # A fixed root bone's link plate lies on the body plate, fixed at its angle about the joint: the axles in
+    # it pass through the body plate too (their stops are below it).
+    on_body = {j.child: float(j.offset_rad) for j in mech.joints_of(Rigid) if j.parent == "body"}
     for q in mech.parts_of(Axle, limb.name):
-        if q.carrier == "body":
+        if q.carrier == "body" or q.carrier in on_body:
             x, y = (float(v) for v in q.position_mm)
+            if q.carrier != "body":
+                t = on_body[q.carrier]
+                x, y = x * math.cos(t) - y * math.sin(t), x * math.sin(t) + y * math.cos(t)
             centers.append((x, y))
             holes.append(Hole(x, y, bushes.get(q.id, float(q.diameter_mm))))
+    # A fixed root plate with no module on it is pinned to the body plate beside the joint.
+    for pin in mech.parts_of(Pin, limb.name):
+        if pin.fit == "bond" and f"{limb.name}/body_plate" in pin.joins:
+            t = on_body.get(mech.part(pin.joins[0]).link, 0.0)
+            for x, y in pin.at_mm:
+                x, y = float(x) * math.cos(t) - float(y) * math.sin(t), float(x) * math.sin(t) + float(y) * math.cos(t)
+                centers.append((x, y))
+                holes.append(Hole(x, y, float(pin.diameter_mm)))
     tx, ty = crank_trace(mech, limb)
     if not any(math.hypot(h.x - tx, h.y - ty) < 1e-6 for h in holes):  # a mitre pair's output axle is there
         centers.append((tx, ty))
@@ -696,11 +721,18 @@ def axle_instances(mech: Mechanism, fab: Fabrication, poses: Poses, ids: set[str
     return [i for i in part_instances(mech, fab, poses, only=ids) if i.id in ids]
 
 
+def plate_instances(mech: Mechanism, fab: Fabrication, poses: Poses, ids: set[str]) -> list[Instance]:
+    """Just these link plates' instances (after their holes changed: a bushing glued in), as
+    :func:`part_instances` makes them."""
+    return [i for i in part_instances(mech, fab, poses, only=ids) if i.id in ids] if ids else []
+
+
 def part_instances(mech: Mechanism, fab: Fabrication, poses: Poses, only: set[str] | None = None) -> list[Instance]:
     """Every part as one solid in its own frame, with its placement at each crank angle of ``poses``.
 
     Args:
-        only: Make just these limb axles, collars and spacers (:func:`axle_instances`).
+        only: Make just these limb axles, collars, spacers (:func:`axle_instances`) and link plates
+            (:func:`plate_instances`).
     """
     cat = load_catalog(fab.catalog)
     T = float(mech.sheet.thickness_mm)
@@ -709,8 +741,11 @@ def part_instances(mech: Mechanism, fab: Fabrication, poses: Poses, only: set[st
     out: list[Instance] = []
     full = mech  # the keyed parts an axle turns with, when making axles only
     if only is not None:
-        mech = mech.replace(parts=tuple(p for p in mech.parts if p.id in only and isinstance(p, (Axle, Collar, Spacer))))
-        profiles: dict[str, Profile] = {}
+        mech = mech.replace(parts=tuple(p for p in mech.parts if p.id in only
+                                        and isinstance(p, (Axle, Collar, Spacer, LinkPlate))))
+        plates = {p.id for p in mech.parts_of(LinkPlate)}
+        profiles: dict[str, Profile] = ({k: v for k, v in laser_profiles(full, fab, kz).items() if k in plates}
+                                        if plates else {})
     else:
         profiles = laser_profiles(mech, fab, kz)
     cache: dict[Any, Any] = {}

@@ -276,6 +276,11 @@ def _cmd_check(args: argparse.Namespace) -> int:
             print(f"  {u['a']} in {u['b']} ({u['kind']}): only {u['support']:.0%} of the holder round it")
         for u in report.unrealised[:10]:
             print(f"  {u['joint']} {u['parent']} -> {u['child']}: {u['why']}")
+        for u in report.tilting[:10]:
+            print(f"  {u['axle']} could tilt: {', '.join(u['bearings']) or 'no bearing'} only ({u['span_mm']:g} mm)")
+        if report.loose:
+            print(f"  not held to the stand: {', '.join(report.loose[:10])}"
+                  + (f" and {len(report.loose) - 10} more" if len(report.loose) > 10 else ""))
         if len(report.collisions) > 10:
             print(f"  ... {len(report.collisions) - 10} more in {res.files[1]}")
         print(f"report: {res.files[1]}")
@@ -328,7 +333,7 @@ def _cmd_build(args: argparse.Namespace) -> int:
         print(f"  frame              {fr['status']}: {len(fr['rods'])} tie rods through {len(fr['plates'])} body "
               f"plates, {stand}" + (f"; {', '.join(fr['posts'])} on two posts each from the base" if fr.get("posts") else "")
               + f"; {len(fr.get('bearings', []))} body axles in two plates"
-              + (f", {len(fr['bushed'])} in a bushing" if fr.get("bushed") else "")
+              + (f", {len(fr['bushed'])} axles in a bushing" if fr.get("bushed") else "")
               + (f", {len(fr['single'])} in one plate only" if fr.get("single") else "")
               + (f"; {fr['notes'][0]}" if fr["notes"] else ""))
     ten = fig.get("tension")

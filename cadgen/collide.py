@@ -117,14 +117,16 @@ class CollisionReport:
     measured_to_mm: float = math.inf  # gaps are measured up to this; a larger one reads as this
     axial_clearance_mm: float = 0.5  # asked of two layers of a limb whose parts sweep across each other
     closest_axial: dict[str, Any] | None = None  # such a pair closer than the clearance: a, b, angle, gap
+    loose: tuple[str, ...] = ()  # parts no chain of contacts holds to the stand (see loose_parts)
+    tilting: tuple[dict[str, Any], ...] = ()  # axles in one short bearing (see unsupported_axles)
 
     @property
     def ok(self) -> bool:
         """True when nothing overlaps (intended contacts included), parts in relative motion keep their
-        clearance, every fit is there, every joint real, every axle's stack held and every belt the length of
-        its path."""
+        clearance, every fit is there, every joint real, every axle's stack held, every belt the length of
+        its path and every part held to the stand."""
         return (not self.collisions and not self.too_close and not self.unsupported and not self.unrealised
-                and not self.unheld and not self.belts)
+                and not self.unheld and not self.belts and not self.loose and not self.tilting)
 
     @property
     def clearance_text(self) -> str:
@@ -143,7 +145,9 @@ class CollisionReport:
                                                         (len(self.unsupported), "fits without their holder"),
                                                         (len(self.unrealised), "joints with no feature"),
                                                         (len(self.unheld), "axles not held"),
-                                                        (len(self.belts), "belts that do not fit")) if n)
+                                                        (len(self.belts), "belts that do not fit"),
+                                                        (len(self.loose), "parts not held to the stand"),
+                                                        (len(self.tilting), "axles in one short bearing")) if n)
 
     def to_dict(self) -> dict[str, Any]:
         """The collision.json document."""
@@ -158,6 +162,7 @@ class CollisionReport:
             "time_s": self.time_s, "ok": self.ok, "closest": self.closest,
             "fits": list(self.fits), "unsupported": list(self.unsupported), "unrealised": list(self.unrealised),
             "unheld": list(self.unheld), "belts": list(self.belts), "untensioned": list(self.untensioned),
+            "loose": list(self.loose), "tilting": list(self.tilting),
         }
 
 
@@ -336,7 +341,7 @@ def fits(mech: Mechanism, inst: list[Instance]) -> list[Fit]:
                     "bevel" if isinstance(p, BevelPair) else "free")
             add(i.axle, i.id, kind)
     # An axle turns in the plate that carries it: the body plate, or a link plate. A fixed root bone's link
-    # plate lies on the body plate, and the axle at its joint passes through the body plate's joint hole.
+    # plate lies on the body plate, and every axle in it passes through a hole in the body plate too.
     on_body = {j.child for j in mech.joints_of(Rigid) if j.parent == "body"}
     # A bushing is glued in its plate, its axle turning in it (a spacer on its axle: a free fit, above).
     bushes = {q.axle: q for q in mech.parts_of(Spacer) if q.in_plate}
@@ -345,14 +350,18 @@ def fits(mech: Mechanism, inst: list[Instance]) -> list[Fit]:
     for ax in mech.parts_of(Axle):
         if ax.limb is None:
             continue
-        at_joint = ax.position_mm is not None and math.hypot(*ax.position_mm) < 1e-6
-        if ax.carrier == "body" or (ax.carrier in on_body and at_joint):
+        if ax.carrier == "body" or ax.carrier in on_body:
             # Bushed, the rod passes through the plate inside its bushing: no bearing of its own there, and
             # the bushing's wall between them is their gap by design (overlap is still measured).
             add(ax.id, f"{ax.limb}/body_plate", "through" if ax.id in bushes else "bearing",
                 ring=ax.id not in bushes)
         if ax.carrier != "body":
-            add(ax.id, f"{ax.carrier}/plate", "bearing")
+            # Bushed, the rod turns in its sleeve where the sleeve passes through the plate.
+            plate = mech.get_part(f"{ax.carrier}/plate")
+            q = bushes.get(ax.id)
+            inside = (q is not None and plate is not None and float(q.z_mm[0]) < float(plate.z_mm[1]) - 1e-6
+                      and float(q.z_mm[1]) > float(plate.z_mm[0]) + 1e-6)
+            add(ax.id, f"{ax.carrier}/plate", "through" if inside else "bearing", ring=not inside)
     for pin in mech.parts_of(Pin):
         for q in pin.joins:
             add(pin.id, q, pin.fit)
@@ -374,9 +383,14 @@ def fits(mech: Mechanism, inst: list[Instance]) -> list[Fit]:
         for f in (f"{stud.id}/washers", f"{stud.id}/nuts"):
             for q in stack:
                 add(f, q, "clamp")
+    # The crank shaft runs through the body plates across its axis (a mitre pair's limb, and a limb in another
+    # plane with nothing to drive, has none of it there).
+    axis = np.asarray(mech.crank.axis, dtype=float)
+    across = {lb.name for lb in mech.limbs
+              if abs(float(np.asarray(lb.normal, dtype=float) @ axis)) > 0.999 * float(np.linalg.norm(axis))}
     bevel_limbs = {p.limb for p in mech.parts_of(BevelPair)}
     for i in inst:
-        if i.kind == "body_plate" and i.limb not in bevel_limbs:  # a mitre pair's limb has its output axle there
+        if i.kind == "body_plate" and i.limb not in bevel_limbs and i.limb in across:
             add("crank/shaft", i.id, "free")
         if i.kind == "bevel_pair":
             add("crank/shaft", i.id, "bevel")
@@ -431,6 +445,14 @@ def unrealised_joints(mech: Mechanism) -> list[dict[str, str]]:
         elif isinstance(j, BeltDrive):
             if frozenset((j.parent, j.child)) not in belts:
                 why = f"no belt runs on {j.parent} and {j.child}"
+        elif isinstance(j, Rigid):
+            # A fixed bone's plate lies on its parent's plate: bond pins through both, or (a fixed root plate
+            # with a module on it) two or more of its axles run on through the body plate.
+            child = f"{j.child}/plate"
+            parent = f"{j.child.split('/')[0]}/body_plate" if j.parent == "body" else f"{j.parent}/plate"
+            through = [ax for ax in mech.parts_of(Axle) if ax.carrier == j.child] if j.parent == "body" else []
+            if pins.get(frozenset((child, parent))) != "bond" and len(through) < 2:
+                why = f"nothing fixes {child} to {parent} (no bond pins, fewer than two axles through both)"
         elif isinstance(j, Fixed) and not mech.has_link(j.parent):
             a, b = mech.part(j.parent), mech.part(j.child)
             if a.axle is None or a.axle != b.axle or not (turns_with_axle(a) and turns_with_axle(b)):
@@ -438,6 +460,67 @@ def unrealised_joints(mech: Mechanism) -> list[dict[str, str]]:
         if why:
             bad.append({"joint": j.kind, "parent": j.parent, "child": j.child, "why": why})
     return bad
+
+
+STAND = "frame/base"
+MIN_SUPPORT_SPAN_MM = 15.0  # an axle's bearings' outer faces at least this far apart, or it turns in a bushing
+
+
+def unsupported_axles(mech: Mechanism, fit_list: list[Fit]) -> list[dict[str, Any]]:
+    """Limb axles that could tilt in their bearings: neither in a bushing (a sleeve glued into its plate) nor
+    in plates whose outer faces are ``MIN_SUPPORT_SPAN_MM`` apart along it (a 3 mm plate alone lets a rod
+    with a belt on it lean some degrees).
+
+    Each ``bearing`` fit's holder is a plate in the axle's limb (its body plate, a link plate, a bearing
+    plate, a mitre bracket), at its heights along the limb's normal.
+    """
+    T = float(mech.sheet.thickness_mm)
+    bushed = {q.axle for q in mech.parts_of(Spacer) if q.in_plate}
+    bearings: dict[str, list[str]] = {}
+    for f in fit_list:
+        if f.kind == "bearing":
+            bearings.setdefault(f.a, []).append(f.b)
+    out = []
+    for ax in mech.parts_of(Axle):
+        if ax.limb is None or ax.id in bushed:
+            continue
+        zs = []
+        for b in bearings.get(ax.id, []):
+            p = mech.get_part(b)
+            if b.endswith("/body_plate"):
+                zs.append((0.0, T))
+            elif p is not None and p.z_mm is not None:
+                zs.append((float(p.z_mm[0]), float(p.z_mm[1])))
+        span = max(z[1] for z in zs) - min(z[0] for z in zs) if zs else 0.0
+        if span < MIN_SUPPORT_SPAN_MM - 1e-6:
+            out.append({"axle": ax.id, "bearings": sorted(bearings.get(ax.id, [])), "span_mm": round(span, 2)})
+    return out
+
+
+def loose_parts(inst: list[Instance], fit_list: list[Fit]) -> list[str]:
+    """Parts that no chain of modelled contacts holds to the stand (``frame/base``), sorted.
+
+    Every fit but a mesh holds its two parts together (a shaft in its hole, a pin, a bond, a clamp, a thread, a
+    tab in its slot); a belt is held by its pulleys and idler but holds nothing itself, and two meshing gears
+    hold each other nowhere. Without a stand every part is loose.
+    """
+    ids = {i.id for i in inst}
+    belts = {i.id for i in inst if i.kind == "belt"}
+    nbr: dict[str, set[str]] = {}
+    for f in fit_list:
+        if f.kind == "mesh":
+            continue
+        for a, b in ((f.a, f.b), (f.b, f.a)):
+            if a not in belts:  # nothing hangs on a belt
+                nbr.setdefault(a, set()).add(b)
+    seen = {STAND} if STAND in ids else set()
+    todo = list(seen)
+    while todo:
+        for q in nbr.get(todo.pop(), ()):
+            if q not in seen:
+                seen.add(q)
+                todo.append(q)
+    return sorted(ids - seen)
 
 
 def holds_on_axle(p: Any) -> bool:
@@ -478,8 +561,8 @@ def unheld_axles(mech: Mechanism, inst: list[Instance], mans: list[Any]) -> list
             continue
         plate = f"{ax.limb}/body_plate" if ax.carrier == "body" else f"{ax.carrier}/plate"
         plates = {plate}
-        if ax.carrier in on_body and ax.position_mm is not None and math.hypot(*ax.position_mm) < 1e-6:
-            plates.add(f"{ax.limb}/body_plate")  # a fixed root link's joint axle passes the body plate too
+        if ax.carrier in on_body:
+            plates.add(f"{ax.limb}/body_plate")  # a fixed root link's axles pass through the body plate too
         items = sorted((height(k), i.id) for k, i in enumerate(inst)
                        if i.id != ax.id and i.limb == ax.limb and (i.axle == ax.id or i.id in plates)
                        and i.kind != "belt")
@@ -854,7 +937,8 @@ def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: i
                            tuple(bad_belts), tuple(untensioned), clearance, search, axial_need,
                            None if not math.isfinite(closest_axial[3]) else
                            {"a": closest_axial[0], "b": closest_axial[1], "angle_deg": closest_axial[2],
-                            "clearance_mm": closest_axial[3]})
+                            "clearance_mm": closest_axial[3]}, tuple(loose_parts(inst, fit_list)),
+                           tuple(unsupported_axles(mech, fit_list)))
 
 
 SPIN_SAMPLES = 8
@@ -1146,6 +1230,15 @@ def write_report(report: CollisionReport, out_dir: Path) -> list[Path]:
     if report.belts:
         lines += ["", "Belts that do not fit their path as placed:", ""]
         lines += [f"- {u['belt']}: {u['why']}" for u in report.belts]
+    if report.tilting:
+        lines += ["", f"Axles that could tilt: in no bushing, and their bearings' outer faces less than "
+                  f"{MIN_SUPPORT_SPAN_MM:g} mm apart:", ""]
+        lines += [f"- {u['axle']}: {', '.join(u['bearings']) or 'no bearing'} ({u['span_mm']:g} mm)"
+                  for u in report.tilting]
+    if report.loose:
+        lines += ["", f"Parts that no chain of contacts (a shaft in its hole, a pin, a bond, a clamp) holds to the "
+                  f"stand ({STAND}):", ""]
+        lines += [f"- {pid}" for pid in report.loose]
     if report.untensioned:
         lines += ["", f"Belts with no tensioner (no room for an idler beside them; they fit their pulleys exactly "
                   f"and cannot be taken up): {', '.join(report.untensioned)}."]

@@ -25,8 +25,8 @@ import numpy as np
 
 from cadgen.fabrication import Fabrication
 from parts_catalog import load_catalog
-from solver.mechanism import (Axle, BasePlate, BearingPlate, BevelPair, Collar, Mechanism, Nut, RubberFoot, Spacer, Stud,
-                              TieRod, Washer)
+from solver.mechanism import (Axle, BasePlate, BearingPlate, BevelPair, Collar, LinkPlate, Mechanism, Nut, Rigid,
+                              RubberFoot, Spacer, Stud, TieRod, Washer)
 from solver.mechanism.build import (bearing_gap, bracket_collar,  # bearing plates' gap, brackets' place
                                     bracket_z, fastener)
 
@@ -106,10 +106,12 @@ def _bracket_site(mech: Mechanism, cat: Any, g: str) -> tuple[BevelPair, np.ndar
     return bevel, pt, bracket_z(cat.get(bevel.catalog_id), float(bevel.shaft_z_mm))
 
 
-def _bracket(mech: Mechanism, cat: Any, g: str, zb: float, axle: str) -> tuple[BearingPlate, list[Any]]:
-    """Limb ``g``'s mitre bracket from ``zb`` along its normal, carrying ``axle``, and its washer and collar."""
+def _bracket(mech: Mechanism, cat: Any, g: str, zb: float, axle: str, also: tuple[str, ...] = ()
+             ) -> tuple[BearingPlate, list[Any]]:
+    """Limb ``g``'s mitre bracket from ``zb`` along its normal, carrying ``axle`` (and the body axles ``also``
+    reaching down into it), and its washer and collar on ``axle``."""
     plate = BearingPlate(id=f"{g}/mitre_bracket", limb=g, module=None, carrier="body",
-                         z_mm=(zb, zb + float(mech.sheet.thickness_mm)), axles=(axle,), crank=False)
+                         z_mm=(zb, zb + float(mech.sheet.thickness_mm)), axles=(axle,) + also, crank=False)
     return plate, bracket_fittings(mech, cat, plate)
 
 
@@ -120,14 +122,15 @@ class FramePlan:
     Attributes:
         status: ``joined`` (every plate of the group on the rods, standing), ``partial`` (some plates or the
             stand missing: ``notes`` say why) or ``none`` (no two parallel body plates).
-        rods: The tie rods' ids.
+        rods: The tie rods' ids (a horizontal plate's posts are in ``posts``).
         plates: Limbs whose body plates are on the rods.
         unjoined: Limbs whose body plates are not part of the frame (not parallel to it).
         feet: Limbs whose body plates stand on the base.
         notes: Why something is missing.
         bearings: Body axles that turn in a second plate (a bearing plate) as well as their body plate.
         single: Body axles with their body plate as their only bearing.
-        bushed: Body axles that turn in a bushing glued into their body plate (no bearing plate reaches them).
+        bushed: Axles that turn in a bushing glued into the plate that carries them, a body plate (no bearing
+            plate reaches them) or a link plate (:func:`bush_single_bearings`).
         posts: Limbs whose horizontal body plates (a transverse limb's) stand on two posts from the base.
     """
 
@@ -458,7 +461,10 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
                     break
         if len(chosen) < 2:
             notes.append(f"room for {len(chosen)} of 2 tie rods: the body plates are not joined")
-            mech, bearings, lengthened = unbraced, [], {}  # nothing would hold the bearing plates
+            # Nothing would hold the bearing plates; the bushings planned with them go too (the mechanism is
+            # the one before both), and are planned again on the bare plates (bush_single_bearings).
+            mech, bearings, lengthened = unbraced, [], {}
+            bushed.clear()
         else:
             joined = tuple(group)
             # A washer and nut outside each face (low faces below, high faces above), but not between two
@@ -485,6 +491,7 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
     side_feet: dict[str, tuple[float, float]] = {}  # an upright plate's (a limb's body plate, a bracket) foot span
     layers: dict[str, tuple[float, float]] = {}  # and where it lies along the base's x
     brackets: dict[str, tuple[float, str]] = {}  # limb -> (the bracket's bottom along its normal, output axle)
+    level_bearings: dict[str, tuple] = {}  # limb -> (bearing plate's heights along its normal, axles, lengthened)
     bracket_parts: list[BearingPlate] = []
     rod_ab = [np.array([np.asarray(r.start_mm) @ ea, np.asarray(r.start_mm) @ UP]) for r in rods]
     extra = [_circle(c, margin) for c in rod_ab]
@@ -543,6 +550,19 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
                     xa, xb = layers[g]
                     a_lo, a_hi = min(a_lo, xa - BASE_MARGIN_MM), max(a_hi, xb + BASE_MARGIN_MM)
                     s0, s1 = min(s0, span[0] - BASE_MARGIN_MM), max(s1, span[1] + BASE_MARGIN_MM)
+                    # Its body axles' second bearing: a plate beyond the stack's inner end on a foot of its own.
+                    got, why = _plan_upright_bearing(mech, cat, g, worlds, floor, T, clearance_mm, ea, axis, margin)
+                    if why:
+                        notes.append(f"{g}: {why}")
+                    else:
+                        plate, bspan, layer, longer = got
+                        bracket_parts.append(plate)
+                        side_feet[plate.id], layers[plate.id] = bspan, layer
+                        for aid, z in longer.items():
+                            mech = mech.replace_part(replace(mech.part(aid), z_mm=z))
+                            lengthened[aid] = z
+                        a_lo, a_hi = min(a_lo, layer[0] - BASE_MARGIN_MM), max(a_hi, layer[1] + BASE_MARGIN_MM)
+                        s0, s1 = min(s0, bspan[0] - BASE_MARGIN_MM), max(s1, bspan[1] + BASE_MARGIN_MM)
                 # Its mitre pair's output axle runs forward from the crank shaft to this plate: a bracket standing
                 # on the base just past the output gear's hub is its second bearing (and holds it along its length),
                 # whether or not the plate found a foot (23_15 with an upper arm frozen: it did not).
@@ -581,12 +601,31 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
                         o = np.asarray(lb.origin_mm, dtype=float)
                         bracket = (np.array([pt @ ea, pt @ axis]), float(o @ UP) + zb, float(o @ UP) + zb + T,
                                    bevel.axle)
-                    sites, why, held = _plan_posts(mech, g, plan_views, blocks, floor, T, clearance_mm, margin,
-                                                   need_rod, stack, bracket)
+                    # Its body axles' second bearing: a plate below the stack on the same posts.
+                    second, why_b = _level_bearing(mech, cat, g, plan_views, T, clearance_mm)
+                    if why_b:
+                        notes.append(f"{g}: {why_b}")
+                    bearing = None
+                    if second is not None and second[4] and bracket is not None:
+                        # The bracket carries the body axles too: its outline reaches round them.
+                        bracket = (np.concatenate([np.atleast_2d(bracket[0])] + [xy[None] for _, xy in second[2]]),
+                                   *bracket[1:])
+                    elif second is not None and not second[4]:
+                        o = np.asarray(lb.origin_mm, dtype=float)
+                        pz_ = float(o @ UP)
+                        bearing = ([xy for _, xy in second[2]], pz_ + second[0], pz_ + second[1],
+                                   {aid for aid, _ in second[2]}, [(xy, float(mech.part(aid).diameter_mm) / 2)
+                                                                   for aid, xy in second[2] if aid in second[3]])
+                    sites, why, held, held_b = _plan_posts(mech, g, plan_views, blocks, floor, T, clearance_mm,
+                                                           margin, need_rod, stack, bracket, bearing)
                     if why:
                         notes.append(f"{g}: {why}")
                         continue
                     posts[g] = sites
+                    if second is not None and (held_b or (second[4] and held)):
+                        level_bearings[g] = second
+                    elif second is not None:
+                        notes.append(f"{g}: no room on the posts for a second bearing plate (its body axles keep one)")
                     if bracket is not None and held:
                         brackets[g] = (bracket[1] - float(np.asarray(lb.origin_mm, dtype=float) @ UP), bevel.axle)
                     elif bracket is not None:
@@ -616,11 +655,25 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
                 if g in brackets:
                     # The mitre bracket on the same posts, clamped like the plate, just above the output gear.
                     zb, axle_id = brackets[g]
-                    plate, held_by = _bracket(mech, cat, g, zb, axle_id)
+                    also = tuple(aid for aid, _ in level_bearings[g][2] if aid != axle_id) \
+                        if g in level_bearings and level_bearings[g][4] else ()
+                    plate, held_by = _bracket(mech, cat, g, zb, axle_id, also)
                     bracket_parts.append(plate)
                     fittings += held_by
                     faces[2:2] = [(pz + zb - z_lo, -1), (pz + zb + T - z_lo, 1)]
                     held = (plate.id,)
+                if g in level_bearings:
+                    # The body axles' second bearing on the same posts, clamped like the plate (or the bracket).
+                    zb0, zb1, kept, longer, merged = level_bearings[g]
+                    if not merged:
+                        plate = BearingPlate(id=f"{g}/bearing_plate", limb=g, module=None, carrier="body",
+                                             z_mm=(zb0, zb1), axles=tuple(aid for aid, _ in kept), crank=False)
+                        bracket_parts.append(plate)
+                        faces = sorted(faces + [(pz + zb0 - z_lo, -1), (pz + zb1 - z_lo, 1)])
+                        held = held + (plate.id,)
+                    for aid, z in longer.items():
+                        mech = mech.replace_part(replace(mech.part(aid), z_mm=z))
+                        lengthened[aid] = z
                 for k, (a, sv) in enumerate(sites):
                     rid = f"frame/{g}_post_{k + 1}"
                     start = a * ea + sv * axis + z_lo * UP
@@ -667,13 +720,14 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
     in_brackets = {a for b in bracket_parts for a in b.axles}
     single = tuple(ax.id for ax in mech.parts_of(Axle) if ax.limb is not None and ax.carrier == "body"
                    and ax.id not in lengthened and ax.id not in in_brackets and ax.id not in bushed)
-    plan = FramePlan(status, tuple(r.id for r in rods), joined, left,
+    plan = FramePlan(status, tuple(r.id for r in rods if "_post_" not in r.id), joined, left,
                      tuple(feet) + tuple(g for g in side_feet if g not in brackets_on_feet), tuple(notes),
                      tuple(sorted(lengthened)), single, tuple(posts), tuple(sorted(bushed)))
     return mech.replace(parts=mech.parts + tuple(rods) + tuple(fittings) + tuple(base) + tuple(bracket_parts)), plan
 
 
 BUSHING_OUT_MM = (5.0, 4.0, 3.0, 2.0)  # how far a bushing stands out of its plate: the longest that has room
+STILL_GAP_MM = 0.5  # a bushing's collar beside a part fixed relative to its plate: a gap, no clearance
 
 
 def _outer_radius(cat: Any, q: Any) -> float:
@@ -681,28 +735,30 @@ def _outer_radius(cat: Any, q: Any) -> float:
     return float(q.outer_mm) / 2 if isinstance(q, Spacer) else float(cat.get(q.catalog_id).outer_diameter_mm) / 2
 
 
-def _bushing(mech: Mechanism, cat: Any, ax: Axle, T: float, clear: Any) -> tuple[Mechanism, list[Any]] | None:
-    """The mechanism with a bushing on body axle ``ax`` and the parts it moved (the collar, the bushing), or
-    None where it cannot have one.
+def _bushing(mech: Mechanism, cat: Any, ax: Axle, T: float, clear: Any,
+             plate: tuple[str, float, float] | None = None) -> tuple[Mechanism, list[Any]] | None:
+    """The mechanism with a bushing on axle ``ax`` and the parts it moved (the collar, the bushing), or None
+    where it cannot have one.
 
-    The axle's parts must all lie on one side of its body plate (0..T along the limb's normal), its free end on
-    the other held by a collar over a spacer washer on the plate's face. The washer becomes a sleeve of tube
-    stock glued into the plate's hole (cut to the sleeve's outside) and standing ``BUSHING_OUT_MM`` out of the
-    face, the collar moves out against its end and the rod is cut longer, where ``clear(z0, z1, r, own)`` says
-    the collar's new place keeps its clearance. A bushing already there (a framed mechanism planned again) is
-    kept.
+    The axle's parts must all lie on one side of the plate that carries it (``plate``: its id and its faces'
+    heights along the limb's normal; by default its body plate, 0..T), its free end on the other held by a
+    collar over a spacer washer on the plate's face. The washer becomes a sleeve of tube stock glued into the
+    plate's hole (cut to the sleeve's outside) and standing ``BUSHING_OUT_MM`` out of the face, the collar moves
+    out against its end and the rod is cut longer, where ``clear(z0, z1, r, own)`` says the collar's new place
+    keeps its clearance. A bushing already there (a framed mechanism planned again) is kept.
     """
     from solver.mechanism.build import AXIAL_CLEARANCE_MM, sleeve_tube
 
     on = [q for q in mech.on_axle(ax.id) if q.id != ax.id and q.z_mm is not None]
     if any(isinstance(q, Spacer) and q.in_plate for q in on):
         return mech, []
-    stack = [q for q in on if not isinstance(q, (Spacer, Collar))]
+    pid, p0, p1 = plate if plate is not None else (f"{ax.limb}/body_plate", 0.0, T)
+    stack = [q for q in on if not isinstance(q, (Spacer, Collar)) and q.id != pid]
     eps = 1e-6
-    if stack and all(float(q.z_mm[0]) >= T - eps for q in stack):
-        below, face = True, 0.0
-    elif stack and all(float(q.z_mm[1]) <= eps for q in stack):
-        below, face = False, T
+    if stack and all(float(q.z_mm[0]) >= p1 - eps for q in stack):
+        below, face = True, p0
+    elif stack and all(float(q.z_mm[1]) <= p0 + eps for q in stack):
+        below, face = False, p1
     else:
         return None
     washer = next((q for q in on if isinstance(q, Spacer) and abs(float(q.z_mm[1 if below else 0]) - face) < eps),
@@ -719,21 +775,193 @@ def _bushing(mech: Mechanism, cat: Any, ax: Axle, T: float, clear: Any) -> tuple
     own = {ax.id, washer.id, collar.id}
     for out in BUSHING_OUT_MM:
         if below:
-            sleeve, ring = (-out, T), (-out - width, -out)
+            sleeve, ring = (p0 - out, p1), (p0 - out - width, p0 - out)
             new = (ring[0] - AXIAL_CLEARANCE_MM, float(collar.z_mm[0]))
         else:
-            sleeve, ring = (0.0, T + out), (T + out, T + out + width)
+            sleeve, ring = (p0, p1 + out), (p1 + out, p1 + out + width)
             new = (float(collar.z_mm[1]), ring[1] + AXIAL_CLEARANCE_MM)
         if not clear(new[0], new[1], _outer_radius(cat, collar), own):
             continue
         bush = replace(washer, id=f"{ax.id}/bushing", catalog_id=tube.id, outer_mm=float(tube.diameter_mm),
-                       z_mm=sleeve, in_plate=f"{ax.limb}/body_plate")
+                       z_mm=sleeve, in_plate=pid)
         moved = replace(collar, z_mm=ring)
         z0, z1 = float(ax.z_mm[0]), float(ax.z_mm[1])
         rod = replace(ax, z_mm=(min(z0, ring[0]), z1) if below else (z0, max(z1, ring[1])))
         mech = mech.replace(parts=tuple(p for p in mech.parts if p.id != washer.id) + (bush,))
         return mech.replace_part(moved).replace_part(rod), [moved, bush]
     return None
+
+
+def _inner_bushing(mech: Mechanism, cat: Any, ax: Axle, plate: tuple[str, float, float]
+                   ) -> tuple[Mechanism, list[Any]] | None:
+    """Where no bushing has room on the free side (:func:`_bushing`), one on the stack's side: the spacer
+    washer between the plate and the first part of the stack becomes a sleeve glued into the plate and
+    standing out by the washer's thickness, the part turning on its end as it did on the washer. Nothing
+    moves (the sleeve is slimmer than the washer); the rod bears on the plate and the washer's thickness more.
+    None where no washer is there."""
+    from solver.mechanism.build import sleeve_tube
+
+    pid, p0, p1 = plate
+    on = [q for q in mech.on_axle(ax.id) if q.id != ax.id and q.z_mm is not None]
+    if any(isinstance(q, Spacer) and q.in_plate for q in on):
+        return mech, []
+    tube = sleeve_tube(cat, float(ax.diameter_mm))
+    eps = 1e-6
+    for q in on:
+        if not isinstance(q, Spacer) or tube is None:
+            continue
+        z0, z1 = float(q.z_mm[0]), float(q.z_mm[1])
+        if abs(z0 - p1) < eps or abs(z1 - p0) < eps:
+            sleeve = (p0, z1) if abs(z0 - p1) < eps else (z0, p1)
+            bush = replace(q, id=f"{ax.id}/bushing", catalog_id=tube.id, outer_mm=float(tube.diameter_mm),
+                           z_mm=sleeve, in_plate=pid)
+            mech = mech.replace(parts=tuple(p for p in mech.parts if p.id != q.id) + (bush,))
+            return mech, [bush]
+    return None
+
+
+def _placed(instances: list, manifolds: list) -> list[tuple[Any, np.ndarray, np.ndarray]]:
+    """Each part with (up to 72 of) its sampled placements and its convex hull's points placed there (the same
+    samples for all), for :class:`_Room`."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    hulls: dict[int, np.ndarray] = {}
+    n = min(len(i.matrices) for i in instances)
+    idx = np.arange(0, n, max(1, n // 72))
+    out = []
+    for inst, man in zip(instances, manifolds):
+        key = id(man)
+        if key not in hulls:
+            v = np.asarray(man.to_mesh().vert_properties, dtype=float)[:, :3]
+            try:
+                hulls[key] = v[ConvexHull(v).vertices]
+            except QhullError:
+                hulls[key] = v
+        mats = inst.matrices[idx]
+        out.append((inst, mats, np.einsum("kij,nj->kni", mats[:, :3, :3], hulls[key]) + mats[:, None, :3, 3]))
+    return out
+
+
+class _Room:
+    """Room round a limb's axles over the turn: at each sampled angle, the distance in the limb's plane from an
+    axle's centre (where it is then: a link plate's axles move) to every other part reaching into a span of
+    heights along the limb's normal, each part's outline hulled in the limb's frame at that angle. Parts in
+    relative motion are so compared angle by angle, not as sweeps; a part fixed relative to the plate the
+    axle stands in (a rocker bonded under its link plate) needs only ``STILL_GAP_MM`` from the ring."""
+
+    def __init__(self, mech: Mechanism, placed: list[tuple[Any, np.ndarray, np.ndarray]], limb: str,
+                 clearance_mm: float):
+        """``placed``: each part with its sampled placements and its hull's points there (:func:`_placed`)."""
+        lb = mech.limb(limb)
+        o = np.asarray(lb.origin_mm, dtype=float)
+        basis = np.stack([np.asarray(v, dtype=float) for v in (lb.e1, lb.e2, lb.normal)])
+        self.need = clearance_mm + SWEEP_ALLOWANCE_MM
+        self.items: list[tuple[Any, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
+        self.track: dict[str, np.ndarray] = {}
+        self.mats: dict[str, np.ndarray] = {}
+        for inst, mats, world in placed:
+            self.mats[inst.id] = mats
+            local = (world - o) @ basis.T
+            pts = local[..., :2]
+            c = pts.mean(axis=1)
+            self.items.append((inst, pts, local[..., 2].min(axis=1), local[..., 2].max(axis=1), c,
+                               np.linalg.norm(pts - c[:, None], axis=2).max(axis=1)))
+            if inst.kind == "axle" and inst.limb == limb:
+                self.track[inst.id] = ((mats[:, :3, 3] - o) @ basis.T)[:, :2]
+
+    def clear(self, axle: str, z0: float, z1: float, r: float, own: set[str], plate: str | None = None) -> bool:
+        """True when a ring of radius ``r`` round ``axle`` at heights z0..z1 keeps the clearance (and the
+        sampling's allowance) from every part but ``own`` at every sampled angle; from the parts fixed
+        relative to ``plate`` (the one the axle stands in), a gap."""
+        p = self.track[axle]
+        carrier = self.mats.get(plate) if plate is not None else None
+        inv = np.linalg.inv(carrier) if carrier is not None else None
+        for inst, pts, zlo, zhi, c, rad in self.items:
+            if inst.id in own:
+                continue
+            need = r + self.need
+            if inv is not None:
+                rel = inv @ self.mats[inst.id]
+                if np.abs(rel - rel[0]).max() < 1e-6:
+                    need = r + STILL_GAP_MM
+            near = (zhi > z0 + 0.01) & (zlo < z1 - 0.01)
+            near &= np.linalg.norm(p - c, axis=1) - rad < need
+            for k in np.nonzero(near)[0]:
+                if float(_poly_distance(p[k:k + 1], _hull2(pts[k]))[0]) < need:
+                    return False
+        return True
+
+
+def bush_single_bearings(mech: Mechanism, fab: Fabrication, instances: list, manifolds: list, poses: Any,
+                         plan: FramePlan) -> tuple[Mechanism, list, list, FramePlan]:
+    """A bushing for every limb axle still turning in one plate only, where it has room.
+
+    The body axles of limbs whose plates are not across the crank's axis (coronal and transverse arms) and the
+    axles carried by link plates bear on one 3 mm plate; as for the crank-bar axles the frame could not reach
+    (:func:`_bushing`), the washer on the plate's free face becomes a sleeve glued into the plate standing out
+    of it, its collar moved out past it, where the collar keeps the clearance from every part of the framed
+    assembly at every sampled angle (:class:`_Room`). The solids that change are made again: the axles, their
+    collars and bushings, and the plates whose holes are now the sleeve's outside.
+
+    Returns:
+        The mechanism, its instances and meshes, and the plan with these axles bushed.
+    """
+    from cadgen.cad import axle_instances, frame_instances, plate_instances
+    from cadgen.collide import part_manifolds
+
+    cat = load_catalog(fab.catalog)
+    T = float(mech.sheet.thickness_mm)
+    clearance = float(mech.layout.clearance_mm)
+    plate_z = {p.link: (p.id, float(p.z_mm[0]), float(p.z_mm[1])) for p in mech.parts_of(LinkPlate)}
+    done = set(plan.bushed) | set(plan.bearings) | {a for b in mech.parts_of(BearingPlate) for a in b.axles}
+    on_body = {j.child for j in mech.joints_of(Rigid) if j.parent == "body"}
+    rooms: dict[str, _Room] = {}
+    placed = None
+    bushed: list[str] = []
+    for ax in mech.parts_of(Axle):
+        if ax.limb is None or ax.module is None or ax.id in done or ax.z_mm is None:
+            continue
+        if ax.carrier == "body":
+            plate = (f"{ax.limb}/body_plate", 0.0, T)
+        elif ax.carrier in on_body:
+            # A fixed root plate lies on the body plate: the two are one laminate, the sleeve through both,
+            # glued into the body plate.
+            plate = (f"{ax.limb}/body_plate", 0.0, plate_z[ax.carrier][2])
+        elif ax.carrier in plate_z:
+            plate = plate_z[ax.carrier]
+        else:
+            continue
+        if ax.limb not in rooms:
+            placed = placed if placed is not None else _placed(instances, manifolds)
+            rooms[ax.limb] = _Room(mech, placed, ax.limb, clearance)
+        room = rooms[ax.limb]
+        if ax.id not in room.track:
+            continue
+
+        def clear(z0: float, z1: float, r: float, own: set[str], aid: str = ax.id, room: _Room = room,
+                  held: str = plate[0] if ax.carrier in ("body", *on_body) else f"{ax.carrier}/plate") -> bool:
+            return room.clear(aid, z0, z1, r, own, held)
+
+        got = _bushing(mech, cat, ax, T, clear, plate) or _inner_bushing(mech, cat, ax, plate)
+        if got is None or not got[1]:
+            continue
+        mech = got[0]
+        bushed.append(ax.id)
+    if not bushed:
+        return mech, instances, manifolds, plan
+    changed = set(bushed) | {q.id for a in bushed for q in mech.on_axle(a) if isinstance(q, (Collar, Spacer))}
+    # The plates whose holes are now the sleeve's outside: the one it is glued in, and a fixed root plate it
+    # passes through on the way into the body plate.
+    plates = {q.in_plate for q in mech.parts_of(Spacer) if q.in_plate and q.axle in bushed}
+    plates |= {f"{mech.part(a).carrier}/plate" for a in bushed if mech.part(a).carrier != "body"}
+    keep = [k for k, i in enumerate(instances)
+            if i.id not in changed and i.id not in plates and not (i.axle in bushed and not mech.get_part(i.id))]
+    extra = axle_instances(mech, fab, poses, changed)
+    extra += [i for i in frame_instances(mech, fab, len(poses.crank)) if i.id in plates]
+    extra += plate_instances(mech, fab, poses, {p for p in plates if not p.endswith("/body_plate")})
+    single = tuple(a for a in plan.single if a not in bushed)
+    plan = replace(plan, bushed=tuple(sorted(set(plan.bushed) | set(bushed))), single=single)
+    return (mech, [instances[k] for k in keep] + extra, [manifolds[k] for k in keep] + part_manifolds(extra), plan)
 
 
 # The head's proportions, from the torso (hip to shoulder height; an adult's is some 50 cm, the head 23 cm):
@@ -841,6 +1069,143 @@ def _layer_along(mech: Mechanism, g: str, d: np.ndarray, T: float) -> tuple[floa
     return min(x0, x1), max(x0, x1)
 
 
+def _below_stack(mech: Mechanism, cat: Any, g: str) -> tuple[float, tuple[float, float] | None]:
+    """Where a second bearing plate's far face goes below limb ``g``'s stack (the bearing gap past its lowest
+    part; its mitre pair and bracket excepted), and the heights its mitre bracket with its washer and collar
+    takes along the limb's normal (None without a bracket)."""
+    T = float(mech.sheet.thickness_mm)
+    zs = [z for q in mech.parts if q.limb == g and q.z_mm is not None and not isinstance(q, (Axle, BevelPair))
+          and not q.id.startswith(f"{g}/mitre_bracket") for z in q.z_mm]
+    zb1 = min(zs + [0.0]) - bearing_gap(mech)
+    site = _bracket_site(mech, cat, g)
+    if site is None:
+        return zb1, None
+    zbr = site[2]
+    br = BearingPlate(id=f"{g}/mitre_bracket", limb=g, module=None, carrier="body", z_mm=(zbr, zbr + T),
+                      axles=(site[0].axle,), crank=False)
+    zf = [z for f in bracket_fittings(mech, cat, br) if f.z_mm is not None for z in f.z_mm] + [zbr, zbr + T]
+    return zb1, (min(zf), max(zf))
+
+
+def _reaching(mech: Mechanism, g: str, zb0: float, where: Any, clear: Any
+              ) -> tuple[list[tuple[str, np.ndarray]], dict[str, tuple[float, float]]]:
+    """Limb ``g``'s body axles a second plate from ``zb0`` along its normal can carry: each lengthened to it
+    where ``clear(axle, xy, z0)`` says its rod from ``z0`` down clears the parts (``where(point)``: the
+    axle's place in the view the caller tests in), and the mitre pair's output axle, which runs past it.
+    Returns them with their places, and the lengthened axles' new ``z_mm``."""
+    lb = mech.limb(g)
+    o, e1, e2 = (np.asarray(v, dtype=float) for v in (lb.origin_mm, lb.e1, lb.e2))
+    bevel = next(mech.parts_of(BevelPair, g), None)
+    drive = bevel.axle if bevel is not None else None
+    kept: list[tuple[str, np.ndarray]] = []
+    longer: dict[str, tuple[float, float]] = {}
+    for ax in mech.parts_of(Axle, g):
+        if ax.carrier != "body" or ax.position_mm is None or ax.z_mm is None:
+            continue
+        xy = where(o + float(ax.position_mm[0]) * e1 + float(ax.position_mm[1]) * e2)
+        z0, z1 = float(ax.z_mm[0]), float(ax.z_mm[1])
+        if z0 <= zb0 + 1e-6:
+            if ax.id == drive:  # the output axle runs on past the plate to the crank shaft
+                kept.append((ax.id, xy))
+        elif clear(ax, xy, z0):
+            kept.append((ax.id, xy))
+            longer[ax.id] = (zb0, z1)
+    return kept, longer
+
+
+def _level_bearing(mech: Mechanism, cat: Any, g: str, plan_views: list[tuple[Any, np.ndarray, float, float]],
+                   T: float, clearance: float) -> tuple[tuple[float, float, list[tuple[str, np.ndarray]],
+                                                            dict[str, tuple[float, float]], bool] | None, str | None]:
+    """A second bearing plate below a horizontal body plate's stack (a transverse arm's), or why not.
+
+    As for an upright limb (:func:`_plan_upright_bearing`): beyond the stack's lowest part by the bearing gap,
+    each body axle whose rod, lengthened down to it, clears every part seen from above (``plan_views``) at
+    every sampled angle reaches it; the mitre pair's output axle runs through it already. The plate is held on
+    the limb's posts (:func:`_plan_posts` places them so that it clears its layer). Where the mitre bracket
+    (and the collar on it) leaves no room for another plate between it and the stack, the bracket is that
+    plate: the body axles reach down into it.
+
+    Returns:
+        (its heights along the limb's normal, the axles it carries with their (a, s), the lengthened axles'
+        new ``z_mm``, whether it is the mitre bracket), or None and why not.
+    """
+    lb = mech.limb(g)
+    o, nrm = np.asarray(lb.origin_mm, dtype=float), np.asarray(lb.normal, dtype=float)
+    if float(nrm @ UP) < 0.999:
+        return None, "its body plate faces down: no bearing plate below its stack"
+    axis = np.asarray(mech.crank.axis, dtype=float) / np.linalg.norm(mech.crank.axis)
+    ea = np.cross(axis, UP)
+    ea /= np.linalg.norm(ea)
+    zb1, bracket = _below_stack(mech, cat, g)
+    zb0 = zb1 - T
+    merged = bracket is not None and zb0 < bracket[1] + bearing_gap(mech)
+    if merged:  # the bracket's plate itself
+        site = _bracket_site(mech, cat, g)
+        zb0, zb1 = site[2], site[2] + T
+    pz = float(o @ UP)
+
+    def clear(ax: Axle, xy: np.ndarray, z0: float) -> bool:
+        h0, h1 = pz + zb0, pz + z0
+        r = float(ax.diameter_mm) / 2 + clearance + SWEEP_ALLOWANCE_MM
+        return all(float(_poly_distance(xy[None], v)[0]) >= r for inst, v, lo, hi in plan_views
+                   if inst.id not in (ax.id, f"{g}/body_plate") and hi > h0 + 0.01 and lo < h1 - 0.01)
+
+    kept, longer = _reaching(mech, g, zb0, lambda pt: np.array([pt @ ea, pt @ axis]), clear)
+    if not longer:
+        return None, "no body axle can reach a second bearing plate below its stack clear of its parts"
+    return (zb0, zb1, kept, longer, merged), None
+
+
+def _plan_upright_bearing(mech: Mechanism, cat: Any, g: str, worlds: list[tuple[Any, np.ndarray]], floor: float,
+                          T: float, clearance: float, ea: np.ndarray, axis: np.ndarray, margin: float
+                          ) -> tuple[tuple[BearingPlate, tuple[float, float], tuple[float, float],
+                                           dict[str, tuple[float, float]]] | None, str | None]:
+    """A second bearing plate for an upright limb's body axles (a coronal arm's, across the body), or why not.
+
+    Such a limb's root axles carry parts on both faces of its body plate (gear D above, its pulleys below;
+    the joint's pulley R below, the rocker above), so no bushing fits them: like a leg's, the plate goes
+    beyond the stack's inner end (``bearing_gap`` past its lowest part; its mitre pair and bracket excepted),
+    and each body axle whose lengthened rod clears every part at every sampled angle reaches it. Unlike a
+    leg's it is not on the tie rods: it stands on the base on a foot of its own (:func:`_plan_side_foot`), as
+    the mitre bracket does. The mitre pair's output axle, which runs past it, turns in it too.
+
+    Returns:
+        (the plate, its foot's span along the crank's axis, its layer along ``ea``, the lengthened axles'
+        new ``z_mm``), or None and why not.
+    """
+    lb = mech.limb(g)
+    o, nrm = np.asarray(lb.origin_mm, dtype=float), np.asarray(lb.normal, dtype=float)
+    zb1, bracket = _below_stack(mech, cat, g)
+    zb0 = zb1 - T
+    if bracket is not None and bracket[0] - bearing_gap(mech) < zb1 and bracket[1] + bearing_gap(mech) > zb0:
+        return None, "its mitre bracket stands where a second bearing plate would (its body axles keep one)"
+    layer = tuple(sorted((float((o + zb0 * nrm) @ ea), float((o + zb1 * nrm) @ ea))))
+    side = np.stack([axis, UP])
+    views = [(inst, world, float((world @ ea).min()), float((world @ ea).max())) for inst, world in worlds]
+
+    def clear(ax: Axle, pt: np.ndarray, z0: float) -> bool:
+        x0, x1 = sorted((float((o + zb0 * nrm) @ ea), float((o + z0 * nrm) @ ea)))
+        r = float(ax.diameter_mm) / 2 + clearance + SWEEP_ALLOWANCE_MM
+        for inst, world, lo, hi in views:
+            if inst.id == ax.id or inst.id == f"{g}/body_plate" or hi <= x0 + 0.01 or lo >= x1 - 0.01:
+                continue
+            if float(_poly_distance(pt[None], _hull2(world @ side.T))[0]) < r:
+                return False
+        return True
+
+    kept, longer = _reaching(mech, g, zb0, lambda pt: np.array([pt @ axis, pt @ UP]), clear)
+    if not longer:
+        return None, "no body axle can reach a second bearing plate beyond its stack clear of its parts"
+    outline = _hull2(np.concatenate([_circle(pt, margin) for _, pt in kept]))
+    span, why = _plan_side_foot(mech, g, worlds, floor, T, clearance, ea, axis, cat, layer, outline,
+                                4 * TAB_WIDTH_MM, "its bearing plate")
+    if why:
+        return None, why + " (its body axles keep one bearing)"
+    plate = BearingPlate(id=f"{g}/bearing_plate", limb=g, module=None, carrier="body", z_mm=(zb0, zb1),
+                         axles=tuple(aid for aid, _ in kept), crank=False)
+    return (plate, span, layer, longer), None
+
+
 def _plan_side_foot(mech: Mechanism, g: str, worlds: list[tuple[Any, np.ndarray]], floor: float, T: float,
                     clearance: float, ea: np.ndarray, axis: np.ndarray, cat: Any,
                     layer: tuple[float, float] | None = None, outline: np.ndarray | None = None,
@@ -901,14 +1266,17 @@ def _plan_side_foot(mech: Mechanism, g: str, worlds: list[tuple[Any, np.ndarray]
 def _plan_posts(mech: Mechanism, g: str, plan_views: list[tuple[Any, np.ndarray, float, float]],
                 blocks: list[tuple[np.ndarray, float, float]], floor: float, T: float, clearance: float,
                 margin: float, need_rod: float, stack: float,
-                bracket: tuple[np.ndarray, float, float, str] | None = None
-                ) -> tuple[list[tuple[float, float]], str | None, bool]:
+                bracket: tuple[np.ndarray, float, float, str] | None = None,
+                bearing: tuple[list[np.ndarray], float, float, set[str], list[tuple[np.ndarray, float]]] | None = None
+                ) -> tuple[list[tuple[float, float]], str | None, bool, bool]:
     """Two sites (a, s) for posts from the base up through limb ``g``'s horizontal body plate, or why not, and
-    whether a bracket on them can hold the mitre pair's output axle.
+    whether a bracket on them can hold the mitre pair's output axle, and whether a bearing plate on them can
+    carry the body axles.
 
     ``bracket``: the output axle's (a, s), the bracket's layer (bottom and top heights) and the axle's id; the
     bracket (a plate round the axle and the two posts) must clear the parts in its layer, the posts are
-    chosen so that it does where they can be.
+    chosen so that it does where they can be. ``bearing``: likewise a second bearing plate's axles (a, s), its
+    layer, their ids, and the rods lengthened to reach it ((a, s), radius): the posts keep clear of those too.
 
     Everything is seen from above (``plan_views``, from :func:`_sampled_worlds`): each part's convex outline
     in (a, s) and its height range, at every sampled angle. A post's rod, with the washers and nuts on the plate, must clear every part reaching
@@ -927,7 +1295,8 @@ def _plan_posts(mech: Mechanism, g: str, plan_views: list[tuple[Any, np.ndarray,
     own = f"{g}/body_plate"
     rod_free = ras.free_distance(ras.fill(
         [xy for inst, xy, z0, z1 in views if inst.id != own and z1 > floor and z0 < z_top]
-        + [b for b, z0, z1 in blocks if z1 > floor and z0 < z_top]))
+        + [b for b, z0, z1 in blocks if z1 > floor and z0 < z_top]
+        + ([_circle(xy, r, 16) for xy, r in bearing[4]] if bearing is not None else [])))
     studs = {p.id for p in mech.parts_of(Stud)}
     layer_free = ras.free_distance(ras.fill(
         [xy for inst, xy, z0, z1 in views if inst.id != own and inst.kind not in ("axle", "stud")
@@ -936,15 +1305,20 @@ def _plan_posts(mech: Mechanism, g: str, plan_views: list[tuple[Any, np.ndarray,
     iy, ix = np.nonzero(rod_free[::step, ::step] >= need_rod)
     cand = np.stack([ix * step, iy * step], axis=1) * ras.res + ras.lo
     if not len(cand):
-        return [], "no room for a post from the base to its body plate", False
+        return [], "no room for a post from the base to its body plate", False, False
     order = np.argsort(_poly_distance(cand, plate_xy), kind="stable")
     slab_free = None
     if bracket is not None:  # the mitre bracket's layer: everything but the output axle through it
         axle_xy, b0, b1, axle_id = bracket
         slab_free = ras.free_distance(ras.fill(
             [xy for inst, xy, z0, z1 in views if inst.id != axle_id and z1 > b0 + 0.01 and z0 < b1 - 0.01]))
+    bearing_free = None
+    if bearing is not None:  # the bearing plate's layer: everything but the axles through it
+        _, c0, c1, through, _ = bearing
+        bearing_free = ras.free_distance(ras.fill(
+            [xy for inst, xy, z0, z1 in views if inst.id not in through and z1 > c0 + 0.01 and z0 < c1 - 0.01]))
 
-    def pick(with_bracket: bool) -> list[np.ndarray]:
+    def pick(with_bracket: bool, with_bearing: bool = False) -> list[np.ndarray]:
         chosen: list[np.ndarray] = []
         for idx in order[:4000]:
             c = cand[idx]
@@ -955,22 +1329,31 @@ def _plan_posts(mech: Mechanism, g: str, plan_views: list[tuple[Any, np.ndarray,
             if mask.any() and layer_free[mask].min() < clearance:
                 continue
             if with_bracket:
-                held = _hull2(np.concatenate([_circle(axle_xy, margin)] + [_circle(q, margin) for q in chosen + [c]]))
+                held = _hull2(np.concatenate([_circle(xy, margin) for xy in np.atleast_2d(axle_xy)]
+                                             + [_circle(q, margin) for q in chosen + [c]]))
                 mask = ras.fill([held])
                 if mask.any() and slab_free[mask].min() < clearance:
+                    continue
+            if with_bearing:
+                held = _hull2(np.concatenate([_circle(xy, margin) for xy in bearing[0]]
+                                             + [_circle(q, margin) for q in chosen + [c]]))
+                mask = ras.fill([held])
+                if mask.any() and bearing_free[mask].min() < clearance:
                     continue
             chosen.append(c)
             if len(chosen) == 2:
                 break
         return chosen
 
-    chosen = pick(slab_free is not None)
-    held = len(chosen) == 2 and slab_free is not None
-    if len(chosen) < 2 and slab_free is not None:
-        chosen = pick(False)
-    if len(chosen) < 2:
-        return [], f"room for {len(chosen)} of 2 posts from the base to its body plate", False
-    return [(float(q[0]), float(q[1])) for q in chosen], None, held
+    # Both plates held if the posts can be placed so; else the bracket (it holds the output axle along its
+    # length); else the bearing plate; else posts alone.
+    tries = [(b, p) for b, p in ((True, True), (True, False), (False, True), (False, False))
+             if (slab_free is not None or not b) and (bearing_free is not None or not p)]
+    for with_bracket, with_bearing in tries:
+        chosen = pick(with_bracket, with_bearing)
+        if len(chosen) == 2:
+            return [(float(q[0]), float(q[1])) for q in chosen], None, with_bracket, with_bearing
+    return [], f"room for {len(chosen)} of 2 posts from the base to its body plate", False, False
 
 
 def _stock(cat: Any, d: float) -> str | None:
@@ -1033,5 +1416,5 @@ def apply_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: l
             and i.id not in changed and i.id not in gone]
     extra = axle_instances(framed, fab, poses, changed) if changed else []
     extra += frame_instances(framed, fab, len(poses.crank))
-    return (framed, [instances[k] for k in keep] + extra, [manifolds[k] for k in keep] + part_manifolds(extra),
-            plan)
+    instances, manifolds = [instances[k] for k in keep] + extra, [manifolds[k] for k in keep] + part_manifolds(extra)
+    return bush_single_bearings(framed, fab, instances, manifolds, poses, plan)

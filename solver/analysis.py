@@ -623,6 +623,15 @@ def analyze(clip: Clip, options: AnalysisOptions | None = None, pose: Pose | Non
         residual = float(np.sqrt(np.mean((paths[:, :-1] @ n_ls + d_ls) ** 2)))
         out_of_plane = float(np.sqrt(np.mean((paths[:, :-1] @ _PLANE_BASIS[plane][0]) ** 2)))
         rel = _relative_angles(paths, plane)
+        still = all(float(np.ptp(rel[k])) < opt.fixed_threshold_rad for k in range(2))
+        if still and plane != "sagittal" and plane_source == "snapped":
+            # No bone of the limb moves: its plane says nothing of a motion, and a still limb is laid in the
+            # sagittal plane, where the frame's tie rods carry its plates like the others'.
+            warnings.append(f"{cname}: no bone moves; laid in the sagittal plane, not its {plane} one")
+            plane = "sagittal"
+            snap_deg = _angle_to(plane, normal)
+            out_of_plane = float(np.sqrt(np.mean((paths[:, :-1] @ _PLANE_BASIS[plane][0]) ** 2)))
+            rel = _relative_angles(paths, plane)
         bones = []
         for k in range(2):
             rng = float(np.ptp(rel[k]))
@@ -630,7 +639,7 @@ def analyze(clip: Clip, options: AnalysisOptions | None = None, pose: Pose | Non
             bones.append(
                 BoneAngles(
                     limb.bone_names[k], limb.joint_names[k], float(lengths[k]), rel[k], rng,
-                    rng < opt.fixed_threshold_rad, harm, freq,
+                    rng < opt.fixed_threshold_rad or still, harm, freq,
                 )
             )
         root = np.mean(np.einsum("fij,fj->fi", rot, pose.positions[seg, limb.joints[0]] - hips), axis=0)

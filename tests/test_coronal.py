@@ -149,7 +149,8 @@ def test_the_arm_plates_stand_on_the_base_by_their_own_feet(framed):
     assert plan.status == "joined" and not plan.unjoined
     (base,) = mech.parts_of(BasePlate)
     assert {g for g, _, _ in base.side_feet} == {"left_arm", "right_arm", "left_arm/mitre_bracket",
-                                                 "right_arm/mitre_bracket"}
+                                                 "right_arm/mitre_bracket", "left_arm/bearing_plate",
+                                                 "right_arm/bearing_plate"}
     assert {"left_arm", "right_arm"} <= set(plan.feet)
     rep = check_collisions(mech, Fabrication(), 24, instances=inst, manifolds=mans)
     assert rep.ok, ([(c.a, c.b) for c in rep.collisions], rep.unsupported, rep.unheld)
@@ -201,3 +202,31 @@ def test_a_bracket_on_the_base_holds_each_mitre_output_axle(framed):
         m2, i2, ms2 = _without(mech, inst, mans, ids)
         bad = check_collisions(m2, Fabrication(), 24, instances=i2, manifolds=ms2)
         assert {u["axle"] for u in bad.unheld} >= {"left_arm/drive/axle", "right_arm/drive/axle"}, bad.unheld
+
+
+def test_each_arm_root_axle_turns_in_two_plates_and_one_left_out_tilts(framed):
+    """A coronal arm's root axles carry parts on both faces of its body plate (gear D above, pulleys below), so
+    no bushing fits them: a bearing plate beyond the stack's inner end, standing on the base on a foot of its
+    own, is their second bearing (the bearings' outer faces at least 15 mm apart). Planted: an axle taken off
+    the bearing plate is reported as one that could tilt; the arm's crank-bar axle keeps its bushing."""
+    from cadgen.collide import MIN_SUPPORT_SPAN_MM, fits, unsupported_axles
+    from solver.mechanism import BearingPlate, Spacer
+
+    mech, inst, mans, plan = framed
+    assert not plan.single, plan.single
+    fl = fits(mech, inst)
+    assert unsupported_axles(mech, fl) == []
+    for g in ("left_arm", "right_arm"):
+        plate = mech.part(f"{g}/bearing_plate")
+        assert isinstance(plate, BearingPlate) and plate.crank is False
+        assert {f"{g}/m1/axle_D", f"{g}/m1/pivot_J"} <= set(plate.axles)
+        for aid in (f"{g}/m1/axle_D", f"{g}/m1/pivot_J"):
+            assert float(mech.part(aid).z_mm[0]) <= plate.z_mm[0] + 1e-6  # reaches through it
+        # From the bearing plate's far face to the body plate's (0 to T along the limb's normal).
+        assert float(mech.sheet.thickness_mm) - float(plate.z_mm[0]) >= MIN_SUPPORT_SPAN_MM
+        assert any(isinstance(q, Spacer) and q.in_plate for q in mech.on_axle(f"{g}/m1/axle_A"))
+    plate = mech.part("left_arm/bearing_plate")
+    off = mech.replace_part(dataclasses.replace(plate, axles=tuple(a for a in plate.axles
+                                                                   if a != "left_arm/m1/axle_D")))
+    assert [u["axle"] for u in unsupported_axles(off, fits(off, inst))] == ["left_arm/m1/axle_D"]
+

@@ -11,7 +11,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from conftest import FRAMED_SAMPLES
+from conftest import CHECK_SAMPLES, FRAMED_SAMPLES
 
 from cadgen.cad import Fabrication, frame_profiles, profile_solid
 from cadgen.collide import RING_MIN_SHARE, _manifold, check_collisions
@@ -154,8 +154,8 @@ def test_body_axles_turn_in_two_plates_at_least_15_mm_apart(framed_walker, good)
                 s_ = _world_points(by_id[h], mesh[h]) @ axis
                 mids.append((s_.min() + s_.max()) / 2)
             assert abs(mids[0] - mids[1]) >= 15.0, (aid, mids)
-    assert set(plan.single) | set(plan.bushed) == {
-        ax.id for ax in mech.parts_of(Axle) if ax.limb and ax.carrier == "body"} - set(plan.bearings)
+    body = {ax.id for ax in mech.parts_of(Axle) if ax.limb and ax.carrier == "body"}
+    assert set(plan.single) | (set(plan.bushed) & body) == body - set(plan.bearings)
 
 
 def test_a_body_axle_no_bearing_plate_reaches_turns_in_a_bushing(framed_walker, good):
@@ -169,10 +169,11 @@ def test_a_body_axle_no_bearing_plate_reaches_turns_in_a_bushing(framed_walker, 
     mech, inst, mans, plan = framed_walker
     T = float(mech.sheet.thickness_mm)
     assert plan.bushed and not plan.single and good.ok
-    assert set(plan.bushed) == {f"{lb.name}/m1/axle_A" for lb in mech.limbs}
+    on_body = {aid for aid in plan.bushed if mech.part(aid).carrier == "body"}
+    assert on_body == {f"{lb.name}/m1/axle_A" for lb in mech.limbs}
     by_id = {i.id: (i, m) for i, m in zip(inst, mans)}
     fits = {frozenset((f["a"], f["b"])): f for f in good.fits}
-    for aid in plan.bushed:
+    for aid in on_body:
         ax = mech.part(aid)
         bush = next(q for q in mech.on_axle(aid) if isinstance(q, Spacer) and q.in_plate)
         plate = f"{ax.limb}/body_plate"
@@ -282,3 +283,77 @@ def test_a_head_in_a_moving_parts_way_is_not_grown():
     blocked = {pid: np.zeros(ras.shape) for pid in plates}
     heads, why = _plan_head(mech, bearings, plates, blocked, ras, 1.0, ea, axis, [], cat)
     assert heads == {} and "would meet a part" in why
+
+
+def test_every_part_of_the_walker_is_held_to_the_stand_and_a_loose_one_is_caught(framed_walker):
+    """Every solid hangs on the base through a chain of fits (shafts in holes, pins, bonds, clamps, threads,
+    tabs). Planted: the crank-bar axle taken out of one leg leaves its gear A (held only by its mesh with D,
+    which holds nothing) and its collars and washers loose (the crank bar still hangs on its coupler's pin); the
+    stand taken away leaves everything loose."""
+    from cadgen.collide import STAND, fits, loose_parts
+
+    mech, inst, _, _ = framed_walker
+    assert loose_parts(inst, fits(mech, inst)) == []
+    gone = "left_leg/m1/axle_A"
+    bare = mech.replace(parts=tuple(p for p in mech.parts if p.id != gone))
+    left = [i for i in inst if i.id != gone]
+    loose = loose_parts(left, fits(bare, left))
+    assert {"left_leg/m1/A", "left_leg/m1/axle_A/collar_top"} <= set(loose), loose
+    assert all(pid.startswith("left_leg/") for pid in loose), loose
+    no_stand = [i for i in inst if i.id != STAND]
+    assert len(loose_parts(no_stand, fits(mech, no_stand))) == len(no_stand)
+
+
+def test_every_walker_axle_has_two_bearings_or_a_bushing_and_one_without_tilts(framed_walker):
+    """No axle of the walker turns in one 3 mm plate alone: its bearings' outer faces at least 15 mm apart
+    (a body plate and a bearing plate) or a bushing glued into the plate that carries it (the crank-bar axles
+    on the body, every axle on a link plate). Planted: a link-plate axle's bushing made a plain sleeve again
+    (not glued in) and a leg's axle D taken off its bearing plate are each reported as tilting."""
+    from cadgen.collide import fits, unsupported_axles
+    from solver.mechanism import Axle, BearingPlate, Spacer
+
+    mech, inst, _, plan = framed_walker
+    assert not plan.single, plan.single
+    assert unsupported_axles(mech, fits(mech, inst)) == []
+    on_links = [ax for ax in mech.parts_of(Axle) if ax.limb and ax.carrier not in ("body",)]
+    assert on_links and all(any(isinstance(q, Spacer) and q.in_plate == f"{ax.carrier}/plate"
+                                for q in mech.on_axle(ax.id)) for ax in on_links), [a.id for a in on_links]
+    ax = on_links[0]
+    bush = next(q for q in mech.on_axle(ax.id) if isinstance(q, Spacer) and q.in_plate)
+    loose = mech.replace_part(dataclasses.replace(bush, in_plate=None))
+    assert [u["axle"] for u in unsupported_axles(loose, fits(loose, inst))] == [ax.id]
+    plate = mech.part("left_leg/bearing_plate")
+    assert isinstance(plate, BearingPlate) and "left_leg/m1/axle_D" in plate.axles
+    off = mech.replace_part(dataclasses.replace(plate, axles=tuple(a for a in plate.axles if a != "left_leg/m1/axle_D")))
+    assert [u["axle"] for u in unsupported_axles(off, fits(off, inst))] == ["left_leg/m1/axle_D"]
+
+
+def test_a_link_plate_bushing_is_real_and_a_plate_cut_for_the_bare_rod_fails(framed_walker, good):
+    """An axle on a moving link plate turns in a sleeve glued into the plate (its hole cut to the sleeve's
+    outside): read back as fits (sleeve in plate: bond; rod through plate: through; rod in sleeve: free) with
+    no overlap. Planted: the link plate cut for the bare rod, the sleeve kept, overlaps it."""
+    from cadgen.cad import plate_instances
+    from cadgen.collide import part_manifolds
+    from solver.kinematics import simulate
+    from solver.mechanism import Spacer
+
+    mech, inst, mans, plan = framed_walker
+    fits = {frozenset((f["a"], f["b"])): f["kind"] for f in good.fits}
+    on_links = [a for a in plan.bushed if mech.part(a).carrier != "body"]
+    assert len(on_links) >= 2 * len(mech.limbs), on_links
+    aid = on_links[0]
+    ax = mech.part(aid)
+    bush = next(q for q in mech.on_axle(aid) if isinstance(q, Spacer) and q.in_plate)
+    plate = f"{ax.carrier}/plate"
+    assert bush.in_plate == plate
+    assert fits[frozenset((bush.id, plate))] == "bond" and fits[frozenset((aid, plate))] == "through"
+    assert fits[frozenset((aid, bush.id))] == "free"
+    assert not any({c.a, c.b} & {bush.id} for c in good.collisions)
+    bad = mech.replace_part(dataclasses.replace(bush, in_plate=None))
+    angles = np.linspace(0, 2 * np.pi, CHECK_SAMPLES, endpoint=False)[::CHECK_SAMPLES // FRAMED_SAMPLES]
+    fresh = plate_instances(bad, Fabrication(), simulate(bad, angles), {plate})
+    swap = {i.id: (i, m) for i, m in zip(fresh, part_manifolds(fresh))}
+    pairs = [swap.get(i.id, (i, m)) for i, m in zip(inst, mans)]
+    hit = check_collisions(bad, Fabrication(), FRAMED_SAMPLES, instances=[i for i, _ in pairs],
+                           manifolds=[m for _, m in pairs])
+    assert frozenset((bush.id, plate)) in {frozenset((c.a, c.b)) for c in hit.collisions}

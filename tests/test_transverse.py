@@ -219,7 +219,7 @@ def test_a_bracket_on_the_posts_holds_each_mitre_output_axle(framed):
     for lb in _arms(mech):
         bevel = mech.part(f"{lb.name}/drive/bevel_pair")
         bracket = mech.part(f"{lb.name}/mitre_bracket")
-        assert isinstance(bracket, BearingPlate) and bracket.crank is False and bracket.axles == (bevel.axle,)
+        assert isinstance(bracket, BearingPlate) and bracket.crank is False and bracket.axles[0] == bevel.axle
         # Just above the output gear, on both posts, and far enough below the body plate (the axle's other
         # bearing) to hold the axle in line.
         r = CAT.get(bevel.catalog_id).pitch_diameter_mm / 2
@@ -251,3 +251,22 @@ def test_a_bracket_on_the_posts_holds_each_mitre_output_axle(framed):
     pairs_hit = {frozenset((c.a, c.b)) for c in hit.collisions}
     for lb in _arms(mech):
         assert frozenset((f"{lb.name}/drive/axle", f"{lb.name}/mitre_bracket")) in pairs_hit
+
+
+def test_each_arm_root_axle_has_a_second_bearing_on_the_posts(framed):
+    """A transverse arm's root axles (gear D above its plate, pulleys below) reach down to a second plate on
+    the arm's posts: here the mitre bracket itself (no room for another plate between it and the stack), so
+    no axle of the machine turns in one short bearing. Planted: the bracket made to carry its output axle
+    only leaves the arm's axle D and joint pivot tilting."""
+    from cadgen.collide import fits, unsupported_axles
+
+    mech, inst, mans, plan = framed
+    assert not plan.single, plan.single
+    assert unsupported_axles(mech, fits(mech, inst)) == []
+    for lb in _arms(mech):
+        bracket = mech.part(f"{lb.name}/mitre_bracket")
+        assert {f"{lb.name}/m1/axle_D", f"{lb.name}/m1/pivot_J"} <= set(bracket.axles[1:])
+    bracket = mech.part("left_arm/mitre_bracket")
+    bare = mech.replace_part(dataclasses.replace(bracket, axles=bracket.axles[:1]))
+    tilt = {u["axle"] for u in unsupported_axles(bare, fits(bare, inst))}
+    assert tilt == {"left_arm/m1/axle_D", "left_arm/m1/pivot_J"}, tilt

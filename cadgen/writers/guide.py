@@ -136,9 +136,10 @@ def assembly_steps(mech: Mechanism, instances: list) -> tuple[Step, ...]:
     post_plates = list(dict.fromkeys(q for r in mech.parts_of(TieRod) if r.id in posts for q in r.plates[-2::-1]))
     frame = [i for i in ids if by_id[i].kind in _FRAME_KINDS and i not in on_posts and i not in post_plates]
     plates = {i.limb: i for i in instances if i.kind == "body_plate"}
-    # The bearing plates on the tie rods; a mitre bracket (no crank shaft through it) holds its output axle.
-    bearings = {i.limb: i for i in instances if i.kind == "bearing_plate" and mech.part(i.id).crank is not False}
-    brackets = [i.id for i in instances if i.kind == "bearing_plate" and mech.part(i.id).crank is False]
+    # The bearing plates (on the tie rods, on a foot of their own or on a limb's posts); a mitre bracket holds
+    # its output axle.
+    bearings = {i.limb: i for i in instances if i.kind == "bearing_plate" and i.id.endswith("/bearing_plate")}
+    brackets = [i.id for i in instances if i.kind == "bearing_plate" and i.id.endswith("/mitre_bracket")]
     checks = [f"{short_label(b)}: the output gear's hub against the spacer washer on one face, the collar pushed "
               "against the other face and its set screw tight: the output axle turns freely with no end play."
               for b in brackets]
@@ -147,7 +148,8 @@ def assembly_steps(mech: Mechanism, instances: list) -> tuple[Step, ...]:
         if body is not None and body.z_range and b.z_range:
             gap = min(abs(body.z_range[0] - b.z_range[1]), abs(b.z_range[0] - body.z_range[1]))
             checks.append(f"{short_label(body.id)} and {short_label(b.id)} are {gap:.1f} mm apart (inner faces), "
-                          "parallel, on every tie rod.")
+                          "parallel" + (", on every tie rod." if mech.part(b.id).crank is not False else
+                                        ": the axles through both turn freely."))
     rods = [i for i in frame if by_id[i].kind == "tie_rod"]
     text = ("Cut the tie rods to the lengths of `cutlist.csv`. Thread each body plate"
             + (" and its bearing plate" if bearings else "") + " onto the rods with a washer and a nut on both "

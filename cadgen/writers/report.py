@@ -101,12 +101,14 @@ def report_markdown(mech: Mechanism, fig: dict[str, Any], bom: list[dict[str, An
                          "or screw it to a board.**")
         if fr.get("bearings"):
             lines.append(f"{len(fr['bearings'])} body axles turn in two plates (the body plate and a bearing "
-                         "plate beyond the inner end of the limb's stack, on the same tie rods): "
+                         "plate beyond the inner end of the limb's stack: a leg's on the tie rods, a coronal arm's on "
+                         "a foot of its own, a transverse arm's on its posts or its mitre bracket): "
                          + ", ".join(f"`{a}`" for a in fr["bearings"]) + ".")
         if fr.get("bushed"):
-            lines.append(f"{len(fr['bushed'])} body axles reach no bearing plate and turn in a bushing instead (a "
-                         "sleeve of tube stock glued into the body plate, standing out of its face, the collar "
-                         "against its end): " + ", ".join(f"`{a}`" for a in fr["bushed"]) + ".")
+            lines.append(f"{len(fr['bushed'])} axles reach no second plate and turn in a bushing instead (a "
+                         "sleeve of tube stock glued into the plate that carries them, a body plate or a link "
+                         "plate, standing out of its face, the collar against its end): "
+                         + ", ".join(f"`{a}`" for a in fr["bushed"]) + ".")
         if fr.get("single"):
             lines.append(f"{len(fr['single'])} body axles have their body plate as their only bearing (the "
                          "way to a second plate is not clear of the parts beside them): "

@@ -139,7 +139,8 @@ def build_mechanism(
         psi = math.radians(lay.root_direction_deg)
         # A fixed root bone: its link is a rigid plate on the body plate, and the next module is built on it
         # (its carrier layer), not on the body plate's layer.
-        root_fixed = bool(moving_idx) and moving_idx[0] == 1
+        # (A limb with no moving bone at all is a rigid figure's limb: its root plate lies on the body plate too.)
+        root_fixed = bone_fits[0].module is None
         z = T if root_fixed else 0.0  # running layer offset along out_normal
         hub_axle = None  # the previous module's pivot, when it carries R and this module's D
         for j, k in enumerate(moving_idx):
@@ -322,8 +323,8 @@ def build_mechanism(
                                "offset_rad": 0.0})
             # The next module's carrier is this module's link plate: its layers start on that plate.
             z = link_z[0]
-        if moving_idx:
-            z += T  # past the last link plate
+        if moving_idx or root_fixed:
+            z += T  # past the last link plate (or the fixed root plate, when no module is built on it)
         for k, lname in enumerate(("l1", "l2")):
             if not any(p["id"] == pid(lname, "plate") for p in parts):
                 on_body = root_fixed and k == 0  # the fixed root plate: on the layer its module sits on
@@ -336,6 +337,7 @@ def build_mechanism(
                                "offset_rad": 0.0})
                 if not on_body:
                     z += T
+        parts += _rigid_bonds(parts, joints, cf.name, T, catalog, g)
         limb["modules"] = [f"m{k + 1}" for k in moving_idx]
         limb["fit"] = {b.name: (None if b.module is None else {
             "b": _r(b.module.b), "c": _r(b.module.c), "g": _r(b.module.g), "h": _r(b.module.h),
@@ -533,16 +535,17 @@ def _place_bevel_limbs(mech: Mechanism, catalog: Catalog, gap: float) -> Mechani
     crank_mm = np.asarray(mech.crank.position_mm, dtype=float)
     placed: list[Limb] = []
     for lb in bevel_limbs:
-        bevel = next(mech.parts_of(BevelPair, lb.name))
-        g = catalog.get(bevel.catalog_id)
-        r = g.pitch_diameter_mm / 2
+        # A limb with no moving bone has no drive (no mitre pair): only its stack is placed.
+        bevel = next(mech.parts_of(BevelPair, lb.name), None)
+        g = catalog.get(bevel.catalog_id) if bevel is not None else None
+        r = g.pitch_diameter_mm / 2 if g is not None else 0.0
         # The stack without the mitre pair and its output axle, which reach back to the crank shaft once placed.
         lo = min([float(z) for p in mech.parts if p.limb == lb.name and p.z_mm is not None
-                  and not isinstance(p, BevelPair) and p.id != bevel.axle for z in p.z_mm] + [0.0])
+                  and not isinstance(p, BevelPair) and (bevel is None or p.id != bevel.axle) for z in p.z_mm] + [0.0])
         o = list(lb.origin_mm)
         changes: dict[str, Any] = {}
         side = 1.0 if o[1] >= 0 else -1.0
-        need = outer + gap + g.outer_diameter_mm / 2 + g.face_width_mm
+        need = outer + gap + (g.outer_diameter_mm / 2 + g.face_width_mm if g is not None else 0.0)
         if abs(o[1]) < need - 1e-9:
             changes["lateral_spread_mm"] = _r((lb.lateral_spread_mm or 0.0) + need - abs(o[1]))
             o[1] = _r(side * need)
@@ -558,9 +561,10 @@ def _place_bevel_limbs(mech: Mechanism, catalog: Catalog, gap: float) -> Mechani
             # axle just above the gear (a plate on the limb's posts, cadgen.frame): a sheet and a gap each side.
             # The collar on the bracket's far face holds the output axle along its length (with the gear's hub
             # and a washer on the near face), the clearance off the stack.
-            collar = bracket_collar(catalog, float(mech.part(bevel.axle).diameter_mm))
-            bound = max(bound, bracket_z(g, float(crank_mm[2])) + float(mech.sheet.thickness_mm)
-                        + (float(collar.width_mm) + mech.layout.clearance_mm if collar is not None else 0.0))
+            if bevel is not None:
+                collar = bracket_collar(catalog, float(mech.part(bevel.axle).diameter_mm))
+                bound = max(bound, bracket_z(g, float(crank_mm[2])) + float(mech.sheet.thickness_mm)
+                            + (float(collar.width_mm) + mech.layout.clearance_mm if collar is not None else 0.0))
         if bound + gap > o[axis] + lo + 1e-9:
             changes["spread_mm"] = _r((lb.spread_mm or 0.0) + bound + gap - (o[axis] + lo))
             o[axis] = _r(bound + gap - lo)
@@ -568,6 +572,8 @@ def _place_bevel_limbs(mech: Mechanism, catalog: Catalog, gap: float) -> Mechani
         mech = mech.replace_limb(lb)
         if lb.plane == "transverse":
             placed.append(lb)
+        if bevel is None:
+            continue
         # The mitre pair's output gear faces the plane; its partner on the shaft is a pitch radius behind.
         e1, e2 = np.asarray(lb.e1, dtype=float), np.asarray(lb.e2, dtype=float)
         joint = np.asarray(o, dtype=float)
@@ -641,8 +647,10 @@ def _retain(mech: Mechanism, catalog: Catalog, gap: float) -> Mechanism:
         common = {"limb": ax.limb, "module": ax.module, "carrier": ax.carrier, "axle": ax.id,
                   "position_mm": ax.position_mm}
         plates = [(None, tuple(plate_z.get(ax.carrier, (0.0, T)) if ax.carrier != "body" else (0.0, T)))]
-        if ax.carrier in on_body and math.hypot(*ax.position_mm) < 1e-6:
-            plates.append((None, (0.0, T)))  # at a fixed root link's joint: through the body plate under it too
+        if ax.carrier in on_body:
+            # On a fixed root link, which lies on the body plate: through the body plate under it too (at the
+            # joint and at every other axle: a stop below the link plate would be inside the body plate).
+            plates.append((None, (0.0, T)))
         items = sorted([(q, tuple(q.z_mm)) for q in mech.on_axle(ax.id) if q.z_mm is not None and q.id != ax.id]
                        + plates, key=lambda it: it[1][0])
         own = (ax.id,) + tuple(p.id for p, _ in items if p is not None)
@@ -812,7 +820,8 @@ def _seat_rocker_pins(mech: Mechanism) -> Mechanism:
     hole within reach of another hole of the plate (an axle's, a bond pin's): then it stands proud below the
     coupler instead."""
     poses = simulate(mech, np.zeros(1))
-    bonded = {b.joins[0]: mech.part(b.joins[1]) for b in mech.parts_of(Pin) if b.fit == "bond"}
+    bonded = {b.joins[0]: mech.part(b.joins[1]) for b in mech.parts_of(Pin)
+              if b.fit == "bond" and isinstance(mech.get_part(b.joins[0]), RockerBar)}
     for pin in list(mech.parts_of(Pin)):
         plate = bonded.get(pin.joins[0])
         if pin.fit != "pivot" or plate is None or not isinstance(plate, LinkPlate) or pin.z_mm is None:
@@ -979,6 +988,40 @@ def _axle_for(catalog: Catalog, belts: list) -> float:
         for pid in (b.driver, b.driven):
             bores.append(catalog.get(pid).bore_mm)
     return max(bores)
+
+
+def _rigid_bonds(parts: list[dict], joints: list[dict], limb: str, T: float, catalog: Catalog,
+                 g: float) -> list[dict]:
+    """Two dowel pins through each fixed bone's link plate and the plate it is fixed to, where nothing else
+    holds them at their angle.
+
+    A fixed bone's link (a ``rigid`` joint) lies face to face on its parent's plate: the body plate (a fixed
+    root bone) or the upper link's plate (a fixed forearm or shin), at the joint between them. Axles of a
+    module built on it that pass through both plates (two or more: :func:`_retain` runs them on through the
+    body plate) fix the angle already; otherwise two bond pins go through both plates beside the joint, as
+    between a rocker and its link plate, their at_mm in the child plate's frame.
+    """
+    out = []
+    for j in joints:
+        if j["kind"] != "rigid" or not j["child"].startswith(f"{limb}/"):
+            continue
+        child = f"{j['child']}/plate"
+        parent = f"{limb}/body_plate" if j["parent"] == "body" else f"{j['parent']}/plate"
+        through = [q for q in parts if q["kind"] == "axle" and q.get("carrier") == j["child"]]
+        if j["parent"] == "body" and len(through) >= 2:
+            continue
+        zs = [q["z_mm"] for q in parts if q["id"] in (child, parent)]
+        z0 = min(z[0] for z in zs) if j["parent"] != "body" else 0.0
+        z1 = max(z[1] for z in zs)
+        pin_id, pin_len = _pin_id(catalog, PIN_DIAMETER_MM, z1 - z0, most=z1 - z0 + 2 * g)
+        proud = (pin_len - (z1 - z0)) / 2
+        at = [[_r(BOND_PIN_RADIUS_MM * math.cos(a)), _r(BOND_PIN_RADIUS_MM * math.sin(a))]
+              for a in (math.radians(BOND_PIN_ANGLE_DEG), -math.radians(BOND_PIN_ANGLE_DEG))]
+        out.append({"id": f"{j['child']}/bond", "kind": "pin", "source": "catalog", "diameter_mm": PIN_DIAMETER_MM,
+                    "limb": limb, "module": None, "carrier": j["child"], "catalog_id": pin_id, "at_mm": at,
+                    "fit": "bond", "quantity": 2, "joins": [child, parent],
+                    "z_mm": [_r(z0 - proud), _r(z1 + proud)]})
+    return out
 
 
 def _pin_id(catalog: Catalog, diameter: float, length: float, most: float) -> tuple[str, float]:

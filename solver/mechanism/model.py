@@ -408,13 +408,17 @@ class BearingPlate(LaserPart):
     """A second plate parallel to a limb's body plate, beyond the inner end of its stack: each axle it
     carries turns in two plates (the body plate and this one), and the crank shaft passes through it.
 
-    A transverse limb's mitre bracket is one too: a plate on the limb's posts just above the mitre pair's
-    output gear, holding its output axle in line (the crank shaft does not pass through it).
+    A coronal or transverse limb's is one too: standing on the base on a foot of its own (a coronal arm's) or
+    on the limb's posts (a transverse arm's), the mitre pair's output axle passing through it (not the crank
+    shaft). So is a mitre bracket: a plate just above the mitre pair's output gear (on a transverse limb's
+    posts, or on a foot of its own), holding its output axle in line; where no other plate fits between it
+    and the stack, it carries the limb's body axles too.
 
     Attributes:
         axles: The body axles whose inner ends it carries (each lengthened to reach it).
         against: Another bearing plate it lies face to face with (one laminate), if any.
-        crank: False for a plate the crank shaft does not pass through (a mitre bracket); absent: it does.
+        crank: False for a plate the crank shaft does not pass through (a mitre bracket, a coronal or
+            transverse limb's bearing plate); absent: it does.
         head_mm: The figure's head and spine grown on the plate (the legs' laminate at the midline), in its
             limb's plane coordinates: ``(x0, y0, x1, y1, d, w)``, a spine ``w`` wide from ``(x0, y0)`` inside
             the plate up to the head, a disc of diameter ``d`` centred on ``(x1, y1)``; absent: none.
