@@ -156,6 +156,12 @@ def assembly_steps(mech: Mechanism, instances: list) -> tuple[Step, ...]:
             "faces of every plate, at the positions of the layer list below; tighten the nuts against each "
             "other so the plates stand square to the rods." if rods else
             "Lay out the body plates: they carry the limbs' axles and the crank shaft.")
+    # A coronal arm's bearing plate (and its mitre bracket) stands on a foot of its own, off the rods.
+    standing = [b.id for b in bearings.values() if mech.part(b.id).crank is False and b.id not in post_plates]
+    if standing:
+        text += (f" {', '.join(short_label(b) for b in standing)} stand on the base on feet of their own (the "
+                 "next step), parallel to their arms' body plates, which they second as bearings: set them "
+                 "where the layer list puts them along their axles.")
     add("Frame", text, frame, checks + ["Every plate is square to the rods; nothing wobbles when you press on it."])
     base = [i for i in ids if by_id[i].kind in ("base_plate", "rubber_foot")]
     pads = any(by_id[i].kind == "rubber_foot" for i in base)
