@@ -68,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", default="", help="run only the variants whose name contains this text")
     args = ap.parse_args(argv)
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, CPython {platform.python_version()}")
-    print(f"{'clip':<7} {'variant':<28} {'outcome':<9} {'RMS med/worst':>13} {'clear mm':>8} {'s':>5}  reason")
+    print(f"{'clip':<11} {'variant':<28} {'outcome':<9} {'RMS med/worst':>13} {'clear mm':>8} {'s':>5}  reason")
     totals: dict[str, int] = {}
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.clips:
@@ -99,7 +99,7 @@ def main(argv: list[str] | None = None) -> int:
                 except Exception:  # noqa: BLE001 - a bug: counted and shown
                     outcome, reason = "crashed", traceback.format_exc().strip().splitlines()[-1]
                 totals[outcome] = totals.get(outcome, 0) + 1
-                print(f"{name:<7} {v.name:<28} {outcome:<9} {rms:>13} {clear:>8} {time.perf_counter() - t0:5.0f}  "
+                print(f"{name:<11} {v.name:<28} {outcome:<9} {rms:>13} {clear:>8} {time.perf_counter() - t0:5.0f}  "
                       f"{reason[:110]}", flush=True)
     n = sum(totals.values())
     print(f"\n{n} cases: " + ", ".join(f"{k} {v}" for k, v in sorted(totals.items())))
