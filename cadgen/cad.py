@@ -274,16 +274,26 @@ def frame_instances(mech: Mechanism, fab: Fabrication, n: int) -> list[Instance]
     return _body_plate_instances(mech, fab, profiles, n) + _frame_instances(mech, fab, profiles, n)
 
 
-def _body_plate_instances(mech: Mechanism, fab: Fabrication, profiles: dict[str, Profile], n: int) -> list[Instance]:
-    """The body plates and the bearing plates (they stand still, in their limb's plane)."""
+def body_plate_instances(mech: Mechanism, fab: Fabrication, n: int, ids: set[str]) -> list[Instance]:
+    """Just these body plates' instances (after their holes changed: a bushing glued in), as
+    :func:`frame_instances` makes them."""
+    return _body_plate_instances(mech, fab, frame_profiles(mech, fab), n, ids) if ids else []
+
+
+def _body_plate_instances(mech: Mechanism, fab: Fabrication, profiles: dict[str, Profile], n: int,
+                          only: set[str] | None = None) -> list[Instance]:
+    """The body plates and the bearing plates (they stand still, in their limb's plane); with ``only``, just
+    the body plates named there."""
     T = float(mech.sheet.thickness_mm)
     out = []
     for limb in mech.limbs:
         pid = f"{limb.name}/body_plate"
+        if only is not None and pid not in only:
+            continue
         solid = profile_solid(profiles[pid], T, 0.0, fab.clearance_mm)
         out.append(Instance(pid, limb.name, "body", "body_plate", solid,
                             _frames(limb, np.zeros((n, 2)), np.zeros(n), 0.0, T), (0.0, T), None))
-    for b in mech.parts_of(BearingPlate):
+    for b in mech.parts_of(BearingPlate) if only is None else ():
         z0 = float(b.z_mm[0])
         solid = profile_solid(profiles[b.id], T, 0.0, fab.clearance_mm)
         out.append(Instance(b.id, b.limb, "body", b.kind, solid,
@@ -352,12 +362,15 @@ def _body_plate(mech: Mechanism, limb: Limb, fab: Fabrication) -> Profile:
     # A fixed root bone's link plate lies on the body plate, fixed at its angle about the joint: the axles in
     # it pass through the body plate too (their stops are below it).
     on_body = {j.child: float(j.offset_rad) for j in mech.joints_of(Rigid) if j.parent == "body"}
+
+    def turned(x: float, y: float, t: float) -> tuple[float, float]:  # a fixed root plate's point, in the body's
+        return x * math.cos(t) - y * math.sin(t), x * math.sin(t) + y * math.cos(t)
+
     for q in mech.parts_of(Axle, limb.name):
         if q.carrier == "body" or q.carrier in on_body:
             x, y = (float(v) for v in q.position_mm)
             if q.carrier != "body":
-                t = on_body[q.carrier]
-                x, y = x * math.cos(t) - y * math.sin(t), x * math.sin(t) + y * math.cos(t)
+                x, y = turned(x, y, on_body[q.carrier])
             centers.append((x, y))
             holes.append(Hole(x, y, bushes.get(q.id, float(q.diameter_mm))))
     # A fixed root plate with no module on it is pinned to the body plate beside the joint.
@@ -365,7 +378,7 @@ def _body_plate(mech: Mechanism, limb: Limb, fab: Fabrication) -> Profile:
         if pin.fit == "bond" and f"{limb.name}/body_plate" in pin.joins:
             t = on_body.get(mech.part(pin.joins[0]).link, 0.0)
             for x, y in pin.at_mm:
-                x, y = float(x) * math.cos(t) - float(y) * math.sin(t), float(x) * math.sin(t) + float(y) * math.cos(t)
+                x, y = turned(float(x), float(y), t)
                 centers.append((x, y))
                 holes.append(Hole(x, y, float(pin.diameter_mm)))
     tx, ty = crank_trace(mech, limb)

@@ -859,6 +859,7 @@ class _Room:
         self.items: list[tuple[Any, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
         self.track: dict[str, np.ndarray] = {}
         self.mats: dict[str, np.ndarray] = {}
+        self.still: dict[str | None, set[str]] = {}
         for inst, mats, world in placed:
             self.mats[inst.id] = mats
             local = (world - o) @ basis.T
@@ -869,21 +870,25 @@ class _Room:
             if inst.kind == "axle" and inst.limb == limb:
                 self.track[inst.id] = ((mats[:, :3, 3] - o) @ basis.T)[:, :2]
 
+    def _still(self, plate: str | None) -> set[str]:
+        """The parts fixed relative to ``plate`` over the turn (found once per plate)."""
+        if plate not in self.still:
+            carrier = self.mats.get(plate) if plate is not None else None
+            inv = np.linalg.inv(carrier) if carrier is not None else None
+            self.still[plate] = set() if inv is None else {
+                pid for pid, m in self.mats.items() if np.abs((rel := inv @ m) - rel[0]).max() < 1e-6}
+        return self.still[plate]
+
     def clear(self, axle: str, z0: float, z1: float, r: float, own: set[str], plate: str | None = None) -> bool:
         """True when a ring of radius ``r`` round ``axle`` at heights z0..z1 keeps the clearance (and the
         sampling's allowance) from every part but ``own`` at every sampled angle; from the parts fixed
         relative to ``plate`` (the one the axle stands in), a gap."""
         p = self.track[axle]
-        carrier = self.mats.get(plate) if plate is not None else None
-        inv = np.linalg.inv(carrier) if carrier is not None else None
+        still = self._still(plate)
         for inst, pts, zlo, zhi, c, rad in self.items:
             if inst.id in own:
                 continue
-            need = r + self.need
-            if inv is not None:
-                rel = inv @ self.mats[inst.id]
-                if np.abs(rel - rel[0]).max() < 1e-6:
-                    need = r + STILL_GAP_MM
+            need = r + (STILL_GAP_MM if inst.id in still else self.need)
             near = (zhi > z0 + 0.01) & (zlo < z1 - 0.01)
             near &= np.linalg.norm(p - c, axis=1) - rad < need
             for k in np.nonzero(near)[0]:
@@ -906,7 +911,7 @@ def bush_single_bearings(mech: Mechanism, fab: Fabrication, instances: list, man
     Returns:
         The mechanism, its instances and meshes, and the plan with these axles bushed.
     """
-    from cadgen.cad import axle_instances, frame_instances, plate_instances
+    from cadgen.cad import axle_instances, body_plate_instances, plate_instances
     from cadgen.collide import part_manifolds
 
     cat = load_catalog(fab.catalog)
@@ -957,8 +962,9 @@ def bush_single_bearings(mech: Mechanism, fab: Fabrication, instances: list, man
     keep = [k for k, i in enumerate(instances)
             if i.id not in changed and i.id not in plates and not (i.axle in bushed and not mech.get_part(i.id))]
     extra = axle_instances(mech, fab, poses, changed)
-    extra += [i for i in frame_instances(mech, fab, len(poses.crank)) if i.id in plates]
-    extra += plate_instances(mech, fab, poses, {p for p in plates if not p.endswith("/body_plate")})
+    body = {p for p in plates if p.endswith("/body_plate")}
+    extra += body_plate_instances(mech, fab, len(poses.crank), body)
+    extra += plate_instances(mech, fab, poses, plates - body)
     single = tuple(a for a in plan.single if a not in bushed)
     plan = replace(plan, bushed=tuple(sorted(set(plan.bushed) | set(bushed))), single=single)
     return (mech, [instances[k] for k in keep] + extra, [manifolds[k] for k in keep] + part_manifolds(extra), plan)
@@ -1318,6 +1324,13 @@ def _plan_posts(mech: Mechanism, g: str, plan_views: list[tuple[Any, np.ndarray,
         bearing_free = ras.free_distance(ras.fill(
             [xy for inst, xy, z0, z1 in views if inst.id not in through and z1 > c0 + 0.01 and z0 < c1 - 0.01]))
 
+    def holds(points: Any, free: np.ndarray, chosen: list[np.ndarray]) -> bool:
+        """A plate round ``points`` and the posts clears the parts in its layer (``free``)."""
+        held = _hull2(np.concatenate([_circle(xy, margin) for xy in np.atleast_2d(points)]
+                                     + [_circle(q, margin) for q in chosen]))
+        mask = ras.fill([held])
+        return not (mask.any() and free[mask].min() < clearance)
+
     def pick(with_bracket: bool, with_bearing: bool = False) -> list[np.ndarray]:
         chosen: list[np.ndarray] = []
         for idx in order[:4000]:
@@ -1328,18 +1341,10 @@ def _plan_posts(mech: Mechanism, g: str, plan_views: list[tuple[Any, np.ndarray,
             mask = ras.fill([grown])
             if mask.any() and layer_free[mask].min() < clearance:
                 continue
-            if with_bracket:
-                held = _hull2(np.concatenate([_circle(xy, margin) for xy in np.atleast_2d(axle_xy)]
-                                             + [_circle(q, margin) for q in chosen + [c]]))
-                mask = ras.fill([held])
-                if mask.any() and slab_free[mask].min() < clearance:
-                    continue
-            if with_bearing:
-                held = _hull2(np.concatenate([_circle(xy, margin) for xy in bearing[0]]
-                                             + [_circle(q, margin) for q in chosen + [c]]))
-                mask = ras.fill([held])
-                if mask.any() and bearing_free[mask].min() < clearance:
-                    continue
+            if with_bracket and not holds(axle_xy, slab_free, chosen + [c]):
+                continue
+            if with_bearing and not holds(np.asarray(bearing[0]), bearing_free, chosen + [c]):
+                continue
             chosen.append(c)
             if len(chosen) == 2:
                 break
