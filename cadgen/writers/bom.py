@@ -119,7 +119,7 @@ def _describe(rec: Any) -> str:
             return (f"nylon spacer washer for a {rec.diameter_mm:g} mm axle, {rec.head_diameter_mm:g} mm outside, "
                     f"{rec.length_mm:g} mm thick (between parts that turn against each other)")
         return (f"{rec.kind.replace('_', ' ')} {rec.diameter_mm:g} x {rec.length_mm:g} mm" +
-                (" (glued: four-bar pivots sit in the crank or rocker, bonds lock a rocker to its link plate)"
+                (" (glued: four-bar pivots sit in the crank or rocker, bonds lock a rocker to its link plate, or a fixed bone's plate to the plate under it)"
                  if rec.kind == "dowel_pin" else ""))
     if name == "Idler":
         return (f"GT2 toothed idler {rec.teeth} teeth with bearings, bore {rec.bore_mm:g} mm, for 6 mm belt "
