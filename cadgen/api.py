@@ -21,7 +21,7 @@ import math
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -114,20 +114,13 @@ def solve(design: Any, *, progress: Progress = None, layout: bool = True, fit_wo
         fit_workers: Processes for the motion fit (default: one per core; 1 fits here).
         analysis: The design clip's analysis if the caller already made it (it is not made again).
     """
-    from solver.analysis import analyze
-    from solver.bvh import read_bvh
     from solver.motion import fit_motion
 
     d = _design(design)
     say = progress or (lambda _m: None)
     timings: dict[str, float] = {}
     if analysis is None:
-        t0 = time.perf_counter()
-        clip = read_bvh(d.bvh)
-        timings["read_s"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        analysis = analyze(clip, d.analysis)
-        timings["analysis_s"] = time.perf_counter() - t0
+        analysis = _analyse(d, timings)
     _refuse_unusable(analysis, d)
     t0 = time.perf_counter()
     try:
@@ -155,6 +148,20 @@ def solve(design: Any, *, progress: Progress = None, layout: bool = True, fit_wo
     mech = attach_fidelity(mech, fit, final)
     timings["mechanism_s"] = time.perf_counter() - t0
     return Solution(d, analysis, fit, lay, mech, final, timings)
+
+
+def _analyse(d: Any, timings: dict[str, float]) -> Any:
+    """Read and analyse the design's clip, the two stages' seconds into ``timings``."""
+    from solver.analysis import analyze
+    from solver.bvh import read_bvh
+
+    t0 = time.perf_counter()
+    clip = read_bvh(d.bvh)
+    timings["read_s"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    analysis = analyze(clip, d.analysis)
+    timings["analysis_s"] = time.perf_counter() - t0
+    return analysis
 
 
 def _refuse_unusable(analysis: Any, d: Any) -> None:
@@ -255,10 +262,15 @@ def build(source: Any, out: str | Path | None = None, *, angle_deg: float = 0.0,
         fit = None
         if design is not None:
             if sol is None:
+                # The analysis first (milliseconds, but slowed many times by an import holding the GIL), then
+                # the CAD imports in a thread while the fit's worker processes run.
+                early: dict[str, float] = {}
+                analysis = _analyse(design, early)
                 preload = threading.Thread(target=_preload_cad, name="cadgen-preload", daemon=True)
                 preload.start()
-                sol = solve(design, progress=progress)
+                sol = solve(design, progress=progress, analysis=analysis)
                 preload.join()  # no thread may run when build_outputs forks its background job
+                sol = replace(sol, timings={**early, **sol.timings})
             mech, fit = sol.mechanism, sol.fit
             summary = sol.summary
             timings.update(sol.timings)

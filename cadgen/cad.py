@@ -14,11 +14,13 @@ import copy
 import dataclasses
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 import build123d as bd
 import numpy as np
 
+from cadgen_base.errors import InfeasibleDesignError
 from cadgen.fabrication import Fabrication
 from cadgen.gears import GearSpec, gear_outline, gear_solid
 from cadgen.profiles import (
@@ -534,14 +536,38 @@ def profile_solid(profile: Profile, thickness: float, kerf: float = 0.0, clearan
 
 
 def gear_part(spec: GearSpec, hole: Hole, clearance: float, phase: float = 0.0) -> bd.Part:
-    """A gear solid with its bore (round, or D-shaped when keyed), its teeth turned by ``phase`` (radians)."""
-    solid = copy.deepcopy(gear_solid(spec))
+    """A gear solid with its bore (round, or D-shaped when keyed), its teeth turned by ``phase`` (radians).
+
+    The gear's outline (turned) and the bore's make one face, extruded: a fifth of the time of cutting the
+    bore out of the toothed solid, and the same solid (a test compares the two).
+    """
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeFace
+    from OCP.BRepPrimAPI import BRepPrimAPI_MakePrism
+    from OCP.gp import gp_Vec
+    from OCP.TopoDS import TopoDS
+
+    outer, full = _gear_wire(spec)
     if phase:
-        solid = solid.rotate(bd.Axis.Z, math.degrees(phase))
+        outer = outer.rotate(bd.Axis.Z, math.degrees(phase))
     bore = Profile("bore", [(0, 0, 0)], (hole,), "hole").contours(0.0, clearance)[1]
-    # The hole's contour extruded is the cutter (OCC orients a face from a wire either way).
-    cutter = profile_solid(Profile("bore", bore), spec.thickness_mm + 2).moved(bd.Location((0, 0, -1)))
-    return solid - cutter
+    inner = profile_solid(Profile("bore", bore), 1.0).faces().sort_by(bd.Axis.Z)[0].outer_wire()
+    for w in (inner.wrapped, TopoDS.Wire_s(inner.wrapped.Reversed())):
+        # A hole's wire runs against the outline's; which way the bore's contour runs is not fixed.
+        maker = BRepBuilderAPI_MakeFace(outer.wrapped, True)
+        maker.Add(w)
+        face = bd.Face(maker.Face())
+        if face.area < full:
+            break
+    else:
+        raise InfeasibleDesignError(f"a gear's bore ({hole.d:g} mm) does not fit inside its {spec.teeth} teeth")
+    return bd.Part([bd.Solid(BRepPrimAPI_MakePrism(face.wrapped, gp_Vec(0.0, 0.0, spec.thickness_mm)).Shape())])
+
+
+@lru_cache(maxsize=64)
+def _gear_wire(spec: GearSpec) -> tuple[bd.Wire, float]:
+    """The gear's outline at z = 0 (its bottom face's outer wire) and the area inside it."""
+    face = gear_solid(spec).faces().sort_by(bd.Axis.Z)[0]
+    return face.outer_wire(), float(face.area)
 
 
 def axle_solid(diameter: float, length: float, d_shaft: bool = False) -> bd.Part:

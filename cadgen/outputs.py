@@ -207,14 +207,6 @@ def build_outputs(
 
         dxf = Background(laser_outputs)
         placed = place(instances, 0)
-        # A solid is as valid placed as in its own frame: parts of one size share one, checked once.
-        valid: dict[int, bool] = {}
-        for i in instances:
-            if id(i.solid) not in valid:
-                valid[id(i.solid)] = i.solid.is_valid
-        invalid = [i.id for i in instances if not valid[id(i.solid)]]
-        if invalid:
-            raise InfeasibleDesignError(f"invalid solids: {', '.join(invalid[:5])}")
         # The rods as cut (lengths off the solids), packed into stock: the BOM buys rods, not axles.
         from cadgen.writers.cutlist import axle_cuts, cut_list, rods_needed, sleeve_ids, write_cut_list
 
@@ -224,6 +216,15 @@ def build_outputs(
 
         def step_output() -> dict[str, float]:
             t0 = time.perf_counter()
+            # A solid is as valid placed as in its own frame: parts of one size share one, checked once (seconds
+            # of OCC, so here beside the meshes and the check; an invalid one fails the build all the same).
+            valid: dict[int, bool] = {}
+            for i in instances:
+                if id(i.solid) not in valid:
+                    valid[id(i.solid)] = i.solid.is_valid
+            invalid = [i.id for i in instances if not valid[id(i.solid)]]
+            if invalid:
+                raise InfeasibleDesignError(f"invalid solids: {', '.join(invalid[:5])}")
             write_step(mech.name, placed, tmp / "assembly.step")
             return {"step_s": time.perf_counter() - t0}
 

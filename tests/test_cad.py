@@ -61,6 +61,26 @@ def test_gear_solid_is_light_and_right_size():
     assert bb.size.X == pytest.approx(2 * spec.tip_radius, abs=0.05)
 
 
+@pytest.mark.parametrize("z,keyed,angle,phase", [(14, True, 0.0, 0.0), (14, True, 0.0, 0.37), (28, False, 0.0, 0.2),
+                                                 (20, True, 0.9, 1.1)])
+def test_a_bored_gear_is_the_toothed_solid_less_its_bore(z, keyed, angle, phase):
+    # gear_part extrudes outline and bore as one face; the reference cuts the bore out of the turned gear.
+    import build123d as bd
+
+    from cadgen.cad import gear_part
+    from cadgen.profiles import Hole, Profile
+
+    spec, hole = GearSpec(z, thickness_mm=3.0), Hole(0.0, 0.0, 5.0, keyed, angle)
+    ref = gear_solid(spec).rotate(bd.Axis.Z, math.degrees(phase))
+    bore = Profile("bore", [(0, 0, 0)], (hole,), "hole").contours(0.0, 0.1)[1]
+    ref = ref - profile_solid(Profile("bore", bore), 5.0).moved(bd.Location((0, 0, -1)))
+    got = gear_part(spec, hole, 0.1, phase)
+    assert got.is_valid and len(got.solids()) == 1
+    assert got.volume == pytest.approx(ref.volume, rel=1e-9)
+    assert (got - ref).volume < 1e-6 and (ref - got).volume < 1e-6
+    assert got.bounding_box().size.Z == pytest.approx(3.0, abs=1e-5)  # from z = 0 up, as the other laser parts
+
+
 def test_centre_distance_and_contact_ratio_of_every_pair(built):
     mech, fig, _ = built
     assert fig["gear_pairs"]
