@@ -92,7 +92,8 @@ def main(argv: list[str] | None = None) -> int:
                             [f"{u['a']} in {u['b']} unsupported" for u in rep.unsupported[:2]] + \
                             [f"{u['belt']} {u['why']}" for u in rep.belts[:2]] + \
                             [f"{u['axle']} in {u['span_mm']:g} mm" for u in rep.tilting[:2]] + \
-                            [f"{pid} loose" for pid in rep.loose[:2]]
+                            [f"{pid} loose" for pid in rep.loose[:2]] + \
+                            [f"{pid} hung on one axis" for pid in rep.wobbly[:2]]
                         reason = f"{rep.state}: " + ", ".join(what)
                 except CadgenError as exc:
                     outcome, reason = "refused", str(exc).replace(tmp, "")

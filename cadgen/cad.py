@@ -479,14 +479,17 @@ def _standing_plate(name: str, limb: Limb, centers: list[tuple[float, float]], m
     """A body plate grown down to the base: a foot on the base's top with a tab into each of its slots.
 
     The foot spans ``base.foot_mm`` along the base's ``x_dir``, or ``span`` along ``along`` (in the base's
-    frame: an upright plate across the body, whose foot runs along the crank's axis).
+    frame: an upright plate across the body, whose foot runs along the crank's axis). The plate round its holes
+    stands on a strut (:data:`cadgen.frame.STRUT_MM` wide where it meets the plate, the foot's width on the base)
+    rather than on the hull of both, so the limbs beside it are seen and the figure reads as one; its inner
+    corners are rounded (:data:`cadgen.frame.STRUT_FILLET_MM`).
     """
     from cadgen.profiles import _convex_hull
 
     corner = np.asarray(base.corner_mm, dtype=float)
     ea = np.asarray(base.x_dir, dtype=float) if along is None else along
 
-    from cadgen.frame import FOOT_HEIGHT_MM, SEAT_GAP_MM, _tabs
+    from cadgen.frame import FOOT_HEIGHT_MM, SEAT_GAP_MM, STRUT_FILLET_MM, STRUT_MM, _tabs
 
     def at(a: float, h: float) -> np.ndarray:  # a point of the foot's plane, ``h`` above where it stands
         return np.asarray(_plane_coords(limb, corner + a * ea + (T + SEAT_GAP_MM + h) * UP))
@@ -496,8 +499,11 @@ def _standing_plate(name: str, limb: Limb, centers: list[tuple[float, float]], m
     pts = [(cx + margin * math.cos(t), cy + margin * math.sin(t))
            for cx, cy in centers for t in np.linspace(0, 2 * np.pi, 24, endpoint=False)]
     bottom = [at(f0, 0.0), at(f1, 0.0)]
-    pts += [tuple(bottom[0]), tuple(bottom[1]), tuple(at(f0, FOOT_HEIGHT_MM)), tuple(at(f1, FOOT_HEIGHT_MM))]
-    hull = [tuple(v) for v in _convex_hull(np.array(pts))]
+    foot = [tuple(bottom[0]), tuple(bottom[1]), tuple(at(f1, FOOT_HEIGHT_MM)), tuple(at(f0, FOOT_HEIGHT_MM))]
+    hull = _strut_outline(np.array(pts), np.array(foot), (at((f0 + f1) / 2, 0.0), at((f0 + f1) / 2, 1.0),
+                                                          at((f0 + f1) / 2 + 1.0, 0.0)), STRUT_MM, STRUT_FILLET_MM)
+    if hull is None:  # no strut fits under the plate (it lies beside its foot): the hull of both
+        hull = [tuple(v) for v in _convex_hull(np.array(pts + foot))]
     k = next(i for i, v in enumerate(hull) if np.hypot(*(np.asarray(v) - bottom[0])) < 1e-6)
     n = len(hull)
     # The bottom edge runs from one foot corner to the other; the tabs hang below it, in the order met.
@@ -511,6 +517,47 @@ def _standing_plate(name: str, limb: Limb, centers: list[tuple[float, float]], m
     start = k if forward else (k - 1) % n  # the edge's first vertex in the hull's order
     outer = hull[:start + 1] + notch + hull[start + 1:]
     return Profile(name, [(float(x), float(y), 0.0) for x, y in outer], tuple(holes), "plate", True, name)
+
+
+def _strut_outline(pts: np.ndarray, foot: np.ndarray, frame: tuple[np.ndarray, np.ndarray, np.ndarray],
+                   width: float, fillet: float) -> list[tuple[float, float]] | None:
+    """The hull of ``pts`` on a strut down to the ``foot`` rectangle (its four corners, the bottom edge first),
+    counter-clockwise, the foot's bottom corners exactly; None when no strut of ``width`` reaches the hull.
+
+    ``frame`` is the foot's centre on the base and the points one unit above it and one along it (the strut is
+    ``width`` wide about the foot's centre line, from the base up through the hull).
+    """
+    import manifold3d
+
+    from cadgen.profiles import _convex_hull
+
+    o, up, side = frame
+    u, a = (up - o) / np.linalg.norm(up - o), (side - o) / np.linalg.norm(side - o)
+    nz = manifold3d.FillRule.NonZero  # the band's corners may run either way round in the plate's coordinates
+    plate = manifold3d.CrossSection([_convex_hull(pts)], nz)
+    top = float(max((p - o) @ u for p in pts)) + 1.0
+    band = manifold3d.CrossSection([np.array([o + s * width / 2 * a + h * u for s, h in
+                                              ((-1, 0.0), (1, 0.0), (1, top), (-1, top))])], nz)
+    under = (plate ^ band).to_polygons()
+    if not under or sum(len(q) for q in under) < 3:
+        return None
+    strut = manifold3d.CrossSection([_convex_hull(np.concatenate([foot] + [np.asarray(q) for q in under]))], nz)
+    # Closing (out, then in) rounds the inner corners where the strut meets the plate; the outer ones stay.
+    whole = (plate + strut).offset(fillet, manifold3d.JoinType.Round, circular_segments=32).offset(
+        -fillet, manifold3d.JoinType.Round, circular_segments=32).simplify(0.01)
+    rings = whole.to_polygons()
+    if len(rings) != 1:
+        return None
+    ring = [tuple(map(float, v)) for v in rings[0]]
+    # The foot's bottom corners exactly (the offsets move them by rounding): the tabs are cut between them.
+    corners = [(float(c[0]), float(c[1])) for c in foot[:2]]
+    for c in corners:
+        k = int(np.argmin([math.hypot(x - c[0], y - c[1]) for x, y in ring]))
+        if math.hypot(ring[k][0] - c[0], ring[k][1] - c[1]) > 0.5:
+            return None
+        ring[k] = c
+    # A vertex the rounding left beside a corner could fold the outline over it once the corner is moved back.
+    return [v for v in ring if v in corners or min(math.hypot(v[0] - c[0], v[1] - c[1]) for c in corners) > 1.0]
 
 
 def profile_solid(profile: Profile, thickness: float, kerf: float = 0.0, clearance: float = 0.0) -> bd.Part:

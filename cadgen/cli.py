@@ -281,6 +281,8 @@ def _cmd_check(args: argparse.Namespace) -> int:
         if report.loose:
             print(f"  not held to the stand: {', '.join(report.loose[:10])}"
                   + (f" and {len(report.loose) - 10} more" if len(report.loose) > 10 else ""))
+        if report.wobbly:
+            print(f"  hung on one axis (could swing): {', '.join(report.wobbly[:10])}")
         if len(report.collisions) > 10:
             print(f"  ... {len(report.collisions) - 10} more in {res.files[1]}")
         print(f"report: {res.files[1]}")

@@ -119,14 +119,15 @@ class CollisionReport:
     closest_axial: dict[str, Any] | None = None  # such a pair closer than the clearance: a, b, angle, gap
     loose: tuple[str, ...] = ()  # parts no chain of contacts holds to the stand (see loose_parts)
     tilting: tuple[dict[str, Any], ...] = ()  # axles in one short bearing (see unsupported_axles)
+    wobbly: tuple[str, ...] = ()  # still plates the stand holds on one axis only (see wobbly_parts)
 
     @property
     def ok(self) -> bool:
         """True when nothing overlaps (intended contacts included), parts in relative motion keep their
         clearance, every fit is there, every joint real, every axle's stack held, every belt the length of
-        its path and every part held to the stand."""
+        its path and every part held to the stand, every still plate fixed to it (not hung on one shaft)."""
         return (not self.collisions and not self.too_close and not self.unsupported and not self.unrealised
-                and not self.unheld and not self.belts and not self.loose and not self.tilting)
+                and not self.unheld and not self.belts and not self.loose and not self.tilting and not self.wobbly)
 
     @property
     def clearance_text(self) -> str:
@@ -147,7 +148,8 @@ class CollisionReport:
                                                         (len(self.unheld), "axles not held"),
                                                         (len(self.belts), "belts that do not fit"),
                                                         (len(self.loose), "parts not held to the stand"),
-                                                        (len(self.tilting), "axles in one short bearing")) if n)
+                                                        (len(self.tilting), "axles in one short bearing"),
+                                                        (len(self.wobbly), "plates hung on one axis")) if n)
 
     def to_dict(self) -> dict[str, Any]:
         """The collision.json document."""
@@ -162,7 +164,7 @@ class CollisionReport:
             "time_s": self.time_s, "ok": self.ok, "closest": self.closest,
             "fits": list(self.fits), "unsupported": list(self.unsupported), "unrealised": list(self.unrealised),
             "unheld": list(self.unheld), "belts": list(self.belts), "untensioned": list(self.untensioned),
-            "loose": list(self.loose), "tilting": list(self.tilting),
+            "loose": list(self.loose), "tilting": list(self.tilting), "wobbly": list(self.wobbly),
         }
 
 
@@ -521,6 +523,77 @@ def loose_parts(inst: list[Instance], fit_list: list[Fit]) -> list[str]:
                 seen.add(q)
                 todo.append(q)
     return sorted(ids - seen)
+
+
+SHAFT_KINDS = frozenset({"axle", "tie_rod", "pin", "stud"})  # parts along whose axis a holder may turn
+# Still parts that must be fixed, not merely hung: the plates of the frame and the stand (and a still limb's).
+FIXED_KINDS = frozenset({"body_plate", "bearing_plate", "base_plate", "link_plate", "shoulder_plate"})
+SAME_AXIS_MM = 1.0  # two shafts whose axes are parallel and closer than this are one axis
+
+
+def wobbly_parts(inst: list[Instance], fit_list: list[Fit]) -> list[str]:
+    """Still plates that the stand holds on one axis only, so they can swing about it, sorted.
+
+    :func:`loose_parts` asks whether a chain of contacts reaches a part; a plate hung on one shaft is reached
+    and still free to turn about it (a body plate on the crank shaft alone, its tie rods left out). A plate
+    that never moves is fixed when it sits in the stand's slots (a tab fit) or when shafts on at least two
+    different axes pass through it (a tie rod, an axle, a pin: any fit; a bond's two pins, one part, are two)
+    whose place the stand already fixes (each passes through a part already fixed). The stand, ``frame/base``, is fixed. Parts that move are
+    not asked (their joints are :func:`unrealised_joints`' to check).
+    """
+    by_id = {i.id: i for i in inst}
+    if STAND not in by_id:
+        return []
+
+    def still(i: Instance) -> bool:
+        return bool(np.ptp(np.asarray(i.matrices), axis=0).max() < 1e-6)
+
+    todo = {i.id for i in inst if i.kind in FIXED_KINDS and i.id != STAND and still(i)}
+    fixed = {STAND}
+    located: set[str] = set()  # shafts whose axis the fixed parts hold
+    through: dict[str, list[str]] = {}  # plate -> shafts through it
+    tabs: dict[str, set[str]] = {}
+    for f in fit_list:
+        a, b = by_id.get(f.a), by_id.get(f.b)
+        if a is None or b is None:
+            continue
+        if f.kind == "tab":
+            tabs.setdefault(f.a, set()).add(f.b)
+            tabs.setdefault(f.b, set()).add(f.a)
+        for shaft, holder in ((a, b), (b, a)):
+            if shaft.kind in SHAFT_KINDS and holder.kind not in SHAFT_KINDS:
+                through.setdefault(holder.id, []).append(shaft.id)
+
+    def shaft_axes(sid: str) -> list[tuple[np.ndarray, np.ndarray]]:
+        """A point on each of the shaft's axes and their direction (a bond's pins are one part, a solid each)."""
+        i = by_id[sid]
+        m = np.asarray(i.matrices[0])
+        d = m[:3, 2] / np.linalg.norm(m[:3, 2])
+        solids = i.solid.solids() if hasattr(i.solid, "solids") else [i.solid]
+        if len(solids) < 2:
+            return [(m[:3, 3], d)]
+        return [(m[:3, :3] @ np.array(tuple(q.center())) + m[:3, 3], d) for q in solids]
+
+    def axes(shafts: list[str]) -> int:
+        """How many different axes the shafts lie on."""
+        seen: list[tuple[np.ndarray, np.ndarray]] = []
+        for sid in shafts:
+            for p, d in shaft_axes(sid):
+                if not any(abs(abs(float(d @ e)) - 1.0) < 1e-6 and np.linalg.norm(np.cross(p - q, e)) < SAME_AXIS_MM
+                           for q, e in seen):
+                    seen.append((p, d))
+        return len(seen)
+
+    grew = True
+    while grew:
+        grew = False
+        for pid in fixed:
+            located.update(through.get(pid, ()))
+        for pid in sorted(todo - fixed):
+            if tabs.get(pid, set()) & fixed or axes([s for s in through.get(pid, ()) if s in located]) >= 2:
+                fixed.add(pid)
+                grew = True
+    return sorted(todo - fixed)
 
 
 def holds_on_axle(p: Any) -> bool:
@@ -938,7 +1011,7 @@ def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: i
                            None if not math.isfinite(closest_axial[3]) else
                            {"a": closest_axial[0], "b": closest_axial[1], "angle_deg": closest_axial[2],
                             "clearance_mm": closest_axial[3]}, tuple(loose_parts(inst, fit_list)),
-                           tuple(unsupported_axles(mech, fit_list)))
+                           tuple(unsupported_axles(mech, fit_list)), tuple(wobbly_parts(inst, fit_list)))
 
 
 SPIN_SAMPLES = 8
@@ -1239,6 +1312,10 @@ def write_report(report: CollisionReport, out_dir: Path) -> list[Path]:
         lines += ["", f"Parts that no chain of contacts (a shaft in its hole, a pin, a bond, a clamp) holds to the "
                   f"stand ({STAND}):", ""]
         lines += [f"- {pid}" for pid in report.loose]
+    if report.wobbly:
+        lines += ["", f"Plates that never move but that the stand holds on one axis only (no tab in its slots, "
+                  f"fewer than two fixed shafts through them on different axes): they could swing about it:", ""]
+        lines += [f"- {pid}" for pid in report.wobbly]
     if report.untensioned:
         lines += ["", f"Belts with no tensioner (no room for an idler beside them; they fit their pulleys exactly "
                   f"and cannot be taken up): {', '.join(report.untensioned)}."]

@@ -25,7 +25,7 @@ import numpy as np
 
 from cadgen.fabrication import Fabrication
 from parts_catalog import load_catalog
-from solver.mechanism import (Axle, BasePlate, BearingPlate, BevelPair, Collar, LinkPlate, Mechanism, Nut, Rigid,
+from solver.mechanism import (Axle, BasePlate, BearingPlate, BevelPair, Collar, LinkPlate, Mechanism, Nut, Pin, Rigid,
                               RubberFoot, Spacer, Stud, TieRod, Washer)
 from solver.mechanism.build import (bearing_gap, bracket_collar,  # bearing plates' gap, brackets' place
                                     bracket_z, fastener)
@@ -40,6 +40,8 @@ ROD_SPACING_MM = 50.0  # the two rods at least this far apart (with the crank sh
 FLOOR_GAP_MM = 8.0  # the lowest moving point above the base
 FOOT_HEIGHT_MM = 12.0
 FOOT_WIDTH_MM = 120.0
+STRUT_MM = 60.0  # a standing plate's strut, where it meets the plate (the foot's width where it meets the base)
+STRUT_FILLET_MM = 15.0  # the inner corners where the strut meets the plate
 TAB_WIDTH_MM = 10.0
 BASE_MARGIN_MM = 10.0
 WASHER_GAP_MM = 0.05  # drawn a hair off the plate's face: a clamp, not an overlap
@@ -315,9 +317,10 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
     in_plates = {q.id for q in mech.parts_of(Spacer) if q.in_plate}
 
     def layer_free(limb: str) -> np.ndarray:
-        """Distance to the nearest part in a plate's own layer (shafts through its holes, and bushings glued in
-        them, excepted)."""
-        return free_in(plates[limb][1], plates[limb][2], but=in_plates)
+        """Distance to the nearest part in a plate's own layer (shafts through its holes, and bushings and the
+        bond pins of a fixed root bone's plate glued in them, excepted)."""
+        bonds = {q.id for q in mech.parts_of(Pin) if q.fit == "bond" and f"{limb}/body_plate" in q.joins}
+        return free_in(plates[limb][1], plates[limb][2], but=in_plates | bonds)
 
     def fits_layer(limb: str, free: np.ndarray, extra: np.ndarray) -> bool:
         """True when the plate grown to the hull of itself and ``extra`` clears its layer's parts."""
@@ -512,6 +515,13 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
                         _fits_sheet(np.concatenate([hull, foot] + extra), mech, cat):
                     feet.append(g)
                     break
+        if not rods:
+            # Nothing joins the plates: every one that can reach the floor stands on it (a plate that cannot is
+            # left hanging on its shafts, and the check says so).
+            for g in ordered:
+                if g not in feet and fits_layer(g, free_of[g], foot) and \
+                        _fits_sheet(np.concatenate([plates[g][0], foot]), mech, cat):
+                    feet.append(g)
         if not feet:
             notes.append("no body plate can reach the floor clear of the parts in its layer: no stand")
         else:

@@ -310,6 +310,7 @@ def build_outputs(
                 "state": collision.state,
                 "fits": len(collision.fits), "unsupported": len(collision.unsupported),
                 "unrealised": len(collision.unrealised), "loose": len(collision.loose), "tilting": len(collision.tilting),
+                "wobbly": len(collision.wobbly),
                 "too_close": len(collision.too_close), "clearance_mm": collision.clearance_mm,
                 "min_clearance_mm": collision.min_clearance_mm, "measured_to_mm": collision.measured_to_mm,
                 "closest": collision.closest,

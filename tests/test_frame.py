@@ -304,6 +304,29 @@ def test_every_part_of_the_walker_is_held_to_the_stand_and_a_loose_one_is_caught
     assert len(loose_parts(no_stand, fits(mech, no_stand))) == len(no_stand)
 
 
+def test_every_still_plate_of_the_walker_is_fixed_and_one_hung_on_the_crank_shaft_is_caught(framed_walker):
+    """The stand fixes every still plate: in its slots (the outer body plates' tabs) or on two fixed shafts on
+    different axes (the tie rods). Planted: the tie rods taken out, the legs' body and bearing plates hang on the
+    crank shaft and the legs' own axles (which only they carry) and could swing about it; the loose-part check,
+    which follows contacts, passes them. A plate on two shafts of one axis is hung on one."""
+    from cadgen.collide import fits, loose_parts, wobbly_parts
+
+    mech, inst, _, _ = framed_walker
+    fl = fits(mech, inst)
+    assert wobbly_parts(inst, fl) == []
+    rods = {i.id for i in inst if i.kind == "tie_rod"}
+    assert len(rods) >= 2
+    left = [i for i in inst if i.id not in rods]
+    kept = [f for f in fl if f.a not in rods and f.b not in rods]
+    legs = {f"{g}/{k}" for g in ("left_leg", "right_leg") for k in ("body_plate", "bearing_plate")}
+    assert set(wobbly_parts(left, kept)) == legs
+    assert not set(loose_parts(left, kept)) & legs  # reached through the crank shaft: not loose, but not fixed
+    # The tie rods moved onto the crank shaft's axis: three shafts through each leg plate, one axis, one swing.
+    shaft = next(i for i in inst if i.id == "crank/shaft").matrices
+    one_axis = [dataclasses.replace(i, matrices=shaft) if i.id in rods else i for i in inst]
+    assert set(wobbly_parts(one_axis, fl)) == legs
+
+
 def test_every_walker_axle_has_two_bearings_or_a_bushing_and_one_without_tilts(framed_walker):
     """No axle of the walker turns in one 3 mm plate alone: its bearings' outer faces at least 15 mm apart
     (a body plate and a bearing plate) or a bushing glued into the plate that carries it (the crank-bar axles

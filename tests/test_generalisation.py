@@ -174,4 +174,4 @@ def test_a_still_coronal_arm_is_laid_in_the_sagittal_plane_and_builds_clean(tmp_
     assert next(c for c in a.chains if c.name == "right_arm").plane == "coronal"
     sol = solve(design)
     rep = check(sol, samples=24, out=tmp_path / "check").report
-    assert rep.ok, (rep.state, [(c.a, c.b) for c in rep.collisions], rep.loose, rep.tilting)
+    assert rep.ok, (rep.state, [(c.a, c.b) for c in rep.collisions], rep.loose, rep.tilting, rep.wobbly)
