@@ -34,6 +34,7 @@ ROD_NUT = "M4-NUT"
 ROD_WASHER = "M4-WASHER"
 ROD_STOCK_PROFILE = "threaded"
 RASTER_MM = 0.5
+MAX_PLAN_POSES = 72  # the frame is planned on at most this many of the sampled crank angles, evenly spread
 # Between sampled crank angles a part moves on; the plan keeps this much more room than the clearance.
 SWEEP_ALLOWANCE_MM = 2.0
 ROD_SPACING_MM = 50.0  # the two rods at least this far apart (with the crank shaft: three bearing points)
@@ -271,7 +272,7 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
             flat[key] = _hull2(verts[key][:, :2])
         h = verts[key]
         z_lo, z_hi = float(h[:, 2].min()), float(h[:, 2].max())
-        mats = inst.matrices[::max(1, len(inst.matrices) // 72)]
+        mats = inst.matrices[::-(-len(inst.matrices) // MAX_PLAN_POSES)]
         across = np.abs(mats[:, :3, 2] @ axis) > 1 - 1e-9
         for k, m in enumerate(mats):
             if across[k]:
@@ -837,7 +838,7 @@ def _placed(instances: list, manifolds: list) -> list[tuple[Any, np.ndarray, np.
 
     hulls: dict[int, np.ndarray] = {}
     n = min(len(i.matrices) for i in instances)
-    idx = np.arange(0, n, max(1, n // 72))
+    idx = np.arange(0, n, -(-n // MAX_PLAN_POSES))
     out = []
     for inst, man in zip(instances, manifolds):
         key = id(man)
@@ -1070,7 +1071,7 @@ def _sampled_worlds(instances: list, manifolds: list, verts: dict[int, np.ndarra
         h = verts.get(id(man))
         if h is None or is_frame_instance(inst):
             continue
-        mats = inst.matrices[::max(1, len(inst.matrices) // 72)]
+        mats = inst.matrices[::-(-len(inst.matrices) // MAX_PLAN_POSES)]
         if np.abs(mats - mats[0]).max() < 1e-9:
             mats = mats[:1]  # it stands still: one view
         out += [(inst, h @ m[:3, :3].T + m[:3, 3]) for m in mats]
