@@ -72,6 +72,53 @@ def test_every_parallel_body_plate_is_on_two_tie_rods_and_the_frame_stands(frame
         assert float(_world_points(i, m)[:, 2].min()) < top - 1.0
 
 
+def test_a_standing_plate_stands_on_a_strut_not_on_the_hull_of_plate_and_foot(framed_walker, monkeypatch):
+    """The outer body plates reach the base on a strut: just above the foot the plate is at most the foot's
+    width (it was the whole hull: the width of the plate from the shoulders to the table, hiding the legs), and
+    where it meets the plate at least STRUT_MM; the plate round its holes is all there, its tabs in the base."""
+    from cadgen.frame import FOOT_HEIGHT_MM, FOOT_WIDTH_MM, STRUT_MM
+    from cadgen.profiles import _convex_hull, contour_area, contour_points
+
+    mech, inst, mans, _ = framed_walker
+    base = next(mech.parts_of(BasePlate))
+    profiles = frame_profiles(mech, Fabrication())
+    top = float(base.corner_mm[2]) + float(mech.sheet.thickness_mm)
+    by_id = {i.id: (i, m) for i, m in zip(inst, mans)}
+    for limb in base.feet:
+        pid = f"{limb}/body_plate"
+        outline = contour_points(profiles[pid].outer, 1.0)
+        hull = _convex_hull(outline)
+        assert abs(contour_area(profiles[pid].outer)) < 0.75 * abs(contour_area([(x, y, 0.0) for x, y in hull]))
+        # Widths along the base's x, read off the outline as placed (a point every 0.25 mm) in horizontal slices.
+        ring = np.vstack([outline, outline[:1]])
+        dense = np.vstack([a + t * (b - a) for a, b in zip(ring[:-1], ring[1:])
+                           for t in np.linspace(0.0, 1.0, max(2, int(np.hypot(*(b - a)) / 0.25)), endpoint=False)])
+        m = np.asarray(by_id[pid][0].matrices[0])
+        w = np.column_stack([dense, np.zeros(len(dense))]) @ m[:3, :3].T + m[:3, 3]
+        ex = np.asarray(base.x_dir, dtype=float)
+
+        def width(z0: float, z1: float) -> float:
+            sl = w[(w[:, 2] > z0) & (w[:, 2] < z1)] @ ex
+            return float(sl.max() - sl.min())
+
+        assert width(top + FOOT_HEIGHT_MM + 2.0, top + FOOT_HEIGHT_MM + 12.0) <= FOOT_WIDTH_MM + 0.5
+        assert width(top - 1.0, top + 1.0) == pytest.approx(FOOT_WIDTH_MM, abs=0.5)
+        zs = w[:, 2]
+        # A quarter of the way up, the strut: no wider than the foot, at least STRUT_MM.
+        mid = top + 0.25 * (float(zs.max()) - top)
+        assert STRUT_MM - 0.5 <= width(mid - 1.0, mid + 1.0) <= FOOT_WIDTH_MM + 0.5
+        assert width(float(zs.max()) - 40.0, float(zs.max()) - 20.0) > FOOT_WIDTH_MM  # the plate up top is wider
+    # Planted: no strut (the hull of plate and foot, as before): the area test fails.
+    import cadgen.cad
+
+    monkeypatch.setattr(cadgen.cad, "_strut_outline", lambda *a, **k: None)
+    hulled = frame_profiles(mech, Fabrication())
+    for limb in base.feet:
+        outer = hulled[f"{limb}/body_plate"].outer
+        hull = _convex_hull(contour_points(outer, 1.0))
+        assert abs(contour_area(outer)) > 0.95 * abs(contour_area([(x, y, 0.0) for x, y in hull]))
+
+
 def test_the_figure_stands_on_its_base(framed_walker):
     from cadgen.statics import statics
 
