@@ -561,9 +561,19 @@ def _strut_outline(pts: np.ndarray, foot: np.ndarray, frame: tuple[np.ndarray, n
 
 
 def profile_solid(profile: Profile, thickness: float, kerf: float = 0.0, clearance: float = 0.0) -> bd.Part:
-    """Extrude a profile (contours as lines and arcs) by ``thickness`` along +z."""
+    """Extrude a profile (contours as lines and arcs) by ``thickness`` along +z.
+
+    The face is made and extruded by OCC directly (build123d's face repairs it first, which took most of the
+    time of a build's solids); each hole's wire is laid against the outline, which way round the contour runs.
+    """
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeFace
+    from OCP.BRepPrimAPI import BRepPrimAPI_MakePrism
+    from OCP.gp import gp_Vec
+    from OCP.TopoDS import TopoDS
+
+    contours = profile.contours(kerf, clearance)
     wires = []
-    for c in profile.contours(kerf, clearance):
+    for c in contours:
         edges = []
         n = len(c)
         for i in range(n):
@@ -577,9 +587,16 @@ def profile_solid(profile: Profile, thickness: float, kerf: float = 0.0, clearan
                 mid = _arc_mid(x0, y0, x1, y1, b)
                 edges.append(bd.Edge.make_three_point_arc((x0, y0), mid, (x1, y1)))
         wires.append(bd.Wire(edges))
-    face = bd.Face(wires[0], wires[1:])
-    # Along +z whichever way the outer contour runs (extrude follows the face normal otherwise).
-    return bd.extrude(face, thickness, dir=(0, 0, 1))
+    maker = BRepBuilderAPI_MakeFace(wires[0].wrapped, True)
+    sense = contour_area(contours[0]) > 0
+    for c, w in zip(contours[1:], wires[1:]):
+        # A hole's wire runs against the outline's (each wire runs as its contour does).
+        maker.Add(TopoDS.Wire_s(w.wrapped.Reversed()) if (contour_area(c) > 0) == sense else w.wrapped)
+    prism = BRepPrimAPI_MakePrism(maker.Face(), gp_Vec(0.0, 0.0, float(thickness))).Shape()
+    solid = bd.Solid(prism)
+    if solid.volume < 0:  # a clockwise outline gives a prism turned inside out: the other way up
+        solid = bd.Solid(BRepPrimAPI_MakePrism(maker.Face().Reversed(), gp_Vec(0.0, 0.0, float(thickness))).Shape())
+    return bd.Part([solid])
 
 
 def gear_part(spec: GearSpec, hole: Hole, clearance: float, phase: float = 0.0) -> bd.Part:

@@ -61,6 +61,40 @@ def test_gear_solid_is_light_and_right_size():
     assert bb.size.X == pytest.approx(2 * spec.tip_radius, abs=0.05)
 
 
+@pytest.mark.parametrize("turned", [False, True])
+def test_a_laser_part_is_its_outline_less_its_holes_whichever_way_round(turned):
+    # profile_solid builds the face by OCC directly; the reference is build123d's repaired face, extruded.
+    import build123d as bd
+
+    from cadgen.cad import _arc_mid
+    from cadgen.profiles import Hole, Profile
+
+    outer = [(0.0, 0.0, 0.0), (60.0, 0.0, 0.0), (60.0, 30.0, 0.4), (0.0, 30.0, 0.0)]  # an arc on one side
+    if turned:  # clockwise: its solid must still run from z = 0 up, the holes still holes
+        outer = [(x, y, -b) for (x, y, _), (_, _, b) in zip(outer[::-1], outer[-2::-1] + [outer[-1]])]
+    prof = Profile("plate", outer, (Hole(15.0, 15.0, 5.0), Hole(40.0, 12.0, 5.0, True, 0.5)),
+                   slots=((25.0, 20.0, 31.0, 23.0),), long_holes=((10.0, 5.0, 20.0, 5.0, 3.0),))
+    got = profile_solid(prof, 3.0, 0.0, 0.1)
+    wires = []
+    for c in prof.contours(0.0, 0.1):
+        edges = []
+        for i in range(len(c)):
+            x0, y0, b = c[i]
+            x1, y1, _ = c[(i + 1) % len(c)]
+            if math.hypot(x1 - x0, y1 - y0) < 1e-9:
+                continue
+            edges.append(bd.Edge.make_line((x0, y0), (x1, y1)) if b == 0 else
+                         bd.Edge.make_three_point_arc((x0, y0), _arc_mid(x0, y0, x1, y1, b), (x1, y1)))
+        wires.append(bd.Wire(edges))
+    ref = bd.extrude(bd.Face(wires[0], wires[1:]), 3.0, dir=(0, 0, 1))
+    assert len(wires) == 5 and got.is_valid and len(got.solids()) == 1
+    assert got.volume == pytest.approx(ref.volume, rel=1e-9)
+    assert got.volume < profile_solid(Profile("plate", outer), 3.0).volume - 100.0  # the holes are holes
+    assert (got - ref).volume < 1e-6 and (ref - got).volume < 1e-6
+    bb = got.bounding_box()
+    assert bb.min.Z == pytest.approx(0.0, abs=1e-5) and bb.max.Z == pytest.approx(3.0, abs=1e-5)
+
+
 @pytest.mark.parametrize("z,keyed,angle,phase", [(14, True, 0.0, 0.0), (14, True, 0.0, 0.37), (28, False, 0.0, 0.2),
                                                  (20, True, 0.9, 1.1)])
 def test_a_bored_gear_is_the_toothed_solid_less_its_bore(z, keyed, angle, phase):
