@@ -427,3 +427,28 @@ def test_a_link_plate_bushing_is_real_and_a_plate_cut_for_the_bare_rod_fails(fra
     hit = check_collisions(bad, Fabrication(), FRAMED_SAMPLES, instances=[i for i, _ in pairs],
                            manifolds=[m for _, m in pairs])
     assert frozenset((bush.id, plate)) in {frozenset((c.a, c.b)) for c in hit.collisions}
+
+
+def test_with_no_room_for_tie_rods_every_body_plate_stands_on_the_base(walker_solution, monkeypatch):
+    """Where the tie rods find no room (planted: rods asked to be a kilometre apart), nothing joins the body
+    plates: each that can reach the floor stands on it, not only the outermost two, and none is left hung on
+    the crank shaft. Planted on top: the legs' tabs taken out of their fits leaves their plates hung."""
+    import math
+
+    import cadgen.frame
+    from cadgen.cad import part_instances
+    from cadgen.collide import fits, loose_parts, part_manifolds, wobbly_parts
+    from solver.kinematics import simulate
+
+    monkeypatch.setattr(cadgen.frame, "ROD_SPACING_MM", 1e6)
+    mech, fab = walker_solution.mechanism, Fabrication()
+    poses = simulate(mech, 2 * math.pi * np.arange(6) / 6)
+    inst = part_instances(mech, fab, poses)
+    framed, inst, _, plan = cadgen.frame.apply_frame(mech, fab, inst, part_manifolds(inst), poses)
+    assert plan.status == "partial" and plan.rods == () and not list(framed.parts_of(TieRod))
+    assert set(plan.feet) == {lb.name for lb in framed.limbs}, plan
+    fl = fits(framed, inst)
+    assert wobbly_parts(inst, fl) == [] and loose_parts(inst, fl) == []
+    legs = {"left_leg/body_plate", "right_leg/body_plate"}
+    untabbed = [f for f in fl if not (f.kind == "tab" and {f.a, f.b} & legs)]
+    assert set(wobbly_parts(inst, untabbed)) == legs
