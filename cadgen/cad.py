@@ -24,7 +24,8 @@ from cadgen_base.errors import InfeasibleDesignError
 from cadgen.fabrication import Fabrication
 from cadgen.gears import GearSpec, gear_outline, gear_solid
 from cadgen.profiles import (
-    D_FLAT, Hole, Profile, bar, contour_area, contour_points, hull_of_circles, hull_plate, point_in_polygon, timing_mark)
+    D_FLAT, Contour, Hole, Profile, bar, contour_area, contour_points, hull_of_circles, hull_plate, point_in_polygon,
+    timing_mark)
 from parts_catalog import load_catalog
 from solver.kinematics import Poses, frame_angle, frame_origin, plane_crank_trace, simulate, to_frame
 from solver.mechanism.build import CAP_MM
@@ -566,36 +567,47 @@ def profile_solid(profile: Profile, thickness: float, kerf: float = 0.0, clearan
     The face is made and extruded by OCC directly (build123d's face repairs it first, which took most of the
     time of a build's solids); each hole's wire is laid against the outline, which way round the contour runs.
     """
-    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeFace
-    from OCP.BRepPrimAPI import BRepPrimAPI_MakePrism
-    from OCP.gp import gp_Vec
     from OCP.TopoDS import TopoDS
 
     contours = profile.contours(kerf, clearance)
-    wires = []
-    for c in contours:
-        edges = []
-        n = len(c)
-        for i in range(n):
-            x0, y0, b = c[i]
-            x1, y1, _ = c[(i + 1) % n]
-            if math.hypot(x1 - x0, y1 - y0) < 1e-9:
-                continue
-            if b == 0:
-                edges.append(bd.Edge.make_line((x0, y0), (x1, y1)))
-            else:
-                mid = _arc_mid(x0, y0, x1, y1, b)
-                edges.append(bd.Edge.make_three_point_arc((x0, y0), mid, (x1, y1)))
-        wires.append(bd.Wire(edges))
-    maker = BRepBuilderAPI_MakeFace(wires[0].wrapped, True)
+    wires = [_contour_wire(c) for c in contours]
     sense = contour_area(contours[0]) > 0
-    for c, w in zip(contours[1:], wires[1:]):
-        # A hole's wire runs against the outline's (each wire runs as its contour does).
-        maker.Add(TopoDS.Wire_s(w.wrapped.Reversed()) if (contour_area(c) > 0) == sense else w.wrapped)
-    prism = BRepPrimAPI_MakePrism(maker.Face(), gp_Vec(0.0, 0.0, float(thickness))).Shape()
-    solid = bd.Solid(prism)
+    # A hole's wire runs against the outline's (each wire runs as its contour does).
+    holes = [TopoDS.Wire_s(w.wrapped.Reversed()) if (contour_area(c) > 0) == sense else w.wrapped
+             for c, w in zip(contours[1:], wires[1:])]
+    return _face_prism(wires[0].wrapped, holes, thickness)
+
+
+def _contour_wire(c: Contour) -> bd.Wire:
+    """A contour's lines and arcs as one wire, running as the contour does."""
+    edges = []
+    n = len(c)
+    for i in range(n):
+        x0, y0, b = c[i]
+        x1, y1, _ = c[(i + 1) % n]
+        if math.hypot(x1 - x0, y1 - y0) < 1e-9:
+            continue
+        if b == 0:
+            edges.append(bd.Edge.make_line((x0, y0), (x1, y1)))
+        else:
+            edges.append(bd.Edge.make_three_point_arc((x0, y0), _arc_mid(x0, y0, x1, y1, b), (x1, y1)))
+    return bd.Wire(edges)
+
+
+def _face_prism(outer: Any, holes: list[Any], thickness: float) -> bd.Part:
+    """The planar face of an outline wire and hole wires (each already running against it) extruded from
+    z = 0 to ``thickness``, by OCC directly."""
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeFace
+    from OCP.BRepPrimAPI import BRepPrimAPI_MakePrism
+    from OCP.gp import gp_Vec
+
+    maker = BRepBuilderAPI_MakeFace(outer, True)
+    for w in holes:
+        maker.Add(w)
+    face = maker.Face()
+    solid = bd.Solid(BRepPrimAPI_MakePrism(face, gp_Vec(0.0, 0.0, float(thickness))).Shape())
     if solid.volume < 0:  # a clockwise outline gives a prism turned inside out: the other way up
-        solid = bd.Solid(BRepPrimAPI_MakePrism(maker.Face().Reversed(), gp_Vec(0.0, 0.0, float(thickness))).Shape())
+        solid = bd.Solid(BRepPrimAPI_MakePrism(face.Reversed(), gp_Vec(0.0, 0.0, float(thickness))).Shape())
     return bd.Part([solid])
 
 
@@ -606,25 +618,20 @@ def gear_part(spec: GearSpec, hole: Hole, clearance: float, phase: float = 0.0) 
     bore out of the toothed solid, and the same solid (a test compares the two).
     """
     from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeFace
-    from OCP.BRepPrimAPI import BRepPrimAPI_MakePrism
-    from OCP.gp import gp_Vec
     from OCP.TopoDS import TopoDS
 
     outer, full = _gear_wire(spec)
     if phase:
         outer = outer.rotate(bd.Axis.Z, math.degrees(phase))
-    bore = Profile("bore", [(0, 0, 0)], (hole,), "hole").contours(0.0, clearance)[1]
-    inner = profile_solid(Profile("bore", bore), 1.0).faces().sort_by(bd.Axis.Z)[0].outer_wire()
-    for w in (inner.wrapped, TopoDS.Wire_s(inner.wrapped.Reversed())):
-        # A hole's wire runs against the outline's; which way the bore's contour runs is not fixed.
+    inner = _contour_wire(Profile("bore", [(0, 0, 0)], (hole,), "hole").contours(0.0, clearance)[1]).wrapped
+    # A hole's wire runs against the outline's; which way the gear's outline runs is not fixed: the right one
+    # leaves a face smaller than the outline's.
+    for w in (inner, TopoDS.Wire_s(inner.Reversed())):
         maker = BRepBuilderAPI_MakeFace(outer.wrapped, True)
         maker.Add(w)
-        face = bd.Face(maker.Face())
-        if face.area < full:
-            break
-    else:
-        raise InfeasibleDesignError(f"a gear's bore ({hole.d:g} mm) does not fit inside its {spec.teeth} teeth")
-    return bd.Part([bd.Solid(BRepPrimAPI_MakePrism(face.wrapped, gp_Vec(0.0, 0.0, spec.thickness_mm)).Shape())])
+        if bd.Face(maker.Face()).area < full:
+            return _face_prism(outer.wrapped, [w], spec.thickness_mm)
+    raise InfeasibleDesignError(f"a gear's bore ({hole.d:g} mm) does not fit inside its {spec.teeth} teeth")
 
 
 @lru_cache(maxsize=64)
