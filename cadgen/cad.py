@@ -156,8 +156,10 @@ def timing(mech: Mechanism, poses: Poses) -> dict[str, list[tuple[float, bool]]]
     return out
 
 
-def laser_profiles(mech: Mechanism, fab: Fabrication, key: Keys | None = None) -> dict[str, Profile]:
-    """2D profiles of every laser-cut part, by part id (keyed holes and gear teeth as :func:`keys` sets)."""
+def laser_profiles(mech: Mechanism, fab: Fabrication, key: Keys | None = None,
+                   only: set[str] | None = None) -> dict[str, Profile]:
+    """2D profiles of every laser-cut part (or ``only`` these), by part id (keyed holes and gear teeth as
+    :func:`keys` sets)."""
     key = key or keys(mech)
     gear_marks = timing(mech, key.poses)
     out: dict[str, Profile] = {}
@@ -165,6 +167,8 @@ def laser_profiles(mech: Mechanism, fab: Fabrication, key: Keys | None = None) -
     w = fab.bar_width_mm
     for p in mech.parts_of(LaserPart):
         pid = p.id
+        if only is not None and pid not in only:
+            continue
         axle_d = _axle_diameter(mech, p)
         if isinstance(p, SpurGear):
             spec = GearSpec(p.teeth, p.module_mm, p.thickness_mm, fab.pressure_angle_deg, fab.backlash_mm)
@@ -192,8 +196,13 @@ def laser_profiles(mech: Mechanism, fab: Fabrication, key: Keys | None = None) -
             caps = [(x, y, float(ax.diameter_mm) / 2 + CAP_MM) for ax in mech.parts_of(Axle, p.limb)
                     if pid in (ax.ends_on or ()) for x, y in to_frame(key.poses, mech.part(f"{ax.carrier}/plate"), p,
                                                                         [tuple(ax.position_mm)])]
+            # A bushing glued through it and the plate bonded on it (one laminate): a hole cut to its outside.
+            sleeves = [Hole(x, y, float(q.outer_mm)) for q in mech.parts_of(Spacer, p.limb) if pid in (q.through or ())
+                       for ax in (mech.part(q.axle),)
+                       for x, y in to_frame(key.poses, mech.part(f"{ax.carrier}/plate"), p, [tuple(ax.position_mm)])]
+            caps += [(h.x, h.y, h.d / 2 + fab.min_wall_mm) for h in sleeves]
             out[pid] = hull_of_circles(pid, [(0.0, 0.0, hub), (L, 0.0, _boss(pin, w, fab))] + caps,
-                                       [Hole(0.0, 0.0, axle_d), Hole(L, 0.0, pin)] + bond, "bar")
+                                       [Hole(0.0, 0.0, axle_d), Hole(L, 0.0, pin)] + bond + sleeves, "bar")
         elif isinstance(p, CouplerBar):
             L = float(p.length_mm)
             out[pid] = hull_of_circles(pid, [(0.0, 0.0, _boss(pin, w, fab)), (L, 0.0, _boss(pin, w, fab))],
@@ -206,7 +215,8 @@ def laser_profiles(mech: Mechanism, fab: Fabrication, key: Keys | None = None) -
         elif isinstance(p, BearingPlate):
             out[pid] = _bearing_plate(mech, p, fab)
     for limb in mech.limbs:
-        out[f"{limb.name}/body_plate"] = _body_plate(mech, limb, fab)
+        if only is None or f"{limb.name}/body_plate" in only:
+            out[f"{limb.name}/body_plate"] = _body_plate(mech, limb, fab)
     return out
 
 
@@ -219,11 +229,18 @@ def _base_profile(p: BasePlate) -> Profile:
 
 
 def frame_profiles(mech: Mechanism, fab: Fabrication) -> dict[str, Profile]:
-    """The profiles the frame shapes: every body plate (its tie rods' holes, its foot), the bearing plates
-    and the base."""
+    """The profiles the frame shapes: every body plate (its tie rods' holes, its foot), the bearing plates,
+    the base, and the link plates and rockers a bushing is glued in (their holes cut to its outside)."""
     out = {f"{lb.name}/body_plate": _body_plate(mech, lb, fab) for lb in mech.limbs}
     out.update({b.id: _base_profile(b) for b in mech.parts_of(BasePlate)})
     out.update({b.id: _bearing_plate(mech, b, fab) for b in mech.parts_of(BearingPlate)})
+    holders = {h for q in mech.parts_of(Spacer) if q.in_plate for h in (q.in_plate, *(q.through or ()))}
+    # A fixed root plate on the body plate: the sleeve passes through it into the body plate.
+    holders |= {f"{c}/plate" for q in mech.parts_of(Spacer) if q.in_plate
+                for c in (mech.part(q.axle).carrier,) if c != "body"}
+    holders = {h for h in holders if mech.get_part(h) is not None} - set(out)
+    if holders:
+        out.update(laser_profiles(mech, fab, only=holders))
     return out
 
 
@@ -250,7 +267,8 @@ def _bearing_plate(mech: Mechanism, p: BearingPlate, fab: Fabrication) -> Profil
                 None)
     if side is not None:
         return _standing_plate(p.id, limb, centers, fab.plate_margin_mm, holes, side[0],
-                               float(mech.sheet.thickness_mm), side[1], np.asarray(mech.crank.axis, dtype=float))
+                               float(mech.sheet.thickness_mm), side[1], np.asarray(mech.crank.axis, dtype=float),
+                               strut=(fab.strut_mm, fab.strut_fillet_mm))
     prof = hull_plate(p.id, centers, fab.plate_margin_mm, holes)
     if p.head_mm is None:
         return prof
@@ -406,10 +424,12 @@ def _body_plate(mech: Mechanism, limb: Limb, fab: Fabrication) -> Profile:
     side = next(((b, (y0, y1)) for b in mech.parts_of(BasePlate) for g, y0, y1 in (b.side_feet or ())
                  if g == limb.name), None)
     if base is not None:
-        prof = _standing_plate(name, limb, centers, fab.plate_margin_mm, holes, base, float(mech.sheet.thickness_mm))
+        prof = _standing_plate(name, limb, centers, fab.plate_margin_mm, holes, base, float(mech.sheet.thickness_mm),
+                               strut=(fab.strut_mm, fab.strut_fillet_mm))
     elif side is not None:  # an upright plate across the body: its foot runs along the crank's axis
         prof = _standing_plate(name, limb, centers, fab.plate_margin_mm, holes, side[0],
-                               float(mech.sheet.thickness_mm), side[1], np.asarray(mech.crank.axis, dtype=float))
+                               float(mech.sheet.thickness_mm), side[1], np.asarray(mech.crank.axis, dtype=float),
+                               strut=(fab.strut_mm, fab.strut_fillet_mm))
     else:
         prof = hull_plate(name, centers, fab.plate_margin_mm, holes)
     return dataclasses.replace(prof, marks=prof.marks + _index_marks(mech, limb, prof), long_holes=slots)
@@ -476,21 +496,21 @@ def _edge_distance(poly: np.ndarray, x: float, y: float) -> float:
 
 def _standing_plate(name: str, limb: Limb, centers: list[tuple[float, float]], margin: float, holes: list[Hole],
                     base: BasePlate, T: float, span: tuple[float, float] | None = None,
-                    along: np.ndarray | None = None) -> Profile:
+                    along: np.ndarray | None = None, strut: tuple[float, float] = (60.0, 15.0)) -> Profile:
     """A body plate grown down to the base: a foot on the base's top with a tab into each of its slots.
 
     The foot spans ``base.foot_mm`` along the base's ``x_dir``, or ``span`` along ``along`` (in the base's
     frame: an upright plate across the body, whose foot runs along the crank's axis). The plate round its holes
-    stands on a strut (:data:`cadgen.frame.STRUT_MM` wide where it meets the plate, the foot's width on the base)
-    rather than on the hull of both, so the limbs beside it are seen and the figure reads as one; its inner
-    corners are rounded (:data:`cadgen.frame.STRUT_FILLET_MM`).
+    stands on a strut (``strut``: its width where it meets the plate, widening to the foot's on the base, and
+    the radius its inner corners are rounded to; :class:`Fabrication`'s ``strut_mm`` and ``strut_fillet_mm``)
+    rather than on the hull of both, so the limbs beside it are seen and the figure reads as one.
     """
     from cadgen.profiles import _convex_hull
 
     corner = np.asarray(base.corner_mm, dtype=float)
     ea = np.asarray(base.x_dir, dtype=float) if along is None else along
 
-    from cadgen.frame import FOOT_HEIGHT_MM, SEAT_GAP_MM, STRUT_FILLET_MM, STRUT_MM, _tabs
+    from cadgen.frame import FOOT_HEIGHT_MM, SEAT_GAP_MM, _tabs
 
     def at(a: float, h: float) -> np.ndarray:  # a point of the foot's plane, ``h`` above where it stands
         return np.asarray(_plane_coords(limb, corner + a * ea + (T + SEAT_GAP_MM + h) * UP))
@@ -502,7 +522,7 @@ def _standing_plate(name: str, limb: Limb, centers: list[tuple[float, float]], m
     bottom = [at(f0, 0.0), at(f1, 0.0)]
     foot = [tuple(bottom[0]), tuple(bottom[1]), tuple(at(f1, FOOT_HEIGHT_MM)), tuple(at(f0, FOOT_HEIGHT_MM))]
     hull = _strut_outline(np.array(pts), np.array(foot), (at((f0 + f1) / 2, 0.0), at((f0 + f1) / 2, 1.0),
-                                                          at((f0 + f1) / 2 + 1.0, 0.0)), STRUT_MM, STRUT_FILLET_MM)
+                                                          at((f0 + f1) / 2 + 1.0, 0.0)), *strut)
     if hull is None:  # no strut fits under the plate (it lies beside its foot): the hull of both
         hull = [tuple(v) for v in _convex_hull(np.array(pts + foot))]
     k = next(i for i, v in enumerate(hull) if np.hypot(*(np.asarray(v) - bottom[0])) < 1e-6)
@@ -656,12 +676,15 @@ def axle_solid(diameter: float, length: float, d_shaft: bool = False) -> bd.Part
 
 def _ring_size(cat: Any, p: Part, axle_d: float) -> tuple[float, float]:
     """Outer and bore diameter of a collar or spacer: a collar's bore is a slip fit (its set screw holds it),
-    a spacer washer's is ISO 7089's (an M5 washer has 5.3 mm), a sleeve's is its tube's."""
+    a spacer washer's is ISO 7089's (an M5 washer has 5.3 mm), a sleeve's is its tube's, a ball bearing's its
+    catalogue sizes (its inner ring a slip fit on the rod)."""
     rec = cat.get(p.catalog_id)
     if isinstance(p, Collar):
         return float(rec.outer_diameter_mm), axle_d + STOCK_BORE_ALLOWANCE_MM  # a collar or a push-on retainer
     if getattr(rec, "profile", None) == "tube":
         return float(rec.diameter_mm), float(rec.bore_mm)
+    if type(rec).__name__ == "Bearing":  # a ball bearing glued in as a bushing: drawn as its outer ring's size
+        return float(rec.outer_diameter_mm), axle_d + STOCK_BORE_ALLOWANCE_MM
     return float(rec.head_diameter_mm), axle_d + 0.3
 
 
@@ -832,7 +855,7 @@ def axle_instances(mech: Mechanism, fab: Fabrication, poses: Poses, ids: set[str
 
 
 def plate_instances(mech: Mechanism, fab: Fabrication, poses: Poses, ids: set[str]) -> list[Instance]:
-    """Just these link plates' instances (after their holes changed: a bushing glued in), as
+    """Just these link plates' (and rockers') instances (after their holes changed: a bushing glued in), as
     :func:`part_instances` makes them."""
     return [i for i in part_instances(mech, fab, poses, only=ids) if i.id in ids] if ids else []
 
@@ -852,8 +875,8 @@ def part_instances(mech: Mechanism, fab: Fabrication, poses: Poses, only: set[st
     full = mech  # the keyed parts an axle turns with, when making axles only
     if only is not None:
         mech = mech.replace(parts=tuple(p for p in mech.parts if p.id in only
-                                        and isinstance(p, (Axle, Collar, Spacer, LinkPlate))))
-        plates = {p.id for p in mech.parts_of(LinkPlate)}
+                                        and isinstance(p, (Axle, Collar, Spacer, LinkPlate, RockerBar))))
+        plates = {p.id for p in mech.parts if isinstance(p, (LinkPlate, RockerBar))}
         profiles: dict[str, Profile] = ({k: v for k, v in laser_profiles(full, fab, kz).items() if k in plates}
                                         if plates else {})
     else:

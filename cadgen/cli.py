@@ -277,7 +277,7 @@ def _cmd_check(args: argparse.Namespace) -> int:
         for u in report.unrealised[:10]:
             print(f"  {u['joint']} {u['parent']} -> {u['child']}: {u['why']}")
         for u in report.tilting[:10]:
-            print(f"  {u['axle']} could tilt: {', '.join(u['bearings']) or 'no bearing'} only ({u['span_mm']:g} mm)")
+            print(f"  {u['axle']} could tilt: {u['why']}")
         if report.loose:
             print(f"  not held to the stand: {', '.join(report.loose[:10])}"
                   + (f" and {len(report.loose) - 10} more" if len(report.loose) > 10 else ""))
@@ -334,6 +334,7 @@ def _cmd_build(args: argparse.Namespace) -> int:
         stand = (f"stands on the base by {', '.join(fr['feet'])}" if fr["feet"] else "no stand")
         print(f"  frame              {fr['status']}: {len(fr['rods'])} tie rods through {len(fr['plates'])} body "
               f"plates, {stand}" + (f"; {', '.join(fr['posts'])} on two posts each from the base" if fr.get("posts") else "")
+              + (f"; {', '.join(fr['braced'])} braced (its two plates tied by two rods)" if fr.get("braced") else "")
               + f"; {len(fr.get('bearings', []))} body axles in two plates"
               + (f", {len(fr['bushed'])} axles in a bushing" if fr.get("bushed") else "")
               + (f", {len(fr['single'])} in one plate only" if fr.get("single") else "")

@@ -348,7 +348,10 @@ def fits(mech: Mechanism, inst: list[Instance]) -> list[Fit]:
     # A bushing is glued in its plate, its axle turning in it (a spacer on its axle: a free fit, above).
     bushes = {q.axle: q for q in mech.parts_of(Spacer) if q.in_plate}
     for q in bushes.values():
-        add(q.id, q.in_plate, "bond")
+        for holder in (q.in_plate, *(q.through or ())):  # glued in its plate (and through a part bonded on it)
+            add(q.id, holder, "bond")
+        for holder in q.through or ():  # the rod inside the sleeve there: the sleeve's wall is their gap
+            add(q.axle, holder, "through", ring=False)
     for ax in mech.parts_of(Axle):
         if ax.limb is None:
             continue
@@ -468,23 +471,42 @@ STAND = "frame/base"
 MIN_SUPPORT_SPAN_MM = 15.0  # an axle's bearings' outer faces at least this far apart, or it turns in a bushing
 
 
-def unsupported_axles(mech: Mechanism, fit_list: list[Fit]) -> list[dict[str, Any]]:
-    """Limb axles that could tilt in their bearings: neither in a bushing (a sleeve glued into its plate) nor
-    in plates whose outer faces are ``MIN_SUPPORT_SPAN_MM`` apart along it (a 3 mm plate alone lets a rod
-    with a belt on it lean some degrees).
+def unsupported_axles(mech: Mechanism, fit_list: list[Fit], catalog: Any = None) -> list[dict[str, Any]]:
+    """Limb axles that could tilt in their bearings: neither in a bushing (a sleeve glued into its plate) long
+    enough to hold them upright nor in plates whose outer faces are ``MIN_SUPPORT_SPAN_MM`` apart along it (a
+    3 mm plate alone lets a rod with a belt on it lean some degrees).
 
     Each ``bearing`` fit's holder is a plate in the axle's limb (its body plate, a link plate, a bearing
-    plate, a mitre bracket), at its heights along the limb's normal.
+    plate, a mitre bracket), at its heights along the limb's normal. A bushing holds its rod when the rod
+    leans no more than ``MAX_BUSHING_TILT_DEG`` in it (its tube's bore clearance over its length, from the
+    ``catalog``; by default the shipped one).
+
+    Returns:
+        One row per such axle: its id, its bearings, their span (or the bushing's length) in mm, how far it
+        can lean where that is known, and why.
     """
+    from solver.mechanism.build import MAX_BUSHING_TILT_DEG, bushing_tilt_deg
+
     T = float(mech.sheet.thickness_mm)
-    bushed = {q.axle for q in mech.parts_of(Spacer) if q.in_plate}
+    bushes = {q.axle: q for q in mech.parts_of(Spacer) if q.in_plate}
     bearings: dict[str, list[str]] = {}
     for f in fit_list:
         if f.kind == "bearing":
             bearings.setdefault(f.a, []).append(f.b)
     out = []
     for ax in mech.parts_of(Axle):
-        if ax.limb is None or ax.id in bushed:
+        if ax.limb is None:
+            continue
+        bush = bushes.get(ax.id)
+        if bush is not None:
+            catalog = catalog if catalog is not None else load_catalog(None)
+            length = float(bush.z_mm[1]) - float(bush.z_mm[0]) if bush.z_mm is not None else 0.0
+            tilt = bushing_tilt_deg(catalog.get(bush.catalog_id), float(ax.diameter_mm), length)
+            if tilt > MAX_BUSHING_TILT_DEG + 1e-6:
+                out.append({"axle": ax.id, "bearings": [bush.id], "span_mm": round(length, 2),
+                            "tilt_deg": round(tilt, 2),
+                            "why": f"its bushing {bush.id} is {length:g} mm long: the rod can lean {tilt:.1f} deg "
+                                   f"(at most {MAX_BUSHING_TILT_DEG:g})"})
             continue
         zs = []
         for b in bearings.get(ax.id, []):
@@ -495,7 +517,10 @@ def unsupported_axles(mech: Mechanism, fit_list: list[Fit]) -> list[dict[str, An
                 zs.append((float(p.z_mm[0]), float(p.z_mm[1])))
         span = max(z[1] for z in zs) - min(z[0] for z in zs) if zs else 0.0
         if span < MIN_SUPPORT_SPAN_MM - 1e-6:
-            out.append({"axle": ax.id, "bearings": sorted(bearings.get(ax.id, [])), "span_mm": round(span, 2)})
+            held = ", ".join(sorted(bearings.get(ax.id, []))) or "no bearing"
+            out.append({"axle": ax.id, "bearings": sorted(bearings.get(ax.id, [])), "span_mm": round(span, 2),
+                        "why": f"in no bushing, and its bearings ({held}) span {span:g} mm "
+                               f"(at least {MIN_SUPPORT_SPAN_MM:g})"})
     return out
 
 
@@ -643,7 +668,10 @@ def unheld_axles(mech: Mechanism, inst: list[Instance], mans: list[Any]) -> list
             continue
         why = ""
         every = np.arange(inst[by_id[ax.id]].matrices.shape[0])
-        for (za, a), (zb, b) in itertools.pairwise(items):
+        # Each part against the one reaching highest before it: a bushing reaches through its plate and beyond.
+        reach = items[0]
+        for zb, b in items[1:]:
+            (za, a), reach = reach, max(reach, (zb, b), key=lambda it: it[0][1])
             pa, pb = mech.get_part(a), mech.get_part(b)
             if zb[0] - za[1] > eps and not (pa is not None and pb is not None and holds_on_axle(pa) and holds_on_axle(pb)):
                 why = f"nothing fills the {zb[0] - za[1]:.1f} mm between {a} and {b}"
@@ -659,6 +687,8 @@ def unheld_axles(mech: Mechanism, inst: list[Instance], mans: list[Any]) -> list
             q = mech.get_part(pid)
             if pid in plates and ax.glued:
                 continue  # a pivot glued into the plate it stands in
+            if isinstance(q, Spacer) and q.in_plate:
+                continue  # a bushing glued into its plate holds its place
             if any(_bears_on(mech, inst, mans, by_id, ax, lo if end == "lower" else hi, end == "lower", c)
                    for c in ax.ends_on or ()):
                 continue  # the rod's end bears on a part fixed to its plate
@@ -999,7 +1029,8 @@ def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: i
     # A ring is round its shaft's axis and a fit's shaft keeps its axis in its holder (rigid, or turning about
     # it: the overlaps above say so), so the ring's share is the same at every angle: measured at the first.
     fit_rows, unsupported = _verify_rings(fit_list, inst, mans, hits, candidates, 0, prism)
-    bad_belts, untensioned = belt_fits(mech, load_catalog(fab.catalog))
+    cat = load_catalog(fab.catalog)
+    bad_belts, untensioned = belt_fits(mech, cat)
     return CollisionReport(samples, len(inst), pairs_checked, len(candidates), tuple(collisions),
                            tuple(near_by_pair.values()), float(finite.min()) if finite.size else float("inf"),
                            tuple(float(x) for x in clearance_by_angle), time.perf_counter() - t0,
@@ -1011,7 +1042,7 @@ def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: i
                            None if not math.isfinite(closest_axial[3]) else
                            {"a": closest_axial[0], "b": closest_axial[1], "angle_deg": closest_axial[2],
                             "clearance_mm": closest_axial[3]}, tuple(loose_parts(inst, fit_list)),
-                           tuple(unsupported_axles(mech, fit_list)), tuple(wobbly_parts(inst, fit_list)))
+                           tuple(unsupported_axles(mech, fit_list, cat)), tuple(wobbly_parts(inst, fit_list)))
 
 
 SPIN_SAMPLES = 8
@@ -1304,10 +1335,9 @@ def write_report(report: CollisionReport, out_dir: Path) -> list[Path]:
         lines += ["", "Belts that do not fit their path as placed:", ""]
         lines += [f"- {u['belt']}: {u['why']}" for u in report.belts]
     if report.tilting:
-        lines += ["", f"Axles that could tilt: in no bushing, and their bearings' outer faces less than "
-                  f"{MIN_SUPPORT_SPAN_MM:g} mm apart:", ""]
-        lines += [f"- {u['axle']}: {', '.join(u['bearings']) or 'no bearing'} ({u['span_mm']:g} mm)"
-                  for u in report.tilting]
+        lines += ["", f"Axles that could tilt: in no bushing long enough to hold them, and their bearings' outer "
+                  f"faces less than {MIN_SUPPORT_SPAN_MM:g} mm apart:", ""]
+        lines += [f"- {u['axle']}: {u['why']}" for u in report.tilting]
     if report.loose:
         lines += ["", f"Parts that no chain of contacts (a shaft in its hole, a pin, a bond, a clamp) holds to the "
                   f"stand ({STAND}):", ""]

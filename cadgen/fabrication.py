@@ -29,6 +29,8 @@ class Fabrication:
         pin_diameter_mm: Pins joining coupler to cranks.
         min_wall_mm: Least wood between a hole and an edge (sets the bosses round holes).
         min_tooth_tip_mm: Least tooth tip land of a gear as cut.
+        strut_mm: Width of a standing plate's strut where it meets the plate (it widens to the foot on the base).
+        strut_fillet_mm: Radius of the inner corners where a strut meets its plate.
         frame: Join the body plates into a frame with tie rods and stand it on a base (:mod:`cadgen.frame`).
         catalog: Catalogue folder (None: shipped).
         sheet: Catalogue id of the sheet (None: the catalogue's first).
@@ -43,6 +45,8 @@ class Fabrication:
     pin_diameter_mm: float = 3.0
     min_wall_mm: float = 2.5
     min_tooth_tip_mm: float = 1.0
+    strut_mm: float = 60.0
+    strut_fillet_mm: float = 15.0
     frame: bool = True
     catalog: str | None = None
     sheet: str | None = None

@@ -41,8 +41,6 @@ ROD_SPACING_MM = 50.0  # the two rods at least this far apart (with the crank sh
 FLOOR_GAP_MM = 8.0  # the lowest moving point above the base
 FOOT_HEIGHT_MM = 12.0
 FOOT_WIDTH_MM = 120.0
-STRUT_MM = 60.0  # a standing plate's strut, where it meets the plate (the foot's width where it meets the base)
-STRUT_FILLET_MM = 15.0  # the inner corners where the strut meets the plate
 TAB_WIDTH_MM = 10.0
 BASE_MARGIN_MM = 10.0
 WASHER_GAP_MM = 0.05  # drawn a hair off the plate's face: a clamp, not an overlap
@@ -135,6 +133,8 @@ class FramePlan:
         bushed: Axles that turn in a bushing glued into the plate that carries them, a body plate (no bearing
             plate reaches them) or a link plate (:func:`bush_single_bearings`).
         posts: Limbs whose horizontal body plates (a transverse limb's) stand on two posts from the base.
+        braced: Limbs whose upright body plate and bearing plate (a coronal arm's, each on a foot of its own)
+            are joined by two tie rods across the stack between them (:func:`_plan_braces`).
     """
 
     status: str
@@ -147,13 +147,14 @@ class FramePlan:
     single: tuple[str, ...] = ()
     posts: tuple[str, ...] = ()
     bushed: tuple[str, ...] = ()
+    braced: tuple[str, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data for the report and the build figures."""
         return {"status": self.status, "rods": list(self.rods), "plates": list(self.plates),
                 "unjoined": list(self.unjoined), "feet": list(self.feet), "notes": list(self.notes),
                 "bearings": list(self.bearings), "single": list(self.single), "posts": list(self.posts),
-                "bushed": list(self.bushed)}
+                "bushed": list(self.bushed), "braced": list(self.braced)}
 
 
 def _hull2(p: np.ndarray) -> np.ndarray:
@@ -492,6 +493,7 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
     base: list[BasePlate] = []
     feet: list[str] = []
     posts: dict[str, list[tuple[float, float]]] = {}
+    braced: list[str] = []  # coronal limbs whose two standing plates are tied to each other
     side_feet: dict[str, tuple[float, float]] = {}  # an upright plate's (a limb's body plate, a bracket) foot span
     layers: dict[str, tuple[float, float]] = {}  # and where it lies along the base's x
     brackets: dict[str, tuple[float, str]] = {}  # limb -> (the bracket's bottom along its normal, output axle)
@@ -551,6 +553,7 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
             upright = [g for g in unjoined if abs(float(np.asarray(mech.limb(g).normal, dtype=float) @ ea)) > 0.999]
             # Every part's placed hull vertices at the sampled angles, once for all the feet and posts planned.
             worlds = _sampled_worlds(instances, manifolds, verts) if upright or level else []
+            uprights: dict[str, tuple] = {}  # limb -> its standing bearing plate, as _plan_upright_bearing gives it
             for g in upright:
                 span, why = _plan_side_foot(mech, g, worlds, floor, T, clearance_mm, ea, axis, cat)
                 if why:
@@ -566,7 +569,8 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
                     if why:
                         notes.append(f"{g}: {why}")
                     else:
-                        plate, bspan, layer, longer = got
+                        plate, bspan, layer, longer, outline = got
+                        uprights[g] = (plate, bspan, layer, longer, outline)
                         bracket_parts.append(plate)
                         side_feet[plate.id], layers[plate.id] = bspan, layer
                         for aid, z in longer.items():
@@ -598,6 +602,29 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
                 fittings += held_by
                 a_lo, a_hi = min(a_lo, layer[0] - BASE_MARGIN_MM), max(a_hi, layer[1] + BASE_MARGIN_MM)
                 s0, s1 = min(s0, bspan[0] - BASE_MARGIN_MM), max(s1, bspan[1] + BASE_MARGIN_MM)
+            # Each coronal arm's body plate and bearing plate, each on its foot, are tied to each other across
+            # the stack between them: a pair of parallel plates joined by rods stands square, where two
+            # uprights glued in 3 mm slots alone would sway front to back.
+            if uprights:
+                fixed = _frame_obstacles(frame_plates, plates, extra, foot, feet, rods, washer, ea, axis)
+                for g, (plate, bspan, layer, _, outline) in uprights.items():
+                    if g not in side_feet:
+                        continue
+                    others = [q for q in bracket_parts if q.id != plate.id]
+                    got, why = _plan_braces(mech, g, worlds, fixed + _upright_obstacles(
+                        mech, others, uprights, side_feet, layers, margin, floor, ea, axis, g), floor, T,
+                        clearance_mm, ea, axis, margin, cat, (layers[g], side_feet[g]), (layer, bspan, outline),
+                        washer, nut, rod_d, stack)
+                    if why:
+                        notes.append(f"{g}: {why}")
+                        continue
+                    braced.append(g)
+                    for r, held in got:
+                        rods.append(r)
+                        fittings += held
+                        c0 = np.asarray(r.start_mm, dtype=float)
+                        fixed.append((_circle(np.array([c0 @ axis, c0 @ UP]), washer.head_diameter_mm / 2),
+                                      *sorted((float(c0 @ ea), float(c0 @ ea) + float(r.length_mm))), False))
             if level:
                 plan = np.stack([ea, axis])
                 plan_views = []
@@ -731,9 +758,10 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
     in_brackets = {a for b in bracket_parts for a in b.axles}
     single = tuple(ax.id for ax in mech.parts_of(Axle) if ax.limb is not None and ax.carrier == "body"
                    and ax.id not in lengthened and ax.id not in in_brackets and ax.id not in bushed)
-    plan = FramePlan(status, tuple(r.id for r in rods if "_post_" not in r.id), joined, left,
-                     tuple(feet) + tuple(g for g in side_feet if g not in brackets_on_feet), tuple(notes),
-                     tuple(sorted(lengthened)), single, tuple(posts), tuple(sorted(bushed)))
+    plan = FramePlan(status, tuple(r.id for r in rods if "_post_" not in r.id and "_brace_" not in r.id), joined,
+                     left, tuple(feet) + tuple(g for g in side_feet if g not in brackets_on_feet), tuple(notes),
+                     tuple(sorted(lengthened)), single, tuple(posts), tuple(sorted(bushed)),
+                     tuple(braced))
     return mech.replace(parts=mech.parts + tuple(rods) + tuple(fittings) + tuple(base) + tuple(bracket_parts)), plan
 
 
@@ -758,7 +786,7 @@ def _bushing(mech: Mechanism, cat: Any, ax: Axle, T: float, clear: Any,
     out against its end and the rod is cut longer, where ``clear(z0, z1, r, own)`` says the collar's new place
     keeps its clearance. A bushing already there (a framed mechanism planned again) is kept.
     """
-    from solver.mechanism.build import AXIAL_CLEARANCE_MM, sleeve_tube
+    from solver.mechanism.build import AXIAL_CLEARANCE_MM, min_bushing_mm, sleeve_tube
 
     on = [q for q in mech.on_axle(ax.id) if q.id != ax.id and q.z_mm is not None]
     if any(isinstance(q, Spacer) and q.in_plate for q in on):
@@ -785,6 +813,8 @@ def _bushing(mech: Mechanism, cat: Any, ax: Axle, T: float, clear: Any,
     width = float(collar.z_mm[1]) - float(collar.z_mm[0])
     own = {ax.id, washer.id, collar.id}
     for out in BUSHING_OUT_MM:
+        if p1 - p0 + out < min_bushing_mm(tube, float(ax.diameter_mm)) - 1e-6:
+            continue  # too short to hold the rod upright
         if below:
             sleeve, ring = (p0 - out, p1), (p0 - out - width, p0 - out)
             new = (ring[0] - AXIAL_CLEARANCE_MM, float(collar.z_mm[0]))
@@ -803,32 +833,91 @@ def _bushing(mech: Mechanism, cat: Any, ax: Axle, T: float, clear: Any,
     return None
 
 
-def _inner_bushing(mech: Mechanism, cat: Any, ax: Axle, plate: tuple[str, float, float]
+def _inner_bushing(mech: Mechanism, cat: Any, ax: Axle, plate: tuple[str, float, float], clear: Any
                    ) -> tuple[Mechanism, list[Any]] | None:
     """Where no bushing has room on the free side (:func:`_bushing`), one on the stack's side: the spacer
     washer between the plate and the first part of the stack becomes a sleeve glued into the plate and
-    standing out by the washer's thickness, the part turning on its end as it did on the washer. Nothing
-    moves (the sleeve is slimmer than the washer); the rod bears on the plate and the washer's thickness more.
-    None where no washer is there."""
-    from solver.mechanism.build import sleeve_tube
+    standing out by the washer's thickness, the part turning on its end as it did on the washer. The sleeve is
+    slimmer than the washer, so nothing on the stack's side moves. Plate and washer alone are seldom long
+    enough to hold the rod upright (:func:`~solver.mechanism.build.min_bushing_mm`: a 3 mm plate and a 1 mm
+    washer let a 5 mm rod lean 1.4 deg): the sleeve then also stands out of the plate's free face, as far as
+    ``BUSHING_OUT_MM`` allows where ``clear(z0, z1, r, own)`` says it keeps its clearance (the rod cut to its
+    end). None where no washer is there or the sleeve cannot be long enough."""
+    from solver.mechanism.build import min_bushing_mm, sleeve_tube
 
     pid, p0, p1 = plate
     on = [q for q in mech.on_axle(ax.id) if q.id != ax.id and q.z_mm is not None]
     if any(isinstance(q, Spacer) and q.in_plate for q in on):
         return mech, []
     tube = sleeve_tube(cat, float(ax.diameter_mm))
+    if tube is None:
+        return None
+    need = min_bushing_mm(tube, float(ax.diameter_mm)) - 1e-6
     eps = 1e-6
     for q in on:
-        if not isinstance(q, Spacer) or tube is None:
+        if not isinstance(q, Spacer):
             continue
         z0, z1 = float(q.z_mm[0]), float(q.z_mm[1])
-        if abs(z0 - p1) < eps or abs(z1 - p0) < eps:
-            sleeve = (p0, z1) if abs(z0 - p1) < eps else (z0, p1)
-            bush = replace(q, id=f"{ax.id}/bushing", catalog_id=tube.id, outer_mm=float(tube.diameter_mm),
-                           z_mm=sleeve, in_plate=pid)
-            mech = mech.replace(parts=tuple(p for p in mech.parts if p.id != q.id) + (bush,))
-            return mech, [bush]
+        if not (abs(z0 - p1) < eps or abs(z1 - p0) < eps):
+            continue
+        above = abs(z0 - p1) < eps  # the washer, and the stack, above the plate: the free face is below
+        sleeve = (p0, z1) if above else (z0, p1)
+        rod, through = ax, None
+        r = float(tube.diameter_mm) / 2
+        a0, a1 = float(ax.z_mm[0]), float(ax.z_mm[1])
+        if sleeve[1] - sleeve[0] < need:
+            # Out of the free face by ``out``; or, where the rod ends on a part bonded to the plate (a rocker
+            # under its link plate), on through that part: a laminate, the sleeve glued through both.
+            tries = [((p0 - out, p0) if above else (p1, p1 + out), None) for out in BUSHING_OUT_MM]
+            tries += [((float(c.z_mm[0]), p0) if above else (p1, float(c.z_mm[1])), c.id)
+                      for c in (mech.get_part(e) for e in ax.ends_on or ())
+                      if c is not None and c.z_mm is not None and _bonded(mech, c.id, pid)
+                      and abs(float(c.z_mm[1 if above else 0]) - (p0 if above else p1)) < eps]
+            for ext, via in tries:
+                if sleeve[1] - sleeve[0] + ext[1] - ext[0] < need or \
+                        not clear(*ext, r, {ax.id, q.id} | ({via} if via else set())):
+                    continue
+                sleeve = (ext[0], sleeve[1]) if above else (sleeve[0], ext[1])
+                ends = tuple(e for e in ax.ends_on or () if e != via) or None
+                rod = replace(ax, z_mm=(min(a0, ext[0]), a1) if above else (a0, max(a1, ext[1])), ends_on=ends)
+                through = (via,) if via else None
+                break
+            else:
+                return _ball_bearing(mech, cat, ax, plate, q, above, clear)
+        bush = replace(q, id=f"{ax.id}/bushing", catalog_id=tube.id, outer_mm=float(tube.diameter_mm),
+                       z_mm=sleeve, in_plate=pid, through=through)
+        mech = mech.replace(parts=tuple(p for p in mech.parts if p.id != q.id) + (bush,)).replace_part(rod)
+        return mech, [bush]
     return None
+
+
+def _ball_bearing(mech: Mechanism, cat: Any, ax: Axle, plate: tuple[str, float, float], washer: Spacer,
+                  above: bool, clear: Any) -> tuple[Mechanism, list[Any]] | None:
+    """Where no sleeve long enough fits (:func:`_inner_bushing`), a ball bearing glued into the plate's hole
+    (cut to its outside), its inner ring on the rod: no thicker than the plate, it sits in it flush with the
+    stack's face, the spacer washer kept; as thick as plate and washer together, it takes the washer's place
+    (its outer ring must then keep its clearance in the washer's gap). None where neither fits."""
+    from solver.mechanism.build import ball_bearing
+
+    pid, p0, p1 = plate
+    b = ball_bearing(cat, float(ax.diameter_mm))
+    if b is None:
+        return None
+    W, eps = float(b.width_mm), 1e-6
+    z0, z1 = (float(v) for v in washer.z_mm)
+    bush = replace(washer, id=f"{ax.id}/bushing", catalog_id=b.id, outer_mm=float(b.outer_diameter_mm),
+                   in_plate=pid, through=None, z_mm=(p1 - W, p1) if above else (p0, p0 + W))
+    if W <= p1 - p0 + eps:
+        return mech.replace(parts=mech.parts + (bush,)), [bush]
+    if abs(W - (p1 - p0) - (z1 - z0)) > eps or not clear(z0, z1, float(b.outer_diameter_mm) / 2, {ax.id, washer.id}):
+        return None
+    bush = replace(bush, z_mm=(p0, z1) if above else (z0, p1))
+    return mech.replace(parts=tuple(p for p in mech.parts if p.id != washer.id) + (bush,)), [bush]
+
+
+def _bonded(mech: Mechanism, a: str, b: str) -> bool:
+    """Whether bond pins make parts ``a`` and ``b`` one."""
+    return any(q.fit == "bond" and set(q.joins) == {a, b} for q in mech.parts_of(Pin))
 
 
 def _placed(instances: list, manifolds: list) -> list[tuple[Any, np.ndarray, np.ndarray]]:
@@ -958,7 +1047,7 @@ def bush_single_bearings(mech: Mechanism, fab: Fabrication, instances: list, man
                   held: str = plate[0] if ax.carrier in ("body", *on_body) else f"{ax.carrier}/plate") -> bool:
             return room.clear(aid, z0, z1, r, own, held)
 
-        got = _bushing(mech, cat, ax, T, clear, plate) or _inner_bushing(mech, cat, ax, plate)
+        got = _bushing(mech, cat, ax, T, clear, plate) or _inner_bushing(mech, cat, ax, plate, clear)
         if got is None or not got[1]:
             continue
         mech = got[0]
@@ -969,6 +1058,7 @@ def bush_single_bearings(mech: Mechanism, fab: Fabrication, instances: list, man
     # The plates whose holes are now the sleeve's outside: the one it is glued in, and a fixed root plate it
     # passes through on the way into the body plate.
     plates = {q.in_plate for q in mech.parts_of(Spacer) if q.in_plate and q.axle in bushed}
+    plates |= {c for q in mech.parts_of(Spacer) if q.in_plate and q.axle in bushed for c in q.through or ()}
     plates |= {f"{mech.part(a).carrier}/plate" for a in bushed if mech.part(a).carrier != "body"}
     keep = [k for k, i in enumerate(instances)
             if i.id not in changed and i.id not in plates and not (i.axle in bushed and not mech.get_part(i.id))]
@@ -1176,7 +1266,7 @@ def _level_bearing(mech: Mechanism, cat: Any, g: str, plan_views: list[tuple[Any
 def _plan_upright_bearing(mech: Mechanism, cat: Any, g: str, worlds: list[tuple[Any, np.ndarray]], floor: float,
                           T: float, clearance: float, ea: np.ndarray, axis: np.ndarray, margin: float
                           ) -> tuple[tuple[BearingPlate, tuple[float, float], tuple[float, float],
-                                           dict[str, tuple[float, float]]] | None, str | None]:
+                                           dict[str, tuple[float, float]], np.ndarray] | None, str | None]:
     """A second bearing plate for an upright limb's body axles (a coronal arm's, across the body), or why not.
 
     Such a limb's root axles carry parts on both faces of its body plate (gear D above, its pulleys below;
@@ -1188,7 +1278,7 @@ def _plan_upright_bearing(mech: Mechanism, cat: Any, g: str, worlds: list[tuple[
 
     Returns:
         (the plate, its foot's span along the crank's axis, its layer along ``ea``, the lengthened axles'
-        new ``z_mm``), or None and why not.
+        new ``z_mm``, its outline seen along its normal in (along the crank's axis, up)), or None and why not.
     """
     lb = mech.limb(g)
     o, nrm = np.asarray(lb.origin_mm, dtype=float), np.asarray(lb.normal, dtype=float)
@@ -1220,7 +1310,181 @@ def _plan_upright_bearing(mech: Mechanism, cat: Any, g: str, worlds: list[tuple[
         return None, why + " (its body axles keep one bearing)"
     plate = BearingPlate(id=f"{g}/bearing_plate", limb=g, module=None, carrier="body", z_mm=(zb0, zb1),
                          axles=tuple(aid for aid, _ in kept), crank=False)
-    return (plate, span, layer, longer), None
+    return (plate, span, layer, longer, outline), None
+
+
+BRACE_SPACING_MM = 40.0  # a coronal arm's two braces at least this far apart
+
+
+def _frame_obstacles(frame_plates: list[str], plates: dict[str, tuple[np.ndarray, float, float]],
+                     extra: list[np.ndarray], foot: np.ndarray, feet: list[str], rods: list[TieRod], washer: Any,
+                     ea: np.ndarray, axis: np.ndarray) -> list[tuple[np.ndarray, float, float, bool]]:
+    """The frame's plates (grown to their rods and feet) and its tie rods with their washers, as boxes seen
+    from the front (along ``ea``: (along the crank's axis, up)) with their extent along ``ea`` (and False: not a
+    shaft through a plate, see :func:`_plan_braces`)."""
+    out = []
+    for pid in frame_plates:
+        pts = np.concatenate([plates[pid][0]] + extra + ([foot] if pid.split("/")[0] in feet else []))
+        b0, b1 = float(pts[:, 1].min()), float(pts[:, 1].max())
+        y0, y1 = plates[pid][1], plates[pid][2]
+        out.append((np.array([[y0, b0], [y1, b0], [y1, b1], [y0, b1]]), float(pts[:, 0].min()), float(pts[:, 0].max()),
+                    False))
+    w = washer.head_diameter_mm / 2
+    for r in rods:
+        c0 = np.asarray(r.start_mm, dtype=float)
+        a, b = float(c0 @ ea), float(c0 @ UP)
+        y0, y1 = float(c0 @ axis), float(c0 @ axis) + float(r.length_mm)
+        out.append((np.array([[y0, b - w], [y1, b - w], [y1, b + w], [y0, b + w]]), a - w, a + w, False))
+    return out
+
+
+def _upright_obstacles(mech: Mechanism, brackets: list[BearingPlate], uprights: dict[str, tuple],
+                       side_feet: dict[str, tuple[float, float]], layers: dict[str, tuple[float, float]],
+                       margin: float, floor: float, ea: np.ndarray, axis: np.ndarray, g: str
+                       ) -> list[tuple[np.ndarray, float, float, bool]]:
+    """What the frame stands up across the body beside limb ``g``'s plates, seen from the front with its extent
+    along ``ea`` and whether it is a shaft through a plate: the other upright limbs' bearing plates on their
+    feet, the mitre brackets on theirs, and the axles lengthened into bearing plates (the solids planned on
+    have them short)."""
+    out = []
+    side = np.stack([axis, UP])
+    for h, (plate, bspan, layer, longer, outline) in uprights.items():
+        for aid in longer:
+            ax = mech.part(aid)
+            lb = mech.limb(ax.limb)
+            o, nrm = np.asarray(lb.origin_mm, dtype=float), np.asarray(lb.normal, dtype=float)
+            pt = o + float(ax.position_mm[0]) * np.asarray(lb.e1) + float(ax.position_mm[1]) * np.asarray(lb.e2)
+            xs = sorted(float((o + float(z) * nrm) @ ea) for z in ax.z_mm)
+            out.append((_circle(pt @ side.T, float(ax.diameter_mm) / 2, 16), xs[0], xs[1], True))
+        if h != g:
+            foot = _side_foot_rect(bspan, floor)
+            out.append((_hull2(np.concatenate([outline, foot])), *layer, False))
+            if h in side_feet and h in layers:
+                out.append((_side_foot_rect(side_feet[h], floor), *layers[h], False))
+    for b in brackets:
+        if b.id in side_feet and b.id in layers:
+            ax = mech.part(b.axles[0])
+            lb = mech.limb(b.limb)
+            o = np.asarray(lb.origin_mm, dtype=float)
+            pt = o + float(ax.position_mm[0]) * np.asarray(lb.e1) + float(ax.position_mm[1]) * np.asarray(lb.e2)
+            out.append((_hull2(np.concatenate([_circle(pt @ side.T, margin), _side_foot_rect(side_feet[b.id], floor)])),
+                        *layers[b.id], False))
+    return out
+
+
+def _side_foot_rect(span: tuple[float, float], floor: float) -> np.ndarray:
+    """An upright plate's foot seen from the front: its span along the crank's axis, from the base up."""
+    y0, y1 = span
+    return np.array([[y0, floor], [y1, floor], [y1, floor + FOOT_HEIGHT_MM], [y0, floor + FOOT_HEIGHT_MM]])
+
+
+def _plan_braces(mech: Mechanism, g: str, worlds: list[tuple[Any, np.ndarray]],
+                 obstacles: list[tuple[np.ndarray, float, float, bool]], floor: float, T: float, clearance: float,
+                 ea: np.ndarray, axis: np.ndarray, margin: float, cat: Any,
+                 body: tuple[tuple[float, float], tuple[float, float]],
+                 bearing: tuple[tuple[float, float], tuple[float, float], np.ndarray],
+                 washer: Any, nut: Any, rod_d: float, stack: float
+                 ) -> tuple[list[tuple[TieRod, list[Any]]], str | None]:
+    """Two tie rods joining an upright limb's body plate and its bearing plate (a coronal arm's), or why not.
+
+    Seen from the front (along the plates' normal, ``ea``; ``worlds`` from :func:`_sampled_worlds`), a rod
+    goes where its washers and nuts, a pair clamping each face of both plates, clear every part they pass
+    between and beyond the plates over the turn by ``clearance`` plus the sweep allowance (and the frame's
+    other pieces, ``obstacles``), nearest the two plates as they stand on their feet; each plate, grown round
+    the rods (and with its foot), must clear the parts in its own layer and fit the sheet. The two rods are at
+    least ``BRACE_SPACING_MM`` apart.
+
+    Args:
+        body: The body plate's layer along ``ea`` and its foot's span along the crank's axis.
+        bearing: The bearing plate's layer along ``ea``, its foot's span and its outline from the front.
+
+    Returns:
+        Each rod with its washers and nuts, or an empty list and why not.
+    """
+    side = np.stack([axis, UP])
+    (xa, xb), fspan = body
+    (ya, yb), bspan, b_outline = bearing
+    pid, bid = f"{g}/body_plate", f"{g}/bearing_plate"
+    x_lo, x_hi = min(xa, ya) - stack - 1.0, max(xb, yb) + stack + 1.0
+    studs = {p.id for p in mech.parts_of(Stud)}
+    in_plates = {q.id for q in mech.parts_of(Spacer) if q.in_plate}
+    bonds = {q.id for q in mech.parts_of(Pin) if q.fit == "bond" and pid in q.joins}
+    views = []
+    body_outline = None
+    for inst, world in worlds:
+        xs = world @ ea
+        if inst.id == pid:
+            if body_outline is None:
+                body_outline = _hull2(world @ side.T)
+            continue
+        views.append((inst, _hull2(world @ side.T), float(xs.min()), float(xs.max())))
+    if body_outline is None:
+        return [], "its body plate is not in the assembly"
+    outlines = {pid: _hull2(np.concatenate([body_outline, _side_foot_rect(fspan, floor)])),
+                bid: _hull2(np.concatenate([b_outline, _side_foot_rect(bspan, floor)]))}
+    pts = np.concatenate(list(outlines.values()))
+    ras = _Raster(pts.min(axis=0) - 3 * margin, pts.max(axis=0) + 3 * margin)
+
+    def hits(x0: float, x1: float, shafts: bool) -> list[np.ndarray]:
+        """Outlines reaching into x0..x1 along ``ea``; with ``shafts`` False the shafts through a plate's holes
+        (axles, studs and their stacks, bushings and bond pins glued in it) are left out."""
+        out = [o for o, a0, a1, shaft in obstacles if a1 > x0 + 0.01 and a0 < x1 - 0.01 and (shafts or not shaft)]
+        for inst, poly, a0, a1 in views:
+            if a1 <= x0 + 0.01 or a0 >= x1 - 0.01:
+                continue
+            if not shafts and (inst.kind in ("axle", "stud") or inst.axle in studs or inst.id in in_plates | bonds):
+                continue
+            out.append(poly)
+        return out
+
+    need = washer.head_diameter_mm / 2 + clearance + SWEEP_ALLOWANCE_MM
+    rod_free = ras.free_distance(ras.fill(hits(x_lo, x_hi, True)))
+    layer_free = {pid: ras.free_distance(ras.fill(hits(xa, xb, False))),
+                  bid: ras.free_distance(ras.fill(hits(ya, yb, False)))}
+    step = max(1, round(2.0 / ras.res))
+    iy, ix = np.nonzero(rod_free[::step, ::step] >= need)
+    cand = np.stack([ix * step, iy * step], axis=1) * ras.res + ras.lo
+    # The plates round a rod, and its nuts, stay above the base (the plates stand on it by their feet).
+    cand = cand[cand[:, 1] >= floor + max(margin, need) + 1.0]
+    if not len(cand):
+        return [], "no room for tie rods between its body plate and its bearing plate (they stand unbraced)"
+    cost = sum(_poly_distance(cand, o) for o in outlines.values())
+
+    def fits(rods: list[np.ndarray]) -> bool:
+        """Both plates grown round these rods clear their layers and fit the sheet."""
+        rings = [_circle(q, margin) for q in rods]
+        for q, o in outlines.items():
+            grown = _hull2(np.concatenate([o] + rings))
+            mask = ras.fill([grown])
+            if (mask.any() and layer_free[q][mask].min() < clearance) or not _fits_sheet(grown, mech, cat):
+                return False
+        return True
+
+    chosen: list[np.ndarray] = []
+    first = next((k for k in np.argsort(cost, kind="stable")[:600] if fits([cand[k]])), None)
+    if first is not None:
+        chosen.append(cand[first])
+        # The second as far from the first as the plates allow (growing them little): the farther apart,
+        # the stiffer the pair.
+        far = np.linalg.norm(cand - cand[first], axis=1)
+        order = np.lexsort((-far, np.floor((cost - cost[first]) / BRACE_SPACING_MM)))
+        second = next((k for k in order[:600] if far[k] >= BRACE_SPACING_MM and fits([cand[first], cand[k]])), None)
+        if second is not None:
+            chosen.append(cand[second])
+    if len(chosen) < 2:
+        return [], (f"room for {len(chosen)} of 2 tie rods between its body plate and its bearing plate "
+                    "(they stand unbraced)")
+    faces = sorted([(xa - x_lo, -1), (xb - x_lo, 1), (ya - x_lo, -1), (yb - x_lo, 1)])
+    out = []
+    for k, c in enumerate(chosen):
+        rid = f"frame/{g}_brace_{k + 1}"
+        start = c[0] * axis + c[1] * UP + x_lo * ea
+        rod = TieRod(id=rid, limb=None, module=None, carrier="body", catalog_id=_stock(cat, rod_d),
+                     start_mm=tuple(float(v) for v in start), axis=tuple(float(v) for v in ea),
+                     length_mm=float(x_hi - x_lo), diameter_mm=rod_d, plates=(pid, bid),
+                     faces_mm=tuple(float(f) for f, _ in faces))
+        out.append((rod, _rod_fittings(rid, faces, washer, nut)))
+    return out, None
 
 
 def _plan_side_foot(mech: Mechanism, g: str, worlds: list[tuple[Any, np.ndarray]], floor: float, T: float,

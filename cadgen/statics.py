@@ -86,7 +86,7 @@ def statics(mech: Any, instances: list, manifolds: list, sheet_material: str, ca
             raise KeyError(f"no material for {inst.kind} parts ({inst.id}): add it to STOCK_MATERIAL")
         material = sheet_material if laser else STOCK_MATERIAL[inst.kind]
         stock = cat.get(part.catalog_id) if part is not None and getattr(part, "catalog_id", None) else None
-        if getattr(stock, "profile", None) == "tube":
+        if getattr(stock, "profile", None) == "tube" or type(stock).__name__ == "Bearing":
             material = stock.material
         rho = dens.get(material)
         if rho is None:

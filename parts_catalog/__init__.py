@@ -133,6 +133,20 @@ class Collar:
 
 
 @dataclass(frozen=True)
+class Bearing:
+    """A radial ball bearing (shielded, "ZZ"), glued into a plate's hole as an axle's bearing where no sleeve
+    long enough fits: its balls hold the rod square (a plain sleeve lets it lean by its bore's clearance over
+    its length)."""
+
+    id: str
+    bore_mm: float
+    outer_diameter_mm: float
+    width_mm: float
+    material: str = "steel"
+    price_eur: float | None = None
+
+
+@dataclass(frozen=True)
 class Fastener:
     """A screw, nut, washer, retainer or pin."""
 
@@ -183,6 +197,8 @@ def _checks(record: Any) -> list[tuple[str, str]]:
             out.append(("bore_mm", "a tube needs its bore, and only a tube has one"))
         elif record.bore_mm is not None and record.bore_mm >= record.diameter_mm:
             out.append(("bore_mm", "must be below the tube's outer diameter"))
+    if isinstance(record, Bearing) and record.bore_mm >= record.outer_diameter_mm - 1.0:
+        out.append(("bore_mm", "leaves no room for the rings and balls inside the outer diameter"))
     if isinstance(record, Pulley):
         pd = record.teeth * GT2_PITCH_MM / math.pi
         if abs(record.pitch_diameter_mm - pd) > 0.01:
@@ -295,6 +311,7 @@ class Catalog:
     sheets: tuple[Sheet, ...]
     materials: tuple[Material, ...] = ()
     idlers: tuple[Idler, ...] = ()
+    bearings: tuple[Bearing, ...] = ()
 
     @property
     def densities(self) -> dict[str, float]:
@@ -308,7 +325,7 @@ class Catalog:
             KeyError: Naming the ids there are, when there is no such part.
         """
         for table in (self.pulleys, self.belts, self.bevel_gears, self.axles, self.collars, self.fasteners,
-                      self.sheets, self.idlers):
+                      self.sheets, self.idlers, self.bearings):
             for rec in table:
                 if rec.id == part_id:
                     return rec
@@ -340,6 +357,7 @@ TABLES: dict[str, tuple[str, type]] = {
     "sheets": ("sheets.csv", Sheet),
     "materials": ("materials.csv", Material),
     "idlers": ("idlers_gt2.csv", Idler),
+    "bearings": ("bearings.csv", Bearing),
 }
 
 

@@ -254,6 +254,25 @@ def test_dxf_area_matches_the_solid(built, tmp_path):
         assert _dxf_area(p) > solid.volume / T
 
 
+def test_dxf_files_cut_the_parts_of_the_mechanism_as_built(built, tmp_path):
+    """Every part's DXF is the profile of the mechanism as built, frame and bushings included: a link plate
+    whose bushing the frame glued in has its hole cut to the sleeve's outside in the DXF, as in the STEP (the
+    DXF once kept the holes planned before the frame, 1 mm too small for the sleeve)."""
+    from cadgen.writers.dxf import write_part
+    from solver.mechanism import Spacer
+
+    mech, _, out = built
+    fab = Fabrication()
+    profiles = laser_profiles(mech, fab)
+    holders = {q.in_plate for q in mech.parts_of(Spacer) if q.in_plate and not q.in_plate.endswith("body_plate")}
+    assert holders, "the walker's link plates carry bushings"
+    for pid, prof in profiles.items():
+        written = out / "parts" / f"{pid.replace('/', '_')}.dxf"
+        fresh = tmp_path / "p.dxf"
+        write_part(prof, fresh, fab.kerf_mm, fab.clearance_mm)
+        assert _dxf_area(written) == pytest.approx(_dxf_area(fresh), abs=0.05), pid
+
+
 def test_sheets_hold_every_part_without_overlap(built):
     mech, fig, out = built
     png = out / "sheets" / "sheet_1.png"

@@ -166,6 +166,49 @@ def test_the_arm_plates_stand_on_the_base_by_their_own_feet(framed):
                                                                               for c in hit.collisions}
 
 
+def test_each_arm_s_two_standing_plates_are_tied_by_two_braces(framed):
+    """A coronal arm's body plate and bearing plate, each standing on its own foot, are tied to each other by
+    two tie rods along their normal, at least BRACE_SPACING_MM apart, clamped on every face; the check verifies
+    them as fits. Planted: a brace moved into the arm's gear D runs into it."""
+    from cadgen.frame import BRACE_SPACING_MM
+    from solver.mechanism import TieRod
+
+    mech, inst, mans, plan = framed
+    assert set(plan.braced) == {"left_arm", "right_arm"}, plan.notes
+    rep = check_collisions(mech, Fabrication(), 24, instances=inst, manifolds=mans)
+    assert rep.ok
+    fits = {(f["a"], f["b"], f["kind"]) for f in rep.fits}
+    for g in plan.braced:
+        braces = [r for r in mech.parts_of(TieRod) if r.id.startswith(f"frame/{g}_brace_")]
+        assert len(braces) == 2
+        nrm = np.asarray(mech.limb(g).normal, dtype=float)
+        starts = [np.asarray(r.start_mm, dtype=float) for r in braces]
+        for r in braces:
+            assert abs(abs(float(np.asarray(r.axis) @ nrm)) - 1.0) < 1e-9
+            assert r.plates == (f"{g}/body_plate", f"{g}/bearing_plate") and len(r.faces_mm) == 4
+            assert {(r.id, q, "frame") for q in r.plates} <= fits
+            assert {(f"{r.id}/washers", q, "clamp") for q in r.plates} <= fits
+        gap = starts[1] - starts[0]
+        assert np.linalg.norm(gap - (gap @ nrm) * nrm) >= BRACE_SPACING_MM - 1e-6
+    assert "left_arm: " not in " ".join(plan.notes) and "unbraced" not in " ".join(plan.notes)
+    # Planted: brace 1 of the left arm moved into the arm's gear D (seen along the plates' normal: inside its
+    # pitch circle, on the side away from the joint's pivot, clear of the plates' holes).
+    rod = mech.part("frame/left_arm_brace_1")
+    lb = mech.limb("left_arm")
+    ax, piv, gear = (mech.part(f"left_arm/m1/{k}") for k in ("axle_D", "pivot_J", "D"))
+    at = np.asarray(ax.position_mm, dtype=float)
+    away = at - np.asarray(piv.position_mm, dtype=float)
+    uv = at + 0.75 * float(gear.module_mm) * gear.teeth / 2 * away / np.linalg.norm(away)
+    pt = np.asarray(lb.origin_mm) + uv[0] * np.asarray(lb.e1) + uv[1] * np.asarray(lb.e2)
+    nrm = np.asarray(lb.normal, dtype=float)
+    start = np.asarray(rod.start_mm, dtype=float)
+    moved = pt + ((start - pt) @ nrm) * nrm
+    bad = mech.replace_part(dataclasses.replace(rod, start_mm=tuple(float(v) for v in moved)))
+    inst2, mans2 = _remade(bad, inst, mans, 24)
+    hit = check_collisions(bad, Fabrication(), 24, instances=inst2, manifolds=mans2)
+    assert any(rod.id in (c.a, c.b) and "left_arm/" in c.a + c.b for c in hit.collisions), hit.collisions[:5]
+
+
 def _without(mech, inst, mans, ids):
     """The mechanism, instances and meshes with the parts ``ids`` taken out."""
     keep = [k for k, i in enumerate(inst) if i.id not in ids]

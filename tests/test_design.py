@@ -65,6 +65,8 @@ BAD = {
     "bad_plane": ('{"name": "w", "motion": {"bvh": "clips/07_01.bvh", "planes": {"left_arm": "diagonal"}}}', 1,
                   "motion.planes.left_arm", "diagonal"),
     "bad_name": ('{"name": "a/b", "motion": {"bvh": "clips/07_01.bvh"}}', 1, "name", "does not match"),
+    "thin_strut": ('{"name": "w", "motion": {"bvh": "clips/07_01.bvh"},\n "fabrication": {"strut_mm": 5}}', 2,
+                   "fabrication.strut_mm", "less than the minimum of 20"),
 }
 
 

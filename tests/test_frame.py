@@ -75,16 +75,19 @@ def test_every_parallel_body_plate_is_on_two_tie_rods_and_the_frame_stands(frame
 def test_a_standing_plate_stands_on_a_strut_not_on_the_hull_of_plate_and_foot(framed_walker, monkeypatch):
     """The outer body plates reach the base on a strut: just above the foot the plate is at most the foot's
     width (it was the whole hull: the width of the plate from the shoulders to the table, hiding the legs), and
-    where it meets the plate at least STRUT_MM; the plate round its holes is all there, its tabs in the base."""
-    from cadgen.frame import FOOT_HEIGHT_MM, FOOT_WIDTH_MM, STRUT_MM
+    where it meets the plate at least ``fabrication.strut_mm``; the plate round its holes is all there, its tabs
+    in the base. A narrower strut set is narrower."""
+    from cadgen.frame import FOOT_HEIGHT_MM, FOOT_WIDTH_MM
     from cadgen.profiles import _convex_hull, contour_area, contour_points
 
     mech, inst, mans, _ = framed_walker
     base = next(mech.parts_of(BasePlate))
-    profiles = frame_profiles(mech, Fabrication())
+    STRUT_MM = Fabrication().strut_mm
     top = float(base.corner_mm[2]) + float(mech.sheet.thickness_mm)
     by_id = {i.id: (i, m) for i, m in zip(inst, mans)}
-    for limb in base.feet:
+    quarter: dict[tuple[str, float], float] = {}
+    for limb, strut in [(g, STRUT_MM) for g in base.feet] + [(base.feet[0], 30.0)]:
+        profiles = frame_profiles(mech, Fabrication(strut_mm=strut))
         pid = f"{limb}/body_plate"
         outline = contour_points(profiles[pid].outer, 1.0)
         hull = _convex_hull(outline)
@@ -106,8 +109,10 @@ def test_a_standing_plate_stands_on_a_strut_not_on_the_hull_of_plate_and_foot(fr
         zs = w[:, 2]
         # A quarter of the way up, the strut: no wider than the foot, at least STRUT_MM.
         mid = top + 0.25 * (float(zs.max()) - top)
-        assert STRUT_MM - 0.5 <= width(mid - 1.0, mid + 1.0) <= FOOT_WIDTH_MM + 0.5
+        quarter[limb, strut] = width(mid - 1.0, mid + 1.0)
+        assert strut - 0.5 <= quarter[limb, strut] <= FOOT_WIDTH_MM + 0.5
         assert width(float(zs.max()) - 40.0, float(zs.max()) - 20.0) > FOOT_WIDTH_MM  # the plate up top is wider
+    assert quarter[base.feet[0], 30.0] < quarter[base.feet[0], STRUT_MM] - 3.0, quarter  # it tapers to it
     # Planted: no strut (the hull of plate and foot, as before): the area test fails.
     import cadgen.cad
 
@@ -392,6 +397,12 @@ def test_every_walker_axle_has_two_bearings_or_a_bushing_and_one_without_tilts(f
     bush = next(q for q in mech.on_axle(ax.id) if isinstance(q, Spacer) and q.in_plate)
     loose = mech.replace_part(dataclasses.replace(bush, in_plate=None))
     assert [u["axle"] for u in unsupported_axles(loose, fits(loose, inst))] == [ax.id]
+    # A bushing too short to hold its rod upright: the plate and a washer's thickness, 4 mm (1.4 deg of lean in
+    # a tube 0.1 mm over the rod); the walker's are 6 and 8 mm.
+    z0 = float(bush.z_mm[0])
+    short = mech.replace_part(dataclasses.replace(bush, z_mm=(z0, z0 + 4.0)))
+    rows = unsupported_axles(short, fits(short, inst))
+    assert [u["axle"] for u in rows] == [ax.id] and rows[0]["tilt_deg"] > 1.0, rows
     plate = mech.part("left_leg/bearing_plate")
     assert isinstance(plate, BearingPlate) and "left_leg/m1/axle_D" in plate.axles
     off = mech.replace_part(dataclasses.replace(plate, axles=tuple(a for a in plate.axles if a != "left_leg/m1/axle_D")))
@@ -452,3 +463,51 @@ def test_with_no_room_for_tie_rods_every_body_plate_stands_on_the_base(walker_so
     legs = {"left_leg/body_plate", "right_leg/body_plate"}
     untabbed = [f for f in fl if not (f.kind == "tab" and {f.a, f.b} & legs)]
     assert set(wobbly_parts(inst, untabbed)) == legs
+
+
+def test_a_single_plate_axle_s_bushing_is_long_enough_or_a_ball_bearing(walker_solution):
+    """On the stack's side of a link plate the sleeve replacing the spacer washer is plate and washer long
+    (4 mm: the rod could lean 1.4 deg); it also stands out of the free face where that has room, or else a ball
+    bearing is glued into the plate instead; with no bearing in the catalogue there is no bushing (and the check
+    reports the axle as tilting)."""
+    import dataclasses
+
+    from cadgen.frame import _inner_bushing
+    from parts_catalog import load_catalog
+    from solver.mechanism import Axle, LinkPlate, Spacer
+    from solver.mechanism.build import MAX_BUSHING_TILT_DEG, bushing_tilt_deg
+
+    mech = walker_solution.mechanism
+    cat = load_catalog()
+    plates = {p.link: p for p in mech.parts_of(LinkPlate)}
+    tried = 0
+    for ax in mech.parts_of(Axle):
+        lp = plates.get(ax.carrier)
+        if lp is None:
+            continue
+        plate = (lp.id, float(lp.z_mm[0]), float(lp.z_mm[1]))
+        washers = [q for q in mech.on_axle(ax.id) if isinstance(q, Spacer) and q.z_mm is not None
+                   and (abs(q.z_mm[0] - plate[2]) < 1e-6 or abs(q.z_mm[1] - plate[1]) < 1e-6)]
+        if not washers or any(q.z_mm[1] - q.z_mm[0] > 1.0 + 1e-6 for q in washers):
+            continue  # a long sleeve between the plate and the stack is a long enough bushing already
+        tried += 1
+        lo = min(plate[1], *(q.z_mm[0] for q in washers))
+        hi = max(plate[2], *(q.z_mm[1] for q in washers))
+
+        def inside(z0, z1, r, own, lo=lo, hi=hi):
+            """Room only in the plate's layer and its washers' gaps, none beyond."""
+            return z0 >= lo - 1e-6 and z1 <= hi + 1e-6
+
+        for room, kind in ((lambda *a: True, "tube"), (inside, "bearing")):
+            got = _inner_bushing(mech, cat, ax, plate, room)
+            assert got is not None, ax.id
+            (bush,) = got[1]
+            rec = cat.get(bush.catalog_id)
+            assert (type(rec).__name__ == "Bearing") == (kind == "bearing"), (ax.id, rec)
+            length = bush.z_mm[1] - bush.z_mm[0]
+            assert bushing_tilt_deg(rec, float(ax.diameter_mm), length) <= MAX_BUSHING_TILT_DEG
+            if kind == "bearing":
+                assert bush.outer_mm == rec.outer_diameter_mm and bush.in_plate == lp.id
+        bare = dataclasses.replace(cat, bearings=())
+        assert _inner_bushing(mech, bare, ax, plate, inside) is None
+    assert tried >= 4

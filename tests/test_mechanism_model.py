@@ -41,6 +41,19 @@ def test_the_schema_knows_every_kind_the_model_has():
         assert f'"{kind}"' in text, kind
 
 
+def test_the_schema_knows_every_field_of_every_part_kind():
+    """A field the model writes and the schema does not know makes ``mechanism.json`` unreadable (a bushing's
+    ``through`` once did): every field a part kind declares itself, optional ones too, is a property of that
+    kind's schema. (The base class's optional fields, a place or layer some kinds never have, are left to the
+    examples' validation.)"""
+    rules = {r["if"]["properties"]["kind"]["const"]: r["then"]
+             for r in schema()["properties"]["parts"]["items"]["allOf"]}
+    for kind, cls in PART_TYPES.items():
+        own = set(cls.__dict__.get("__annotations__", {}))
+        declared = {f.name for f in dataclasses.fields(cls) if f.name in own and f.metadata.get("json") != "never"}
+        assert not declared - set(rules[kind]["properties"]), (kind, declared - set(rules[kind]["properties"]))
+
+
 def test_types_and_lookups():
     mech = load_mechanism(DATA / "jumping_jacks.json")
     kinds = {type(p) for p in mech.parts}

@@ -124,6 +124,9 @@ def _describe(rec: Any) -> str:
     if name == "Idler":
         return (f"GT2 toothed idler {rec.teeth} teeth with bearings, bore {rec.bore_mm:g} mm, for 6 mm belt "
                 "(the belt's tensioner, on a stud in a slot)")
+    if name == "Bearing":
+        return (f"ball bearing {rec.id}, {rec.bore_mm:g} x {rec.outer_diameter_mm:g} x {rec.width_mm:g} mm "
+                "(glued into a plate where no sleeve long enough fits: the axle's bushing)")
     if name == "BevelGear":
         return f"mitre gear m{rec.module_mm:g} {rec.teeth} teeth (quantity counts gears)"
     return ""

@@ -162,6 +162,11 @@ def assembly_steps(mech: Mechanism, instances: list) -> tuple[Step, ...]:
         text += (f" {', '.join(short_label(b) for b in standing)} stand on the base on feet of their own (the "
                  "next step), parallel to their arms' body plates, which they second as bearings: set them "
                  "where the layer list puts them along their axles.")
+        braces = [r.id for r in mech.parts_of(TieRod) if "_brace_" in r.id]
+        if braces:
+            text += (f" Tie each to its body plate with its two brace rods ({', '.join(short_label(r) for r in braces)}"
+                     "), a washer and a nut on both faces of both plates, the plates' inner faces the layer "
+                     "list's distance apart.")
     add("Frame", text, frame, checks + ["Every plate is square to the rods; nothing wobbles when you press on it."])
     base = [i for i in ids if by_id[i].kind in ("base_plate", "rubber_foot")]
     pads = any(by_id[i].kind == "rubber_foot" for i in base)
@@ -516,14 +521,19 @@ def _part_line(pid: str, stock: Any, by_item: dict[str, dict], cut_of: dict[str,
     if pid in cut_of:
         c = cut_of[pid]
         bushing = getattr(stock, "in_plate", None)
-        what = (f"bushing cut (glue it into {bushing}'s hole, flush with the face its axle's stack is on)"
+        through = " and ".join(getattr(stock, "through", None) or ())
+        what = (f"bushing cut (glue it through {through} into {bushing}'s hole, the two bonded: one laminate)"
+                if bushing and through else
+                f"bushing cut (glue it into {bushing}'s hole, flush with the face its axle's stack is on)"
                 if bushing else "spacer sleeve cut" if c["profile"] == "tube"
                 else f"{c['profile'].replace('_', '-')} rod cut")
         return {"label": short_label(pid), "part": pid, "what": what,
                 "qty": "1", "source": f"{c['length_mm']:g} mm from rod {c['rod']} ({c['stock_id']}, cutlist.csv)"}
     if stock is not None and stock.catalog_id:
         r = by_item.get(stock.catalog_id, {})
-        return {"label": "", "part": pid, "what": r.get("note") or stock.kind.replace("_", " "),
+        held = getattr(stock, "in_plate", None)  # a ball bearing as an axle's bushing
+        return {"label": "", "part": pid, "what": (r.get("note") or stock.kind.replace("_", " "))
+                + (f"; glue it into {held}'s hole, its faces where the layer list puts them" if held else ""),
                 "qty": f"{int(stock.quantity)}", "source": stock.catalog_id}
     return {"label": short_label(pid), "part": pid, "what": (stock.kind if stock else "part").replace("_", " "),
             "qty": "1", "source": "made by cadgen"}

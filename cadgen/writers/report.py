@@ -95,6 +95,11 @@ def report_markdown(mech: Mechanism, fig: dict[str, Any], bom: list[dict[str, An
         if fr["feet"]:
             lines.append(f"The plates of {', '.join(fr['feet'])} stand by two tabs each in the slots of the base "
                          "(`frame/base`); glue the tabs.")
+        if fr.get("braced"):
+            lines.append(f"The body plate and the bearing plate of {', '.join(fr['braced'])}, each on a foot of "
+                         "its own, are tied to each other by two M4 tie rods (`frame/<limb>_brace_1`, `_2`; a "
+                         "washer and nut on each face of each plate), as far apart as the arm's sweep allows: "
+                         "the pair stands square instead of swaying on its tabs.")
         if fr.get("stands") is not None:
             lines.append("The centre of mass stays over the base all through the turn." if fr["stands"] else
                          "**The centre of mass leaves the base's footprint during the turn: weigh the base down "
@@ -107,7 +112,8 @@ def report_markdown(mech: Mechanism, fig: dict[str, Any], bom: list[dict[str, An
         if fr.get("bushed"):
             lines.append(f"{len(fr['bushed'])} axles reach no second plate and turn in a bushing instead (a "
                          "sleeve of tube stock glued into the plate that carries them, a body plate or a link "
-                         "plate, standing out of its face, the collar against its end): "
+                         "plate, standing out of its face, the collar against its end; where no sleeve long "
+                         "enough to hold the rod upright fits, a ball bearing glued into the plate): "
                          + ", ".join(f"`{a}`" for a in fr["bushed"]) + ".")
         if fr.get("single"):
             lines.append(f"{len(fr['single'])} body axles have their body plate as their only bearing (the "

@@ -777,6 +777,38 @@ def sleeve_tube(catalog: Catalog, d: float):  # noqa: ANN201
                 and d < a.bore_mm <= d + 0.5), key=lambda a: a.diameter_mm, default=None)
 
 
+# A rod in a bushing leans by its bore's clearance over the sleeve's length; at most this much (a 5 mm rod in
+# catalogue tube 0.1 mm over: a sleeve at least 5.7 mm long). Two 3 mm plates 15 mm apart with 0.2 mm holes
+# let it lean 0.76 deg; a 1 mm washer-side sleeve in one plate (4 mm) 1.4 deg.
+MAX_BUSHING_TILT_DEG = 1.0
+
+
+def bushing_tilt_deg(tube: Any, d: float, length_mm: float) -> float:
+    """How far a rod of diameter ``d`` can lean in a sleeve of ``tube`` stock ``length_mm`` long (or in a ball
+    bearing, ``tube`` its catalogue record), in degrees."""
+    if length_mm <= 0:
+        return 90.0
+    if type(tube).__name__ == "Bearing":
+        return BALL_BEARING_TILT_DEG
+    return math.degrees(math.atan2(float(tube.bore_mm) - d, length_mm))
+
+
+# A ball bearing holds its rod square but for its internal clearance: a shielded miniature bearing's rings tilt
+# some 0.1-0.25 deg against each other before the balls bind.
+BALL_BEARING_TILT_DEG = 0.25
+
+
+def ball_bearing(catalog: Catalog, d: float):  # noqa: ANN201
+    """The catalogue's narrowest ball bearing for a rod of diameter ``d``, or None."""
+    return min((b for b in catalog.bearings if abs(b.bore_mm - d) < 1e-9), key=lambda b: b.width_mm, default=None)
+
+
+def min_bushing_mm(tube: Any, d: float) -> float:
+    """The shortest sleeve of ``tube`` stock in which a rod of diameter ``d`` leans no more than
+    ``MAX_BUSHING_TILT_DEG``."""
+    return (float(tube.bore_mm) - d) / math.tan(math.radians(MAX_BUSHING_TILT_DEG))
+
+
 def pin_track(poses, mech: Mechanism, pin: Pin, k: int = 0) -> np.ndarray:  # noqa: ANN001
     """Where a pin's ``k``-th centre is in its limb's plane at each sampled angle (n, 2): it rides in the frame
     of the first part it joins."""

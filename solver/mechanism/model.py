@@ -306,12 +306,16 @@ class Spacer(StockPart):
         diameter_mm: The axle it sits on.
         outer_mm: Its outer diameter.
         in_plate: The plate it is glued into as the axle's bushing (absent: a spacer between parts).
+        through: Parts bonded to that plate that the bushing is glued through as well, one laminate with it
+            (a rocker bonded under its link plate, where the rod once ended on the rocker): each has a hole
+            cut to the sleeve's outside.
     """
 
     KIND: ClassVar[str] = "spacer"
     diameter_mm: float
     outer_mm: float
     in_plate: str | None = field(default=None, metadata=_OPTIONAL)
+    through: tuple[str, ...] | None = field(default=None, metadata=_OPTIONAL)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -365,7 +369,8 @@ class TieRod(StockPart):
 
     Attributes:
         start_mm: Its first end, in body coordinates.
-        axis: Its direction (unit; the crank's axis).
+        axis: Its direction (unit): the crank's axis; a post's, up; a brace's (joining a coronal arm's two
+            standing plates), their normal.
         length_mm: Length as cut.
         diameter_mm: Thread diameter.
         plates: The plates it passes through (part ids: body plates and bearing plates).
