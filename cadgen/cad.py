@@ -200,7 +200,7 @@ def laser_profiles(mech: Mechanism, fab: Fabrication, key: Keys | None = None,
             sleeves = [Hole(x, y, float(q.outer_mm)) for q in mech.parts_of(Spacer, p.limb) if pid in (q.through or ())
                        for ax in (mech.part(q.axle),)
                        for x, y in to_frame(key.poses, mech.part(f"{ax.carrier}/plate"), p, [tuple(ax.position_mm)])]
-            caps += [(h.x, h.y, h.d / 2 + fab.min_wall_mm) for h in sleeves]
+            caps += [(h.x, h.y, _boss(h.d, 0.0, fab)) for h in sleeves]
             out[pid] = hull_of_circles(pid, [(0.0, 0.0, hub), (L, 0.0, _boss(pin, w, fab))] + caps,
                                        [Hole(0.0, 0.0, axle_d), Hole(L, 0.0, pin)] + bond + sleeves, "bar")
         elif isinstance(p, CouplerBar):

@@ -833,8 +833,8 @@ def _bushing(mech: Mechanism, cat: Any, ax: Axle, T: float, clear: Any,
     return None
 
 
-def _inner_bushing(mech: Mechanism, cat: Any, ax: Axle, plate: tuple[str, float, float], clear: Any
-                   ) -> tuple[Mechanism, list[Any]] | None:
+def _inner_bushing(mech: Mechanism, cat: Any, ax: Axle, plate: tuple[str, float, float], clear: Any,
+                   wall_mm: float = 2.6) -> tuple[Mechanism, list[Any]] | None:
     """Where no bushing has room on the free side (:func:`_bushing`), one on the stack's side: the spacer
     washer between the plate and the first part of the stack becomes a sleeve glued into the plate and
     standing out by the washer's thickness, the part turning on its end as it did on the washer. The sleeve is
@@ -842,7 +842,9 @@ def _inner_bushing(mech: Mechanism, cat: Any, ax: Axle, plate: tuple[str, float,
     enough to hold the rod upright (:func:`~solver.mechanism.build.min_bushing_mm`: a 3 mm plate and a 1 mm
     washer let a 5 mm rod lean 1.4 deg): the sleeve then also stands out of the plate's free face, as far as
     ``BUSHING_OUT_MM`` allows where ``clear(z0, z1, r, own)`` says it keeps its clearance (the rod cut to its
-    end). None where no washer is there or the sleeve cannot be long enough."""
+    end), or on through the rocker the rod ends on, where the rocker keeps ``wall_mm`` of wood round the
+    sleeve's hole (from its pins' holes and its edge: its boss grows to it). None where no washer is there or
+    the sleeve cannot be long enough."""
     from solver.mechanism.build import min_bushing_mm, sleeve_tube
 
     pid, p0, p1 = plate
@@ -875,7 +877,7 @@ def _inner_bushing(mech: Mechanism, cat: Any, ax: Axle, plate: tuple[str, float,
                       and abs(float(c.z_mm[1 if above else 0]) - (p0 if above else p1)) < eps]
             for ext, via in tries:
                 if sleeve[1] - sleeve[0] + ext[1] - ext[0] < need or \
-                        not clear(*ext, r, {ax.id, q.id} | ({via} if via else set())):
+                        not clear(*ext, r + (wall_mm if via else 0.0), {ax.id, q.id} | ({via} if via else set())):
                     continue
                 sleeve = (ext[0], sleeve[1]) if above else (sleeve[0], ext[1])
                 ends = tuple(e for e in ax.ends_on or () if e != via) or None
@@ -1047,7 +1049,8 @@ def bush_single_bearings(mech: Mechanism, fab: Fabrication, instances: list, man
                   held: str = plate[0] if ax.carrier in ("body", *on_body) else f"{ax.carrier}/plate") -> bool:
             return room.clear(aid, z0, z1, r, own, held)
 
-        got = _bushing(mech, cat, ax, T, clear, plate) or _inner_bushing(mech, cat, ax, plate, clear)
+        got = _bushing(mech, cat, ax, T, clear, plate) or \
+            _inner_bushing(mech, cat, ax, plate, clear, fab.min_wall_mm + fab.clearance_mm / 2)
         if got is None or not got[1]:
             continue
         mech = got[0]
