@@ -88,6 +88,7 @@ def main(argv: list[str] | None = None) -> int:
                     outcome = "clean" if rep.ok else "fails"
                     if not rep.ok:
                         what = [f"{c.a} x {c.b}" for c in rep.collisions[:2]] + \
+                            [f"{d['a']} / {d['b']} {d['min_gap_mm']:.2f} mm" for d in rep.too_close[:2]] + \
                             [f"{u['axle']} not held" for u in rep.unheld[:2]] + \
                             [f"{u['a']} in {u['b']} unsupported" for u in rep.unsupported[:2]] + \
                             [f"{u['belt']} {u['why']}" for u in rep.belts[:2]] + \

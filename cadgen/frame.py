@@ -958,6 +958,7 @@ class _Room:
         o = np.asarray(lb.origin_mm, dtype=float)
         basis = np.stack([np.asarray(v, dtype=float) for v in (lb.e1, lb.e2, lb.normal)])
         self.need = clearance_mm + SWEEP_ALLOWANCE_MM
+        self.clearance = clearance_mm
         self.items: list[tuple[Any, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
         self.track: dict[str, np.ndarray] = {}
         self.mats: dict[str, np.ndarray] = {}
@@ -991,7 +992,10 @@ class _Room:
             if inst.id in own:
                 continue
             need = r + (STILL_GAP_MM if inst.id in still else self.need)
-            near = (zhi > z0 + 0.01) & (zlo < z1 - 0.01)
+            # A part in relative motion beyond the span's ends by less than the clearance is as near (the check
+            # measures the gap between them in 3-D: a rod's end over a brace's end).
+            reach = 0.01 if inst.id in still else 0.01 - self.clearance
+            near = (zhi > z0 + reach) & (zlo < z1 - reach)
             near &= np.linalg.norm(p - c, axis=1) - rad < need
             for k in np.nonzero(near)[0]:
                 if float(_poly_distance(p[k:k + 1], _hull2(pts[k]))[0]) < need:
@@ -1441,7 +1445,8 @@ def _plan_braces(mech: Mechanism, g: str, worlds: list[tuple[Any, np.ndarray]],
         return out
 
     need = washer.head_diameter_mm / 2 + clearance + SWEEP_ALLOWANCE_MM
-    rod_free = ras.free_distance(ras.fill(hits(x_lo, x_hi, True)))
+    # Parts beyond the rod's ends by less than the clearance are in its way too (their gap is measured in 3-D).
+    rod_free = ras.free_distance(ras.fill(hits(x_lo - clearance + 0.02, x_hi + clearance - 0.02, True)))
     layer_free = {pid: ras.free_distance(ras.fill(hits(xa, xb, False))),
                   bid: ras.free_distance(ras.fill(hits(ya, yb, False)))}
     step = max(1, round(2.0 / ras.res))

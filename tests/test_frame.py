@@ -511,3 +511,33 @@ def test_a_single_plate_axle_s_bushing_is_long_enough_or_a_ball_bearing(walker_s
         bare = dataclasses.replace(cat, bearings=())
         assert _inner_bushing(mech, bare, ax, plate, inside) is None
     assert tried >= 4
+
+
+def test_room_round_an_axle_counts_a_part_just_beyond_the_span_s_end(walker_solution):
+    """The room a bushing's moved collar needs is checked in 3-D: a part in relative motion whose end lies
+    less than the clearance beyond the collar's span along the axle (a brace's end under a rod's end, 0.95 mm:
+    23_15 with its arms raised failed the check so) is in the way; 1.5 mm beyond it is not."""
+    from types import SimpleNamespace
+
+    from cadgen.frame import _Room
+
+    mech = walker_solution.mechanism
+    lb = mech.limb("left_leg")
+    o, e1, e2, n = (np.asarray(v, dtype=float) for v in (lb.origin_mm, lb.e1, lb.e2, lb.normal))
+    k = 6
+    at = o + 20.0 * e1 + 30.0 * e2
+    mats = np.broadcast_to(np.eye(4), (k, 4, 4)).copy()
+    mats[:, :3, 3] = at
+    axle = SimpleNamespace(id="left_leg/m9/axle", kind="axle", limb="left_leg")
+    # A rod's worth of points along the normal from -10 to 8.05, round the axle's own centre line, moving
+    # (its placements differ from angle to angle) or still.
+    ring = np.array([[2 * np.cos(t), 2 * np.sin(t)] for t in np.linspace(0, 2 * np.pi, 12, endpoint=False)])
+    pts = np.array([at + x * e1 + y * e2 + z * n for x, y in ring for z in (-10.0, 8.05)])
+    moving = mats.copy()
+    moving[:, 0, 3] += np.linspace(0.0, 0.1, k)
+    brace = SimpleNamespace(id="frame/brace", kind="tie_rod", limb=None)
+    room = _Room(mech, [(axle, mats, np.broadcast_to(at, (k, 1, 3))), (brace, moving, np.broadcast_to(pts, (k,) + pts.shape))],
+                 "left_leg", 1.0)
+    assert not room.clear(axle.id, 9.0, 14.0, 5.0, set())  # 0.95 mm beyond the brace's end
+    assert room.clear(axle.id, 9.55, 14.0, 5.0, set())  # 1.5 mm beyond it
+    assert not room.clear(axle.id, 7.0, 14.0, 5.0, set())  # overlapping it
