@@ -993,8 +993,9 @@ class _Room:
                 continue
             need = r + (STILL_GAP_MM if inst.id in still else self.need)
             # A part in relative motion beyond the span's ends by less than the clearance is as near (the check
-            # measures the gap between them in 3-D: a rod's end over a brace's end).
-            reach = 0.01 if inst.id in still else 0.01 - self.clearance
+            # measures the gap between them in 3-D: a rod's end over a brace's end); not the parts on this axle,
+            # whose stack is made to touch.
+            reach = 0.01 if inst.id in still or inst.axle == axle else 0.01 - self.clearance
             near = (zhi > z0 + reach) & (zlo < z1 - reach)
             near &= np.linalg.norm(p - c, axis=1) - rad < need
             for k in np.nonzero(near)[0]:

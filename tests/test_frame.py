@@ -528,14 +528,14 @@ def test_room_round_an_axle_counts_a_part_just_beyond_the_span_s_end(walker_solu
     at = o + 20.0 * e1 + 30.0 * e2
     mats = np.broadcast_to(np.eye(4), (k, 4, 4)).copy()
     mats[:, :3, 3] = at
-    axle = SimpleNamespace(id="left_leg/m9/axle", kind="axle", limb="left_leg")
+    axle = SimpleNamespace(id="left_leg/m9/axle", kind="axle", limb="left_leg", axle="left_leg/m9/axle")
     # A rod's worth of points along the normal from -10 to 8.05, round the axle's own centre line, moving
     # (its placements differ from angle to angle) or still.
     ring = np.array([[2 * np.cos(t), 2 * np.sin(t)] for t in np.linspace(0, 2 * np.pi, 12, endpoint=False)])
     pts = np.array([at + x * e1 + y * e2 + z * n for x, y in ring for z in (-10.0, 8.05)])
     moving = mats.copy()
     moving[:, 0, 3] += np.linspace(0.0, 0.1, k)
-    brace = SimpleNamespace(id="frame/brace", kind="tie_rod", limb=None)
+    brace = SimpleNamespace(id="frame/brace", kind="tie_rod", limb=None, axle=None)
     room = _Room(mech, [(axle, mats, np.broadcast_to(at, (k, 1, 3))), (brace, moving, np.broadcast_to(pts, (k,) + pts.shape))],
                  "left_leg", 1.0)
     assert not room.clear(axle.id, 9.0, 14.0, 5.0, set())  # 0.95 mm beyond the brace's end
