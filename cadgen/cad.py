@@ -26,7 +26,7 @@ from cadgen.gears import GearSpec, gear_outline, gear_solid
 from cadgen.profiles import (
     D_FLAT, Contour, Hole, Profile, bar, contour_area, contour_points, hull_of_circles, hull_plate, point_in_polygon,
     timing_mark)
-from parts_catalog import load_catalog
+from parts_catalog import Bearing, load_catalog
 from solver.kinematics import Poses, frame_angle, frame_origin, plane_crank_trace, simulate, to_frame
 from solver.mechanism.build import CAP_MM
 from solver.mechanism import (
@@ -496,7 +496,7 @@ def _edge_distance(poly: np.ndarray, x: float, y: float) -> float:
 
 def _standing_plate(name: str, limb: Limb, centers: list[tuple[float, float]], margin: float, holes: list[Hole],
                     base: BasePlate, T: float, span: tuple[float, float] | None = None,
-                    along: np.ndarray | None = None, strut: tuple[float, float] = (60.0, 15.0)) -> Profile:
+                    along: np.ndarray | None = None, *, strut: tuple[float, float]) -> Profile:
     """A body plate grown down to the base: a foot on the base's top with a tab into each of its slots.
 
     The foot spans ``base.foot_mm`` along the base's ``x_dir``, or ``span`` along ``along`` (in the base's
@@ -683,7 +683,7 @@ def _ring_size(cat: Any, p: Part, axle_d: float) -> tuple[float, float]:
         return float(rec.outer_diameter_mm), axle_d + STOCK_BORE_ALLOWANCE_MM  # a collar or a push-on retainer
     if getattr(rec, "profile", None) == "tube":
         return float(rec.diameter_mm), float(rec.bore_mm)
-    if type(rec).__name__ == "Bearing":  # a ball bearing glued in as a bushing: drawn as its outer ring's size
+    if isinstance(rec, Bearing):  # a ball bearing glued in as a bushing: drawn as its outer ring's size
         return float(rec.outer_diameter_mm), axle_d + STOCK_BORE_ALLOWANCE_MM
     return float(rec.head_diameter_mm), axle_d + 0.3
 

@@ -488,6 +488,7 @@ def unsupported_axles(mech: Mechanism, fit_list: list[Fit], catalog: Any = None)
     from solver.mechanism.build import MAX_BUSHING_TILT_DEG, bushing_tilt_deg
 
     T = float(mech.sheet.thickness_mm)
+    catalog = catalog if catalog is not None else load_catalog(None)
     bushes = {q.axle: q for q in mech.parts_of(Spacer) if q.in_plate}
     bearings: dict[str, list[str]] = {}
     for f in fit_list:
@@ -499,7 +500,6 @@ def unsupported_axles(mech: Mechanism, fit_list: list[Fit], catalog: Any = None)
             continue
         bush = bushes.get(ax.id)
         if bush is not None:
-            catalog = catalog if catalog is not None else load_catalog(None)
             length = float(bush.z_mm[1]) - float(bush.z_mm[0]) if bush.z_mm is not None else 0.0
             tilt = bushing_tilt_deg(catalog.get(bush.catalog_id), float(ax.diameter_mm), length)
             if tilt > MAX_BUSHING_TILT_DEG + 1e-6:

@@ -612,7 +612,7 @@ def plan_frame(mech: Mechanism, fab: Fabrication, instances: list, manifolds: li
                         continue
                     others = [q for q in bracket_parts if q.id != plate.id]
                     got, why = _plan_braces(mech, g, worlds, fixed + _upright_obstacles(
-                        mech, others, uprights, side_feet, layers, margin, floor, ea, axis, g), floor, T,
+                        mech, others, uprights, side_feet, layers, margin, floor, ea, axis, g), floor,
                         clearance_mm, ea, axis, margin, cat, (layers[g], side_feet[g]), (layer, bspan, outline),
                         washer, nut, rod_d, stack)
                     if why:
@@ -834,7 +834,7 @@ def _bushing(mech: Mechanism, cat: Any, ax: Axle, T: float, clear: Any,
 
 
 def _inner_bushing(mech: Mechanism, cat: Any, ax: Axle, plate: tuple[str, float, float], clear: Any,
-                   wall_mm: float = 2.6) -> tuple[Mechanism, list[Any]] | None:
+                   wall_mm: float) -> tuple[Mechanism, list[Any]] | None:
     """Where no bushing has room on the free side (:func:`_bushing`), one on the stack's side: the spacer
     washer between the plate and the first part of the stack becomes a sleeve glued into the plate and
     standing out by the washer's thickness, the part turning on its end as it did on the washer. The sleeve is
@@ -1055,7 +1055,7 @@ def bush_single_bearings(mech: Mechanism, fab: Fabrication, instances: list, man
             return room.clear(aid, z0, z1, r, own, held)
 
         got = _bushing(mech, cat, ax, T, clear, plate) or \
-            _inner_bushing(mech, cat, ax, plate, clear, fab.min_wall_mm + fab.clearance_mm / 2)
+            _inner_bushing(mech, cat, ax, plate, clear, fab.min_wall_mm + fab.clearance_mm / 2)  # as cad._boss
         if got is None or not got[1]:
             continue
         mech = got[0]
@@ -1356,38 +1356,30 @@ def _upright_obstacles(mech: Mechanism, brackets: list[BearingPlate], uprights: 
     have them short)."""
     out = []
     side = np.stack([axis, UP])
+    from solver.kinematics import to_body
+
     for h, (plate, bspan, layer, longer, outline) in uprights.items():
         for aid in longer:
             ax = mech.part(aid)
-            lb = mech.limb(ax.limb)
-            o, nrm = np.asarray(lb.origin_mm, dtype=float), np.asarray(lb.normal, dtype=float)
-            pt = o + float(ax.position_mm[0]) * np.asarray(lb.e1) + float(ax.position_mm[1]) * np.asarray(lb.e2)
-            xs = sorted(float((o + float(z) * nrm) @ ea) for z in ax.z_mm)
+            pt = to_body(mech, ax.limb, np.asarray(ax.position_mm, dtype=float))
+            xs = sorted(float(to_body(mech, ax.limb, np.asarray(ax.position_mm, dtype=float), float(z)) @ ea)
+                        for z in ax.z_mm)
             out.append((_circle(pt @ side.T, float(ax.diameter_mm) / 2, 16), xs[0], xs[1], True))
         if h != g:
-            foot = _side_foot_rect(bspan, floor)
-            out.append((_hull2(np.concatenate([outline, foot])), *layer, False))
+            out.append((_hull2(np.concatenate([outline, _foot_rect(bspan, floor)])), *layer, False))
             if h in side_feet and h in layers:
-                out.append((_side_foot_rect(side_feet[h], floor), *layers[h], False))
+                out.append((_foot_rect(side_feet[h], floor), *layers[h], False))
     for b in brackets:
         if b.id in side_feet and b.id in layers:
             ax = mech.part(b.axles[0])
-            lb = mech.limb(b.limb)
-            o = np.asarray(lb.origin_mm, dtype=float)
-            pt = o + float(ax.position_mm[0]) * np.asarray(lb.e1) + float(ax.position_mm[1]) * np.asarray(lb.e2)
-            out.append((_hull2(np.concatenate([_circle(pt @ side.T, margin), _side_foot_rect(side_feet[b.id], floor)])),
+            pt = to_body(mech, b.limb, np.asarray(ax.position_mm, dtype=float))
+            out.append((_hull2(np.concatenate([_circle(pt @ side.T, margin), _foot_rect(side_feet[b.id], floor)])),
                         *layers[b.id], False))
     return out
 
 
-def _side_foot_rect(span: tuple[float, float], floor: float) -> np.ndarray:
-    """An upright plate's foot seen from the front: its span along the crank's axis, from the base up."""
-    y0, y1 = span
-    return np.array([[y0, floor], [y1, floor], [y1, floor + FOOT_HEIGHT_MM], [y0, floor + FOOT_HEIGHT_MM]])
-
-
 def _plan_braces(mech: Mechanism, g: str, worlds: list[tuple[Any, np.ndarray]],
-                 obstacles: list[tuple[np.ndarray, float, float, bool]], floor: float, T: float, clearance: float,
+                 obstacles: list[tuple[np.ndarray, float, float, bool]], floor: float, clearance: float,
                  ea: np.ndarray, axis: np.ndarray, margin: float, cat: Any,
                  body: tuple[tuple[float, float], tuple[float, float]],
                  bearing: tuple[tuple[float, float], tuple[float, float], np.ndarray],
@@ -1415,8 +1407,8 @@ def _plan_braces(mech: Mechanism, g: str, worlds: list[tuple[Any, np.ndarray]],
     pid, bid = f"{g}/body_plate", f"{g}/bearing_plate"
     x_lo, x_hi = min(xa, ya) - stack - 1.0, max(xb, yb) + stack + 1.0
     studs = {p.id for p in mech.parts_of(Stud)}
-    in_plates = {q.id for q in mech.parts_of(Spacer) if q.in_plate}
-    bonds = {q.id for q in mech.parts_of(Pin) if q.fit == "bond" and pid in q.joins}
+    glued = {q.id for q in mech.parts_of(Spacer) if q.in_plate} | \
+        {q.id for q in mech.parts_of(Pin) if q.fit == "bond" and pid in q.joins}
     views = []
     body_outline = None
     for inst, world in worlds:
@@ -1428,8 +1420,8 @@ def _plan_braces(mech: Mechanism, g: str, worlds: list[tuple[Any, np.ndarray]],
         views.append((inst, _hull2(world @ side.T), float(xs.min()), float(xs.max())))
     if body_outline is None:
         return [], "its body plate is not in the assembly"
-    outlines = {pid: _hull2(np.concatenate([body_outline, _side_foot_rect(fspan, floor)])),
-                bid: _hull2(np.concatenate([b_outline, _side_foot_rect(bspan, floor)]))}
+    outlines = {pid: _hull2(np.concatenate([body_outline, _foot_rect(fspan, floor)])),
+                bid: _hull2(np.concatenate([b_outline, _foot_rect(bspan, floor)]))}
     pts = np.concatenate(list(outlines.values()))
     ras = _Raster(pts.min(axis=0) - 3 * margin, pts.max(axis=0) + 3 * margin)
 
@@ -1440,7 +1432,7 @@ def _plan_braces(mech: Mechanism, g: str, worlds: list[tuple[Any, np.ndarray]],
         for inst, poly, a0, a1 in views:
             if a1 <= x0 + 0.01 or a0 >= x1 - 0.01:
                 continue
-            if not shafts and (inst.kind in ("axle", "stud") or inst.axle in studs or inst.id in in_plates | bonds):
+            if not shafts and (inst.kind in ("axle", "stud") or inst.axle in studs or inst.id in glued):
                 continue
             out.append(poly)
         return out
@@ -1544,8 +1536,7 @@ def _plan_side_foot(mech: Mechanism, g: str, worlds: list[tuple[Any, np.ndarray]
     free = ras.free_distance(ras.fill(views))
     # From the middle outwards, 2 mm at a time.
     for c in sorted(np.arange(lo, hi + 1e-9, 2.0), key=lambda v: abs(v - mid)) or [mid]:
-        foot = np.array([[c - w / 2, floor], [c + w / 2, floor], [c + w / 2, floor + FOOT_HEIGHT_MM],
-                         [c - w / 2, floor + FOOT_HEIGHT_MM]])
+        foot = _foot_rect((c - w / 2, c + w / 2), floor)
         grown = _hull2(np.concatenate([plate, foot]))
         mask = ras.fill([grown])
         if (not mask.any() or free[mask].min() >= clearance) and _fits_sheet(grown, mech, cat):
@@ -1652,9 +1643,13 @@ def _stock(cat: Any, d: float) -> str | None:
 
 def _foot(a_c: float, floor: float) -> np.ndarray:
     """The foot's rectangle in (a, b): ``FOOT_WIDTH_MM`` wide, from the base's top up."""
-    h = FOOT_WIDTH_MM / 2
-    return np.array([[a_c - h, floor], [a_c + h, floor], [a_c + h, floor + FOOT_HEIGHT_MM],
-                     [a_c - h, floor + FOOT_HEIGHT_MM]])
+    return _foot_rect((a_c - FOOT_WIDTH_MM / 2, a_c + FOOT_WIDTH_MM / 2), floor)
+
+
+def _foot_rect(span: tuple[float, float], floor: float) -> np.ndarray:
+    """A foot seen along its plate's normal: its span along the plate, ``FOOT_HEIGHT_MM`` from the base up."""
+    y0, y1 = span
+    return np.array([[y0, floor], [y1, floor], [y1, floor + FOOT_HEIGHT_MM], [y0, floor + FOOT_HEIGHT_MM]])
 
 
 def _tabs(span: tuple[float, float]) -> list[tuple[float, float]]:

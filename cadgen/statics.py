@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from parts_catalog import load_catalog
+from parts_catalog import Bearing, load_catalog
 
 G = 9.81
 FRICTION_SHARE = 0.3
@@ -86,7 +86,7 @@ def statics(mech: Any, instances: list, manifolds: list, sheet_material: str, ca
             raise KeyError(f"no material for {inst.kind} parts ({inst.id}): add it to STOCK_MATERIAL")
         material = sheet_material if laser else STOCK_MATERIAL[inst.kind]
         stock = cat.get(part.catalog_id) if part is not None and getattr(part, "catalog_id", None) else None
-        if getattr(stock, "profile", None) == "tube" or type(stock).__name__ == "Bearing":
+        if getattr(stock, "profile", None) == "tube" or isinstance(stock, Bearing):
             material = stock.material
         rho = dens.get(material)
         if rho is None:

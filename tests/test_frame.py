@@ -479,6 +479,8 @@ def test_a_single_plate_axle_s_bushing_is_long_enough_or_a_ball_bearing(walker_s
 
     mech = walker_solution.mechanism
     cat = load_catalog()
+    fab = Fabrication()
+    wall = fab.min_wall_mm + fab.clearance_mm / 2
     plates = {p.link: p for p in mech.parts_of(LinkPlate)}
     tried = 0
     for ax in mech.parts_of(Axle):
@@ -499,7 +501,7 @@ def test_a_single_plate_axle_s_bushing_is_long_enough_or_a_ball_bearing(walker_s
             return z0 >= lo - 1e-6 and z1 <= hi + 1e-6
 
         for room, kind in ((lambda *a: True, "tube"), (inside, "bearing")):
-            got = _inner_bushing(mech, cat, ax, plate, room)
+            got = _inner_bushing(mech, cat, ax, plate, room, wall)
             assert got is not None, ax.id
             (bush,) = got[1]
             rec = cat.get(bush.catalog_id)
@@ -509,7 +511,7 @@ def test_a_single_plate_axle_s_bushing_is_long_enough_or_a_ball_bearing(walker_s
             if kind == "bearing":
                 assert bush.outer_mm == rec.outer_diameter_mm and bush.in_plate == lp.id
         bare = dataclasses.replace(cat, bearings=())
-        assert _inner_bushing(mech, bare, ax, plate, inside) is None
+        assert _inner_bushing(mech, bare, ax, plate, inside, wall) is None
     assert tried >= 4
 
 

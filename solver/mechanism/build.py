@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from cadgen_base.errors import DesignError
-from parts_catalog import Catalog, load_catalog
+from parts_catalog import Bearing, Catalog, load_catalog
 from solver.analysis import _PLANE_BASIS, MotionAnalysis
 from solver.kinematics import frame_angle, frame_origin, simulate, to_frame
 from solver.layout import CRANK_SHAFT_MM, Layout, LayoutSettings
@@ -788,7 +788,7 @@ def bushing_tilt_deg(tube: Any, d: float, length_mm: float) -> float:
     bearing, ``tube`` its catalogue record), in degrees."""
     if length_mm <= 0:
         return 90.0
-    if type(tube).__name__ == "Bearing":
+    if isinstance(tube, Bearing):
         return BALL_BEARING_TILT_DEG
     return math.degrees(math.atan2(float(tube.bore_mm) - d, length_mm))
 
