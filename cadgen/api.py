@@ -64,9 +64,19 @@ class Solution:
         """The ``cadgen solve --json`` document (without the layout part)."""
         doc = solve_document(self.design, self.analysis, self.fit, self.timings)
         if self.final is not None:
+            rms = []
             for ch in doc["chains"]:
                 for b in ch["bones"]:
                     b["rms_final_deg"] = self.final[ch["name"]][b["name"]]
+                    if not b["fixed"]:
+                        rms.append((b["rms_final_deg"], f"{ch['name']} {b['name']}"))
+            if rms:
+                import statistics
+
+                worst = max(rms)
+                # As built: the mechanism simulated from the crank (cam modules where they were chosen).
+                doc["summary"].update(final_median_rms_deg=float(statistics.median(r for r, _ in rms)),
+                                      final_worst_rms_deg=worst[0], final_worst_bone=worst[1])
         return doc
 
 
@@ -143,7 +153,10 @@ def solve(design: Any, *, progress: Progress = None, layout: bool = True, fit_wo
     t0 = time.perf_counter()
     # The one sheet of the design (fabrication.sheet) sets the laser parts' thickness in the mechanism,
     # and from it in the STEP, the BOM and the nesting.
-    mech = build_mechanism(d.name, analysis, fit, lay, d.layout, d.fabrication.sheet)
+    from solver.mechanism.build import choose_cams
+
+    cams = choose_cams(fit, lay, d.layout, d.fit.cams, d.fit.parts_per_degree)
+    mech = build_mechanism(d.name, analysis, fit, lay, d.layout, d.fabrication.sheet, cams)
     final = final_fidelity(mech, fit)
     mech = attach_fidelity(mech, fit, final)
     timings["mechanism_s"] = time.perf_counter() - t0

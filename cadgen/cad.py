@@ -24,15 +24,16 @@ from cadgen_base.errors import InfeasibleDesignError
 from cadgen.fabrication import Fabrication
 from cadgen.gears import GearSpec, gear_outline, gear_solid
 from cadgen.profiles import (
-    D_FLAT, Contour, Hole, Profile, bar, contour_area, contour_points, hull_of_circles, hull_plate, point_in_polygon,
-    timing_mark)
+    D_FLAT, Contour, Hole, Profile, bar, contour_area, contour_points, hull_of_circles, hull_plate, offset_polygon,
+    point_in_polygon, timing_mark)
 from parts_catalog import Bearing, load_catalog
 from solver.kinematics import Poses, frame_angle, frame_origin, plane_crank_trace, simulate, to_frame
 from solver.mechanism.build import CAP_MM
+from solver.cam import track_pitch_curve
 from solver.mechanism import (
-    Axle, BasePlate, BearingPlate, Belt, BevelPair, Collar, CouplerBar, CrankBar, CrankHandle, LaserPart, Limb, LinkPlate,
-    Idler, Mechanism, Mesh, Nut, Part, Pin, Pulley, Rigid, RockerBar, RodFitting, RubberFoot, Spacer, SpurGear, Stud, TieRod,
-    keyed)
+    Axle, BasePlate, BearingPlate, Belt, BevelPair, Cam, CamPlate, Collar, CouplerBar, CrankBar, CrankHandle, Follower,
+    LaserPart, Limb, LinkPlate, Idler, Mechanism, Mesh, Nut, Part, Pin, Pulley, Rigid, RockerBar, RodFitting, Roller,
+    RubberFoot, Spacer, SpurGear, Stud, TieRod, keyed)
 
 
 COLORS = {
@@ -178,9 +179,14 @@ def laser_profiles(mech: Mechanism, fab: Fabrication, key: Keys | None = None,
             r0 = (axle_d + fab.clearance_mm) / 2 + 1.5
             r1 = float(p.module_mm) * (p.teeth / 2 - 1.25) - 1.0  # inside the root circle
             marks = tuple(timing_mark(a, r0, r1, arrow) for a, arrow in gear_marks.get(pid, ()) if r1 > r0 + 1.0)
+            # A knee gear is bonded to its link plate by pins through both (holes beside its bore).
             out[pid] = Profile(pid, [(float(c * x - s * y), float(s * x + c * y), 0.0) for x, y in pts],
-                               (Hole(0.0, 0.0, axle_d, keyed=keyed(p), angle=key.flat.get(pid, 0.0)),), "gear",
-                               True, f"{pid} z{p.teeth}", marks=marks)
+                               (Hole(0.0, 0.0, axle_d, keyed=keyed(p), angle=key.flat.get(pid, 0.0)),
+                                *_pin_holes(mech, p, key.poses)), "gear", True, f"{pid} z{p.teeth}", marks=marks)
+        elif isinstance(p, CamPlate):
+            out[pid] = _cam_plate(mech, p, fab, key)
+        elif isinstance(p, Follower):
+            out[pid] = _follower(mech, p, fab, key, gear_marks.get(pid, ()))
         elif isinstance(p, LinkPlate):
             out[pid] = _link_plate(mech, p, fab, _pin_holes(mech, p, key.poses), _reaching_pins(mech, p, key.poses))
         elif isinstance(p, CrankBar):
@@ -218,6 +224,74 @@ def laser_profiles(mech: Mechanism, fab: Fabrication, key: Keys | None = None,
         if only is None or f"{limb.name}/body_plate" in only:
             out[f"{limb.name}/body_plate"] = _body_plate(mech, limb, fab)
     return out
+
+
+CAM_PATH_POINTS = 720  # points round a cam's track (a 40 mm track: 0.35 mm apart)
+
+
+def track_path(mech: Mechanism, plate: CamPlate) -> tuple[Cam, np.ndarray, float]:
+    """A cam plate's joint, the roller's path in the cam's own frame (counter-clockwise points) and the offset
+    from it to either edge of the track (the roller's radius and half its running clearance)."""
+    j = next(q for q in mech.joints_of(Cam) if q.parent == plate.track)
+    inner, fol, roller = mech.part(j.parent), mech.part(j.child), mech.part(j.roller)
+    theta = np.linspace(0.0, 2 * math.pi, CAM_PATH_POINTS, endpoint=False)
+    path = track_pitch_curve(j.series, np.asarray(fol.position_mm, float) - np.asarray(inner.position_mm, float),
+                             float(j.arm_mm), theta)
+    if contour_area([(float(x), float(y), 0.0) for x, y in path]) < 0:
+        path = path[::-1]
+    return j, path, float(roller.outer_mm) / 2 + float(j.running_mm) / 2
+
+
+def _disc(r: float, n: int = 180) -> list[tuple[float, float, float]]:
+    return [(r * math.cos(a), r * math.sin(a), 0.0) for a in np.linspace(0, 2 * math.pi, n, endpoint=False)]
+
+
+def _cam_plate(mech: Mechanism, p: CamPlate, fab: Fabrication, key: Keys) -> Profile:
+    """A piece of a cam's closed track: the inner cam (the roller's path offset inwards, keyed on its axle), the
+    ring (a disc with the path offset outwards cut out of it) or the back disc (keyed) they are glued on."""
+    _j, path, off = track_path(mech, p)
+    axle_d = _axle_diameter(mech, mech.part(p.track))
+    bore = (Hole(0.0, 0.0, axle_d, keyed=True, angle=key.flat.get(p.id, 0.0)),)
+    label = f"{p.id} ({p.role})"
+    if p.role == "inner":
+        edge = offset_polygon(path, -off)
+        return Profile(p.id, [(float(x), float(y), 0.0) for x, y in edge], bore, "cam", True, label)
+    outline = _disc(float(p.radius_mm))
+    pins = tuple(_pin_holes(mech, p, key.poses))  # the ring is pinned to the back disc
+    if p.role == "ring":
+        cut = offset_polygon(path, off)
+        return Profile(p.id, outline, pins, "cam", True, label,
+                       cutouts=(tuple((float(x), float(y)) for x, y in cut),))
+    return Profile(p.id, outline, bore + pins, "cam", True, label)
+
+
+def _follower(mech: Mechanism, p: Follower, fab: Fabrication, key: Keys,
+              marks: tuple[tuple[float, bool], ...]) -> Profile:
+    """A cam module's follower: its gear (teeth turned to mesh with the knee gear) and an arm along +x to the
+    roller's pin, one outline (the union of two shapes star-shaped about the axle, traced by angle), a keyed
+    bore and the pin's hole."""
+    spec = GearSpec(p.teeth, p.module_mm, p.thickness_mm, fab.pressure_angle_deg, fab.backlash_mm)
+    ph = key.phase.get(p.id, 0.0)
+    c, s = math.cos(ph), math.sin(ph)
+    gear = np.array([(c * x - s * y, s * x + c * y) for x, y in gear_outline(spec)])
+    L, half = float(p.arm_mm), float(p.width_mm) / 2
+    pin = fab.pin_diameter_mm
+    end = max(half, _boss(pin, 0.0, fab))
+    arm = np.array([(x, y) for x, y, _ in hull_of_circles("arm", [(0.0, 0.0, half), (L, 0.0, end)], []).outer])
+    tip = float(p.pitch_radius_mm + p.module_mm)
+    from solver.mechanism.build import _capsule_distance
+
+    n = gear.shape[0]
+    outside = _capsule_distance(gear, np.zeros((n, 2)), np.tile([L, 0.0], (n, 1)), half, end) > 0
+    pts = np.concatenate([gear[outside], arm[np.hypot(arm[:, 0], arm[:, 1]) > tip]])
+    pts = pts[np.argsort(np.arctan2(pts[:, 1], pts[:, 0]))]
+    axle_d = _axle_diameter(mech, p)
+    r0 = (axle_d + fab.clearance_mm) / 2 + 1.5
+    r1 = float(p.module_mm) * (p.teeth / 2 - 1.25) - 1.0
+    engraved = tuple(timing_mark(a, r0, r1, arrow) for a, arrow in marks if r1 > r0 + 1.0)
+    holes = (Hole(0.0, 0.0, axle_d, keyed=True, angle=key.flat.get(p.id, 0.0)), Hole(L, 0.0, pin))
+    return Profile(p.id, [(float(x), float(y), 0.0) for x, y in pts], holes, "gear", True, f"{p.id} z{p.teeth}",
+                   marks=engraved)
 
 
 def _base_profile(p: BasePlate) -> Profile:
@@ -899,7 +973,7 @@ def part_instances(mech: Mechanism, fab: Fabrication, poses: Poses, only: set[st
         uv = ang = None
         if pid in profiles:
             prof = profiles[pid]
-            if isinstance(p, SpurGear):
+            if isinstance(p, SpurGear) and len(prof.holes) == 1:
                 spec = GearSpec(p.teeth, p.module_mm, T, fab.pressure_angle_deg, fab.backlash_mm)
                 ph = kz.phase.get(pid, 0.0)
                 key = ("gear", spec, prof.holes[0], ph)
@@ -968,6 +1042,14 @@ def part_instances(mech: Mechanism, fab: Fabrication, poses: Poses, only: set[st
             if key not in cache:
                 cache[key] = bd.Pos(x, y, 0) * _ring_solid(outer, bore, zr[1] - zr[0])
             solid, uv, ang = cache[key], frame_origin(poses, src), frame_angle(poses, src)
+        elif isinstance(p, Roller):
+            # A ball bearing on its follower's pin: round, it rides in the follower's frame.
+            fol = mech.part(p.on)
+            x, y = (float(v) for v in p.at_mm)
+            key = ("roller", p.outer_mm, p.bore_mm, zr[1] - zr[0], x, y)
+            if key not in cache:
+                cache[key] = bd.Pos(x, y, 0) * _ring_solid(float(p.outer_mm), float(p.bore_mm), zr[1] - zr[0])
+            solid, uv, ang = cache[key], frame_origin(poses, fol), frame_angle(poses, fol)
         elif isinstance(p, Idler):
             key = ("idler", p.catalog_id)
             if key not in cache:

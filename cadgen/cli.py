@@ -358,8 +358,10 @@ def _cmd_build(args: argparse.Namespace) -> int:
           (", fidelity/*.png" if any(v.startswith("fidelity/") for v in fig.get("visuals", [])) else ""))
     print("  viewer.html        the assembly turning (open in a browser); assembly.glb for any glTF viewer")
     if s.get("modules"):
-        print(f"  fidelity           {s['modules']} modules; bone RMS median {s['median_rms_deg']:.2f} deg, "
-              f"worst {s['worst_rms_deg']:.2f} deg ({s['worst_bone']})")
+        built = "final_median_rms_deg" in s  # as built (cam modules where chosen), else the motion fit's
+        key = "final_" if built else ""
+        print(f"  fidelity           {s['modules']} modules; bone RMS median {s[key + 'median_rms_deg']:.2f} deg, "
+              f"worst {s[key + 'worst_rms_deg']:.2f} deg ({s[key + 'worst_bone']})" + (" as built" if built else ""))
     worst_cr = min(g["contact_ratio"] for g in fig["gear_pairs"]) if fig["gear_pairs"] else float("nan")
     print(f"  gears              {len(fig['gear_pairs'])} pairs, smallest contact ratio {worst_cr:.2f}")
     col = fig["collision"]
@@ -404,6 +406,7 @@ def layout_document(layout, mech, final) -> dict:  # noqa: ANN001
         "constraints": layout.constraints, "time_s": layout.time_s,
         "gears": gears, "bars": bars, "pulleys": pulleys, "belts": belts, "limbs": limbs,
         "fidelity_final": {limb: {bone: {"rms_deg": v} for bone, v in bones.items()} for limb, bones in final.items()},
+        "cams": [{"limb": lb.name, "bone": bone, **vars(cf)} for lb in mech.limbs for bone, cf in (lb.cams or {}).items()],
     }
 
 
@@ -437,6 +440,12 @@ def format_layout(lay: dict) -> list[str]:
                 teeth = ":".join(str(p["teeth"]) for p in sorted(pa, key=lambda p: p["id"]))
                 extra.append(f"{label} {bt['catalog_id']} (pulleys {teeth}, span {bt['center_mm']:.1f} mm, "
                              f"slack {bt['slack_teeth']:.2f} teeth)")
+        for c in lay.get("cams", []):
+            if c["limb"] == lb["name"]:
+                extra.append(f"{c['bone']}: cam module instead (gears {c['teeth_a']}, knee {c['teeth_k']} : follower "
+                             f"{c['teeth_f']}, arm {c['arm_mm']:.0f} mm, track radius {c['radius_mm']:.1f} mm, pressure "
+                             f"angle {c['max_pressure_deg']:.0f} deg): {c['rms_deg']:.2f} deg RMS, the four-bar "
+                             f"{c['fourbar_rms_deg']:.2f}, {c['parts_added']} parts more")
         for x in extra:
             lines.append(f"{'':<10} {x}")
     return lines
@@ -467,6 +476,9 @@ def format_solve(doc: dict) -> str:
     if s["modules"]:
         lines.append(f"{s['modules']} modules; bone RMS error median {s['median_rms_deg']:.2f}°, "
                      f"worst {s['worst_rms_deg']:.2f}° ({s['worst_bone']})")
+        if "final_median_rms_deg" in s:
+            lines.append(f"as built: bone RMS median {s['final_median_rms_deg']:.2f}°, "
+                         f"worst {s['final_worst_rms_deg']:.2f}° ({s['final_worst_bone']})")
     if final:
         lines += format_layout(doc["layout"])
         lines.append("")

@@ -50,6 +50,8 @@ from solver.mechanism import (
     Belt,
     BeltDrive,
     BevelPair,
+    Cam,
+    CamPlate,
     Collar,
     CouplerBar,
     Fixed,
@@ -120,6 +122,7 @@ class CollisionReport:
     loose: tuple[str, ...] = ()  # parts no chain of contacts holds to the stand (see loose_parts)
     tilting: tuple[dict[str, Any], ...] = ()  # axles in one short bearing (see unsupported_axles)
     wobbly: tuple[str, ...] = ()  # still plates the stand holds on one axis only (see wobbly_parts)
+    cams: tuple[dict[str, Any], ...] = ()  # cam rollers not running in their track (see cam_contacts)
 
     @property
     def ok(self) -> bool:
@@ -127,7 +130,8 @@ class CollisionReport:
         clearance, every fit is there, every joint real, every axle's stack held, every belt the length of
         its path and every part held to the stand, every still plate fixed to it (not hung on one shaft)."""
         return (not self.collisions and not self.too_close and not self.unsupported and not self.unrealised
-                and not self.unheld and not self.belts and not self.loose and not self.tilting and not self.wobbly)
+                and not self.unheld and not self.belts and not self.loose and not self.tilting and not self.wobbly
+                and not self.cams)
 
     @property
     def clearance_text(self) -> str:
@@ -149,7 +153,8 @@ class CollisionReport:
                                                         (len(self.belts), "belts that do not fit"),
                                                         (len(self.loose), "parts not held to the stand"),
                                                         (len(self.tilting), "axles in one short bearing"),
-                                                        (len(self.wobbly), "plates hung on one axis")) if n)
+                                                        (len(self.wobbly), "plates hung on one axis"),
+                                                        (len(self.cams), "cam rollers off their track")) if n)
 
     def to_dict(self) -> dict[str, Any]:
         """The collision.json document."""
@@ -165,6 +170,7 @@ class CollisionReport:
             "fits": list(self.fits), "unsupported": list(self.unsupported), "unrealised": list(self.unrealised),
             "unheld": list(self.unheld), "belts": list(self.belts), "untensioned": list(self.untensioned),
             "loose": list(self.loose), "tilting": list(self.tilting), "wobbly": list(self.wobbly),
+            "cams": list(self.cams),
         }
 
 
@@ -374,6 +380,12 @@ def fits(mech: Mechanism, inst: list[Instance]) -> list[Fit]:
             add(pin.id, pin.reaches, "bond")
     for j in mech.joints_of(Mesh):
         out.setdefault(frozenset((j.parent, j.child)), Fit(j.parent, j.child, "mesh", False))
+    # A cam's roller runs between its inner cam and its ring (a running fit: cam_contacts says it runs there).
+    for j in mech.joints_of(Cam):
+        for q in mech.parts_of(CamPlate):
+            if q.track == j.parent and q.role != "back":
+                add(j.roller, q.id, "cam", ring=False)
+
     for belt in mech.parts_of(Belt):
         for q in belt.pulleys:
             out.setdefault(frozenset((belt.id, q)), Fit(belt.id, q, "belt", False))
@@ -431,8 +443,9 @@ def unrealised_joints(mech: Mechanism) -> list[dict[str, str]]:
     """Joints of the kinematic graph with no physical feature of their kind.
 
     A four-bar needs a pivot pin at each end of its coupler; a rocker's mount, bond pins to the link plate; a
-    belt drive, a belt round both pulleys; a ``fixed`` joint between two parts, one axle that both turn with
-    (keyed, or a pulley's set screw).
+    belt drive, a belt round both pulleys; a cam, a roller on a pin of its follower running in its track; a
+    ``fixed`` joint between two parts, one axle that both turn with (keyed, or a pulley's set screw), or bond
+    pins through both (a cam's ring on its back disc).
     """
     pins = {frozenset(p.joins): p.fit for p in mech.parts_of(Pin)}
     belts = {frozenset(b.pulleys) for b in mech.parts_of(Belt)}
@@ -458,9 +471,15 @@ def unrealised_joints(mech: Mechanism) -> list[dict[str, str]]:
             through = [ax for ax in mech.parts_of(Axle) if ax.carrier == j.child] if j.parent == "body" else []
             if pins.get(frozenset((child, parent))) != "bond" and len(through) < 2:
                 why = f"nothing fixes {child} to {parent} (no bond pins, fewer than two axles through both)"
+        elif isinstance(j, Cam):
+            roller = mech.get_part(j.roller)
+            if pins.get(frozenset((j.child, j.roller))) != "pivot" or roller is None or roller.track != j.parent:
+                why = f"no roller on a pin of {j.child} runs in {j.parent}'s track"
         elif isinstance(j, Fixed) and not mech.has_link(j.parent):
             a, b = mech.part(j.parent), mech.part(j.child)
-            if a.axle is None or a.axle != b.axle or not (turns_with_axle(a) and turns_with_axle(b)):
+            if pins.get(frozenset((a.id, b.id))) == "bond":
+                pass  # pinned together (a cam's ring on its back disc)
+            elif a.axle is None or a.axle != b.axle or not (turns_with_axle(a) and turns_with_axle(b)):
                 why = f"{j.parent} and {j.child} do not turn with one axle"
         if why:
             bad.append({"joint": j.kind, "parent": j.parent, "child": j.child, "why": why})
@@ -1042,7 +1061,41 @@ def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: i
                            None if not math.isfinite(closest_axial[3]) else
                            {"a": closest_axial[0], "b": closest_axial[1], "angle_deg": closest_axial[2],
                             "clearance_mm": closest_axial[3]}, tuple(loose_parts(inst, fit_list)),
-                           tuple(unsupported_axles(mech, fit_list, cat)), tuple(wobbly_parts(inst, fit_list)))
+                           tuple(unsupported_axles(mech, fit_list, cat)), tuple(wobbly_parts(inst, fit_list)),
+                           tuple(cam_contacts(mech, inst, mans)))
+
+
+CAM_CONTACT_ANGLES = 36  # crank angles (evenly over the turn) at which each cam's roller is measured in its track
+CAM_CONTACT_SLACK_MM = 0.05  # the meshes' tessellation and the track's polygon, against the running clearance
+
+
+def cam_contacts(mech: Mechanism, inst: list[Instance], mans: list[Any]) -> list[dict[str, Any]]:
+    """Cam rollers that do not run in their track: measured on the solids, the roller's gap to the inner cam
+    and to the ring must each be at most the running clearance (they overlap not at all: the fits say so), at
+    evenly spaced angles of the instances' turn. A track cut off the path the kinematic model drives the
+    follower along shows here (and as overlaps)."""
+    by_id = {i.id: k for k, i in enumerate(inst)}
+    n = inst[0].matrices.shape[0] if inst else 0
+    rows = []
+    for j in mech.joints_of(Cam):
+        sides = [q.id for q in mech.parts_of(CamPlate) if q.track == j.parent and q.role != "back"]
+        if j.roller not in by_id or any(q not in by_id for q in sides):
+            rows.append({"cam": j.parent, "roller": j.roller, "why": "the roller or its track has no solid"})
+            continue
+        r = by_id[j.roller]
+        limit = float(j.running_mm) + CAM_CONTACT_SLACK_MM
+        worst: tuple[float, str, int] = (0.0, "", -1)
+        for k in sorted({int(v) for v in np.linspace(0, n - 1, min(n, CAM_CONTACT_ANGLES)).round()}):
+            mr = mans[r].transform(inst[r].matrices[k][:3, :])
+            for q in sides:
+                i = by_id[q]
+                gap = float(mr.min_gap(mans[i].transform(inst[i].matrices[k][:3, :]), 4 * limit + 1.0))
+                if gap > worst[0]:
+                    worst = (gap, q, k)
+        if worst[0] > limit:
+            rows.append({"cam": j.parent, "roller": j.roller, "side": worst[1], "gap_mm": worst[0],
+                         "limit_mm": limit, "sample": worst[2]})
+    return rows
 
 
 SPIN_SAMPLES = 8

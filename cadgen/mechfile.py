@@ -27,8 +27,11 @@ from solver.mechanism import (
     Belt,
     BeltDrive,
     BevelPair,
+    Cam,
+    CamPlate,
     Collar,
     CouplerBar,
+    Follower,
     FourBar,
     Idler,
     LinkPlate,
@@ -38,6 +41,7 @@ from solver.mechanism import (
     Pin,
     Pulley,
     RodFitting,
+    Roller,
     SpurGear,
     Stud,
     TieRod,
@@ -155,6 +159,11 @@ def _check_references(mech: Mechanism, source: str | Path | None) -> None:
             fail(f"{p.belt!r} is not a belt", f + ".belt")
         if isinstance(p, RodFitting) and not isinstance(parts.get(p.rod), (TieRod, Stud)):
             fail(f"{p.rod!r} is not a tie rod or stud", f + ".rod")
+        if isinstance(p, Roller) and not (isinstance(parts.get(p.on), Follower)
+                                          and isinstance(parts.get(p.track), CamPlate)):
+            fail(f"a roller runs on a follower's pin in a cam's track: {p.on!r}, {p.track!r}", f + ".on")
+        if isinstance(p, CamPlate) and not isinstance(parts.get(p.track), CamPlate):
+            fail(f"{p.track!r} is not a cam plate", f + ".track")
         if isinstance(p, LinkPlate) and p.link not in links:
             fail(f"link {p.link!r} is not a link", f + ".link")
         if isinstance(p, Belt):
@@ -190,8 +199,13 @@ def _check_references(mech: Mechanism, source: str | Path | None) -> None:
             fail(f"belt {j.belt!r} is not a belt", f + ".belt")
         if isinstance(j, Mesh):
             for end in ("parent", "child"):
-                if not isinstance(parts.get(getattr(j, end)), SpurGear):
+                if not isinstance(parts.get(getattr(j, end)), (SpurGear, Follower)):
                     fail(f"{getattr(j, end)!r} is not a spur gear", f"{f}.{end}")
+        if isinstance(j, Cam):
+            for end, kind, what in (("parent", CamPlate, "a cam plate"), ("child", Follower, "a follower"),
+                                    ("roller", Roller, "a roller")):
+                if not isinstance(parts.get(getattr(j, end)), kind):
+                    fail(f"{getattr(j, end)!r} is not {what}", f"{f}.{end}")
         carrier = getattr(j, "carrier", None)
         if carrier is not None and carrier not in links:
             fail(f"carrier {carrier!r} is not a link", f + ".carrier")

@@ -51,13 +51,18 @@ def plot_bone_angles(analysis: MotionAnalysis, path: str | Path) -> Path:
     return out
 
 
-def plot_chain_fit(chain: ChainFit, period_s: float, path: str | Path, dpi: int = 110) -> Path:
+def plot_chain_fit(chain: ChainFit, period_s: float, path: str | Path, dpi: int = 110,
+                   built: dict[str, np.ndarray] | None = None, cams: frozenset[str] = frozenset()) -> Path:
     """Mocap against mechanism angle for each bone of one limb, with the error.
 
     Args:
         chain: The limb's fit.
         period_s: Cycle duration (the x axis is seconds in the cycle).
         path: PNG file to write.
+        dpi: Resolution.
+        built: Per bone the angle of the mechanism as built (simulated from the crank), plotted instead of the
+            fit's where given.
+        cams: Bones driven by a cam module (the title says so and gives the four-bar's figure beside).
 
     Returns:
         The written path.
@@ -69,13 +74,23 @@ def plot_chain_fit(chain: ChainFit, period_s: float, path: str | Path, dpi: int 
         n = bone.target.size
         t = np.linspace(0, period_s, n)
         mocap = np.degrees(bone.target)
-        mech = np.degrees(bone.fitted)
+        as_built = (built or {}).get(bone.name) if bone.module else None
+        mech = np.degrees(bone.fitted if as_built is None else as_built)
         ax.plot(t, mocap, color="black", lw=2, label="mocap")
-        ax.plot(t, mech, color="tab:red", lw=1.5, label="mechanism" if bone.module else "fixed (no module)")
+        ax.plot(t, mech, color="tab:red", lw=1.5, label=("fixed (no module)" if not bone.module else
+                                                         "cam module, as built" if bone.name in cams else
+                                                         "mechanism"))
+        if bone.name in cams:
+            ax.plot(t, np.degrees(bone.fitted), color="tab:blue", lw=1, ls="--", label="four-bar alone")
         ax.fill_between(t, mocap, mech, color="tab:red", alpha=0.15, label="error")
         turns = f", m = {bone.module.turns:+d}" if bone.module else ""
-        ax.set_title(f"{chain.name} {bone.name} ({bone.joint}): range {bone.range_deg:.0f} deg, "
-                     f"RMS {bone.rms_deg:.1f} deg, max {bone.max_deg:.1f} deg{turns}", fontsize=10)
+        err = np.degrees(np.angle(np.exp(1j * (bone.target - np.radians(mech)))))[:-1]
+        rms, worst = float(np.sqrt(np.mean(err ** 2))), float(np.abs(err).max())
+        what = f"cam: RMS {rms:.1f} deg, max {worst:.1f} deg (four-bar {bone.rms_deg:.1f})" if bone.name in cams else \
+            f"RMS {rms:.1f} deg, max {worst:.1f} deg" if as_built is not None else \
+            f"RMS {bone.rms_deg:.1f} deg, max {bone.max_deg:.1f} deg"
+        ax.set_title(f"{chain.name} {bone.name} ({bone.joint}): range {bone.range_deg:.0f} deg, {what}{turns}",
+                     fontsize=10)
         ax.set_ylabel("angle to parent (deg)")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8, loc="upper right")  # "best" searches the data: slow, and the build makes many

@@ -158,6 +158,8 @@ class Profile:
         marks: Engraved timing marks, each a closed outline (a thin line, or an arrow) in the part's frame.
         long_holes: Slots with round ends ``(x0, y0, x1, y1, d)``: a stud of diameter ``d`` slides from one
             centre to the other (cut like a free hole: ``d`` plus the clearance).
+        cutouts: Dense polygonal holes as they must come out (a cam ring's track), counter-clockwise points:
+            cut with the kerf inside them, no clearance added.
     """
 
     name: str
@@ -169,6 +171,7 @@ class Profile:
     slots: tuple[tuple[float, float, float, float], ...] = ()
     marks: tuple[tuple[tuple[float, float], ...], ...] = ()
     long_holes: tuple[tuple[float, float, float, float, float], ...] = ()
+    cutouts: tuple[tuple[tuple[float, float], ...], ...] = ()
 
     def contours(self, kerf: float = 0.0, clearance: float = 0.0) -> list[Contour]:
         """Cut contours with kerf compensation: the outer one out, holes in, by half the kerf.
@@ -199,6 +202,11 @@ class Profile:
             out.append([(x0, y0, 0.0), (x0, y1, 0.0), (x1, y1, 0.0), (x1, y0, 0.0)])
         for x0, y0, x1, y1, d in self.long_holes:
             out.append(long_hole(x0, y0, x1, y1, (d + clearance - kerf) / 2))
+        for poly in self.cutouts:
+            pts = np.asarray(poly, dtype=float)
+            if half:
+                pts = offset_polygon(pts, -half)
+            out.append([(float(x), float(y), 0.0) for x, y in pts[::-1]])  # clockwise, as a hole
         return out
 
     def area(self, kerf: float = 0.0, clearance: float = 0.0) -> float:

@@ -24,7 +24,7 @@ FRICTION_SHARE = 0.3
 # Material of stock parts by kind (laser parts take the sheet's material).
 STOCK_MATERIAL = {"axle": "steel", "pin": "steel", "collar": "steel", "pulley": "aluminium", "belt": "rubber",
                   "bevel_pair": "brass", "tie_rod": "steel", "hex_nut": "steel", "washer": "steel",
-                  "spacer": "nylon", "idler": "aluminium", "stud": "steel", "rubber_foot": "rubber"}
+                  "spacer": "nylon", "idler": "aluminium", "stud": "steel", "rubber_foot": "rubber", "roller": "steel"}
 # (a spacer: a spacer washer; a sleeve cut from tube takes its stock's material)
 
 

@@ -122,6 +122,15 @@ def truncated(y: np.ndarray, harmonics: int) -> np.ndarray:
     return np.append(out, out[0])
 
 
+def _smoothed(target: np.ndarray, harmonics: int) -> tuple[np.ndarray, float, float]:
+    """The target unwrapped and kept to its first ``harmonics`` terms (what a cam replays), with the RMS and the
+    largest error that leaves, degrees."""
+    y = np.unwrap(np.asarray(target, dtype=float))
+    smooth = truncated(y, harmonics)
+    err = (y - smooth)[:-1]
+    return smooth, float(np.degrees(np.sqrt(np.mean(err ** 2)))), float(np.degrees(np.max(np.abs(err))))
+
+
 def _resample(x: np.ndarray, n: int) -> np.ndarray:
     """A periodic cycle (closing sample included) at ``n`` points over the cycle (Fourier interpolation)."""
     spec = np.fft.rfft(np.asarray(x, dtype=float)[:-1])
@@ -159,15 +168,20 @@ def cam_figures(psi: np.ndarray, theta: np.ndarray, g: float, L: float, alpha0: 
         rho = np.where(convex, speed ** 3 / np.abs(cross), np.inf)
     # Pressure angle: the normal to the pitch curve against the roller's direction of travel (perpendicular to
     # the arm), both in the cam's frame.
-    a = (alpha0 + psi - np.mean(psi[:-1]))[:-1]
-    th = theta[:-1]
-    ux, uy = -np.sin(a), np.cos(a)
-    c, s = np.cos(-th), np.sin(-th)
-    vx, vy = c * ux - s * uy, s * ux + c * uy
-    nx, ny = -d1[:, 1] / np.maximum(speed, 1e-12), d1[:, 0] / np.maximum(speed, 1e-12)
-    mu = np.degrees(np.arccos(np.clip(np.abs(nx * vx + ny * vy), 0.0, 1.0)))
+    mu = _pressure_deg(d1, (alpha0 + psi - np.mean(psi[:-1]))[:-1], theta[:-1])
     radius = np.hypot(q[:, 0], q[:, 1])
     return float(mu.max()), float(rho.min()), float(radius.min() - r), float(radius.max() - r)
+
+
+def _pressure_deg(d1: np.ndarray, arm: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """Pressure angle (deg) at each point of a pitch curve of tangent ``d1`` (n, 2): its normal, along which the
+    cam pushes, against the roller's direction of travel, across the follower's arm at angle ``arm`` in the
+    link's frame, both seen from the cam turned to ``theta``."""
+    speed = np.maximum(np.hypot(d1[:, 0], d1[:, 1]), 1e-12)
+    ux, uy = -np.sin(arm), np.cos(arm)
+    c, s = np.cos(-theta), np.sin(-theta)
+    vx, vy = c * ux - s * uy, s * ux + c * uy
+    return np.degrees(np.arccos(np.clip(np.abs(-d1[:, 1] * vx + d1[:, 0] * vy) / speed, 0.0, 1.0)))
 
 
 def design_cam(target: np.ndarray, parent_turn: np.ndarray, turns: int = 1,
@@ -185,11 +199,7 @@ def design_cam(target: np.ndarray, parent_turn: np.ndarray, turns: int = 1,
             amplifying): the follower swings ``target / ratio``, which lowers the pressure angle as much.
     """
     s = settings or CamSettings()
-    y = np.unwrap(np.asarray(target, dtype=float))
-    smooth = truncated(y, s.harmonics)
-    err = (y - smooth)[:-1]
-    rms = float(np.degrees(np.sqrt(np.mean(err ** 2))))
-    worst = float(np.degrees(np.max(np.abs(err))))
+    smooth, rms, worst = _smoothed(target, s.harmonics)
     n = s.samples
     theta = theta0 + TWO_PI * turns * np.linspace(0.0, 1.0, n + 1) + _resample(np.asarray(parent_turn, float), n)
     psi = _resample(smooth, n) / ratio
@@ -217,3 +227,367 @@ def design_cam(target: np.ndarray, parent_turn: np.ndarray, turns: int = 1,
     return replace(near[1], status=CamStatus.NO_GEOMETRY,
                    message=f"no cam in the searched sizes keeps the pressure angle under {s.max_pressure_deg:g} deg "
                            f"with a convex radius above the roller's and a hub (best: {near[0]:.0f} deg)")
+
+
+# --------------------------------------------------------------------------- the cam module on its parent link
+#
+# The built module (DESIGN.md section 2's module with crank, coupler and rocker replaced), in the parent link's
+# frame: gear D at the origin (the parent's own pivot), gear A at ``(m z_A, 0)``, the joint J at
+# ``(link_mm, 0)``. The cam turns with gear A, so its angle relative to the link is what the four-bar's crank's
+# would be (the paper's eq. 2). A follower turns on its own axle F, fixed in the link; it carries the roller on
+# an arm and a gear of ``z_F`` teeth meshing with a gear of ``z_K`` teeth on J, which is bonded to the child
+# link. The follower swings ``z_K / z_F`` times as far as the bone (and the other way), which is what brings the
+# pressure angle of a knee's quick flexion under 30 degrees (a 1:1 follower on J cannot: 35-37 degrees at any
+# size, benchmarks/bench_modules.py). The roller runs in a closed track (an inner cam and an outer ring glued
+# on a back disc), so it is held in contact both ways without a spring.
+
+
+@dataclass(frozen=True)
+class CamModuleSettings:
+    """Limits of the cam module's layout.
+
+    Attributes:
+        max_pressure_deg: Largest pressure angle allowed.
+        roller_mm: Roller (a ball bearing on a pin) radius.
+        running_mm: Total clearance of the roller in its track (half on each side).
+        wall_mm: Least wood round the track: inside the inner cam (round its axle's hole) and outside the ring.
+        curvature_margin_mm: The track's edges' radii of curvature exceed the offset by this.
+        ratios: Follower-to-knee gear ratios tried (the knee gear as small as its bond allows).
+        min_teeth: Fewest teeth of any gear.
+        arm_mm: Follower arm lengths tried.
+        samples: Points over one turn.
+        harmonics: Fourier terms of the target kept (a smooth outline).
+        series_terms: Fourier terms of the follower's angle as a function of the cam's (the kinematic model).
+    """
+
+    max_pressure_deg: float = 30.0
+    roller_mm: float = 3.0
+    running_mm: float = 0.4
+    wall_mm: float = 3.0
+    curvature_margin_mm: float = 0.5
+    ratios: tuple[float, ...] = (1.5, 2.0, 2.5, 3.0)
+    min_teeth: int = 14
+    arm_mm: tuple[float, ...] = tuple(float(v) for v in range(12, 61, 6))
+    samples: int = 180
+    harmonics: int = 8
+    series_terms: int = 24
+
+
+@dataclass(frozen=True)
+class CamModule:
+    """A cam module laid out on its parent link (see the section's comment for the frame).
+
+    Attributes:
+        status: See :class:`CamStatus`.
+        teeth_a: Gears D and A.
+        teeth_k: The knee gear on J (bonded to the child link).
+        teeth_f: The follower's gear.
+        follower_mm: The follower's axle F in the link's frame.
+        arm_mm: F to the roller's centre.
+        series: Follower angle in the link's frame as a function of the cam's angle relative to the link:
+            ``(a0, a1, b1, a2, b2, ...)``, ``a0 + sum a_k cos k theta + b_k sin k theta``.
+        link0_rad: The child link's angle relative to the parent at phase 0 minus the knee gear's turn since
+            then (the mount's offset, with the knee gear at angle 0 at phase 0).
+        max_pressure_deg: Largest pressure angle over the turn.
+        min_curvature_mm: Smallest radius of curvature of the pitch curve (either side).
+        inner_radius_mm: Smallest radius of the inner cam's edge.
+        outer_radius_mm: The ring's (and back disc's) outside radius.
+        rms_deg, max_deg: What it leaves of the target (the truncation of its spectrum), degrees.
+        message: Why not, when the status is not ok.
+    """
+
+    status: CamStatus
+    teeth_a: int
+    teeth_k: int
+    teeth_f: int
+    follower_mm: tuple[float, float]
+    arm_mm: float
+    series: tuple[float, ...]
+    link0_rad: float
+    max_pressure_deg: float
+    min_curvature_mm: float
+    inner_radius_mm: float
+    outer_radius_mm: float
+    rms_deg: float
+    max_deg: float
+    message: str = ""
+
+
+def eval_series(series: tuple[float, ...] | np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """``a0 + sum a_k cos k theta + b_k sin k theta`` at ``theta``."""
+    c = np.asarray(series, dtype=float)
+    theta = np.asarray(theta, dtype=float)
+    out = np.full(theta.shape, c[0])
+    for k in range(1, (c.size - 1) // 2 + 1):
+        out = out + c[2 * k - 1] * np.cos(k * theta) + c[2 * k] * np.sin(k * theta)
+    return out
+
+
+def fit_series(theta: np.ndarray, value: np.ndarray, terms: int) -> tuple[float, ...]:
+    """The Fourier series (``terms`` harmonics) of a periodic function sampled at monotonic ``theta`` spanning one
+    turn (either sense): resampled on a uniform grid by periodic interpolation, then transformed."""
+    th = np.asarray(theta, dtype=float)[:-1]
+    v = np.asarray(value, dtype=float)[:-1]
+    th = np.mod(th, TWO_PI)
+    order = np.argsort(th)
+    n = 4 * terms + 256
+    grid = np.linspace(0.0, TWO_PI, n, endpoint=False)
+    u = np.interp(grid, th[order], v[order], period=TWO_PI)
+    spec = np.fft.rfft(u) / n
+    out = [float(spec[0].real)]
+    for k in range(1, terms + 1):
+        out += [float(2 * spec[k].real), float(-2 * spec[k].imag)]
+    return tuple(out)
+
+
+def track_pitch_curve(series: tuple[float, ...] | np.ndarray, follower: np.ndarray, arm: float,
+                      theta: np.ndarray) -> np.ndarray:
+    """The roller centre in the cam's own frame at cam angles ``theta`` (relative to the link), ``(n, 2)``.
+
+    ``follower`` is F relative to the cam's axle A, in the link's frame; the follower's arm points at
+    :func:`eval_series` of the cam's angle.
+    """
+    a = eval_series(series, theta)
+    px = follower[0] + arm * np.cos(a)
+    py = follower[1] + arm * np.sin(a)
+    c, s = np.cos(-theta), np.sin(-theta)
+    return np.stack([c * px - s * py, s * px + c * py], axis=1)
+
+
+def track_figures(series: tuple[float, ...] | np.ndarray, follower: np.ndarray, arm: float, n: int = 720
+                  ) -> tuple[float, float, float, float]:
+    """(max pressure angle deg, smallest radius of curvature either side, least and most radius) of the pitch
+    curve of a track cam over one turn."""
+    theta = np.linspace(0.0, TWO_PI, n, endpoint=False)
+    q = track_pitch_curve(series, follower, arm, theta)
+    d1 = (np.roll(q, -1, axis=0) - np.roll(q, 1, axis=0)) / 2.0
+    d2 = np.roll(q, -1, axis=0) - 2 * q + np.roll(q, 1, axis=0)
+    speed = np.hypot(d1[:, 0], d1[:, 1])
+    cross = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rho = np.where(np.abs(cross) > 1e-12, speed ** 3 / np.abs(cross), np.inf)
+    mu = _pressure_deg(d1, eval_series(series, theta), theta)
+    radius = np.hypot(q[:, 0], q[:, 1])
+    return float(mu.max()), float(rho.min()), float(radius.min()), float(radius.max())
+
+
+def _figures_batch(psi: np.ndarray, theta: np.ndarray, gf: float, arms: np.ndarray, a0: np.ndarray
+                   ) -> dict[str, np.ndarray]:
+    """:func:`track_figures` for a follower axle ``gf`` from the cam's (on its +x axis), on the sampled follower
+    swing ``psi``, for every arm length and mean angle at once (arrays of shape ``(len(arms), len(a0))``), and
+    the least distance from the cam's axle to the follower's arm over the turn."""
+    a = a0[None, :, None] + psi[None, None, :]  # (1, A, n)
+    L = arms[:, None, None]
+    px, py = gf + L * np.cos(a), L * np.sin(a)  # (L, A, n), in the link's frame with F on +x
+    # The arm (F to the roller) against the cam's axle at the origin: the closest point of each segment.
+    dx, dy = px - gf, py
+    u = np.clip(-(gf * dx) / np.maximum(dx * dx + dy * dy, 1e-12), 0.0, 1.0)
+    arm_gap = np.hypot(gf + u * dx, u * dy).min(axis=-1)
+    c, s = np.cos(-theta), np.sin(-theta)
+    qx, qy = c * px - s * py, s * px + c * py
+    d1x = (np.roll(qx, -1, -1) - np.roll(qx, 1, -1)) / 2
+    d1y = (np.roll(qy, -1, -1) - np.roll(qy, 1, -1)) / 2
+    d2x = np.roll(qx, -1, -1) - 2 * qx + np.roll(qx, 1, -1)
+    d2y = np.roll(qy, -1, -1) - 2 * qy + np.roll(qy, 1, -1)
+    speed = np.hypot(d1x, d1y)
+    cross = np.abs(d1x * d2y - d1y * d2x)
+    rho = np.where(cross > 1e-12, speed ** 3 / np.maximum(cross, 1e-300), np.inf).min(axis=-1)
+    ux, uy = -np.sin(a), np.cos(a)
+    vx, vy = c * ux - s * uy, s * ux + c * uy
+    dot = np.abs(-d1y * vx + d1x * vy) / np.maximum(speed, 1e-12)
+    mu = np.degrees(np.arccos(np.clip(dot, 0.0, 1.0))).max(axis=-1)
+    radius = np.hypot(qx, qy)
+    return {"mu": mu, "rho": rho, "rmin": radius.min(axis=-1), "rmax": radius.max(axis=-1), "arm_gap": arm_gap}
+
+
+@dataclass(frozen=True)
+class CamRoom:
+    """What the parts round the cam module take (radii, mm), for its layout.
+
+    Attributes:
+        axle_mm: Diameter of the axles A, F and J.
+        hub_mm: Outside diameter of what stands on D's axle in the follower's layer (its collar).
+        spacer_mm: Outside diameter of what stands on axle A in the follower's layer (a sleeve).
+        joint_mm: Outside radius of the child link plate's hub round J (it shares the track's layer).
+        bond_mm: How far from J the knee gear's wood must reach inside its root circle (its bond pins and the
+            wood round them).
+        bar_mm: Width of the follower's arm.
+        clearance_mm: Least room between parts in relative motion.
+    """
+
+    axle_mm: float = 5.0
+    hub_mm: float = 10.0
+    spacer_mm: float = 7.0
+    joint_mm: float = 11.0
+    bond_mm: float = 11.2
+    bar_mm: float = 8.0
+    clearance_mm: float = 1.0
+
+
+def plan_cam_module(target: np.ndarray, cam_angle: np.ndarray, link_mm: float, module_mm: float,
+                    room: CamRoom | None = None, settings: CamModuleSettings | None = None) -> CamModule:
+    """The smallest cam module that replays ``target`` on a parent link of length ``link_mm``.
+
+    Layers along the axles (DESIGN.md's module, crank, coupler and rocker replaced): gears D and A; the follower
+    (its gear and arm) and the knee gear K; the track (inner cam and ring, on A) beside the child link's plate
+    (bonded on K); the back disc. Axle F ends under the track, D's axle in the follower's layer, so the track
+    sweeps over both; J's axle reaches through the track to the link plate, so the ring must clear the plate's
+    hub.
+
+    Args:
+        target: Bone angle relative to the parent over one cycle, radians (the last sample closes it).
+        cam_angle: The cam's angle relative to the link at the same phases, without its own start
+            (``2 pi m t`` plus the parent's turn since phase 0; it must turn once, one way).
+        link_mm: The parent link's length, D to J.
+        module_mm: Gear module.
+        room: What the parts round it take.
+        settings: Limits and search ranges.
+
+    Returns:
+        The module; its status says why not when no layout met the limits.
+    """
+    s = settings or CamModuleSettings()
+    rm = room or CamRoom()
+    c = rm.clearance_mm
+    smooth, rms, worst = _smoothed(target, s.harmonics)
+    n = s.samples
+    ca = np.asarray(cam_angle, dtype=float)
+    span = float(ca[-1] - ca[0])
+    # The cam's angle is a ramp (its turns) plus its link's periodic swing: resample the swing, keep the ramp.
+    u_in, u = np.linspace(0.0, 1.0, ca.size), np.linspace(0.0, 1.0, n + 1)
+    theta = (ca[0] + span * u + _resample(ca - ca[0] - span * u_in, n))[:-1]
+    knee = _resample(smooth, n)[:-1]
+    step = np.diff(np.append(theta, theta[0] + span))
+    if abs(abs(span) - TWO_PI) > 1e-6 or not (np.all(step > 0) or np.all(step < 0)):
+        return CamModule(CamStatus.INPUT_REVERSES, 0, 0, 0, (0.0, 0.0), 0.0, (), 0.0, math.inf, 0.0, 0.0, 0.0,
+                         rms, worst, "the cam would not turn once, one way, per cycle relative to its link "
+                                     "(the module turns more than once, or its parent swings faster than it turns)")
+    off = s.roller_mm + s.running_mm / 2  # pitch curve to either edge of the track
+    arms = np.asarray(s.arm_mm, dtype=float)
+    a0s = np.radians(np.arange(0.0, 360.0, 12.0))
+    best: tuple[float, dict[str, Any]] | None = None
+    near = math.inf
+    gfs = np.arange(14.0, link_mm, 3.0)
+    z_k = max(s.min_teeth, math.ceil(2 * (rm.bond_mm + 1.25 * module_mm) / module_mm))
+    pairs = [(z_k, max(s.min_teeth, round(r * z_k))) for r in s.ratios]
+    teeth_a = [z for z in range(s.min_teeth, int(link_mm / module_mm) + 1)]
+    # The search samples the turn coarsely; the chosen layout is measured finely, so keep a margin.
+    mu_max = s.max_pressure_deg - 1.0
+    for z_k, z_f in pairs:
+        mesh = module_mm * (z_k + z_f) / 2
+        tip_k, tip_f = module_mm * (z_k / 2 + 1), module_mm * (z_f / 2 + 1)
+        # The follower swings the other way from the bone, z_K / z_F as far (an external mesh).
+        psi = -(knee - float(np.mean(knee))) * z_k / z_f
+        figs = {}
+        for gf in gfs:
+            fg = _figures_batch(psi, theta, float(gf), arms, a0s)
+            outer = fg["rmax"] + off + s.wall_mm
+            ok = ((fg["mu"] <= mu_max) & (fg["rho"] >= off + s.curvature_margin_mm)
+                  & (fg["rmin"] - off >= rm.axle_mm / 2 + s.wall_mm)
+                  & (fg["arm_gap"] >= rm.spacer_mm / 2 + rm.bar_mm / 2 + c))
+            near = min(near, float(fg["mu"].min()))
+            if ok.any():
+                figs[float(gf)] = (np.where(ok, outer, np.inf), fg)
+        for z_a in teeth_a:
+            xa = module_mm * z_a
+            g_aj = link_mm - xa
+            tip_a = module_mm * (z_a / 2 + 1)
+            # Gear A's tip clears J's axle (the gears' layer), K's tip A's spacer (the follower's).
+            if g_aj < max(tip_a + rm.axle_mm / 2, tip_k + rm.spacer_mm / 2) + c:
+                continue
+            for gf, (outer, fg) in figs.items():
+                # F where it meshes with K and lies gf from A: two mirror places.
+                cosb = (gf * gf + g_aj * g_aj - mesh * mesh) / (2 * gf * g_aj)
+                if abs(cosb) > 1.0:
+                    continue
+                for beta in (math.acos(cosb), -math.acos(cosb)):
+                    fx, fy = xa + gf * math.cos(beta), gf * math.sin(beta)
+                    if (math.hypot(fx, fy) < tip_f + rm.hub_mm / 2 + c or gf < tip_f + rm.spacer_mm / 2 + c
+                            or gf < tip_a + rm.axle_mm / 2 + c or math.hypot(fx, fy) < xa / 2 + rm.axle_mm / 2 + c):
+                        continue
+                    fit = np.where(outer <= g_aj - rm.joint_mm - c, outer, np.inf)
+                    if not np.isfinite(fit).any():
+                        continue
+                    i, k = np.unravel_index(int(np.argmin(fit)), fit.shape)
+                    score = float(fit[i, k]) + 0.01 * float(fg["mu"][i, k])
+                    if best is None or score < best[0]:
+                        best = (score, {"z_k": z_k, "z_f": z_f, "z_a": z_a, "f": (fx, fy), "beta": beta,
+                                        "arm": float(arms[i]), "a0": float(a0s[k]), "psi": psi})
+    if best is None:
+        return CamModule(CamStatus.NO_GEOMETRY, 0, 0, 0, (0.0, 0.0), 0.0, (), 0.0, near, 0.0, 0.0, 0.0, rms, worst,
+                         f"no cam module fits a {link_mm:.0f} mm link with the pressure angle under "
+                         f"{s.max_pressure_deg:g} deg, a track its roller can follow and room round its axles")
+    b = best[1]
+    # The follower's angle (in the link's frame) as a function of the cam's, known at each phase, as a series.
+    follow = b["beta"] + b["a0"] + b["psi"]
+    series = fit_series(np.append(theta, theta[0] + span), np.append(follow, follow[0]), s.series_terms)
+    f_rel = np.array([b["f"][0] - module_mm * b["z_a"], b["f"][1]])
+    mu, rho, rmin, rmax = track_figures(series, f_rel, b["arm"])
+    return CamModule(CamStatus.OK, b["z_a"], b["z_k"], b["z_f"], (float(b["f"][0]), float(b["f"][1])), b["arm"],
+                     series, float(smooth[0]), mu, rho, rmin - off, rmax + off + s.wall_mm, rms, worst)
+
+
+# Parts a cam module adds over a four-bar module: the four-bar's crank B, coupler H, rocker C and their two pivot
+# pins (5) give way to the back disc, inner cam, ring, follower, knee gear, the follower's axle and its two stops,
+# the roller and its pin (10).
+PARTS_ADDED = 5
+
+
+@dataclass(frozen=True)
+class CamChoice:
+    """Whether a bone gets a cam module, and why.
+
+    Attributes:
+        limb, bone: The bone.
+        chosen: True when the cam module is built instead of the four-bar.
+        fourbar_rms_deg: What the bone's four-bar leaves.
+        module: The cam module laid out (its status says why not where none fits).
+        reason: One line for the report.
+    """
+
+    limb: str
+    bone: str
+    chosen: bool
+    fourbar_rms_deg: float
+    module: CamModule | None
+    reason: str
+
+
+def cam_angle(turns: int, parent_turn: np.ndarray) -> np.ndarray:
+    """The cam's angle relative to its link over the cycle (eq. 2 without its start): ``turns`` whole turns plus
+    the parent link's own turn since phase 0."""
+    n = parent_turn.size - 1
+    return TWO_PI * turns * np.linspace(0.0, 1.0, n + 1) + (parent_turn - parent_turn[0])
+
+
+def choose_cam(limb: str, bone: str, target: np.ndarray, fourbar_rms_deg: float, turns: int,
+               parent_turn: np.ndarray, link_mm: float, module_mm: float, parts_per_degree: float,
+               room: CamRoom | None = None, settings: CamModuleSettings | None = None) -> CamChoice:
+    """A cam module for a bone where the error it saves is worth the parts it adds.
+
+    Args:
+        limb, bone: The bone.
+        target: Its angle relative to the parent over one cycle, radians.
+        fourbar_rms_deg: What its four-bar module leaves.
+        turns: The module's turns per cycle relative to the parent (the drive is kept; a cam needs one).
+        parent_turn: The parent link's angle over the cycle (its fitted motion).
+        link_mm: The parent link's length.
+        module_mm: Gear module.
+        parts_per_degree: Parts one degree of RMS error saved is worth.
+        room, settings: See :func:`plan_cam_module`.
+    """
+    if abs(turns) != 1:
+        return CamChoice(limb, bone, False, fourbar_rms_deg, None,
+                         f"its module turns {abs(turns)} times per cycle; a cam turns once")
+    m = plan_cam_module(target, cam_angle(turns, parent_turn), link_mm, module_mm, room, settings)
+    if m.status is not CamStatus.OK:
+        return CamChoice(limb, bone, False, fourbar_rms_deg, m, m.message)
+    gain = fourbar_rms_deg - m.rms_deg
+    worth = gain * parts_per_degree
+    if worth <= PARTS_ADDED:
+        return CamChoice(limb, bone, False, fourbar_rms_deg, m,
+                         f"a cam would save {gain:.2f} deg RMS, worth {worth:.1f} parts at {parts_per_degree:g} a "
+                         f"degree: less than the {PARTS_ADDED} it adds")
+    return CamChoice(limb, bone, True, fourbar_rms_deg, m,
+                     f"a cam saves {gain:.2f} deg RMS ({fourbar_rms_deg:.2f} -> {m.rms_deg:.2f}), worth "
+                     f"{worth:.1f} parts at {parts_per_degree:g} a degree, for the {PARTS_ADDED} it adds")

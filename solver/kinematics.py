@@ -17,7 +17,9 @@ graph of its ``joints``, vectorised over many crank angles:
   ``R_1`` drives ``D_2`` and how gear ``A`` carries crank ``B``;
 * ``fourbar``: the rocker's angle relative to the carrier, in closed form
   from the input crank's (:func:`solver.fourbar.output_angle`);
-* ``mount``: a link is fixed to its rocker at an angle;
+* ``cam``: the follower's angle relative to the carrier, a Fourier series of the cam's
+  (:func:`solver.cam.eval_series`; the track is cut to it);
+* ``mount``: a link is fixed to its rocker (or a cam module's knee gear) at an angle;
 * ``rigid``: a fixed bone's link is fixed to its parent link at an angle.
 
 Angles are in the limb's plane, about its normal, from its ``e1`` axis
@@ -33,9 +35,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from cadgen_base.errors import CadgenError
+from solver.cam import eval_series
 from solver.fourbar import output_angle
 from solver.mechanism.model import (
     BeltDrive,
+    Cam,
     Drive,
     Fixed,
     FourBar,
@@ -46,6 +50,7 @@ from solver.mechanism.model import (
     Mount,
     Part,
     Rigid,
+    Roller,
 )
 
 
@@ -150,6 +155,8 @@ def simulate(mech: Mechanism, crank: np.ndarray | float) -> Poses:
                 gd = float(j.ground_dir_rad)
                 phi = output_angle(rel[parent] - gd, b / g, cr / g, 1.0, h / g, int(j.branch))
                 rel[child] = gd + phi
+            elif isinstance(j, Cam):
+                rel[child] = eval_series(j.series, rel[parent])
             else:
                 raise CadgenError(f"unknown joint kind {j.kind!r}", field="joints")
         if len(left) == len(pending):
@@ -174,6 +181,9 @@ def simulate(mech: Mechanism, crank: np.ndarray | float) -> Poses:
         center[p.id] = origin[carrier] + _rot(link_abs[carrier], pos)
         if p.id in rel:
             angle[p.id] = link_abs[carrier] + rel[p.id]
+    for r in mech.parts_of(Roller):  # on its follower's pin
+        if r.on in center and r.on in angle:
+            center[r.id] = center[r.on] + _rot(angle[r.on], np.asarray(r.at_mm, dtype=float))
     couplers: dict[str, np.ndarray] = {}
     for j in mech.joints_of(FourBar):
         b_id, c_id, h_id = j.parent, j.child, j.coupler

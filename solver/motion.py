@@ -76,6 +76,9 @@ class FitSettings:
         starts: Freudenstein starts tried per module.
         max_iter: SLSQP iteration limit per run.
         seed: Orders equal-cost starts; the fit is deterministic.
+        cams: ``off`` (every moving bone a four-bar) or ``auto``: a joint whose four-bar leaves much error gets a
+            cam module where it pays (:func:`solver.cam.choose_cams`).
+        parts_per_degree: What a degree of RMS error is worth in parts added (the cam's choice).
     """
 
     bar_ratio_weight: float = 1e-4
@@ -86,6 +89,8 @@ class FitSettings:
     starts: int = 6
     max_iter: int = 200
     seed: int = 0
+    cams: str = "off"
+    parts_per_degree: float = 2.0
 
 
 class FitStatus(str, Enum):

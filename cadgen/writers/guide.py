@@ -210,7 +210,7 @@ def assembly_steps(mech: Mechanism, instances: list) -> tuple[Step, ...]:
                 "washer on against its stack (the one on the crank's pin against the coupler, so it turns free "
                 "without end play); where the list says a part is glued on its shaft's end (no room "
                 "for a stop), glue it once the timing is set."
-                + _glued_note(mech, rest), rest,
+                + _cam_note(mech, name, module) + _glued_note(mech, rest), rest,
                 ([f"Turn gear {short_label(root_drive)} {turn}: {swing}"] if swing and root_drive else []) +
                 ["Nothing rubs: the bars pass each other, the gears mesh without binding."],
                 explode=True, limb=name)
@@ -246,6 +246,23 @@ def assembly_steps(mech: Mechanism, instances: list) -> tuple[Step, ...]:
     if left:
         raise CadgenError(f"the assembly guide has no step for {len(left)} parts: {', '.join(left[:5])}")
     return tuple(steps)
+
+
+def _cam_note(mech: Mechanism, limb: str, module: str) -> str:
+    """The cam module's own assembly, where the module is one (:class:`~solver.mechanism.Cam`)."""
+    from solver.mechanism import Cam
+
+    cam = next((j for j in mech.joints_of(Cam) if j.parent.startswith(f"{limb}/{module}/")), None)
+    if cam is None:
+        return ""
+    back, ring = (short_label(f"{limb}/{module}/{x}") for x in ("cam_back", "cam_ring"))
+    return (f" This module is a cam. Press the roller's pin into {short_label(cam.child)} from below and slide the "
+            f"ball bearing {short_label(cam.roller)} on it; fit {short_label(cam.child)} on its axle with its mesh "
+            f"marks on the knee gear's. Then the track, from the gears up: {short_label(cam.parent)} (the inner "
+            f"cam) on gear A's axle with its D-hole on the flat, so that the roller sits against its edge; "
+            f"{ring} round it, the roller in the groove between them; {back} on top, its D-hole on the flat, "
+            f"and the two pins through {back} into {ring}. Turn the crank slowly by hand: the roller must run "
+            "all the way round the groove without binding before you glue the inner cam to the back disc.")
 
 
 def _glued_note(mech: Mechanism, parts: list[str]) -> str:

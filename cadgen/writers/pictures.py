@@ -27,7 +27,17 @@ def write_motion(mech: Mechanism, fit: Any, folder: Path) -> list[str]:
     targets = {c.name: (c.bones[0].target, c.bones[1].target) for c in fit.chains}
     write_preview(mech, targets, folder / "preview.gif", frames=18, fps=6)
     visuals = ["preview.gif"]
+    import numpy as np
+
+    from solver.kinematics import simulate
+
+    # The bones as built: the whole mechanism simulated from the crank (cam modules where chosen).
+    poses = simulate(mech, 2 * np.pi * np.arange(fit.samples + 1) / fit.samples)
     for c in fit.chains:
-        plot_chain_fit(c, fit.period_s, folder / "fidelity" / f"{c.name}.png", dpi=80)
+        l1, l2 = poses.link_angle[f"{c.name}/l1"], poses.link_angle[f"{c.name}/l2"]
+        # Each near its target (a link's angle is known up to whole turns).
+        built = {b.name: b.target + np.angle(np.exp(1j * (a - b.target))) for b, a in zip(c.bones, (l1, l2 - l1))}
+        cams = frozenset(mech.limb(c.name).cams or ())
+        plot_chain_fit(c, fit.period_s, folder / "fidelity" / f"{c.name}.png", dpi=80, built=built, cams=cams)
         visuals.append(f"fidelity/{c.name}.png")
     return visuals

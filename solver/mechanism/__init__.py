@@ -18,6 +18,9 @@ from solver.mechanism.model import (
     BevelPair,
     Body,
     BoneFidelity,
+    Cam,
+    CamFit,
+    CamPlate,
     Collar,
     Pin,
     Spacer,
@@ -28,6 +31,7 @@ from solver.mechanism.model import (
     Cycle,
     Drive,
     Fixed,
+    Follower,
     FourBar,
     Idler,
     Joint,
@@ -47,6 +51,7 @@ from solver.mechanism.model import (
     Rigid,
     RodFitting,
     RockerBar,
+    Roller,
     Sheet,
     SpurGear,
     SpurGearPair,
@@ -81,4 +86,4 @@ __all__ = [
     "CouplerBar", "Crank", "CrankBar", "CrankHandle", "Cycle", "Drive", "Fixed", "FourBar", "Joint", "LaserPart",
     "LayoutSummary", "Limb", "LimbLink", "Link", "LinkPlate", "Mechanism", "Mesh", "ModuleFit", "Mount", "Part",
     "Pulley", "Rigid", "RockerBar", "Sheet", "SpurGear", "SpurGearPair", "StockPart", "attach_fidelity", "holds_place", "keyed", "turns_with_axle",
-    "build_mechanism", "dumps", "final_fidelity"]
+    "Cam", "CamFit", "CamPlate", "Follower", "Roller", "build_mechanism", "dumps", "final_fidelity"]

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import replace
 from typing import Any
 
@@ -26,14 +26,18 @@ from cadgen_base.errors import DesignError
 from parts_catalog import Bearing, Catalog, load_catalog
 from solver.analysis import _PLANE_BASIS, MotionAnalysis
 from solver.kinematics import frame_angle, frame_origin, simulate, to_frame
+from solver.cam import (PARTS_ADDED, CamChoice, CamModule, CamModuleSettings, CamRoom, choose_cam, eval_series,
+                        track_figures, track_pitch_curve)
 from solver.layout import CRANK_SHAFT_MM, Layout, LayoutSettings
 from solver.mechanism.model import (
     Axle,
     Belt,
     BevelPair,
+    CamPlate,
     Collar,
     CouplerBar,
     CrankBar,
+    Follower,
     Limb,
     LinkPlate,
     Mechanism,
@@ -42,6 +46,7 @@ from solver.mechanism.model import (
     Pulley,
     Rigid,
     RockerBar,
+    Roller,
     Spacer,
     SpurGear,
     _canonical,
@@ -55,6 +60,7 @@ from solver.motion import MotionFit
 PIN_DIAMETER_MM = 3.0
 BOND_PIN_RADIUS_MM = 7.0
 BOND_PIN_ANGLE_DEG = 50.0
+RUNNING_MM = CamModuleSettings().running_mm  # a cam roller's total clearance in its track
 
 
 def _r(x: float) -> float:
@@ -68,6 +74,7 @@ def build_mechanism(
     layout: Layout,
     settings: LayoutSettings | None = None,
     sheet_id: str | None = None,
+    cams: Mapping[tuple[str, str], CamChoice] | None = None,
 ) -> Mechanism:
     """Assemble the mechanism.
 
@@ -79,6 +86,8 @@ def build_mechanism(
         settings: The layout settings used (catalogue, gear module).
         sheet_id: Catalogue id of the laser sheet (``fabrication.sheet``; default:
             the catalogue's first sheet). Its thickness is every laser part's.
+        cams: Per (limb, bone) the cam choice (:func:`choose_cams`); a chosen one is built as a cam module
+            instead of its four-bar.
 
     Returns:
         The mechanism (without fidelity: see :func:`solver.mechanism.attach_fidelity`).
@@ -194,63 +203,77 @@ def build_mechanism(
                               "diameter_mm": dia, "limb": cf.name, "module": mname, "carrier": carrier,
                               "axle": axle_id, "position_mm": [_r(pos[0]), _r(pos[1])],
                               "z_mm": [_r(base - 40.0), _r(link_z[1] + 6.0)]})
-            gear = {"kind": "spur_gear", "source": "laser", "teeth": ml.teeth, "module_mm": s.gear_module_mm,
-                    "pitch_radius_mm": _r(r_gear), "thickness_mm": T, "limb": cf.name, "module": mname,
-                    "carrier": carrier, "z_mm": [_r(gear_z[0]), _r(gear_z[1])]}
-            parts.append({**gear, "id": pid(mname, "D"), "axle": ax_d, "position_mm": [_r(pos_d[0]), _r(pos_d[1])],
-                          "fixed_to_axle": True})
-            parts.append({**gear, "id": pid(mname, "A"), "axle": ax_a, "position_mm": [_r(pos_a[0]), _r(pos_a[1])],
-                          "fixed_to_axle": True, "angle0_rad": _r(ground_dir + mod.theta0)})
-            bar = {"source": "laser", "thickness_mm": T, "width_mm": 8.0, "limb": cf.name, "module": mname,
-                   "carrier": carrier}
-            parts.append({**bar, "id": pid(mname, "B"), "kind": "crank_bar", "length_mm": crank_l, "axle": ax_a,
-                          "position_mm": [_r(pos_a[0]), _r(pos_a[1])], "z_mm": [_r(bar_z[0]), _r(bar_z[1])],
-                          "angle0_rad": _r(ground_dir + mod.theta0)})
-            parts.append({**bar, "id": pid(mname, "C"), "kind": "rocker_bar", "length_mm": rocker_l, "axle": ax_j,
-                          "position_mm": [_r(pos_j[0]), _r(pos_j[1])], "z_mm": [_r(rocker_z[0]), _r(rocker_z[1])]})
-            parts.append({**bar, "id": pid(mname, "H"), "kind": "coupler_bar", "length_mm": coupler_l,
-                          "axle": None, "z_mm": [_r(coupler_z[0]), _r(coupler_z[1])]})
+            cam = (cams or {}).get((cf.name, bone.name))
             lname = "l1" if k == 0 else "l2"
-            parts.append({**bar, "id": pid(lname, "plate"), "kind": "link_plate", "link": pid(lname),
-                          "length_mm": limb["links"][lname], "width_mm": 14.0, "axle": ax_j, "carrier": pid(lname),
-                          "position_mm": [0.0, 0.0], "z_mm": [_r(link_z[0]), _r(link_z[1])]})
-            # Pins: the four-bar's two pivots (in crank B and rocker C, the coupler turning on them), and two
-            # pins bonding rocker C to the link plate (both turn free on the pivot, which is the next
-            # module's hub, so the pins are what fixes the link to the rocker).
-            # A pivot pin spans two layers and the washer gap between them, standing equally proud of both by
-            # at least a push-on retainer's thickness (less than the gap to the next layer); a bond's two pins
-            # go through two touching layers.
-            ret = fastener(catalog, "push_on_retainer", PIN_DIAMETER_MM)
-            held = 2 * float(ret.length_mm) if ret is not None else 0.0
-            pivot_pin, pivot_len = _pin_id(catalog, PIN_DIAMETER_MM, 2 * T + g + held, most=2 * T + 3 * g)
-            bond_pin, bond_len = _pin_id(catalog, PIN_DIAMETER_MM, 2 * T, most=2 * T + 2 * g)
-            pin_doc = {"kind": "pin", "source": "catalog", "diameter_mm": PIN_DIAMETER_MM,
-                       "limb": cf.name, "module": mname, "carrier": carrier}
-            proud = (pivot_len - (2 * T + g)) / 2
-            parts.append({**pin_doc, "id": pid(mname, "pin_B"), "joins": [pid(mname, "B"), pid(mname, "H")],
-                          "catalog_id": pivot_pin, "at_mm": [[crank_l, 0.0]], "fit": "pivot", "quantity": 1,
-                          "z_mm": [_r(bar_z[0] - proud), _r(coupler_z[1] + proud)]})
-            # C's pin reaches on into the link plate bonded on C (a hole there): that side is not free.
-            parts.append({**pin_doc, "id": pid(mname, "pin_C"), "joins": [pid(mname, "C"), pid(mname, "H")],
-                          "catalog_id": pivot_pin, "at_mm": [[rocker_l, 0.0]], "fit": "pivot", "quantity": 1,
-                          "z_mm": [_r(coupler_z[0]), _r(coupler_z[0] + pivot_len)]})
-            bond = [[_r(BOND_PIN_RADIUS_MM * math.cos(a)), _r(BOND_PIN_RADIUS_MM * math.sin(a))]
-                    for a in (math.radians(BOND_PIN_ANGLE_DEG), -math.radians(BOND_PIN_ANGLE_DEG))]
-            proud = (bond_len - 2 * T) / 2
-            parts.append({**pin_doc, "id": pid(mname, "bond"), "joins": [pid(mname, "C"), pid(lname, "plate")],
-                          "catalog_id": bond_pin, "at_mm": bond, "fit": "bond", "quantity": 2,
-                          "z_mm": [_r(rocker_z[0] - proud), _r(link_z[1] + proud)]})
-            gear_ratio = 1.0
-            # Kinematic edges of this module.
-            joints.append({"kind": "mesh", "parent": pid(mname, "D"), "child": pid(mname, "A"), "carrier": carrier,
-                           "ratio": -gear_ratio})
-            joints.append({"kind": "fixed", "parent": pid(mname, "A"), "child": pid(mname, "B"), "offset_rad": 0.0})
-            joints.append({"kind": "fourbar", "parent": pid(mname, "B"), "child": pid(mname, "C"),
-                           "coupler": pid(mname, "H"), "carrier": carrier,
-                           "ground_dir_rad": _r(ground_dir), "bars_mm": list(bars),
-                           "branch": mod.branch})
-            joints.append({"kind": "mount", "parent": pid(mname, "C"), "child": pid(lname),
-                           "offset_rad": _r(mod.beta - ground_dir)})
+            if cam is not None and cam.chosen and cam.module is not None:
+                cam_parts, cam_joints, cam_fit = _cam_module(
+                    cam, catalog, pid, mname, lname, carrier, cf.name, s.gear_module_mm, T, g, base,
+                    (ax_a, ax_j, ax_d), pos_j, limb["links"][lname])
+                # Gears D and A of the cam module (its own tooth count) and A's axle where the plan puts it.
+                for q in parts:
+                    if q["id"] == ax_a:
+                        q["position_mm"] = [_r(s.gear_module_mm * cam.module.teeth_a), 0.0]
+                parts += cam_parts
+                joints += cam_joints
+                limb.setdefault("cams", {})[bone.name] = cam_fit
+            else:
+                gear = {"kind": "spur_gear", "source": "laser", "teeth": ml.teeth, "module_mm": s.gear_module_mm,
+                        "pitch_radius_mm": _r(r_gear), "thickness_mm": T, "limb": cf.name, "module": mname,
+                        "carrier": carrier, "z_mm": [_r(gear_z[0]), _r(gear_z[1])]}
+                parts.append({**gear, "id": pid(mname, "D"), "axle": ax_d, "position_mm": [_r(pos_d[0]), _r(pos_d[1])],
+                              "fixed_to_axle": True})
+                parts.append({**gear, "id": pid(mname, "A"), "axle": ax_a, "position_mm": [_r(pos_a[0]), _r(pos_a[1])],
+                              "fixed_to_axle": True, "angle0_rad": _r(ground_dir + mod.theta0)})
+                bar = {"source": "laser", "thickness_mm": T, "width_mm": 8.0, "limb": cf.name, "module": mname,
+                       "carrier": carrier}
+                parts.append({**bar, "id": pid(mname, "B"), "kind": "crank_bar", "length_mm": crank_l, "axle": ax_a,
+                              "position_mm": [_r(pos_a[0]), _r(pos_a[1])], "z_mm": [_r(bar_z[0]), _r(bar_z[1])],
+                              "angle0_rad": _r(ground_dir + mod.theta0)})
+                parts.append({**bar, "id": pid(mname, "C"), "kind": "rocker_bar", "length_mm": rocker_l, "axle": ax_j,
+                              "position_mm": [_r(pos_j[0]), _r(pos_j[1])], "z_mm": [_r(rocker_z[0]), _r(rocker_z[1])]})
+                parts.append({**bar, "id": pid(mname, "H"), "kind": "coupler_bar", "length_mm": coupler_l,
+                              "axle": None, "z_mm": [_r(coupler_z[0]), _r(coupler_z[1])]})
+                lname = "l1" if k == 0 else "l2"
+                parts.append({**bar, "id": pid(lname, "plate"), "kind": "link_plate", "link": pid(lname),
+                              "length_mm": limb["links"][lname], "width_mm": 14.0, "axle": ax_j, "carrier": pid(lname),
+                              "position_mm": [0.0, 0.0], "z_mm": [_r(link_z[0]), _r(link_z[1])]})
+                # Pins: the four-bar's two pivots (in crank B and rocker C, the coupler turning on them), and two
+                # pins bonding rocker C to the link plate (both turn free on the pivot, which is the next
+                # module's hub, so the pins are what fixes the link to the rocker).
+                # A pivot pin spans two layers and the washer gap between them, standing equally proud of both by
+                # at least a push-on retainer's thickness (less than the gap to the next layer); a bond's two pins
+                # go through two touching layers.
+                ret = fastener(catalog, "push_on_retainer", PIN_DIAMETER_MM)
+                held = 2 * float(ret.length_mm) if ret is not None else 0.0
+                pivot_pin, pivot_len = _pin_id(catalog, PIN_DIAMETER_MM, 2 * T + g + held, most=2 * T + 3 * g)
+                bond_pin, bond_len = _pin_id(catalog, PIN_DIAMETER_MM, 2 * T, most=2 * T + 2 * g)
+                pin_doc = {"kind": "pin", "source": "catalog", "diameter_mm": PIN_DIAMETER_MM,
+                           "limb": cf.name, "module": mname, "carrier": carrier}
+                proud = (pivot_len - (2 * T + g)) / 2
+                parts.append({**pin_doc, "id": pid(mname, "pin_B"), "joins": [pid(mname, "B"), pid(mname, "H")],
+                              "catalog_id": pivot_pin, "at_mm": [[crank_l, 0.0]], "fit": "pivot", "quantity": 1,
+                              "z_mm": [_r(bar_z[0] - proud), _r(coupler_z[1] + proud)]})
+                # C's pin reaches on into the link plate bonded on C (a hole there): that side is not free.
+                parts.append({**pin_doc, "id": pid(mname, "pin_C"), "joins": [pid(mname, "C"), pid(mname, "H")],
+                              "catalog_id": pivot_pin, "at_mm": [[rocker_l, 0.0]], "fit": "pivot", "quantity": 1,
+                              "z_mm": [_r(coupler_z[0]), _r(coupler_z[0] + pivot_len)]})
+                bond = [[_r(BOND_PIN_RADIUS_MM * math.cos(a)), _r(BOND_PIN_RADIUS_MM * math.sin(a))]
+                        for a in (math.radians(BOND_PIN_ANGLE_DEG), -math.radians(BOND_PIN_ANGLE_DEG))]
+                proud = (bond_len - 2 * T) / 2
+                parts.append({**pin_doc, "id": pid(mname, "bond"), "joins": [pid(mname, "C"), pid(lname, "plate")],
+                              "catalog_id": bond_pin, "at_mm": bond, "fit": "bond", "quantity": 2,
+                              "z_mm": [_r(rocker_z[0] - proud), _r(link_z[1] + proud)]})
+                gear_ratio = 1.0
+                # Kinematic edges of this module.
+                joints.append({"kind": "mesh", "parent": pid(mname, "D"), "child": pid(mname, "A"), "carrier": carrier,
+                               "ratio": -gear_ratio})
+                joints.append({"kind": "fixed", "parent": pid(mname, "A"), "child": pid(mname, "B"), "offset_rad": 0.0})
+                joints.append({"kind": "fourbar", "parent": pid(mname, "B"), "child": pid(mname, "C"),
+                               "coupler": pid(mname, "H"), "carrier": carrier,
+                               "ground_dir_rad": _r(ground_dir), "bars_mm": list(bars),
+                               "branch": mod.branch})
+                joints.append({"kind": "mount", "parent": pid(mname, "C"), "child": pid(lname),
+                               "offset_rad": _r(mod.beta - ground_dir)})
             joints.append({"kind": "fixed", "parent": pid(lname), "child": pid(lname, "plate"), "offset_rad": 0.0})
             if j == 0:
                 # The drive: crank -> (reverser) -> crank pulley -> belt -> drive pulley on D's axle.
@@ -936,6 +959,15 @@ def _distance(mech: Mechanism, catalog: Catalog, poses, p: Part, c: np.ndarray) 
 
     if isinstance(p, SpurGear):
         return np.linalg.norm(c - poses.part_center[p.id], axis=1) - (p.pitch_radius_mm + p.module_mm)
+    if isinstance(p, CamPlate):  # a disc round its axle to its largest radius
+        return np.linalg.norm(c - poses.part_center[p.id], axis=1) - float(p.radius_mm)
+    if isinstance(p, Roller):
+        return np.linalg.norm(c - poses.part_center[p.id], axis=1) - float(p.outer_mm) / 2
+    if isinstance(p, Follower):  # its gear's tip circle, and its arm out to the roller's pin (a boss round it)
+        o, a = poses.part_center[p.id], poses.part_angle[p.id]
+        tip = np.linalg.norm(c - o, axis=1) - (p.pitch_radius_mm + p.module_mm)
+        end = o + float(p.arm_mm) * np.stack([np.cos(a), np.sin(a)], axis=1)
+        return np.minimum(tip, _capsule_distance(c, o, end, float(p.width_mm) / 2, max(float(p.width_mm) / 2, 2.7 + WOOD_MM) + 0.5))
     # Bosses as cadgen cuts them (holes a little over size, WOOD_MM of wood round them), with half a millimetre
     # to spare: a pin's end, an axle's end, a rocker's or link plate's hub round its bond pins.
     pin_boss = (PIN_DIAMETER_MM + 0.4) / 2 + WOOD_MM
@@ -1071,3 +1103,158 @@ def _axle_id(catalog: Catalog, diameter: float) -> str | None:
         if abs(a.diameter_mm - diameter) < 1e-9 and a.profile in ("round", "d_shaft"):
             return a.id
     return None
+
+
+def choose_cams(fit: MotionFit, layout: Layout, settings: LayoutSettings | None = None, cams: str = "off",
+                parts_per_degree: float = 2.0) -> dict[tuple[str, str], CamChoice]:
+    """Per (limb, bone) whether it gets a cam module (``cams="auto"``) instead of its four-bar: the last moving
+    bone of a limb whose module is built on a moving link (a shin, a forearm), where the error saved is worth
+    the parts added (:func:`solver.cam.choose_cam`). Empty when ``cams`` is ``off``."""
+    if cams == "off":
+        return {}
+    s = settings or LayoutSettings()
+    catalog = load_catalog(s.catalog)
+    tube = sleeve_tube(catalog, 5.0)
+    collar = min((c for c in catalog.collars if c.bore_mm >= 5.0), key=lambda c: c.outer_diameter_mm, default=None)
+    pin_boss = (PIN_DIAMETER_MM + 0.4) / 2 + WOOD_MM
+    room = CamRoom(axle_mm=5.0, hub_mm=float(collar.outer_diameter_mm) if collar is not None else 10.0,
+                   spacer_mm=float(tube.diameter_mm) if tube is not None else 10.0,
+                   joint_mm=BOND_PIN_RADIUS_MM + pin_boss + 0.5, bond_mm=BOND_PIN_RADIUS_MM + pin_boss,
+                   bar_mm=float(s.bar_width_mm),
+                   clearance_mm=float(s.clearance_mm))
+    out: dict[tuple[str, str], CamChoice] = {}
+    for cf in fit.chains:
+        lay = layout.limb(cf.name)
+        bones = list(cf.bones)
+        if len(bones) < 2 or bones[1].module is None:
+            continue
+        parent, bone = bones[0], bones[1]
+        ml = next(m for m in lay.modules if m.bone == bone.name)
+        link = ml.gear_center_mm + round(ml.bars_mm[2], 2)  # J where the four-bar's layout put it
+        turn = parent.fitted if parent.module is not None else np.full(bone.target.size, float(parent.target[0]))
+        out[(cf.name, bone.name)] = choose_cam(cf.name, bone.name, bone.target, bone.rms_deg, bone.module.turns,
+                                               np.asarray(turn, dtype=float), link, s.gear_module_mm,
+                                               parts_per_degree, room)
+    return out
+
+
+def _cam_module(cam: CamChoice, catalog: Catalog, pid: Callable[..., str], mname: str, lname: str, carrier: str,
+                limb: str, gear_module: float, T: float, g: float, base: float, axles: tuple[str, str, str],
+                pos_j: tuple[float, float], plate_length: float
+                ) -> tuple[list[dict[str, Any]], list[dict[str, Any]], dict[str, Any]]:
+    """The document entries of a cam module on its parent link (:mod:`solver.cam`): gears D and A, the track
+    (inner cam and ring glued on a back disc, all turning with A), the follower on its own axle F, the knee gear
+    K on J bonded to the child link's plate, the roller on its pin; the graph's edges; the limb's record.
+
+    Layers from the carrier plate: gears D and A; the follower and K; the track beside the link plate (bonded
+    on K); the back disc on the track.
+    """
+    m: CamModule = cam.module
+    ax_a, ax_j, ax_d = axles
+    ax_f = pid(mname, "axle_F")
+    pos_a = (gear_module * m.teeth_a, 0.0)
+    gear_z = [base + T + g, base + 2 * T + g]
+    fol_z = [base + 2 * T + 2 * g, base + 3 * T + 2 * g]
+    plate_z = [fol_z[1], fol_z[1] + T]
+    track_z = [base + 3 * T + 3 * g, base + 4 * T + 3 * g]
+    back_z = [track_z[1], track_z[1] + T]
+    common = {"limb": limb, "module": mname, "carrier": carrier}
+    f_rel = np.array([m.follower_mm[0] - pos_a[0], m.follower_mm[1]])
+    settings_off = m.outer_radius_mm  # the ring's outside radius
+    _mu, _rho, _rmin, rmax = track_figures(m.series, f_rel, m.arm_mm)
+    roller = next(b for b in catalog.bearings if abs(b.bore_mm - PIN_DIAMETER_MM) < 1e-9)
+    r_roll = float(roller.outer_diameter_mm) / 2
+    inner_max = rmax - r_roll - RUNNING_MM / 2
+    parts: list[dict[str, Any]] = []
+    parts.append({"id": ax_f, "kind": "axle", "source": "catalog", "catalog_id": _axle_id(catalog, 5.0),
+                  "diameter_mm": 5.0, **common, "axle": ax_f,
+                  "position_mm": [_r(m.follower_mm[0]), _r(m.follower_mm[1])],
+                  "z_mm": [_r(base - 40.0), _r(fol_z[1])]})
+    gear = {"kind": "spur_gear", "source": "laser", "teeth": m.teeth_a, "module_mm": gear_module,
+            "pitch_radius_mm": _r(gear_module * m.teeth_a / 2), "thickness_mm": T, **common,
+            "z_mm": [_r(gear_z[0]), _r(gear_z[1])], "fixed_to_axle": True}
+    parts.append({**gear, "id": pid(mname, "D"), "axle": ax_d, "position_mm": [0.0, 0.0]})
+    parts.append({**gear, "id": pid(mname, "A"), "axle": ax_a, "position_mm": [_r(pos_a[0]), 0.0], "angle0_rad": 0.0})
+    inner = pid(mname, "cam_inner")
+    plate = {"kind": "cam_plate", "source": "laser", "thickness_mm": T, **common, "track": inner,
+             "position_mm": [_r(pos_a[0]), 0.0], "angle0_rad": 0.0}
+    parts.append({**plate, "id": inner, "role": "inner", "axle": ax_a, "radius_mm": _r(inner_max),
+                  "z_mm": [_r(track_z[0]), _r(track_z[1])]})
+    parts.append({**plate, "id": pid(mname, "cam_ring"), "role": "ring", "axle": None,
+                  "radius_mm": _r(settings_off), "z_mm": [_r(track_z[0]), _r(track_z[1])]})
+    parts.append({**plate, "id": pid(mname, "cam_back"), "role": "back", "axle": ax_a,
+                  "radius_mm": _r(settings_off), "z_mm": [_r(back_z[0]), _r(back_z[1])]})
+    # The ring is pinned to the back disc (the inner cam and the back disc are keyed on A's axle, so the three
+    # line up): two pins where the ring is widest, at least 40 deg apart (some 25 mm: they set its angle).
+    theta = np.linspace(0.0, 2 * math.pi, 720, endpoint=False)
+    path = track_pitch_curve(m.series, f_rel, m.arm_mm, theta)
+    phi = np.arctan2(path[:, 1], path[:, 0])
+    rad = np.hypot(path[:, 0], path[:, 1])
+    bins = np.linspace(-math.pi, math.pi, 73)
+    edge = np.array([rad[(phi >= a) & (phi < b)].max(initial=0.0) for a, b in itertools.pairwise(bins)])
+    edge = np.maximum(edge, np.roll(edge, 1)) + r_roll + RUNNING_MM / 2  # the ring's inner edge by direction
+    order = np.argsort(edge)
+    first = int(order[0])
+    second = next(int(i) for i in order if abs((int(i) - first + 36) % 72 - 36) >= 8)
+    ring_pins = []
+    for i in (first, second):
+        a = (bins[i] + bins[i + 1]) / 2
+        r_pin = (edge[i] + settings_off) / 2
+        if settings_off - edge[i] >= PIN_DIAMETER_MM + 0.4 + 2 * WOOD_MM:
+            ring_pins.append([_r(r_pin * math.cos(a)), _r(r_pin * math.sin(a))])
+    follower = pid(mname, "follower")
+    parts.append({"id": follower, "kind": "follower", "source": "laser", **common, "axle": ax_f,
+                  "position_mm": [_r(m.follower_mm[0]), _r(m.follower_mm[1])], "z_mm": [_r(fol_z[0]), _r(fol_z[1])],
+                  "teeth": m.teeth_f, "module_mm": gear_module, "pitch_radius_mm": _r(gear_module * m.teeth_f / 2),
+                  "arm_mm": _r(m.arm_mm), "width_mm": 8.0, "thickness_mm": T,
+                  "angle0_rad": _r(float(eval_series(m.series, np.zeros(1))[0]))})
+    knee = pid(mname, "K")
+    parts.append({"id": knee, "kind": "spur_gear", "source": "laser", "teeth": m.teeth_k, "module_mm": gear_module,
+                  "pitch_radius_mm": _r(gear_module * m.teeth_k / 2), "thickness_mm": T, **common, "axle": ax_j,
+                  "position_mm": [_r(pos_j[0]), _r(pos_j[1])], "z_mm": [_r(fol_z[0]), _r(fol_z[1])],
+                  "fixed_to_axle": False, "angle0_rad": 0.0})
+    # The roller stands half the layer gap off the follower, down in the gap and up into the track: the track's
+    # walls face most of its width, and the pin through it, pressed into the follower, ends short of the back
+    # disc.
+    w = float(roller.width_mm)
+    roll_z = (fol_z[1] + g / 2, fol_z[1] + g / 2 + w)
+    rid = pid(mname, "roller")
+    parts.append({"id": rid, "kind": "roller", "source": "catalog", "catalog_id": roller.id, **common,
+                  "on": follower, "at_mm": [_r(m.arm_mm), 0.0], "track": inner,
+                  "outer_mm": float(roller.outer_diameter_mm), "bore_mm": float(roller.bore_mm), "width_mm": w,
+                  "z_mm": [_r(roll_z[0]), _r(roll_z[1])]})
+    pin_id, pin_len = _pin_id(catalog, PIN_DIAMETER_MM, roll_z[1] - fol_z[0], most=back_z[0] - 0.3 - fol_z[0])
+    pin_doc = {"kind": "pin", "source": "catalog", "diameter_mm": PIN_DIAMETER_MM, **common}
+    parts.append({**pin_doc, "id": pid(mname, "pin_roller"), "joins": [follower, rid], "catalog_id": pin_id,
+                  "at_mm": [[_r(m.arm_mm), 0.0]], "fit": "pivot", "quantity": 1,
+                  "z_mm": [_r(fol_z[0]), _r(fol_z[0] + pin_len)]})
+    bond_pin, bond_len = _pin_id(catalog, PIN_DIAMETER_MM, 2 * T, most=2 * T + 2 * g)
+    bond = [[_r(BOND_PIN_RADIUS_MM * math.cos(a)), _r(BOND_PIN_RADIUS_MM * math.sin(a))]
+            for a in (math.radians(BOND_PIN_ANGLE_DEG), -math.radians(BOND_PIN_ANGLE_DEG))]
+    proud = (bond_len - 2 * T) / 2
+    parts.append({**pin_doc, "id": pid(mname, "bond"), "joins": [knee, pid(lname, "plate")], "catalog_id": bond_pin,
+                  "at_mm": bond, "fit": "bond", "quantity": 2,
+                  "z_mm": [_r(fol_z[0] - proud), _r(plate_z[1] + proud)]})
+    if len(ring_pins) == 2:
+        parts.append({**pin_doc, "id": pid(mname, "ring_bond"), "joins": [pid(mname, "cam_back"), pid(mname, "cam_ring")],
+                      "catalog_id": bond_pin, "at_mm": ring_pins, "fit": "bond", "quantity": 2,
+                      "z_mm": [_r(track_z[0] - proud), _r(back_z[1] + proud)]})
+    parts.append({"id": pid(lname, "plate"), "kind": "link_plate", "source": "laser", "thickness_mm": T,
+                  "width_mm": 14.0, "length_mm": plate_length, "link": pid(lname), **common, "carrier": pid(lname),
+                  "axle": ax_j, "position_mm": [0.0, 0.0], "z_mm": [_r(plate_z[0]), _r(plate_z[1])]})
+    ratio = -m.teeth_f / m.teeth_k
+    joints = [
+        {"kind": "mesh", "parent": pid(mname, "D"), "child": pid(mname, "A"), "carrier": carrier, "ratio": -1.0},
+        {"kind": "fixed", "parent": pid(mname, "A"), "child": inner, "offset_rad": 0.0},
+        {"kind": "fixed", "parent": inner, "child": pid(mname, "cam_back"), "offset_rad": 0.0},
+        {"kind": "fixed", "parent": pid(mname, "cam_back"), "child": pid(mname, "cam_ring"), "offset_rad": 0.0},
+        {"kind": "cam", "parent": inner, "child": follower, "carrier": carrier, "roller": rid,
+         "arm_mm": _r(m.arm_mm), "running_mm": RUNNING_MM, "series": [_r(v) for v in m.series]},
+        {"kind": "mesh", "parent": follower, "child": knee, "carrier": carrier, "ratio": _r(ratio)},
+        {"kind": "mount", "parent": knee, "child": pid(lname), "offset_rad": _r(m.link0_rad)},
+    ]
+    record = {"teeth_a": m.teeth_a, "teeth_k": m.teeth_k, "teeth_f": m.teeth_f, "arm_mm": _r(m.arm_mm),
+              "max_pressure_deg": _r(m.max_pressure_deg), "min_curvature_mm": _r(m.min_curvature_mm),
+              "radius_mm": _r(m.outer_radius_mm), "rms_deg": _r(m.rms_deg),
+              "fourbar_rms_deg": _r(cam.fourbar_rms_deg), "parts_added": PARTS_ADDED}
+    return parts, joints, record

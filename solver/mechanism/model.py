@@ -193,6 +193,64 @@ class LinkPlate(Bar):
 
 
 @dataclass(frozen=True, kw_only=True)
+class CamPlate(LaserPart):
+    """A piece of a cam module's closed track, turning with gear A on its axle (:mod:`solver.cam`).
+
+    Three pieces make the track, glued together: the ``back`` disc (keyed to the axle), the ``inner`` cam
+    (keyed, glued on the back; its edge is the roller's path offset inwards) and the ``ring`` (glued on the
+    back; its inner edge is the path offset outwards). The roller runs between inner and ring. The outlines
+    follow from the module's :class:`Cam` joint (the follower's angle as a function of the cam's).
+
+    Attributes:
+        role: ``back``, ``inner`` or ``ring``.
+        track: The inner cam (the :class:`Cam` joint's parent) whose path shapes it.
+        radius_mm: The back disc's and ring's outside radius (the inner cam's largest).
+    """
+
+    KIND: ClassVar[str] = "cam_plate"
+    role: str
+    track: str
+    radius_mm: float
+    thickness_mm: float
+
+
+@dataclass(frozen=True, kw_only=True)
+class Follower(LaserPart):
+    """A cam module's follower: one laser part, a spur gear on its own axle F with an arm to the roller.
+
+    Its frame's x axis points along the arm; the roller's pin is ``arm_mm`` along it.
+    """
+
+    KIND: ClassVar[str] = "follower"
+    teeth: int
+    module_mm: float
+    pitch_radius_mm: float
+    arm_mm: float
+    width_mm: float
+    thickness_mm: float
+
+
+@dataclass(frozen=True, kw_only=True)
+class Roller(StockPart):
+    """A ball bearing on a pin at the end of a follower's arm, running in its cam's track.
+
+    Attributes:
+        on: The follower whose pin carries it; ``at_mm`` is its centre in the follower's frame.
+        track: The inner cam of the track it runs in.
+        outer_mm, bore_mm, width_mm: The bearing's sizes.
+    """
+
+    KIND: ClassVar[str] = "roller"
+    axle: None = field(default=None, metadata=_NEVER)
+    on: str
+    at_mm: Vec2
+    track: str
+    outer_mm: float
+    bore_mm: float
+    width_mm: float
+
+
+@dataclass(frozen=True, kw_only=True)
 class SpurGearPair(LaserPart):
     """A reverser: two equal spur gears that flip the crank's sense for one limb."""
 
@@ -578,6 +636,29 @@ class FourBar(Joint):
 
 
 @dataclass(frozen=True, kw_only=True)
+class Cam(Joint):
+    """A cam and its follower: ``parent`` the inner cam, ``child`` the follower, both on axles of ``carrier``.
+
+    The follower's angle relative to the carrier is ``series`` (``a0, a1, b1, a2, b2 ...``: ``a0 + sum a_k cos
+    k theta + b_k sin k theta``) of the cam's angle ``theta`` relative to the carrier; the track is cut so that
+    the roller, ``arm_mm`` along the follower's arm, rolls in it at that angle (:func:`solver.cam.track_pitch_curve`).
+
+    Attributes:
+        roller: The roller.
+        arm_mm: Follower axle to roller centre.
+        running_mm: The roller's total clearance in the track.
+        series: The follower's angle as a function of the cam's, radians.
+    """
+
+    KIND: ClassVar[str] = "cam"
+    carrier: str
+    roller: str
+    arm_mm: float
+    running_mm: float
+    series: tuple[float, ...]
+
+
+@dataclass(frozen=True, kw_only=True)
 class Mount(Joint):
     """A link fixed to its rocker at ``offset_rad``."""
 
@@ -651,6 +732,32 @@ class ModuleFit:
 
 
 @dataclass(frozen=True, kw_only=True)
+class CamFit:
+    """A bone's cam module, chosen over its four-bar (:func:`solver.cam.choose_cams`).
+
+    Attributes:
+        teeth_a, teeth_k, teeth_f: Gears A (and D), the knee gear, the follower's gear.
+        arm_mm: The follower's arm.
+        max_pressure_deg: Largest pressure angle over the turn.
+        min_curvature_mm: Smallest radius of curvature of the roller's path.
+        radius_mm: The track's outside radius.
+        rms_deg: What the cam leaves (its spectrum's truncation); ``fourbar_rms_deg``: what the four-bar left.
+        parts_added: Parts it adds over the four-bar.
+    """
+
+    teeth_a: int
+    teeth_k: int
+    teeth_f: int
+    arm_mm: float
+    max_pressure_deg: float
+    min_curvature_mm: float
+    radius_mm: float
+    rms_deg: float
+    fourbar_rms_deg: float
+    parts_added: int
+
+
+@dataclass(frozen=True, kw_only=True)
 class BoneFidelity:
     """How well a bone replays the mocap, degrees."""
 
@@ -674,6 +781,7 @@ class Limb:
         modules: The modules that move it (``m1``, ``m2``).
         fit: Per bone its module's fit, or None for a fixed bone.
         fidelity: Per bone its fidelity (after :func:`solver.mechanism.attach_fidelity`).
+        cams: Per bone driven by a cam module its figures (absent: four-bars only); ``fit`` keeps the four-bar's.
         spread_mm: How far the plane was moved out of the way (sideways for a sagittal limb, forward for a
             coronal one, up for a transverse one); ``lateral_spread_mm``: a coronal or transverse joint moved
             sideways.
@@ -695,6 +803,7 @@ class Limb:
     fidelity: Mapping[str, BoneFidelity] | None = field(default=None, metadata=_OPTIONAL)
     spread_mm: float | None = field(default=None, metadata=_OPTIONAL)
     lateral_spread_mm: float | None = field(default=None, metadata=_OPTIONAL)
+    cams: Mapping[str, CamFit] | None = field(default=None, metadata=_OPTIONAL)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -747,13 +856,16 @@ class LayoutSummary:
 def keyed(p: Part) -> bool:
     """True when the part turns with its axle by a D-hole on the axle's flat.
 
-    Gears fixed to their axle, crank bars and the crank's handle are keyed; a rocker and its link plate turn
+    Gears fixed to their axle, crank bars, the crank's handle, a cam module's follower and the cam's back disc
+    and inner cam are keyed; a rocker and its link plate turn
     free on the pivot (the next module's hub) and are bonded to each other by pins; set-screw pulleys and
     collars need no flat.
     """
     if isinstance(p, SpurGear):
         return bool(p.fixed_to_axle)
-    return isinstance(p, (CrankBar, CrankHandle))
+    if isinstance(p, CamPlate):
+        return p.role != "ring"  # the ring has no hole: it is glued on the back disc
+    return isinstance(p, (CrankBar, CrankHandle, Follower))
 
 
 def holds_place(p: Part) -> bool:
@@ -771,8 +883,10 @@ P = TypeVar("P", bound=Part)
 
 PART_TYPES: dict[str, type[Part]] = {c.KIND: c for c in (
     Axle, CrankHandle, SpurGear, CrankBar, RockerBar, CouplerBar, LinkPlate, SpurGearPair, Pulley, Belt, Collar,
-    Spacer, BevelPair, Pin, TieRod, Nut, Washer, BasePlate, BearingPlate, Idler, Stud, RubberFoot)}
-JOINT_TYPES: dict[str, type[Joint]] = {c.KIND: c for c in (Drive, BeltDrive, Mesh, Fixed, FourBar, Mount, Rigid)}
+    Spacer, BevelPair, Pin, TieRod, Nut, Washer, BasePlate, BearingPlate, Idler, Stud, RubberFoot, CamPlate,
+    Follower, Roller)}
+JOINT_TYPES: dict[str, type[Joint]] = {c.KIND: c for c in (Drive, BeltDrive, Mesh, Fixed, FourBar, Cam, Mount,
+                                                            Rigid)}
 LINK_TYPES: dict[str, type[Link]] = {c.KIND: c for c in (Body, LimbLink)}
 
 
@@ -940,6 +1054,8 @@ def _decode_limb(d: Mapping[str, Any]) -> Limb:
     d["fit"] = {k: None if v is None else _decode(ModuleFit, v) for k, v in d.get("fit", {}).items()}
     if d.get("fidelity") is not None:
         d["fidelity"] = {k: _decode(BoneFidelity, v) for k, v in d["fidelity"].items()}
+    if d.get("cams") is not None:
+        d["cams"] = {k: _decode(CamFit, v) for k, v in d["cams"].items()}
     d["links"] = dict(d["links"])
     return _decode(Limb, d)
 
