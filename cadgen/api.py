@@ -153,10 +153,13 @@ def solve(design: Any, *, progress: Progress = None, layout: bool = True, fit_wo
     t0 = time.perf_counter()
     # The one sheet of the design (fabrication.sheet) sets the laser parts' thickness in the mechanism,
     # and from it in the STEP, the BOM and the nesting.
-    from solver.mechanism.build import choose_cams
+    from solver.mechanism.build import with_cams
 
-    cams = choose_cams(fit, lay, d.layout, d.fit.cams, d.fit.parts_per_degree)
-    mech = build_mechanism(d.name, analysis, fit, lay, d.layout, d.fabrication.sheet, cams)
+    try:
+        built_fit, lay, cams = with_cams(analysis, fit, lay, d.layout, d.fit.cams, d.fit.parts_per_degree)
+    except CadgenError as exc:
+        raise type(exc)(exc.message, file=d.path, field=exc.field or "layout") from None
+    mech = build_mechanism(d.name, analysis, built_fit, lay, d.layout, d.fabrication.sheet, cams)
     final = final_fidelity(mech, fit)
     mech = attach_fidelity(mech, fit, final)
     timings["mechanism_s"] = time.perf_counter() - t0

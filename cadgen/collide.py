@@ -381,10 +381,15 @@ def fits(mech: Mechanism, inst: list[Instance]) -> list[Fit]:
     for j in mech.joints_of(Mesh):
         out.setdefault(frozenset((j.parent, j.child)), Fit(j.parent, j.child, "mesh", False))
     # A cam's roller runs between its inner cam and its ring (a running fit: cam_contacts says it runs there).
+    # Its pin passes through the roller's bore in the track's layer: the roller's wall is their gap by design
+    # (as a bushing's is between its rod and its plate), their overlap still measured.
     for j in mech.joints_of(Cam):
+        pin = next((p for p in mech.parts_of(Pin) if j.roller in p.joins), None)
         for q in mech.parts_of(CamPlate):
             if q.track == j.parent and q.role != "back":
                 add(j.roller, q.id, "cam", ring=False)
+                if pin is not None:
+                    add(pin.id, q.id, "through", ring=False)
 
     for belt in mech.parts_of(Belt):
         for q in belt.pulleys:

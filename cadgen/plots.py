@@ -83,7 +83,7 @@ def plot_chain_fit(chain: ChainFit, period_s: float, path: str | Path, dpi: int 
         if bone.name in cams:
             ax.plot(t, np.degrees(bone.fitted), color="tab:blue", lw=1, ls="--", label="four-bar alone")
         ax.fill_between(t, mocap, mech, color="tab:red", alpha=0.15, label="error")
-        turns = f", m = {bone.module.turns:+d}" if bone.module else ""
+        turns = "" if not bone.module or bone.name in cams else f", m = {bone.module.turns:+d}"
         err = np.degrees(np.angle(np.exp(1j * (bone.target - np.radians(mech)))))[:-1]
         rms, worst = float(np.sqrt(np.mean(err ** 2))), float(np.abs(err).max())
         what = f"cam: RMS {rms:.1f} deg, max {worst:.1f} deg (four-bar {bone.rms_deg:.1f})" if bone.name in cams else \

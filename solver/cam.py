@@ -294,6 +294,7 @@ class CamModule:
         outer_radius_mm: The ring's (and back disc's) outside radius.
         rms_deg, max_deg: What it leaves of the target (the truncation of its spectrum), degrees.
         message: Why not, when the status is not ok.
+        ring_pins_mm: The two pins fixing the ring to the back disc, in the cam's frame.
     """
 
     status: CamStatus
@@ -311,6 +312,7 @@ class CamModule:
     rms_deg: float
     max_deg: float
     message: str = ""
+    ring_pins_mm: tuple[tuple[float, float], ...] = ()
 
 
 def eval_series(series: tuple[float, ...] | np.ndarray, theta: np.ndarray) -> np.ndarray:
@@ -411,6 +413,7 @@ class CamRoom:
         joint_mm: Outside radius of the child link plate's hub round J (it shares the track's layer).
         bond_mm: How far from J the knee gear's wood must reach inside its root circle (its bond pins and the
             wood round them).
+        pin_room_mm: Width of ring a pin fixing it to the back disc needs (its hole and the wood either side).
         bar_mm: Width of the follower's arm.
         clearance_mm: Least room between parts in relative motion.
     """
@@ -420,6 +423,7 @@ class CamRoom:
     spacer_mm: float = 7.0
     joint_mm: float = 11.0
     bond_mm: float = 11.2
+    pin_room_mm: float = 8.4
     bar_mm: float = 8.0
     clearance_mm: float = 1.0
 
@@ -465,7 +469,7 @@ def plan_cam_module(target: np.ndarray, cam_angle: np.ndarray, link_mm: float, m
     off = s.roller_mm + s.running_mm / 2  # pitch curve to either edge of the track
     arms = np.asarray(s.arm_mm, dtype=float)
     a0s = np.radians(np.arange(0.0, 360.0, 12.0))
-    best: tuple[float, dict[str, Any]] | None = None
+    found: list[tuple[float, dict[str, Any]]] = []
     near = math.inf
     gfs = np.arange(14.0, link_mm, 3.0)
     z_k = max(s.min_teeth, math.ceil(2 * (rm.bond_mm + 1.25 * module_mm) / module_mm))
@@ -510,27 +514,61 @@ def plan_cam_module(target: np.ndarray, cam_angle: np.ndarray, link_mm: float, m
                         continue
                     i, k = np.unravel_index(int(np.argmin(fit)), fit.shape)
                     score = float(fit[i, k]) + 0.01 * float(fg["mu"][i, k])
-                    if best is None or score < best[0]:
-                        best = (score, {"z_k": z_k, "z_f": z_f, "z_a": z_a, "f": (fx, fy), "beta": beta,
-                                        "arm": float(arms[i]), "a0": float(a0s[k]), "psi": psi})
-    if best is None:
-        return CamModule(CamStatus.NO_GEOMETRY, 0, 0, 0, (0.0, 0.0), 0.0, (), 0.0, near, 0.0, 0.0, 0.0, rms, worst,
-                         f"no cam module fits a {link_mm:.0f} mm link with the pressure angle under "
-                         f"{s.max_pressure_deg:g} deg, a track its roller can follow and room round its axles")
-    b = best[1]
-    # The follower's angle (in the link's frame) as a function of the cam's, known at each phase, as a series.
-    follow = b["beta"] + b["a0"] + b["psi"]
-    series = fit_series(np.append(theta, theta[0] + span), np.append(follow, follow[0]), s.series_terms)
-    f_rel = np.array([b["f"][0] - module_mm * b["z_a"], b["f"][1]])
-    mu, rho, rmin, rmax = track_figures(series, f_rel, b["arm"])
-    return CamModule(CamStatus.OK, b["z_a"], b["z_k"], b["z_f"], (float(b["f"][0]), float(b["f"][1])), b["arm"],
-                     series, float(smooth[0]), mu, rho, rmin - off, rmax + off + s.wall_mm, rms, worst)
+                    found.append((score, {"z_k": z_k, "z_f": z_f, "z_a": z_a, "f": (fx, fy), "beta": beta,
+                                          "arm": float(arms[i]), "a0": float(a0s[k]), "psi": psi,
+                                          "room": g_aj - rm.joint_mm - c}))
+    # The smallest that also has room for the ring's two pins (the ring may grow for them).
+    for _score, b in sorted(found, key=lambda it: it[0])[:40]:
+        # The follower's angle (in the link's frame) as a function of the cam's, known at each phase, as a series.
+        follow = b["beta"] + b["a0"] + b["psi"]
+        series = fit_series(np.append(theta, theta[0] + span), np.append(follow, follow[0]), s.series_terms)
+        f_rel = np.array([b["f"][0] - module_mm * b["z_a"], b["f"][1]])
+        mu, rho, rmin, rmax = track_figures(series, f_rel, b["arm"])
+        path = track_pitch_curve(series, f_rel, b["arm"], np.linspace(0.0, TWO_PI, 720, endpoint=False))
+        pins, outer = ring_pin_spots(path, off, rmax + off + s.wall_mm, rm.pin_room_mm)
+        if outer > b["room"]:
+            continue
+        return CamModule(CamStatus.OK, b["z_a"], b["z_k"], b["z_f"], (float(b["f"][0]), float(b["f"][1])), b["arm"],
+                         series, float(smooth[0]), mu, rho, rmin - off, outer, rms, worst, ring_pins_mm=pins)
+    return CamModule(CamStatus.NO_GEOMETRY, 0, 0, 0, (0.0, 0.0), 0.0, (), 0.0, near, 0.0, 0.0, 0.0, rms, worst,
+                     f"no cam module fits a {link_mm:.0f} mm link with the pressure angle under "
+                     f"{s.max_pressure_deg:g} deg, a track its roller can follow and room round its axles")
 
 
-# Parts a cam module adds over a four-bar module: the four-bar's crank B, coupler H, rocker C and their two pivot
-# pins (5) give way to the back disc, inner cam, ring, follower, knee gear, the follower's axle and its two stops,
-# the roller and its pin (10).
-PARTS_ADDED = 5
+def ring_pin_spots(path: np.ndarray, off: float, radius: float, pin_room: float
+                   ) -> tuple[tuple[tuple[float, float], tuple[float, float]], float]:
+    """Where two pins fix a track's ring to its back disc, and the ring's outside radius that leaves them room.
+
+    Args:
+        path: The roller's path in the cam's frame (n, 2).
+        off: Path to the ring's inner edge.
+        radius: The ring's outside radius before the pins.
+        pin_room: Width of ring a pin needs (its hole and the wood either side).
+
+    Returns:
+        The pins' centres (where the ring is widest, at least 40 deg apart: they set its angle) and the radius.
+    """
+    phi = np.arctan2(path[:, 1], path[:, 0])
+    rad = np.hypot(path[:, 0], path[:, 1])
+    bins = np.linspace(-math.pi, math.pi, 73)
+    edge = np.array([rad[(phi >= a) & (phi < b)].max(initial=0.0) for a, b in zip(bins[:-1], bins[1:])])
+    edge = np.maximum(edge, np.roll(edge, 1)) + off  # the ring's inner edge by direction (a bin either side)
+    first = int(np.argmin(edge))
+    apart = np.abs((np.arange(72) - first + 36) % 72 - 36) >= 8
+    second = int(np.argmin(np.where(apart, edge, np.inf)))
+    outer = max(radius, float(max(edge[first], edge[second])) + pin_room)
+    spots = []
+    for i in (first, second):
+        a, r = (bins[i] + bins[i + 1]) / 2, (float(edge[i]) + outer) / 2
+        spots.append((float(r * math.cos(a)), float(r * math.sin(a))))
+    return (spots[0], spots[1]), outer
+
+
+# Parts a cam module adds over a four-bar module (counted on the walker's mechanisms, 256 and 270 parts with two
+# cams): the four-bar's crank B, coupler H, rocker C, their two pivot pins and the coupler's retaining washer (6)
+# give way to the back disc, inner cam, ring and the pins between them, the follower, the knee gear, the roller
+# and its pin, the follower's axle with its two stops, its spacer washer and its sleeve (13).
+PARTS_ADDED = 7
 
 
 @dataclass(frozen=True)
@@ -569,17 +607,16 @@ def choose_cam(limb: str, bone: str, target: np.ndarray, fourbar_rms_deg: float,
         limb, bone: The bone.
         target: Its angle relative to the parent over one cycle, radians.
         fourbar_rms_deg: What its four-bar module leaves.
-        turns: The module's turns per cycle relative to the parent (the drive is kept; a cam needs one).
+        turns: The four-bar module's turns per cycle relative to the parent (a cam turns once, in its sense).
         parent_turn: The parent link's angle over the cycle (its fitted motion).
         link_mm: The parent link's length.
         module_mm: Gear module.
         parts_per_degree: Parts one degree of RMS error saved is worth.
         room, settings: See :func:`plan_cam_module`.
     """
-    if abs(turns) != 1:
-        return CamChoice(limb, bone, False, fourbar_rms_deg, None,
-                         f"its module turns {abs(turns)} times per cycle; a cam turns once")
-    m = plan_cam_module(target, cam_angle(turns, parent_turn), link_mm, module_mm, room, settings)
+    # A cam turns once per cycle: a module the four-bar fit turns faster is retimed (its belt's pulleys chosen
+    # again by the layout, :func:`solver.mechanism.build.with_cams`), in the same sense.
+    m = plan_cam_module(target, cam_angle(1 if turns > 0 else -1, parent_turn), link_mm, module_mm, room, settings)
     if m.status is not CamStatus.OK:
         return CamChoice(limb, bone, False, fourbar_rms_deg, m, m.message)
     gain = fourbar_rms_deg - m.rms_deg

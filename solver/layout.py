@@ -56,6 +56,10 @@ from solver.motion import FitStatus, MotionFit
 
 
 CRANK_SHAFT_MM = 5.0  # the crank shaft's diameter (solver.mechanism.build makes it; its pulleys take this bore)
+# The largest bore of a chained belt's driven pulley R_1: it is keyed to the hub J_1, round which the rocker and link
+# plate are bonded by pins 7 mm from its axis (solver.mechanism.build.BOND_PIN_RADIUS_MM); an 8 mm hole there
+# leaves 1.3 mm of wood to a pin's hole.
+MAX_HUB_BORE_MM = 5.0
 
 @dataclass(frozen=True)
 class LayoutSettings:
@@ -483,9 +487,12 @@ def solve_layout(analysis: MotionAnalysis, fit: MotionFit, settings: LayoutSetti
             # P_1 shares D_1's axle with the drive's pulley; a sagittal limb's 1:1 drive has the crank
             # shaft's bore at both ends, so P_1 must have it too (a pulley fits only a rod of its bore).
             same_bore = ca.plane == "sagittal" and abs(abs(moving[0][1].module.turns) - 1) < 1e-9
+            # R_1 is keyed to J_1, the hub its rocker and link plate turn on, bonded by pins 7 mm from its axis:
+            # wood enough round a hub of at most MAX_HUB_BORE_MM.
             window = [c for c in _combos(catalog, ratio, s, s.max_belt_center_mm)
                       if c.hi >= d1_min and c.lo <= d1_min + s.belt_window_mm
-                      and (not same_bore or abs(c.driver.bore_mm - CRANK_SHAFT_MM) < 1e-9)]
+                      and (not same_bore or abs(c.driver.bore_mm - CRANK_SHAFT_MM) < 1e-9)
+                      and c.driven.bore_mm <= MAX_HUB_BORE_MM + 1e-9]
             if not window:
                 raise InfeasibleDesignError(
                     f"{cf.name}: no stock belt with the {ratio:g}:1 pulleys spans {d1_min:.0f}.."

@@ -76,8 +76,9 @@ class FitSettings:
         starts: Freudenstein starts tried per module.
         max_iter: SLSQP iteration limit per run.
         seed: Orders equal-cost starts; the fit is deterministic.
-        cams: ``off`` (every moving bone a four-bar) or ``auto``: a joint whose four-bar leaves much error gets a
-            cam module where it pays (:func:`solver.cam.choose_cams`).
+        cams: ``auto`` (the default: a joint whose four-bar leaves much error gets a cam module where the degrees
+            it saves are worth its parts, :func:`solver.mechanism.build.choose_cams`) or ``off`` (every moving
+            bone a four-bar).
         parts_per_degree: What a degree of RMS error is worth in parts added (the cam's choice).
     """
 
@@ -89,7 +90,7 @@ class FitSettings:
     starts: int = 6
     max_iter: int = 200
     seed: int = 0
-    cams: str = "off"
+    cams: str = "auto"
     parts_per_degree: float = 2.0
 
 

@@ -526,8 +526,9 @@ def test_the_fidelity_table_says_what_is_outside_harmonic_1(built, walker_soluti
 
     mech, fig, _ = built
     text = report_markdown(mech, fig, [], [], walker_solution.summary)
+    table = text.split("## Fidelity", 1)[1].split("\n\n", 2)[1]  # the fidelity table (a cam table may follow)
     rows = {tuple(c.strip() for c in line.split("|")[1:3]): line.split("|")[-2].strip()
-            for line in text.splitlines() if line.startswith("| left_leg") or line.startswith("| right_leg")}
+            for line in table.splitlines() if line.startswith("| left_leg") or line.startswith("| right_leg")}
     for side in ("left_leg", "right_leg"):
         assert int(rows[(side, "shin")].rstrip("%")) > int(rows[(side, "thigh")].rstrip("%")) + 20
 

@@ -71,14 +71,36 @@ def test_a_double_flex_gets_a_cam_within_the_limits():
     assert np.degrees(np.sqrt(np.mean((knee - target) ** 2))) < 0.05
 
 
-def test_a_module_turning_twice_or_a_cheap_degree_keeps_the_four_bar():
+def test_a_cheap_degree_keeps_the_four_bar():
     target = 0.6 * np.sin(2 * np.pi * T) + 0.35 * np.sin(4 * np.pi * T + 1.0)
-    twice = choose_cam("l", "shin", target, 8.0, 2, np.zeros(N + 1), 80.0, 1.5, parts_per_degree=2.0)
-    assert not twice.chosen and "2 times" in twice.reason
     cheap = choose_cam("l", "shin", target, 3.0, 1, np.zeros(N + 1), 80.0, 1.5, parts_per_degree=0.5)
     assert not cheap.chosen and "parts" in cheap.reason and cheap.module.status is CamStatus.OK
-    worth = choose_cam("l", "shin", target, 3.0, 1, np.zeros(N + 1), 80.0, 1.5, parts_per_degree=2.0)
-    assert worth.chosen
+    assert not choose_cam("l", "shin", target, 3.0, 1, np.zeros(N + 1), 80.0, 1.5, parts_per_degree=2.0).chosen
+    worth = choose_cam("l", "shin", target, 5.0, 1, np.zeros(N + 1), 80.0, 1.5, parts_per_degree=2.0)
+    assert worth.chosen  # 5 deg saved, worth 10 parts at 2 a degree, for the 7 it adds
+    # A four-bar turning twice per cycle: the cam is planned turning once, the same way.
+    twice = choose_cam("l", "shin", target, 8.0, -2, np.zeros(N + 1), 80.0, 1.5, parts_per_degree=2.0)
+    assert twice.chosen and twice.module.series == choose_cam(
+        "l", "shin", target, 8.0, -1, np.zeros(N + 1), 80.0, 1.5, parts_per_degree=2.0).module.series
+
+
+def test_a_knee_the_four_bar_turned_twice_gets_a_cam_turning_once():
+    """002_01 (walker_cc): the fit turns both shins' four-bars twice per cycle. The cams turn once: the layout is
+    solved again for the new belt ratio, and the shins are replayed as built within 1 deg RMS."""
+    from cadgen.api import solve
+    from solver.mechanism.model import Belt
+
+    sol = solve(ROOT / "examples" / "walker_cc" / "design.json", fit_workers=1)
+    for leg in ("left_leg", "right_leg"):
+        assert abs(next(b for b in sol.fit.chain(leg).bones if b.name == "shin").module.turns) == 2
+        limb = sol.mechanism.limb(leg)
+        assert limb.cams is not None and "shin" in limb.cams and abs(limb.fit["shin"].turns) == 1
+        assert abs(limb.fit["thigh"].turns) == 1
+        belt = sol.mechanism.part(f"{leg}/m1/Q")
+        assert isinstance(belt, Belt)
+        pulleys = [sol.mechanism.part(q).teeth for q in belt.pulleys]
+        assert pulleys[0] == pulleys[1]  # one turn of the shin's module per turn of the thigh's
+        assert sol.final[leg]["shin"] < 1.0
 
 
 def test_a_too_short_link_is_refused_with_a_reason():
@@ -161,9 +183,22 @@ def test_a_wrong_series_is_seen_in_the_fidelity(cam_walker):
     assert final_fidelity(planted, cam_walker.fit)[leg]["shin"] > cam_walker.final[leg]["shin"] + 1.0
 
 
-def test_cams_are_off_unless_asked(walker_solution):
-    assert not list(walker_solution.mechanism.joints_of(Cam))
-    assert all(lb.cams is None for lb in walker_solution.mechanism.limbs)
+def test_cams_off_builds_four_bars_only(tmp_path):
+    """``fit.cams`` ``off``: every moving bone a four-bar, as before cams; the walker's default (auto) has them."""
+    from cadgen.api import solve
+    from solver.mechanism.model import FourBar
+
+    d = tmp_path / "design.json"
+    d.write_text(json.dumps({"name": "walker_off", "motion": {"bvh": str(ROOT / "examples" / "clips" / "07_01.bvh")},
+                             "fit": {"cams": "off"}}))
+    mech = solve(d, fit_workers=1).mechanism
+    assert not list(mech.joints_of(Cam)) and all(lb.cams is None for lb in mech.limbs)
+    assert sum(1 for _ in mech.joints_of(FourBar)) == 8
+
+
+def test_the_shipped_walker_has_its_cams(walker_solution):
+    assert {(p.limb, p.role) for p in walker_solution.mechanism.parts_of(CamPlate)} == {
+        (leg, role) for leg in ("left_leg", "right_leg") for role in ("back", "inner", "ring")}
 
 
 @pytest.fixture(scope="module")

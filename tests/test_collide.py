@@ -278,23 +278,23 @@ def test_prisms_are_meshed_from_their_outline_and_the_rest_by_occ():
 
 def test_parts_in_relative_motion_closer_than_the_clearance_fail(mech, report):
     """The check asks the mechanism's clearance (1 mm by default) of every pair in relative motion, and
-    AXIAL_CLEARANCE_MM of what stands proud in a layer gap: each knee module's pin B pushed 0.3 mm further out
-    (0.2 mm under the rocker C sweeping over it) is too close, not overlapping, and fails the check; asking
+    AXIAL_CLEARANCE_MM of what stands proud in a layer gap: each four-bar module's pin B pushed 0.3 mm further
+    out (0.2 mm under the rocker C sweeping over it) is too close, not overlapping, and fails the check; asking
     3 mm of the walker as built fails it too."""
     from cadgen.collide import AXIAL_CLEARANCE_MM
 
     assert report.ok and report.clearance_mm == mech.layout.clearance_mm == 1.0 and not report.too_close
     assert report.closest_axial["clearance_mm"] >= AXIAL_CLEARANCE_MM - 0.02
     bad = mech
-    for pin in [p for p in mech.parts if p.id.endswith("/m2/pin_B")]:
+    for pin in [p for p in mech.parts if p.id.endswith("/pin_B")]:
         rocker = mech.part(pin.id.replace("pin_B", "C"))
         lo, hi = pin.z_mm
         assert rocker.z_mm[0] - hi == pytest.approx(0.5)
         bad = bad.replace_part(dataclasses.replace(pin, z_mm=(lo + 0.3, hi + 0.3)))
     rep = check_collisions(bad, Fabrication(), SAMPLES)
     close = [t for t in rep.too_close if {t["a"].rsplit("/", 1)[1], t["b"].rsplit("/", 1)[1]} == {"C", "pin_B"}]
-    assert len(close) >= 3 and all(t["min_gap_mm"] == pytest.approx(0.2, abs=0.02) for t in close)  # one C never
-    # passes over its pin at these 24 angles
+    # (the knees have cams: of the four-bars' rockers, some never pass over their pin B at these 24 angles)
+    assert len(close) >= 1 and all(t["min_gap_mm"] == pytest.approx(0.2, abs=0.02) for t in close)
     assert not rep.ok and "closer than 1 mm" in rep.state and not rep.collisions
     strict = check_collisions(mech, Fabrication(), SAMPLES, min_clearance_mm=3.0)
     assert not strict.ok and strict.too_close and all(t["min_gap_mm"] < 3.0 - 0.02 for t in strict.too_close)

@@ -12,6 +12,7 @@ from cadgen.cad import laser_profiles
 from cadgen.fabrication import Fabrication
 from cadgen.mechfile import load_mechanism
 from cadgen.writers.dxf import LABEL_MARGIN_MM, short_label, write_part
+from solver.mechanism import LaserPart
 
 DATA = Path(__file__).resolve().parent / "data" / "mechanisms"
 
@@ -81,7 +82,8 @@ def test_every_part_has_a_label_clear_of_holes_and_edges(part_files):
         if labels and not _inside(outer, np.vstack(labels)).any():
             beside.append(pid)
     assert bad == {}
-    assert len(part_files) == 53
+    mech = load_mechanism(DATA / "walker.json")  # every laser part and each limb's body plate (57: two cams)
+    assert len(part_files) == sum(1 for _ in mech.parts_of(LaserPart)) + len(mech.limbs) == 57
     # Only parts with no 1.3 mm x text-wide place 1 mm clear of everything carry theirs beside: the cranks
     # (8 mm between holes) and 14-tooth gears (3 mm of wood between bore and tooth root). The rest, larger
     # gears included, are labelled on the part.

@@ -212,12 +212,12 @@ def test_the_crank_shaft_is_held_by_a_collar_on_each_face_of_a_plate(built):
 def test_every_coupler_is_kept_on_its_pins_by_a_retaining_washer(built):
     """Each coupler has a push-on retaining washer on its crank pin's end, against its face away from the crank;
     without it the check reports the coupler loose."""
-    from solver.mechanism import CouplerBar, Pin
+    from solver.mechanism import CouplerBar, FourBar, Pin
 
     mech, inst, mans = built
     couplers = list(mech.parts_of(CouplerBar))
     rings = [p for p in mech.parts_of(Collar) if isinstance(mech.get_part(p.axle), Pin)]
-    assert len(rings) == len(couplers) == 8
+    assert len(rings) == len(couplers) == sum(1 for _ in mech.joints_of(FourBar)) >= 6  # the knees have cams
     ids = {i.id for i in inst}
     for r in rings:
         pin = mech.part(r.axle)

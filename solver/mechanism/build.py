@@ -27,7 +27,7 @@ from parts_catalog import Bearing, Catalog, load_catalog
 from solver.analysis import _PLANE_BASIS, MotionAnalysis
 from solver.kinematics import frame_angle, frame_origin, simulate, to_frame
 from solver.cam import (PARTS_ADDED, CamChoice, CamModule, CamModuleSettings, CamRoom, choose_cam, eval_series,
-                        track_figures, track_pitch_curve)
+                        track_figures)
 from solver.layout import CRANK_SHAFT_MM, Layout, LayoutSettings
 from solver.mechanism.model import (
     Axle,
@@ -1105,6 +1105,52 @@ def _axle_id(catalog: Catalog, diameter: float) -> str | None:
     return None
 
 
+def with_cams(analysis: MotionAnalysis, fit: MotionFit, layout: Layout, settings: LayoutSettings | None = None,
+              cams: str = "auto", parts_per_degree: float = 2.0
+              ) -> tuple[MotionFit, Layout, dict[tuple[str, str], CamChoice]]:
+    """The fit and layout to build, and the cam choices (:func:`choose_cams`).
+
+    A cam turns once per cycle. Where one is chosen for a module the four-bar fit turned faster, that module is
+    retimed to one turn (same sense) and the layout solved again (it picks the belt pulleys for the new ratio);
+    the cams are then chosen on that layout. Should a retimed joint then get no cam (its four-bar was fitted at
+    the faster speed), nothing is retimed and those joints keep their four-bars.
+    """
+    from cadgen_base.errors import CadgenError
+    from solver.layout import solve_layout
+
+    chosen = choose_cams(fit, layout, settings, cams, parts_per_degree)
+    retime = {k for k, c in chosen.items() if c.chosen and abs(_module_of(fit, *k).turns) != 1}
+    if not retime:
+        return fit, layout, chosen
+
+    def keep_fourbars() -> tuple[MotionFit, Layout, dict[tuple[str, str], CamChoice]]:
+        return fit, layout, {k: (replace(c, chosen=False, reason=f"{c.reason}; but its module turns "
+                                          f"{abs(_module_of(fit, *k).turns)} times per cycle, and retimed to one "
+                                          "the layout found no cam") if k in retime else c)
+                             for k, c in chosen.items()}
+
+    chains = []
+    for cf in fit.chains:
+        bones = tuple(replace(b, module=replace(b.module, turns=1 if b.module.turns > 0 else -1))
+                      if (cf.name, b.name) in retime else b for b in cf.bones)
+        chains.append(replace(cf, bones=bones))
+    retimed = replace(fit, chains=tuple(chains))
+    try:
+        lay = solve_layout(analysis, retimed, settings)
+    except CadgenError:
+        return keep_fourbars()
+    again = choose_cams(retimed, lay, settings, cams, parts_per_degree)
+    if any(not again[k].chosen for k in retime):
+        return keep_fourbars()
+    return retimed, lay, {k: (replace(c, reason=c.reason + f" (its module retimed from {_module_of(fit, *k).turns:+d} "
+                                                             "to one turn per cycle)") if k in retime else c)
+                          for k, c in again.items()}
+
+
+def _module_of(fit: MotionFit, limb: str, bone: str):  # noqa: ANN202
+    return next(b for b in fit.chain(limb).bones if b.name == bone).module
+
+
 def choose_cams(fit: MotionFit, layout: Layout, settings: LayoutSettings | None = None, cams: str = "off",
                 parts_per_degree: float = 2.0) -> dict[tuple[str, str], CamChoice]:
     """Per (limb, bone) whether it gets a cam module (``cams="auto"``) instead of its four-bar: the last moving
@@ -1120,6 +1166,7 @@ def choose_cams(fit: MotionFit, layout: Layout, settings: LayoutSettings | None 
     room = CamRoom(axle_mm=5.0, hub_mm=float(collar.outer_diameter_mm) if collar is not None else 10.0,
                    spacer_mm=float(tube.diameter_mm) if tube is not None else 10.0,
                    joint_mm=BOND_PIN_RADIUS_MM + pin_boss + 0.5, bond_mm=BOND_PIN_RADIUS_MM + pin_boss,
+                   pin_room_mm=2 * pin_boss,
                    bar_mm=float(s.bar_width_mm),
                    clearance_mm=float(s.clearance_mm))
     out: dict[tuple[str, str], CamChoice] = {}
@@ -1184,24 +1231,9 @@ def _cam_module(cam: CamChoice, catalog: Catalog, pid: Callable[..., str], mname
                   "radius_mm": _r(settings_off), "z_mm": [_r(track_z[0]), _r(track_z[1])]})
     parts.append({**plate, "id": pid(mname, "cam_back"), "role": "back", "axle": ax_a,
                   "radius_mm": _r(settings_off), "z_mm": [_r(back_z[0]), _r(back_z[1])]})
-    # The ring is pinned to the back disc (the inner cam and the back disc are keyed on A's axle, so the three
-    # line up): two pins where the ring is widest, at least 40 deg apart (some 25 mm: they set its angle).
-    theta = np.linspace(0.0, 2 * math.pi, 720, endpoint=False)
-    path = track_pitch_curve(m.series, f_rel, m.arm_mm, theta)
-    phi = np.arctan2(path[:, 1], path[:, 0])
-    rad = np.hypot(path[:, 0], path[:, 1])
-    bins = np.linspace(-math.pi, math.pi, 73)
-    edge = np.array([rad[(phi >= a) & (phi < b)].max(initial=0.0) for a, b in itertools.pairwise(bins)])
-    edge = np.maximum(edge, np.roll(edge, 1)) + r_roll + RUNNING_MM / 2  # the ring's inner edge by direction
-    order = np.argsort(edge)
-    first = int(order[0])
-    second = next(int(i) for i in order if abs((int(i) - first + 36) % 72 - 36) >= 8)
-    ring_pins = []
-    for i in (first, second):
-        a = (bins[i] + bins[i + 1]) / 2
-        r_pin = (edge[i] + settings_off) / 2
-        if settings_off - edge[i] >= PIN_DIAMETER_MM + 0.4 + 2 * WOOD_MM:
-            ring_pins.append([_r(r_pin * math.cos(a)), _r(r_pin * math.sin(a))])
+    # The ring is pinned to the back disc where the plan put the pins (the inner cam and the back disc are keyed
+    # on A's axle, so the three line up).
+    ring_pins = [[_r(x), _r(y)] for x, y in m.ring_pins_mm]
     follower = pid(mname, "follower")
     parts.append({"id": follower, "kind": "follower", "source": "laser", **common, "axle": ax_f,
                   "position_mm": [_r(m.follower_mm[0]), _r(m.follower_mm[1])], "z_mm": [_r(fol_z[0]), _r(fol_z[1])],
@@ -1223,11 +1255,17 @@ def _cam_module(cam: CamChoice, catalog: Catalog, pid: Callable[..., str], mname
                   "on": follower, "at_mm": [_r(m.arm_mm), 0.0], "track": inner,
                   "outer_mm": float(roller.outer_diameter_mm), "bore_mm": float(roller.bore_mm), "width_mm": w,
                   "z_mm": [_r(roll_z[0]), _r(roll_z[1])]})
-    pin_id, pin_len = _pin_id(catalog, PIN_DIAMETER_MM, roll_z[1] - fol_z[0], most=back_z[0] - 0.3 - fol_z[0])
+    # The pin ends flush with the roller's top (it never stands bare in the track); one longer than the follower
+    # and the roller stands out under the follower, into the layer gap above the gears (keeping the axial
+    # clearance to them).
+    top = roll_z[1]
+    pin_id, pin_len = _pin_id(catalog, PIN_DIAMETER_MM, top - fol_z[0],
+                              most=top - (fol_z[0] - max(0.0, g - AXIAL_CLEARANCE_MM)) + 1e-6)
+    pin_z0 = top - pin_len
     pin_doc = {"kind": "pin", "source": "catalog", "diameter_mm": PIN_DIAMETER_MM, **common}
     parts.append({**pin_doc, "id": pid(mname, "pin_roller"), "joins": [follower, rid], "catalog_id": pin_id,
                   "at_mm": [[_r(m.arm_mm), 0.0]], "fit": "pivot", "quantity": 1,
-                  "z_mm": [_r(fol_z[0]), _r(fol_z[0] + pin_len)]})
+                  "z_mm": [_r(pin_z0), _r(pin_z0 + pin_len)]})
     bond_pin, bond_len = _pin_id(catalog, PIN_DIAMETER_MM, 2 * T, most=2 * T + 2 * g)
     bond = [[_r(BOND_PIN_RADIUS_MM * math.cos(a)), _r(BOND_PIN_RADIUS_MM * math.sin(a))]
             for a in (math.radians(BOND_PIN_ANGLE_DEG), -math.radians(BOND_PIN_ANGLE_DEG))]
