@@ -7,7 +7,9 @@ and the smallest plate cam with an oscillating roller follower (``solver.cam.des
 same angle within a 30 deg pressure angle, driven directly (1:1) and through a gear pair that turns the bone
 2 or 3 times as far as the follower. The cam's input is the four-bar module's (one turn per cycle relative to
 the parent link, the parent's fitted swing added), so the two are compared on one drive. Prints one row per bone
-and, per clip, the median and worst bone RMS of the four-bar chain and of the best of both per joint.
+and, per clip, the median and worst bone RMS of the four-bar chain and of the best of both per joint. A third
+candidate is measured at its floor: two oscillations summed (harmonics 1 and 2 of the cycle, as two modules at
+one and two turns through a differential would make at best, before any linkage error): column ``sum 1+2``.
 """
 
 from __future__ import annotations
@@ -27,12 +29,13 @@ def main(argv: list[str] | None = None) -> int:
 
     from solver.analysis import analyze
     from solver.bvh import read_bvh
-    from solver.cam import CamStatus, design_cam
+    from solver.cam import CamStatus, design_cam, truncated
     from solver.motion import fit_motion
 
     clips = (argv if argv is not None else sys.argv[1:]) or ["07_01", "002_01", "09_01", "23_15"]
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, CPython {platform.python_version()}")
-    print(f"{'clip':<7} {'limb':<10} {'bone':<10} {'4-bar':>6}  {'cam 1:1':>14}  {'cam 2:1':>22}  {'cam 3:1':>22}  s")
+    print(f"{'clip':<7} {'limb':<10} {'bone':<10} {'4-bar':>6} {'sum 1+2':>7}  {'cam 1:1':>14}  {'cam 2:1':>22}  "
+          f"{'cam 3:1':>22}  s")
     for name in clips:
         a = analyze(read_bvh(ROOT / "examples" / "clips" / f"{name}.bvh"))
         fit = fit_motion(a, workers=1)
@@ -59,7 +62,9 @@ def main(argv: list[str] | None = None) -> int:
                 dt = time.perf_counter() - t0
                 four.append(bone.rms_deg)
                 best.append(min(rms))
-                print(f"{name:<7} {chain.name:<10} {bone.name:<10} {bone.rms_deg:6.2f}  {cells[0]:>14}  "
+                y = np.unwrap(bone.target)
+                summed = float(np.degrees(np.sqrt(np.mean((y - truncated(y, 2))[:-1] ** 2))))
+                print(f"{name:<7} {chain.name:<10} {bone.name:<10} {bone.rms_deg:6.2f} {summed:7.2f}  {cells[0]:>14}  "
                       f"{cells[1]:>22}  {cells[2]:>22}  {dt:.1f}", flush=True)
                 parent = bone
         print(f"{name:<7} four-bar only: median {statistics.median(four):.2f}, worst {max(four):.2f} deg; "
