@@ -29,7 +29,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 def _clip(name: str) -> Path:
     p = Path(name)
-    return p if p.suffix == ".bvh" else ROOT / "examples" / "clips" / f"{name}.bvh"
+    return p.resolve() if p.suffix == ".bvh" else ROOT / "examples" / "clips" / f"{name}.bvh"
 
 
 def _measure(bvh: Path, cams: str, folder: Path) -> dict:
