@@ -226,7 +226,7 @@ def laser_profiles(mech: Mechanism, fab: Fabrication, key: Keys | None = None,
     return out
 
 
-CAM_PATH_POINTS = 720  # points round a cam's track (a 40 mm track: 0.35 mm apart)
+CAM_PATH_POINTS = 360  # points round a cam's track (some 0.6 mm apart: a chord sags under 0.01 mm on its curves)
 
 
 def track_path(mech: Mechanism, plate: CamPlate) -> tuple[Cam, np.ndarray, float]:
@@ -242,7 +242,7 @@ def track_path(mech: Mechanism, plate: CamPlate) -> tuple[Cam, np.ndarray, float
     return j, path, float(roller.outer_mm) / 2 + float(j.running_mm) / 2
 
 
-def _disc(r: float, n: int = 180) -> list[tuple[float, float, float]]:
+def _disc(r: float, n: int = 90) -> list[tuple[float, float, float]]:  # a 42 mm disc: chords sag 0.03 mm
     return [(r * math.cos(a), r * math.sin(a), 0.0) for a in np.linspace(0, 2 * math.pi, n, endpoint=False)]
 
 
