@@ -1207,7 +1207,7 @@ def _cam_module(cam: CamChoice, catalog: Catalog, pid: Callable[..., str], mname
     back_z = [track_z[1], track_z[1] + T]
     common = {"limb": limb, "module": mname, "carrier": carrier}
     f_rel = np.array([m.follower_mm[0] - pos_a[0], m.follower_mm[1]])
-    settings_off = m.outer_radius_mm  # the ring's outside radius
+    ring_r = m.outer_radius_mm  # the ring's (and back disc's) outside radius
     _mu, _rho, _rmin, rmax = track_figures(m.series, f_rel, m.arm_mm)
     roller = next(b for b in catalog.bearings if abs(b.bore_mm - PIN_DIAMETER_MM) < 1e-9)
     r_roll = float(roller.outer_diameter_mm) / 2
@@ -1228,9 +1228,9 @@ def _cam_module(cam: CamChoice, catalog: Catalog, pid: Callable[..., str], mname
     parts.append({**plate, "id": inner, "role": "inner", "axle": ax_a, "radius_mm": _r(inner_max),
                   "z_mm": [_r(track_z[0]), _r(track_z[1])]})
     parts.append({**plate, "id": pid(mname, "cam_ring"), "role": "ring", "axle": None,
-                  "radius_mm": _r(settings_off), "z_mm": [_r(track_z[0]), _r(track_z[1])]})
+                  "radius_mm": _r(ring_r), "z_mm": [_r(track_z[0]), _r(track_z[1])]})
     parts.append({**plate, "id": pid(mname, "cam_back"), "role": "back", "axle": ax_a,
-                  "radius_mm": _r(settings_off), "z_mm": [_r(back_z[0]), _r(back_z[1])]})
+                  "radius_mm": _r(ring_r), "z_mm": [_r(back_z[0]), _r(back_z[1])]})
     # The ring is pinned to the back disc where the plan put the pins (the inner cam and the back disc are keyed
     # on A's axle, so the three line up).
     ring_pins = [[_r(x), _r(y)] for x, y in m.ring_pins_mm]
