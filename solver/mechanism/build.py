@@ -233,7 +233,6 @@ def build_mechanism(
                               "position_mm": [_r(pos_j[0]), _r(pos_j[1])], "z_mm": [_r(rocker_z[0]), _r(rocker_z[1])]})
                 parts.append({**bar, "id": pid(mname, "H"), "kind": "coupler_bar", "length_mm": coupler_l,
                               "axle": None, "z_mm": [_r(coupler_z[0]), _r(coupler_z[1])]})
-                lname = "l1" if k == 0 else "l2"
                 parts.append({**bar, "id": pid(lname, "plate"), "kind": "link_plate", "link": pid(lname),
                               "length_mm": limb["links"][lname], "width_mm": 14.0, "axle": ax_j, "carrier": pid(lname),
                               "position_mm": [0.0, 0.0], "z_mm": [_r(link_z[0]), _r(link_z[1])]})
@@ -257,8 +256,7 @@ def build_mechanism(
                 parts.append({**pin_doc, "id": pid(mname, "pin_C"), "joins": [pid(mname, "C"), pid(mname, "H")],
                               "catalog_id": pivot_pin, "at_mm": [[rocker_l, 0.0]], "fit": "pivot", "quantity": 1,
                               "z_mm": [_r(coupler_z[0]), _r(coupler_z[0] + pivot_len)]})
-                bond = [[_r(BOND_PIN_RADIUS_MM * math.cos(a)), _r(BOND_PIN_RADIUS_MM * math.sin(a))]
-                        for a in (math.radians(BOND_PIN_ANGLE_DEG), -math.radians(BOND_PIN_ANGLE_DEG))]
+                bond = _bond_at()
                 proud = (bond_len - 2 * T) / 2
                 parts.append({**pin_doc, "id": pid(mname, "bond"), "joins": [pid(mname, "C"), pid(lname, "plate")],
                               "catalog_id": bond_pin, "at_mm": bond, "fit": "bond", "quantity": 2,
@@ -970,7 +968,7 @@ def _distance(mech: Mechanism, catalog: Catalog, poses, p: Part, c: np.ndarray) 
         return np.minimum(tip, _capsule_distance(c, o, end, float(p.width_mm) / 2, max(float(p.width_mm) / 2, 2.7 + WOOD_MM) + 0.5))
     # Bosses as cadgen cuts them (holes a little over size, WOOD_MM of wood round them), with half a millimetre
     # to spare: a pin's end, an axle's end, a rocker's or link plate's hub round its bond pins.
-    pin_boss = (PIN_DIAMETER_MM + 0.4) / 2 + WOOD_MM
+    pin_boss = PIN_BOSS_MM
     hub = BOND_PIN_RADIUS_MM + pin_boss + 0.5
     if isinstance(p, CouplerBar):
         ends = poses.coupler_ends[p.id]
@@ -1006,6 +1004,7 @@ def _distance(mech: Mechanism, catalog: Catalog, poses, p: Part, c: np.ndarray) 
 
 # The wood cadgen keeps round a hole (its bars' and plates' bosses: Fabrication.min_wall_mm's default).
 WOOD_MM = 2.5
+PIN_BOSS_MM = (PIN_DIAMETER_MM + 0.4) / 2 + WOOD_MM  # a pin's hole as cut and the wood round it
 
 
 def _fit_axles(mech: Mechanism, T: float) -> Mechanism:
@@ -1079,13 +1078,18 @@ def _rigid_bonds(parts: list[dict], joints: list[dict], limb: str, T: float, cat
         z1 = max(z[1] for z in zs)
         pin_id, pin_len = _pin_id(catalog, PIN_DIAMETER_MM, z1 - z0, most=z1 - z0 + 2 * g)
         proud = (pin_len - (z1 - z0)) / 2
-        at = [[_r(BOND_PIN_RADIUS_MM * math.cos(a)), _r(BOND_PIN_RADIUS_MM * math.sin(a))]
-              for a in (math.radians(BOND_PIN_ANGLE_DEG), -math.radians(BOND_PIN_ANGLE_DEG))]
+        at = _bond_at()
         out.append({"id": f"{j['child']}/bond", "kind": "pin", "source": "catalog", "diameter_mm": PIN_DIAMETER_MM,
                     "limb": limb, "module": None, "carrier": j["child"], "catalog_id": pin_id, "at_mm": at,
                     "fit": "bond", "quantity": 2, "joins": [child, parent],
                     "z_mm": [_r(z0 - proud), _r(z1 + proud)]})
     return out
+
+
+def _bond_at() -> list[list[float]]:
+    """A bond's two pins round a joint, either side of the part's axis, in its frame."""
+    return [[_r(BOND_PIN_RADIUS_MM * math.cos(a)), _r(BOND_PIN_RADIUS_MM * math.sin(a))]
+            for a in (math.radians(BOND_PIN_ANGLE_DEG), -math.radians(BOND_PIN_ANGLE_DEG))]
 
 
 def _pin_id(catalog: Catalog, diameter: float, length: float, most: float) -> tuple[str, float]:
@@ -1147,6 +1151,12 @@ def with_cams(analysis: MotionAnalysis, fit: MotionFit, layout: Layout, settings
                           for k, c in again.items()}
 
 
+def cam_roller(catalog: Catalog) -> Bearing:
+    """A cam's roller: the catalogue's smallest ball bearing on the pins' diameter."""
+    return min((b for b in catalog.bearings if abs(b.bore_mm - PIN_DIAMETER_MM) < 1e-9),
+               key=lambda b: b.outer_diameter_mm)
+
+
 def _module_of(fit: MotionFit, limb: str, bone: str):  # noqa: ANN202
     return next(b for b in fit.chain(limb).bones if b.name == bone).module
 
@@ -1162,7 +1172,9 @@ def choose_cams(fit: MotionFit, layout: Layout, settings: LayoutSettings | None 
     catalog = load_catalog(s.catalog)
     tube = sleeve_tube(catalog, 5.0)
     collar = min((c for c in catalog.collars if c.bore_mm >= 5.0), key=lambda c: c.outer_diameter_mm, default=None)
-    pin_boss = (PIN_DIAMETER_MM + 0.4) / 2 + WOOD_MM
+    pin_boss = PIN_BOSS_MM
+    # The track is planned for the roller the module is built with.
+    plan = CamModuleSettings(roller_mm=float(cam_roller(catalog).outer_diameter_mm) / 2, running_mm=RUNNING_MM)
     room = CamRoom(axle_mm=5.0, hub_mm=float(collar.outer_diameter_mm) if collar is not None else 10.0,
                    spacer_mm=float(tube.diameter_mm) if tube is not None else 10.0,
                    joint_mm=BOND_PIN_RADIUS_MM + pin_boss + 0.5, bond_mm=BOND_PIN_RADIUS_MM + pin_boss,
@@ -1181,7 +1193,7 @@ def choose_cams(fit: MotionFit, layout: Layout, settings: LayoutSettings | None 
         turn = parent.fitted if parent.module is not None else np.full(bone.target.size, float(parent.target[0]))
         out[(cf.name, bone.name)] = choose_cam(cf.name, bone.name, bone.target, bone.rms_deg, bone.module.turns,
                                                np.asarray(turn, dtype=float), link, s.gear_module_mm,
-                                               parts_per_degree, room)
+                                               parts_per_degree, room, plan)
     return out
 
 
@@ -1209,7 +1221,7 @@ def _cam_module(cam: CamChoice, catalog: Catalog, pid: Callable[..., str], mname
     f_rel = np.array([m.follower_mm[0] - pos_a[0], m.follower_mm[1]])
     ring_r = m.outer_radius_mm  # the ring's (and back disc's) outside radius
     _mu, _rho, _rmin, rmax = track_figures(m.series, f_rel, m.arm_mm)
-    roller = next(b for b in catalog.bearings if abs(b.bore_mm - PIN_DIAMETER_MM) < 1e-9)
+    roller = cam_roller(catalog)
     r_roll = float(roller.outer_diameter_mm) / 2
     inner_max = rmax - r_roll - RUNNING_MM / 2
     parts: list[dict[str, Any]] = []
@@ -1267,16 +1279,14 @@ def _cam_module(cam: CamChoice, catalog: Catalog, pid: Callable[..., str], mname
                   "at_mm": [[_r(m.arm_mm), 0.0]], "fit": "pivot", "quantity": 1,
                   "z_mm": [_r(pin_z0), _r(pin_z0 + pin_len)]})
     bond_pin, bond_len = _pin_id(catalog, PIN_DIAMETER_MM, 2 * T, most=2 * T + 2 * g)
-    bond = [[_r(BOND_PIN_RADIUS_MM * math.cos(a)), _r(BOND_PIN_RADIUS_MM * math.sin(a))]
-            for a in (math.radians(BOND_PIN_ANGLE_DEG), -math.radians(BOND_PIN_ANGLE_DEG))]
+    bond = _bond_at()
     proud = (bond_len - 2 * T) / 2
     parts.append({**pin_doc, "id": pid(mname, "bond"), "joins": [knee, pid(lname, "plate")], "catalog_id": bond_pin,
                   "at_mm": bond, "fit": "bond", "quantity": 2,
                   "z_mm": [_r(fol_z[0] - proud), _r(plate_z[1] + proud)]})
-    if len(ring_pins) == 2:
-        parts.append({**pin_doc, "id": pid(mname, "ring_bond"), "joins": [pid(mname, "cam_back"), pid(mname, "cam_ring")],
-                      "catalog_id": bond_pin, "at_mm": ring_pins, "fit": "bond", "quantity": 2,
-                      "z_mm": [_r(track_z[0] - proud), _r(back_z[1] + proud)]})
+    parts.append({**pin_doc, "id": pid(mname, "ring_bond"), "joins": [pid(mname, "cam_back"), pid(mname, "cam_ring")],
+                  "catalog_id": bond_pin, "at_mm": ring_pins, "fit": "bond", "quantity": 2,
+                  "z_mm": [_r(track_z[0] - proud), _r(back_z[1] + proud)]})
     parts.append({"id": pid(lname, "plate"), "kind": "link_plate", "source": "laser", "thickness_mm": T,
                   "width_mm": 14.0, "length_mm": plate_length, "link": pid(lname), **common, "carrier": pid(lname),
                   "axle": ax_j, "position_mm": [0.0, 0.0], "z_mm": [_r(plate_z[0]), _r(plate_z[1])]})
