@@ -25,7 +25,7 @@ from cadgen.fabrication import Fabrication
 from cadgen.gears import GearSpec, gear_outline, gear_solid
 from cadgen.profiles import (
     D_FLAT, Contour, Hole, Profile, bar, contour_area, contour_points, hull_of_circles, hull_plate, offset_polygon,
-    point_in_polygon, timing_mark)
+    point_in_polygon, timing_mark, union_of_hulls)
 from parts_catalog import Bearing, load_catalog
 from solver.kinematics import Poses, frame_angle, frame_origin, plane_crank_trace, simulate, to_frame
 from solver.mechanism.build import CAP_MM
@@ -207,8 +207,11 @@ def laser_profiles(mech: Mechanism, fab: Fabrication, key: Keys | None = None,
                        for ax in (mech.part(q.axle),)
                        for x, y in to_frame(key.poses, mech.part(f"{ax.carrier}/plate"), p, [tuple(ax.position_mm)])]
             caps += [(h.x, h.y, _boss(h.d, 0.0, fab)) for h in sleeves]
-            out[pid] = hull_of_circles(pid, [(0.0, 0.0, hub), (L, 0.0, _boss(pin, w, fab))] + caps,
-                                       [Hole(0.0, 0.0, axle_d), Hole(L, 0.0, pin)] + bond + sleeves, "bar")
+            # Each boss is a lobe from the hub, not one hull round all: that hull swept over the next pivot's
+            # retainer where a sleeve stood beside the bar (seen on a tilted upper arm).
+            out[pid] = union_of_hulls(pid, [[(0.0, 0.0, hub), (L, 0.0, _boss(pin, w, fab))]]
+                                      + [[(0.0, 0.0, hub), c] for c in caps],
+                                      [Hole(0.0, 0.0, axle_d), Hole(L, 0.0, pin)] + bond + sleeves, "bar")
         elif isinstance(p, CouplerBar):
             L = float(p.length_mm)
             out[pid] = hull_of_circles(pid, [(0.0, 0.0, _boss(pin, w, fab)), (L, 0.0, _boss(pin, w, fab))],

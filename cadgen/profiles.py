@@ -273,6 +273,31 @@ def hull_of_circles(name: str, circles: list[tuple[float, float, float]], holes:
     return Profile(name, [(float(x), float(y), 0.0) for x, y in hull], tuple(holes), kind, True, label or name)
 
 
+def union_of_hulls(name: str, groups: list[list[tuple[float, float, float]]], holes: list[Hole], kind: str = "plate",
+                   label: str = "") -> Profile:
+    """A part shaped as the union of convex hulls of circles, each group ``[(x, y, r), ...]`` one hull (a bar
+    with a lobe reaching to a boss beside it: not the hull of all, which may sweep over a part nearby).
+
+    Each hull is drawn as :func:`hull_of_circles` draws it; the union is manifold3d's (one outline: the groups
+    must overlap).
+
+    Raises:
+        ValueError: The hulls fall apart into more than one piece.
+    """
+    import manifold3d
+
+    pieces = [np.array([(x, y) for x, y, _ in hull_of_circles(name, g, []).outer]) for g in groups if g]
+    cs = manifold3d.CrossSection.batch_boolean([manifold3d.CrossSection([q]) for q in pieces],
+                                               manifold3d.OpType.Add)
+    polys = [np.asarray(q, dtype=float) for q in cs.to_polygons()]
+    if len(polys) != 1:
+        raise ValueError(f"{name}: the outline's {len(pieces)} hulls make {len(polys)} pieces, not one")
+    out = polys[0]
+    if contour_area([(float(x), float(y), 0.0) for x, y in out]) < 0:
+        out = out[::-1]
+    return Profile(name, [(float(x), float(y), 0.0) for x, y in out], tuple(holes), kind, True, label or name)
+
+
 def _convex_hull(p: np.ndarray) -> np.ndarray:
     """Counter-clockwise convex hull (monotone chain)."""
     pts = sorted(map(tuple, p))

@@ -228,3 +228,42 @@ def test_every_coupler_is_kept_on_its_pins_by_a_retaining_washer(built):
     bad = unheld_axles(*_without(built, rings[0].id))
     cup = mech.part(mech.part(rings[0].axle).joins[1])
     assert [b["axle"] for b in bad] == [cup.id] and "pins" in bad[0]["why"]
+
+
+def test_a_rockers_boss_for_a_sleeve_beside_it_keeps_off_the_next_pivots_retainer(monkeypatch):
+    """002_01 with the left upper arm's swing plane turned 40 deg (a generalisation variant): the shoulder's
+    rocker carries a boss round the elbow module's bushing beside it. One hull round the hub, the pin's end
+    and that boss swept over the elbow's retainer (0.4 mm deep); each boss a lobe from the hub keeps the
+    clearance. The planted defect (the one hull back) is seen on the solids."""
+    import math
+
+    from conftest import ROOT
+
+    from cadgen import cad
+    from cadgen.cad import part_instances
+    from cadgen.collide import part_manifolds
+    from cadgen.mechfile import load_mechanism
+    from cadgen.profiles import hull_of_circles
+    from solver.kinematics import simulate
+
+    mech = load_mechanism(ROOT / "tests" / "data" / "mechanisms" / "tilted_arm.json")
+    pair = {"left_arm/m1/C", "left_arm/m2/pivot_J/collar_bottom"}
+    assert any(pid_ == "left_arm/m1/C" for q in mech.parts_of(Spacer) for pid_ in (q.through or ()))
+    poses = simulate(mech, 2 * math.pi * np.arange(4) / 4)
+
+    def gap_and_overlap():
+        inst = sorted((i for i in part_instances(mech, Fabrication(), poses, only=pair) if i.id in pair),
+                      key=lambda i: i.id)
+        assert [i.id for i in inst] == sorted(pair)
+        out = []
+        for k in range(4):
+            a, b = (m.transform(i.matrices[k][:3, :]) for m, i in zip(part_manifolds(inst), inst))
+            out.append(((a ^ b).volume(), a.min_gap(b, 5.0)))
+        return out
+
+    for vol, gap in gap_and_overlap():
+        assert vol == 0.0 and gap >= 1.0 - 0.05
+    # Planted: the one hull round every boss.
+    monkeypatch.setattr(cad, "union_of_hulls", lambda name, groups, holes, kind="plate", label="": hull_of_circles(
+        name, [c for g in groups for c in g], holes, kind, label))
+    assert all(vol > 0.01 for vol, _ in gap_and_overlap())
