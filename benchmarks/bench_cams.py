@@ -36,7 +36,8 @@ def _measure(bvh: Path, cams: str, folder: Path) -> dict:
     from cadgen.api import solve
 
     d = folder / f"design_{cams}.json"
-    d.write_text(json.dumps({"name": "bench", "motion": {"bvh": str(bvh)}, "fit": {"cams": cams}}))
+    # The sequential design (no joint optimisation: bench_codesign.py measures that) on both sides.
+    d.write_text(json.dumps({"name": "bench", "motion": {"bvh": str(bvh)}, "fit": {"cams": cams, "codesign": "off"}}))
     t0 = time.perf_counter()
     sol = solve(d, fit_workers=1)
     total = time.perf_counter() - t0
@@ -46,7 +47,7 @@ def _measure(bvh: Path, cams: str, folder: Path) -> dict:
     limbs = len(sol.fit.chains)
     return {"median": statistics.median(v for v, _ in rms) if rms else float("nan"),
             "worst": rms[-1] if rms else (float("nan"), ""), "parts": len(sol.mechanism.parts), "cams": chosen,
-            "fit_s": sol.timings["fit_s"] / limbs, "mech_s": sol.timings["mechanism_s"] / limbs, "total_s": total}
+            "fit_s": sol.timings["fit_s"] / limbs, "mech_s": sol.timings["cams_s"] / limbs, "total_s": total}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -44,6 +44,8 @@ class Solution:
         mechanism: The mechanism (what mechanism.json holds), or None.
         final: Bone RMS (deg) of the mechanism as built, ``{limb: {bone: rms}}``, or None.
         timings: Seconds per stage.
+        codesign: The joint motion and layout optimisation's rounds
+            (:class:`solver.mechanism.codesign.Codesign`), or None without a layout.
     """
 
     design: Any
@@ -53,6 +55,7 @@ class Solution:
     mechanism: Mechanism | None = None
     final: dict[str, dict[str, float]] | None = None
     timings: dict[str, float] = field(default_factory=dict)
+    codesign: Any = None
 
     @property
     def ok(self) -> bool:
@@ -77,6 +80,8 @@ class Solution:
                 # As built: the mechanism simulated from the crank (cam modules where they were chosen).
                 doc["summary"].update(final_median_rms_deg=float(statistics.median(r for r, _ in rms)),
                                       final_worst_rms_deg=worst[0], final_worst_bone=worst[1])
+        if self.codesign is not None:
+            doc["codesign"] = self.codesign.to_json()
         return doc
 
 
@@ -140,30 +145,20 @@ def solve(design: Any, *, progress: Progress = None, layout: bool = True, fit_wo
     timings["fit_s"] = time.perf_counter() - t0
     if not layout:
         return Solution(d, analysis, fit, timings=timings)
-    from solver.layout import solve_layout
-    from solver.mechanism import attach_fidelity, build_mechanism, final_fidelity
+    from solver.mechanism import attach_fidelity
+    from solver.mechanism.codesign import codesign
 
     say("solving the layout ...")
-    t0 = time.perf_counter()
-    try:
-        lay = solve_layout(analysis, fit, d.layout)
-    except CadgenError as exc:
-        raise type(exc)(exc.message, file=d.path, field=exc.field or "layout") from None
-    timings["layout_s"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
     # The one sheet of the design (fabrication.sheet) sets the laser parts' thickness in the mechanism,
     # and from it in the STEP, the BOM and the nesting.
-    from solver.mechanism.build import with_cams
-
     try:
-        built_fit, lay, cams = with_cams(analysis, fit, lay, d.layout, d.fit.cams, d.fit.parts_per_degree)
+        co = codesign(d.name, analysis, fit, d.layout, d.fabrication.sheet, d.fit.cams, d.fit.parts_per_degree,
+                      d.fit.motion_weight, rounds=0 if d.fit.codesign == "off" else 3, progress=say)
     except CadgenError as exc:
         raise type(exc)(exc.message, file=d.path, field=exc.field or "layout") from None
-    mech = build_mechanism(d.name, analysis, built_fit, lay, d.layout, d.fabrication.sheet, cams)
-    final = final_fidelity(mech, fit)
-    mech = attach_fidelity(mech, fit, final)
-    timings["mechanism_s"] = time.perf_counter() - t0
-    return Solution(d, analysis, fit, lay, mech, final, timings)
+    timings.update(co.timings)
+    mech = attach_fidelity(co.mechanism, fit, co.final)
+    return Solution(d, analysis, fit, co.layout, mech, co.final, timings, co)
 
 
 def _analyse(d: Any, timings: dict[str, float]) -> Any:
@@ -303,6 +298,8 @@ def build(source: Any, out: str | Path | None = None, *, angle_deg: float = 0.0,
         timings["total_s"] = time.perf_counter() - t_start
         fig["timings"] = timings
         fig["summary"] = summary.get("summary", {})
+        if summary.get("codesign"):
+            fig["codesign"] = summary["codesign"]
         return BuildResult(staging.target, fig, mech)
 
 

@@ -362,6 +362,9 @@ def _cmd_build(args: argparse.Namespace) -> int:
         key = "final_" if built else ""
         print(f"  fidelity           {s['modules']} modules; bone RMS median {s[key + 'median_rms_deg']:.2f} deg, "
               f"worst {s[key + 'worst_rms_deg']:.2f} deg ({s[key + 'worst_bone']})" + (" as built" if built else ""))
+    co = fig.get("codesign")
+    if co:
+        print(f"  joint optimisation {codesign_line(co)}")
     worst_cr = min(g["contact_ratio"] for g in fig["gear_pairs"]) if fig["gear_pairs"] else float("nan")
     print(f"  gears              {len(fig['gear_pairs'])} pairs, smallest contact ratio {worst_cr:.2f}")
     col = fig["collision"]
@@ -374,6 +377,23 @@ def _cmd_build(args: argparse.Namespace) -> int:
     print(f"  assembly check     {state} at {col['samples']} crank angles, {col['fits']} fits verified; "
           f"smallest clearance {clearance_text(col['min_clearance_mm'], col['measured_to_mm'])}")
     return EXIT_OK if res.ok else EXIT_FAILED
+
+
+def codesign_line(co: dict) -> str:
+    """One line on the joint motion and layout optimisation (its ``to_json`` document)."""
+    rounds = co["rounds"]
+    if co["status"] == "off":
+        return "off (fit.codesign): the fit, then the layout, once"
+    first, kept = rounds[0], [r for r in rounds if r["kept"]][-1]
+    if kept is first:
+        tried = rounds[1:]
+        if not tried:
+            return "nothing to try: no cam module lacked room on its link"
+        return f"round {tried[0]['round']} not kept ({tried[0]['note']})"
+    return (f"round {kept['round']} kept: {kept['note']}; scale {first['scale_mm']:.2f} -> {kept['scale_mm']:.2f} mm "
+            f"per unit, cams on {', '.join(kept['cams']) or 'none'}, bone RMS summed {first['rms_sum_deg']:.1f} -> "
+            f"{kept['rms_sum_deg']:.1f} deg, layout energy {first['layout_energy']:.1f} -> "
+            f"{kept['layout_energy']:.1f}")
 
 
 def layout_document(layout, mech, final) -> dict:  # noqa: ANN001
@@ -479,6 +499,8 @@ def format_solve(doc: dict) -> str:
         if "final_median_rms_deg" in s:
             lines.append(f"as built: bone RMS median {s['final_median_rms_deg']:.2f}°, "
                          f"worst {s['final_worst_rms_deg']:.2f}° ({s['final_worst_bone']})")
+    if doc.get("codesign"):
+        lines.append(f"joint optimisation: {codesign_line(doc['codesign'])}")
     if final:
         lines += format_layout(doc["layout"])
         lines.append("")

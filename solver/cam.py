@@ -429,7 +429,8 @@ class CamRoom:
 
 
 def plan_cam_module(target: np.ndarray, cam_angle: np.ndarray, link_mm: float, module_mm: float,
-                    room: CamRoom | None = None, settings: CamModuleSettings | None = None) -> CamModule:
+                    room: CamRoom | None = None, settings: CamModuleSettings | None = None,
+                    memo: dict | None = None) -> CamModule:
     """The smallest cam module that replays ``target`` on a parent link of length ``link_mm``.
 
     Layers along the axles (DESIGN.md's module, crank, coupler and rocker replaced): gears D and A; the follower
@@ -446,6 +447,8 @@ def plan_cam_module(target: np.ndarray, cam_angle: np.ndarray, link_mm: float, m
         module_mm: Gear module.
         room: What the parts round it take.
         settings: Limits and search ranges.
+        memo: Where the track figures of each follower place are kept between calls for one joint on links of
+            other lengths (they do not depend on the link): the search for the shortest link that takes a cam.
 
     Returns:
         The module; its status says why not when no layout met the limits.
@@ -484,7 +487,12 @@ def plan_cam_module(target: np.ndarray, cam_angle: np.ndarray, link_mm: float, m
         psi = -(knee - float(np.mean(knee))) * z_k / z_f
         figs = {}
         for gf in gfs:
-            fg = _figures_batch(psi, theta, float(gf), arms, a0s)
+            key = (z_k, z_f, float(gf))
+            fg = memo.get(key) if memo is not None else None
+            if fg is None:
+                fg = _figures_batch(psi, theta, float(gf), arms, a0s)
+                if memo is not None:
+                    memo[key] = fg
             outer = fg["rmax"] + off + s.wall_mm
             ok = ((fg["mu"] <= mu_max) & (fg["rho"] >= off + s.curvature_margin_mm)
                   & (fg["rmin"] - off >= rm.axle_mm / 2 + s.wall_mm)
@@ -600,7 +608,8 @@ def cam_angle(turns: int, parent_turn: np.ndarray) -> np.ndarray:
 
 def choose_cam(limb: str, bone: str, target: np.ndarray, fourbar_rms_deg: float, turns: int,
                parent_turn: np.ndarray, link_mm: float, module_mm: float, parts_per_degree: float,
-               room: CamRoom | None = None, settings: CamModuleSettings | None = None) -> CamChoice:
+               room: CamRoom | None = None, settings: CamModuleSettings | None = None,
+               memo: dict | None = None) -> CamChoice:
     """A cam module for a bone where the error it saves is worth the parts it adds.
 
     Args:
@@ -612,11 +621,12 @@ def choose_cam(limb: str, bone: str, target: np.ndarray, fourbar_rms_deg: float,
         link_mm: The parent link's length.
         module_mm: Gear module.
         parts_per_degree: Parts one degree of RMS error saved is worth.
-        room, settings: See :func:`plan_cam_module`.
+        room, settings, memo: See :func:`plan_cam_module`.
     """
     # A cam turns once per cycle: a module the four-bar fit turns faster is retimed (its belt's pulleys chosen
     # again by the layout, :func:`solver.mechanism.build.with_cams`), in the same sense.
-    m = plan_cam_module(target, cam_angle(1 if turns > 0 else -1, parent_turn), link_mm, module_mm, room, settings)
+    m = plan_cam_module(target, cam_angle(1 if turns > 0 else -1, parent_turn), link_mm, module_mm, room, settings,
+                        memo)
     if m.status is not CamStatus.OK:
         return CamChoice(limb, bone, False, fourbar_rms_deg, m, m.message)
     gain = fourbar_rms_deg - m.rms_deg

@@ -88,6 +88,9 @@ class LayoutSettings:
         axle_radius_mm: Radius of the axles the gears and bars turn on.
         pivot_radius_mm: Radius of a pivot J where the coupler sweeps past it: its axle in the sleeve that holds
             the rocker off the plate below (a 6 mm tube on a 5 mm axle).
+        link_floor_mm: Shortest link 1 of a limb, ``((limb, mm), ...)``: where the joint motion and layout
+            optimisation (:mod:`solver.mechanism.codesign`) found that a cam module needs a longer parent link.
+            Applies to a limb whose second bone moves (its link 1 is the second module's length).
         catalog: Catalogue folder (None: the shipped one).
         time_limit_s: Solver time limit.
         solver: ``cbc`` (PuLP's bundled CBC) or ``highs`` (needs highspy).
@@ -108,6 +111,7 @@ class LayoutSettings:
     bar_end_radius_mm: float = 0.0
     axle_radius_mm: float = 2.5
     pivot_radius_mm: float = 3.0
+    link_floor_mm: tuple[tuple[str, float], ...] = ()
     catalog: str | None = None
     time_limit_s: float = 20.0
     solver: Literal["cbc", "highs"] = "cbc"
@@ -473,6 +477,9 @@ def solve_layout(analysis: MotionAnalysis, fit: MotionFit, settings: LayoutSetti
             k2, w2 = rec["k"][-1], rec["w"][-1]
             s1 = m * k2 + w2 * moving[-1][1].module.g
             rec["s1"] = s1
+            floor = dict(s.link_floor_mm).get(cf.name)
+            if floor is not None:
+                prob += s1 >= floor
             e = prob.add_variable(f"{cf.name}_prop", 0)
             prob += e >= s1 - ca.bones[0].length * lam
             prob += e >= ca.bones[0].length * lam - s1

@@ -80,6 +80,11 @@ class FitSettings:
             it saves are worth its parts, :func:`solver.mechanism.build.choose_cams`) or ``off`` (every moving
             bone a four-bar).
         parts_per_degree: What a degree of RMS error is worth in parts added (the cam's choice).
+        codesign: ``auto`` (the default: the joint motion and layout optimisation,
+            :mod:`solver.mechanism.codesign`, iterates the layout and the cam modules while its objective falls)
+            or ``off`` (the fit, then the layout, once).
+        motion_weight: What one degree of one bone's RMS error as built is worth in the layout's energy, in the
+            joint optimisation's objective.
     """
 
     bar_ratio_weight: float = 1e-4
@@ -92,6 +97,8 @@ class FitSettings:
     seed: int = 0
     cams: str = "auto"
     parts_per_degree: float = 2.0
+    codesign: str = "auto"
+    motion_weight: float = 5.0
 
 
 class FitStatus(str, Enum):

@@ -57,6 +57,25 @@ def report_markdown(mech: Mechanism, fig: dict[str, Any], bom: list[dict[str, An
                              f"{c.teeth_k} : {c.teeth_f} | {c.arm_mm:.0f} | {c.radius_mm:.1f} | "
                              f"{c.max_pressure_deg:.0f} | {c.parts_added} |")
             lines.append("")
+        co = summary.get("codesign")
+        if co and co["status"] != "off":
+            lines += ["### Joint motion and layout optimisation", "",
+                      "The design judged as built, fit and layout together: E = the layout's energy (proportions, "
+                      "symmetry, belt slack, size) + "
+                      f"{co['motion_weight']:g} (`fit.motion_weight`) x (the moving bones' RMS errors as built, "
+                      "summed, deg + the cams' parts / `fit.parts_per_degree`). Round 0 is the sequential design; "
+                      "a later round gives the layout a longer link where a cam module had no room, and is kept "
+                      "when E falls.", "",
+                      "| round | links floored | scale mm/unit | cams | RMS median / worst / sum deg | layout energy "
+                      "| E | kept |", "|---|---|---|---|---|---|---|---|"]
+            for r in co["rounds"]:
+                floors = ", ".join(f"{k} >= {v:.0f} mm" for k, v in r["link_floor_mm"].items()) or "-"
+                lines.append(f"| {r['round']} | {floors} | {r['scale_mm']:.2f} | {', '.join(r['cams']) or '-'} | "
+                             f"{r['median_deg']:.2f} / {r['worst_deg']:.2f} / {r['rms_sum_deg']:.1f} | "
+                             f"{r['layout_energy']:.1f} | {r['objective']:.1f} | {'yes' if r['kept'] else 'no'} |")
+            lines += ["", f"Gain: E fell by {co['gain']:.1f} ({co['time_s']:.1f} s)." if co["gain"] > 0 else
+                      ("Nothing to try: no cam module lacked room on its link." if len(co["rounds"]) == 1 else
+                       "No later round lowered E: the sequential design is built."), ""]
         for v in fig.get("visuals", []):
             if v.startswith("fidelity/"):
                 lines.append(f"![{v}]({v})")

@@ -1169,6 +1169,64 @@ def choose_cams(fit: MotionFit, layout: Layout, settings: LayoutSettings | None 
     if cams == "off":
         return {}
     s = settings or LayoutSettings()
+    room, plan = _cam_plan(s)
+    out: dict[tuple[str, str], CamChoice] = {}
+    for cf in fit.chains:
+        args = _cam_args(cf, layout)
+        if args is None:
+            continue
+        bone, turn, link = args
+        out[(cf.name, bone.name)] = choose_cam(cf.name, bone.name, bone.target, bone.rms_deg, bone.module.turns,
+                                               turn, link, s.gear_module_mm, parts_per_degree, room, plan)
+    return out
+
+
+def cam_link_floor(fit: MotionFit, layout: Layout, limb: str, settings: LayoutSettings | None = None,
+                   parts_per_degree: float = 2.0, longest: float = 1.6, tolerance_mm: float = 2.0) -> float | None:
+    """The shortest parent link (D to J, mm) on which the limb's last bone would get a cam module it is worth
+    (:func:`choose_cams`), up to ``longest`` times the link the layout made; None when none is.
+
+    The cam's room grows with its link (more length for gear A, the follower and the track before J), so the
+    shortest is found by bisection to ``tolerance_mm``.
+    """
+    s = settings or LayoutSettings()
+    args = _cam_args(fit.chain(limb), layout)
+    if args is None:
+        return None
+    bone, turn, link = args
+    room, plan = _cam_plan(s)
+    memo: dict = {}  # the track's figures per follower place, the same on every length tried
+
+    def works(length: float) -> bool:
+        return choose_cam(limb, bone.name, bone.target, bone.rms_deg, bone.module.turns, turn, length,
+                          s.gear_module_mm, parts_per_degree, room, plan, memo).chosen
+
+    lo, hi = link, link * longest
+    if works(lo):
+        return lo
+    if not works(hi):
+        return None
+    while hi - lo > tolerance_mm:
+        mid = (lo + hi) / 2
+        lo, hi = (lo, mid) if works(mid) else (mid, hi)
+    return hi
+
+
+def _cam_args(cf: Any, layout: Layout) -> tuple[Any, np.ndarray, float] | None:
+    """The bone a cam may drive in this limb (its last, when its module is on a moving link), its parent's turn
+    over the cycle and the parent link's length; None when the limb has no such bone."""
+    bones = list(cf.bones)
+    if len(bones) < 2 or bones[1].module is None:
+        return None
+    parent, bone = bones[0], bones[1]
+    ml = next(m for m in layout.limb(cf.name).modules if m.bone == bone.name)
+    link = ml.gear_center_mm + round(ml.bars_mm[2], 2)  # J where the four-bar's layout put it
+    turn = parent.fitted if parent.module is not None else np.full(bone.target.size, float(parent.target[0]))
+    return bone, np.asarray(turn, dtype=float), link
+
+
+def _cam_plan(s: LayoutSettings) -> tuple[CamRoom, CamModuleSettings]:
+    """What the parts round a cam module take, from the catalogue, and the planner's settings."""
     catalog = load_catalog(s.catalog)
     tube = sleeve_tube(catalog, 5.0)
     collar = min((c for c in catalog.collars if c.bore_mm >= 5.0), key=lambda c: c.outer_diameter_mm, default=None)
@@ -1181,20 +1239,7 @@ def choose_cams(fit: MotionFit, layout: Layout, settings: LayoutSettings | None 
                    pin_room_mm=2 * pin_boss,
                    bar_mm=float(s.bar_width_mm),
                    clearance_mm=float(s.clearance_mm))
-    out: dict[tuple[str, str], CamChoice] = {}
-    for cf in fit.chains:
-        lay = layout.limb(cf.name)
-        bones = list(cf.bones)
-        if len(bones) < 2 or bones[1].module is None:
-            continue
-        parent, bone = bones[0], bones[1]
-        ml = next(m for m in lay.modules if m.bone == bone.name)
-        link = ml.gear_center_mm + round(ml.bars_mm[2], 2)  # J where the four-bar's layout put it
-        turn = parent.fitted if parent.module is not None else np.full(bone.target.size, float(parent.target[0]))
-        out[(cf.name, bone.name)] = choose_cam(cf.name, bone.name, bone.target, bone.rms_deg, bone.module.turns,
-                                               np.asarray(turn, dtype=float), link, s.gear_module_mm,
-                                               parts_per_degree, room, plan)
-    return out
+    return room, plan
 
 
 def _cam_module(cam: CamChoice, catalog: Catalog, pid: Callable[..., str], mname: str, lname: str, carrier: str,
