@@ -362,15 +362,32 @@ def track_figures(series: tuple[float, ...] | np.ndarray, follower: np.ndarray, 
     curve of a track cam over one turn."""
     theta = np.linspace(0.0, TWO_PI, n, endpoint=False)
     q = track_pitch_curve(series, follower, arm, theta)
-    d1 = (np.roll(q, -1, axis=0) - np.roll(q, 1, axis=0)) / 2.0
-    d2 = np.roll(q, -1, axis=0) - 2 * q + np.roll(q, 1, axis=0)
-    speed = np.hypot(d1[:, 0], d1[:, 1])
-    cross = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        rho = np.where(np.abs(cross) > 1e-12, speed ** 3 / np.abs(cross), np.inf)
-    mu = _pressure_deg(d1, eval_series(series, theta), theta)
-    radius = np.hypot(q[:, 0], q[:, 1])
-    return float(mu.max()), float(rho.min()), float(radius.min()), float(radius.max())
+    mu, rho, rmin, rmax = _curve_figures(q[:, 0], q[:, 1], eval_series(series, theta), theta)
+    return float(mu), float(rho), float(rmin), float(rmax)
+
+
+def _curve_figures(qx: np.ndarray, qy: np.ndarray, arm: np.ndarray, theta: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(max pressure angle deg, smallest radius of curvature either side, least and most radius) of closed pitch
+    curves sampled evenly along the last axis (``qx``, ``qy`` in the cam's frame; the follower's arm at angle
+    ``arm`` in the link's frame and the cam at ``theta`` at each sample; any leading axes are curves side by
+    side, one figure each)."""
+    d1x = (np.roll(qx, -1, -1) - np.roll(qx, 1, -1)) / 2
+    d1y = (np.roll(qy, -1, -1) - np.roll(qy, 1, -1)) / 2
+    d2x = np.roll(qx, -1, -1) - 2 * qx + np.roll(qx, 1, -1)
+    d2y = np.roll(qy, -1, -1) - 2 * qy + np.roll(qy, 1, -1)
+    speed = np.hypot(d1x, d1y)
+    cross = np.abs(d1x * d2y - d1y * d2x)
+    rho = np.where(cross > 1e-12, speed ** 3 / np.maximum(cross, 1e-300), np.inf).min(axis=-1)
+    # The pressure angle: the curve's normal, along which the cam pushes, against the roller's direction of
+    # travel (across the arm), both seen from the turned cam.
+    c, s = np.cos(-theta), np.sin(-theta)
+    ux, uy = -np.sin(arm), np.cos(arm)
+    vx, vy = c * ux - s * uy, s * ux + c * uy
+    dot = np.abs(-d1y * vx + d1x * vy) / np.maximum(speed, 1e-12)
+    mu = np.degrees(np.arccos(np.clip(dot, 0.0, 1.0))).max(axis=-1)
+    radius = np.hypot(qx, qy)
+    return mu, rho, radius.min(axis=-1), radius.max(axis=-1)
 
 
 def _figures_batch(psi: np.ndarray, theta: np.ndarray, gf: float, arms: np.ndarray, a0: np.ndarray
@@ -386,20 +403,8 @@ def _figures_batch(psi: np.ndarray, theta: np.ndarray, gf: float, arms: np.ndarr
     u = np.clip(-(gf * dx) / np.maximum(dx * dx + dy * dy, 1e-12), 0.0, 1.0)
     arm_gap = np.hypot(gf + u * dx, u * dy).min(axis=-1)
     c, s = np.cos(-theta), np.sin(-theta)
-    qx, qy = c * px - s * py, s * px + c * py
-    d1x = (np.roll(qx, -1, -1) - np.roll(qx, 1, -1)) / 2
-    d1y = (np.roll(qy, -1, -1) - np.roll(qy, 1, -1)) / 2
-    d2x = np.roll(qx, -1, -1) - 2 * qx + np.roll(qx, 1, -1)
-    d2y = np.roll(qy, -1, -1) - 2 * qy + np.roll(qy, 1, -1)
-    speed = np.hypot(d1x, d1y)
-    cross = np.abs(d1x * d2y - d1y * d2x)
-    rho = np.where(cross > 1e-12, speed ** 3 / np.maximum(cross, 1e-300), np.inf).min(axis=-1)
-    ux, uy = -np.sin(a), np.cos(a)
-    vx, vy = c * ux - s * uy, s * ux + c * uy
-    dot = np.abs(-d1y * vx + d1x * vy) / np.maximum(speed, 1e-12)
-    mu = np.degrees(np.arccos(np.clip(dot, 0.0, 1.0))).max(axis=-1)
-    radius = np.hypot(qx, qy)
-    return {"mu": mu, "rho": rho, "rmin": radius.min(axis=-1), "rmax": radius.max(axis=-1), "arm_gap": arm_gap}
+    mu, rho, rmin, rmax = _curve_figures(c * px - s * py, s * px + c * py, a, theta)
+    return {"mu": mu, "rho": rho, "rmin": rmin, "rmax": rmax, "arm_gap": arm_gap}
 
 
 @dataclass(frozen=True)
