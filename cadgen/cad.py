@@ -425,7 +425,7 @@ def _link_plate(mech: Mechanism, p: LinkPlate, fab: Fabrication, bond: list[Hole
     """A link plate along +x from its joint: holes for every axle fixed in it, a boss for the bond pins, a hole
     for each of its rocker's pins that reaches into it."""
     L = float(p.length_mm)
-    half = max(fab.bar_width_mm, 2 * fab.plate_margin_mm) / 2
+    half = fab.plate_width_mm / 2
     # Bond pins at its joint (to its rocker, or to the plate it is fixed on) share one boss there; pins at its
     # far end (a fixed forearm's plate bonded on it) each get wood round them.
     near = [h for h in bond or [] if math.hypot(h.x, h.y) < L / 2]

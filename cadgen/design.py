@@ -243,4 +243,5 @@ def fabricated_layout(layout: LayoutSettings, fabrication: Any) -> LayoutSetting
     import dataclasses
 
     return dataclasses.replace(layout, bar_width_mm=fabrication.bar_width_mm,
-                               bar_end_radius_mm=fabrication.bar_end_radius_mm)
+                               bar_end_radius_mm=fabrication.bar_end_radius_mm,
+                               plate_width_mm=fabrication.plate_width_mm)

@@ -57,6 +57,11 @@ class Fabrication:
         ``min_wall_mm`` of wood round it) where that is more. The layout keeps its clearances from this."""
         return max(self.bar_width_mm / 2, (self.pin_diameter_mm + self.clearance_mm) / 2 + self.min_wall_mm)
 
+    @property
+    def plate_width_mm(self) -> float:
+        """A link plate's width along its length: a bar's width, or the margin either side of its holes."""
+        return max(self.bar_width_mm, 2 * self.plate_margin_mm)
+
     def check(self, mech: Mechanism, source: str | None = None) -> None:
         """Refuse settings that cannot make these parts (e.g. a kerf wider than a bar)."""
         if self.kerf_mm >= (self.bar_width_mm - self.pin_diameter_mm) / 2:

@@ -421,6 +421,8 @@ class CamRoom:
         pin_room_mm: Width of ring a pin fixing it to the back disc needs (its hole and the wood either side).
         bar_mm: Width of the follower's arm.
         clearance_mm: Least room between parts in relative motion.
+        plate_mm: Half the width of the child link's plate, which shares the track's layer and sweeps past it
+            as the joint flexes.
     """
 
     axle_mm: float = 5.0
@@ -431,11 +433,12 @@ class CamRoom:
     pin_room_mm: float = 8.4
     bar_mm: float = 8.0
     clearance_mm: float = 1.0
+    plate_mm: float = 9.0
 
 
 def plan_cam_module(target: np.ndarray, cam_angle: np.ndarray, link_mm: float, module_mm: float,
                     room: CamRoom | None = None, settings: CamModuleSettings | None = None,
-                    memo: dict | None = None) -> CamModule:
+                    memo: dict | None = None, child_mm: float | None = None) -> CamModule:
     """The smallest cam module that replays ``target`` on a parent link of length ``link_mm``.
 
     Layers along the axles (DESIGN.md's module, crank, coupler and rocker replaced): gears D and A; the follower
@@ -454,6 +457,8 @@ def plan_cam_module(target: np.ndarray, cam_angle: np.ndarray, link_mm: float, m
         settings: Limits and search ranges.
         memo: Where the track figures of each follower place are kept between calls for one joint on links of
             other lengths (they do not depend on the link): the search for the shortest link that takes a cam.
+        child_mm: The child link's length: its plate, in the track's layer, must clear the track however far
+            the joint flexes (None: not checked).
 
     Returns:
         The module; its status says why not when no layout met the limits.
@@ -512,6 +517,13 @@ def plan_cam_module(target: np.ndarray, cam_angle: np.ndarray, link_mm: float, m
             # Gear A's tip clears J's axle (the gears' layer), K's tip A's spacer (the follower's).
             if g_aj < max(tip_a + rm.axle_mm / 2, tip_k + rm.spacer_mm / 2) + c:
                 continue
+            # The track's room round A: clear of the child plate's hub at J, and of the plate itself as the
+            # joint flexes back towards A (a run's knee: seen 2 mm into the ring on longer thighs).
+            room_a = g_aj - rm.joint_mm - c
+            if child_mm is not None:
+                along = np.clip(-g_aj * np.cos(knee), 0.0, child_mm)  # the plate's point nearest A
+                near_a = np.hypot(g_aj + along * np.cos(knee), along * np.sin(knee)).min()
+                room_a = min(room_a, float(near_a) - rm.plate_mm - c)
             for gf, (outer, fg) in figs.items():
                 # F where it meshes with K and lies gf from A: two mirror places.
                 cosb = (gf * gf + g_aj * g_aj - mesh * mesh) / (2 * gf * g_aj)
@@ -522,14 +534,14 @@ def plan_cam_module(target: np.ndarray, cam_angle: np.ndarray, link_mm: float, m
                     if (math.hypot(fx, fy) < tip_f + rm.hub_mm / 2 + c or gf < tip_f + rm.spacer_mm / 2 + c
                             or gf < tip_a + rm.axle_mm / 2 + c or math.hypot(fx, fy) < xa / 2 + rm.axle_mm / 2 + c):
                         continue
-                    fit = np.where(outer <= g_aj - rm.joint_mm - c, outer, np.inf)
+                    fit = np.where(outer <= room_a, outer, np.inf)
                     if not np.isfinite(fit).any():
                         continue
                     i, k = np.unravel_index(int(np.argmin(fit)), fit.shape)
                     score = float(fit[i, k]) + 0.01 * float(fg["mu"][i, k])
                     found.append((score, {"z_k": z_k, "z_f": z_f, "z_a": z_a, "f": (fx, fy), "beta": beta,
                                           "arm": float(arms[i]), "a0": float(a0s[k]), "psi": psi,
-                                          "room": g_aj - rm.joint_mm - c}))
+                                          "room": room_a}))
     # The smallest that also has room for the ring's two pins (the ring may grow for them).
     for _score, b in sorted(found, key=lambda it: it[0])[:40]:
         # The follower's angle (in the link's frame) as a function of the cam's, known at each phase, as a series.
@@ -614,7 +626,7 @@ def cam_angle(turns: int, parent_turn: np.ndarray) -> np.ndarray:
 def choose_cam(limb: str, bone: str, target: np.ndarray, fourbar_rms_deg: float, turns: int,
                parent_turn: np.ndarray, link_mm: float, module_mm: float, parts_per_degree: float,
                room: CamRoom | None = None, settings: CamModuleSettings | None = None,
-               memo: dict | None = None) -> CamChoice:
+               memo: dict | None = None, child_mm: float | None = None) -> CamChoice:
     """A cam module for a bone where the error it saves is worth the parts it adds.
 
     Args:
@@ -626,12 +638,12 @@ def choose_cam(limb: str, bone: str, target: np.ndarray, fourbar_rms_deg: float,
         link_mm: The parent link's length.
         module_mm: Gear module.
         parts_per_degree: Parts one degree of RMS error saved is worth.
-        room, settings, memo: See :func:`plan_cam_module`.
+        room, settings, memo, child_mm: See :func:`plan_cam_module`.
     """
     # A cam turns once per cycle: a module the four-bar fit turns faster is retimed (its belt's pulleys chosen
     # again by the layout, :func:`solver.mechanism.build.with_cams`), in the same sense.
     m = plan_cam_module(target, cam_angle(1 if turns > 0 else -1, parent_turn), link_mm, module_mm, room, settings,
-                        memo)
+                        memo, child_mm)
     if m.status is not CamStatus.OK:
         return CamChoice(limb, bone, False, fourbar_rms_deg, m, m.message)
     gain = fourbar_rms_deg - m.rms_deg

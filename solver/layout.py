@@ -85,6 +85,7 @@ class LayoutSettings:
         bar_width_mm: Width of the bars (the crank's tip must clear the pivot).
         bar_end_radius_mm: Radius of a bar's end round its pin, where the CAD layer grows a boss to keep its
             least wall of wood (0: half the bar's width); the clearances below are kept from it.
+        plate_width_mm: Width of a link plate along its length, as cut (what a cam's track must clear).
         axle_radius_mm: Radius of the axles the gears and bars turn on.
         pivot_radius_mm: Radius of a pivot J where the coupler sweeps past it: its axle in the sleeve that holds
             the rocker off the plate below (a 6 mm tube on a 5 mm axle).
@@ -109,6 +110,7 @@ class LayoutSettings:
     belt_window_mm: float = 40.0
     bar_width_mm: float = 8.0
     bar_end_radius_mm: float = 0.0
+    plate_width_mm: float = 18.0
     axle_radius_mm: float = 2.5
     pivot_radius_mm: float = 3.0
     link_floor_mm: tuple[tuple[str, float], ...] = ()

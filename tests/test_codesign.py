@@ -5,6 +5,7 @@ and nothing changed where there is nothing to try (the walker)."""
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import pytest
 from conftest import ROOT
@@ -31,12 +32,16 @@ def small_arms(tmp_path_factory):
     clip = ROOT / "examples" / "clips" / "23_15.bvh"
     arm = next(c.joints[0] for c in analyze(read_bvh(clip)).chains if c.name == "left_arm")
     design = write_variant(clip, amplitude(arm, 0.5), tmp_path_factory.mktemp("small_arms"))
+    doc = json.loads(design.read_text())
+    design.write_text(json.dumps({**doc, "fit": {"codesign": "auto"}}))
     return solve(design, fit_workers=1)
 
 
-def test_the_walker_has_nothing_to_try_and_its_objective_is_the_sum_of_its_terms(walker_solution):
+def test_the_walker_is_the_sequential_design_and_its_objective_is_the_sum_of_its_terms(walker_solution):
+    # fit.codesign is off by default: one round, the sequential design (with auto, nothing to try: its shins'
+    # cams have room).
     co = walker_solution.codesign
-    assert co.status is CodesignStatus.UNCHANGED and len(co.rounds) == 1 and co.chosen is co.rounds[0]
+    assert co.status is CodesignStatus.OFF and len(co.rounds) == 1 and co.chosen is co.rounds[0]
     r = co.rounds[0]
     moving = [walker_solution.final[c.name][b.name] for c in walker_solution.fit.chains for b in c.bones
               if b.module is not None]

@@ -1175,9 +1175,10 @@ def choose_cams(fit: MotionFit, layout: Layout, settings: LayoutSettings | None 
         args = _cam_args(cf, layout)
         if args is None:
             continue
-        bone, turn, link = args
+        bone, turn, link, child = args
         out[(cf.name, bone.name)] = choose_cam(cf.name, bone.name, bone.target, bone.rms_deg, bone.module.turns,
-                                               turn, link, s.gear_module_mm, parts_per_degree, room, plan)
+                                               turn, link, s.gear_module_mm, parts_per_degree, room, plan,
+                                               child_mm=child)
     return out
 
 
@@ -1193,13 +1194,14 @@ def cam_link_floor(fit: MotionFit, layout: Layout, limb: str, settings: LayoutSe
     args = _cam_args(fit.chain(limb), layout)
     if args is None:
         return None
-    bone, turn, link = args
+    bone, turn, link, child = args
     room, plan = _cam_plan(s)
     memo: dict = {}  # the track's figures per follower place, the same on every length tried
 
     def works(length: float) -> bool:
+        # (the child link keeps its length: the floor lengthens only the parent)
         return choose_cam(limb, bone.name, bone.target, bone.rms_deg, bone.module.turns, turn, length,
-                          s.gear_module_mm, parts_per_degree, room, plan, memo).chosen
+                          s.gear_module_mm, parts_per_degree, room, plan, memo, child).chosen
 
     lo, hi = link, link * longest
     if works(lo):
@@ -1212,9 +1214,9 @@ def cam_link_floor(fit: MotionFit, layout: Layout, limb: str, settings: LayoutSe
     return hi
 
 
-def _cam_args(cf: Any, layout: Layout) -> tuple[Any, np.ndarray, float] | None:
+def _cam_args(cf: Any, layout: Layout) -> tuple[Any, np.ndarray, float, float] | None:
     """The bone a cam may drive in this limb (its last, when its module is on a moving link), its parent's turn
-    over the cycle and the parent link's length; None when the limb has no such bone."""
+    over the cycle, the parent link's length and its own; None when the limb has no such bone."""
     bones = list(cf.bones)
     if len(bones) < 2 or bones[1].module is None:
         return None
@@ -1222,7 +1224,7 @@ def _cam_args(cf: Any, layout: Layout) -> tuple[Any, np.ndarray, float] | None:
     ml = next(m for m in layout.limb(cf.name).modules if m.bone == bone.name)
     link = ml.gear_center_mm + round(ml.bars_mm[2], 2)  # J where the four-bar's layout put it
     turn = parent.fitted if parent.module is not None else np.full(bone.target.size, float(parent.target[0]))
-    return bone, np.asarray(turn, dtype=float), link
+    return bone, np.asarray(turn, dtype=float), link, float(layout.limb(cf.name).link_mm[1])
 
 
 def _cam_plan(s: LayoutSettings) -> tuple[CamRoom, CamModuleSettings]:
@@ -1238,7 +1240,7 @@ def _cam_plan(s: LayoutSettings) -> tuple[CamRoom, CamModuleSettings]:
                    joint_mm=BOND_PIN_RADIUS_MM + pin_boss + 0.5, bond_mm=BOND_PIN_RADIUS_MM + pin_boss,
                    pin_room_mm=2 * pin_boss,
                    bar_mm=float(s.bar_width_mm),
-                   clearance_mm=float(s.clearance_mm))
+                   clearance_mm=float(s.clearance_mm), plate_mm=float(s.plate_width_mm) / 2)
     return room, plan
 
 
