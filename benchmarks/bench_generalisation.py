@@ -20,6 +20,7 @@ traceback: a bug). Prints one row per case and the totals.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
 import statistics
@@ -66,6 +67,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="shipped clip names (examples/clips) or paths to BVH files")
     ap.add_argument("--samples", type=int, default=24)
     ap.add_argument("--only", default="", help="run only the variants whose name contains this text")
+    ap.add_argument("--codesign", action="store_true", help="with fit.codesign auto (the joint optimisation)")
     args = ap.parse_args(argv)
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, CPython {platform.python_version()}")
     print(f"{'clip':<11} {'variant':<28} {'outcome':<9} {'RMS med/worst':>13} {'clear mm':>8} {'s':>5}  reason")
@@ -79,7 +81,10 @@ def main(argv: list[str] | None = None) -> int:
                 rms = clear = ""
                 reason = ""
                 try:
-                    sol = solve(load_design(write_variant(clip, v, Path(tmp) / name)))
+                    design = write_variant(clip, v, Path(tmp) / name)
+                    if args.codesign:
+                        design.write_text(json.dumps({**json.loads(design.read_text()), "fit": {"codesign": "auto"}}))
+                    sol = solve(load_design(design))
                     # The machine as built: frame, stand and brackets planned, then turned.
                     rep = check(sol, samples=args.samples, out=Path(tmp) / "checks" / str(sum(totals.values()))).report
                     vals = sorted(x for bones in sol.final.values() for x in bones.values())

@@ -286,8 +286,8 @@ class CamModule:
         arm_mm: F to the roller's centre.
         series: Follower angle in the link's frame as a function of the cam's angle relative to the link:
             ``(a0, a1, b1, a2, b2, ...)``, ``a0 + sum a_k cos k theta + b_k sin k theta``.
-        link0_rad: The child link's angle relative to the parent at phase 0 minus the knee gear's turn since
-            then (the mount's offset, with the knee gear at angle 0 at phase 0).
+        link0_rad: The child link's angle relative to the parent where the knee gear is at angle 0 (the
+            mount's offset; the knee gear at 0 at phase 0), chosen so the swing matches the target on average.
         max_pressure_deg: Largest pressure angle over the turn.
         min_curvature_mm: Smallest radius of curvature of the pitch curve (either side).
         inner_radius_mm: Smallest radius of the inner cam's edge.
@@ -490,6 +490,14 @@ def plan_cam_module(target: np.ndarray, cam_angle: np.ndarray, link_mm: float, m
     teeth_a = [z for z in range(s.min_teeth, int(link_mm / module_mm) + 1)]
     # The search samples the turn coarsely; the chosen layout is measured finely, so keep a margin.
     mu_max = s.max_pressure_deg - 1.0
+    if child_mm is not None:
+        # The child plate as circles along it (its hub at J tapering to its width, as the plate's hull is cut;
+        # 24 gaps: the hull lies under 0.3 mm outside them), swept over the knee's swing and 3 deg beyond each
+        # way (the swing as built strays that far from its smoothed target at sharp turns).
+        s_along = np.linspace(0.0, child_mm, 25)
+        sweep_r = (rm.joint_mm + (rm.plate_mm - rm.joint_mm) * s_along / child_mm + 0.3 * (s_along > 0))[:, None]
+        flex = np.concatenate([knee, knee - math.radians(3.0), knee + math.radians(3.0)])[None, :]
+        sweep_x, sweep_y = s_along[:, None] * np.cos(flex), s_along[:, None] * np.sin(flex)
     for z_k, z_f in pairs:
         mesh = module_mm * (z_k + z_f) / 2
         tip_k, tip_f = module_mm * (z_k / 2 + 1), module_mm * (z_f / 2 + 1)
@@ -521,9 +529,7 @@ def plan_cam_module(target: np.ndarray, cam_angle: np.ndarray, link_mm: float, m
             # joint flexes back towards A (a run's knee: seen 2 mm into the ring on longer thighs).
             room_a = g_aj - rm.joint_mm - c
             if child_mm is not None:
-                along = np.clip(-g_aj * np.cos(knee), 0.0, child_mm)  # the plate's point nearest A
-                near_a = np.hypot(g_aj + along * np.cos(knee), along * np.sin(knee)).min()
-                room_a = min(room_a, float(near_a) - rm.plate_mm - c)
+                room_a = min(room_a, float(np.min(np.hypot(g_aj + sweep_x, sweep_y) - sweep_r)) - c)
             for gf, (outer, fg) in figs.items():
                 # F where it meshes with K and lies gf from A: two mirror places.
                 cosb = (gf * gf + g_aj * g_aj - mesh * mesh) / (2 * gf * g_aj)
@@ -553,8 +559,13 @@ def plan_cam_module(target: np.ndarray, cam_angle: np.ndarray, link_mm: float, m
         pins, outer = ring_pin_spots(path, off, rmax + off + s.wall_mm, rm.pin_room_mm)
         if outer > b["room"]:
             continue
+        # The child link turns z_F / z_K as far as the follower, the other way, from where it is mounted at phase
+        # 0. Mounted at the target's start, any error of the series there would shift the whole swing (seen:
+        # 2.9 deg, a run's knee): mount it where the swing matches the target on average.
+        fol = eval_series(series, theta)
+        link0 = float(np.mean(knee + b["z_f"] / b["z_k"] * (fol - fol[0])))
         return CamModule(CamStatus.OK, b["z_a"], b["z_k"], b["z_f"], (float(b["f"][0]), float(b["f"][1])), b["arm"],
-                         series, float(smooth[0]), mu, rho, rmin - off, outer, rms, worst, ring_pins_mm=pins)
+                         series, link0, mu, rho, rmin - off, outer, rms, worst, ring_pins_mm=pins)
     return CamModule(CamStatus.NO_GEOMETRY, 0, 0, 0, (0.0, 0.0), 0.0, (), 0.0, near, 0.0, 0.0, 0.0, rms, worst,
                      f"no cam module fits a {link_mm:.0f} mm link with the pressure angle under "
                      f"{s.max_pressure_deg:g} deg, a track its roller can follow and room round its axles")

@@ -113,3 +113,40 @@ def test_codesign_off_runs_the_sequential_design_only(small_arms):
     co = codesign(sol.design.name, sol.analysis, sol.fit, sol.design.layout, sol.design.fabrication.sheet, rounds=0)
     assert co.status is CodesignStatus.OFF and len(co.rounds) == 1
     assert co.rounds[0].objective == pytest.approx(sol.codesign.rounds[0].objective)
+
+
+def test_a_cam_is_mounted_where_its_swing_matches_on_average(tmp_path):
+    """09_01 with a still second first, floored for cams: its right shin's cam once ran 2.9 deg (mean) off its
+    plan as built, because the shin was mounted at the target's start angle and the series' error there shifted
+    the whole swing. Mounted where the swing matches on average, the mean error as built is nil; the old mount,
+    planted, is seen."""
+    import sys
+
+    import numpy as np
+
+    sys.path.insert(0, str(ROOT / "tests"))
+    from variants import idle_start, write_variant
+
+    from cadgen.api import solve
+    from solver.cam import _smoothed
+    from solver.kinematics import simulate
+    from solver.mechanism import Mount
+
+    design = write_variant(ROOT / "examples" / "clips" / "09_01.bvh", idle_start(1.0), tmp_path)
+    design.write_text(json.dumps({**json.loads(design.read_text()), "fit": {"codesign": "auto"}}))
+    sol = solve(design, fit_workers=1)
+    assert "right_leg/shin" in sol.codesign.chosen.cams
+    bone = sol.fit.chain("right_leg").bones[1]
+
+    def mean_error_deg(mech) -> float:
+        crank = 2 * np.pi * np.arange(sol.fit.samples + 1) / sol.fit.samples
+        p = simulate(mech, crank)
+        model = p.link_angle["right_leg/l2"] - p.link_angle["right_leg/l1"]
+        return float(np.degrees(np.mean(np.angle(np.exp(1j * (bone.target - model)))[:-1])))
+
+    assert abs(mean_error_deg(sol.mechanism)) < 0.2
+    mount = next(j for j in sol.mechanism.joints_of(Mount) if j.child == "right_leg/l2")
+    start = float(_smoothed(bone.target, 8)[0][0])
+    planted = sol.mechanism.replace(joints=tuple(dataclasses.replace(j, offset_rad=start) if j is mount else j
+                                                 for j in sol.mechanism.joints))
+    assert abs(mean_error_deg(planted)) > 1.0
