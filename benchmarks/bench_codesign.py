@@ -12,6 +12,7 @@ seconds of the whole solve and of the cam planning in it; then the totals.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
 import statistics
@@ -48,9 +49,10 @@ def main(argv: list[str] | None = None) -> int:
             for label, v in todo:
                 if v is None:
                     design = Path(tmp) / f"{clip.stem}.json"
-                    design.write_text('{"name": "bench", "motion": {"bvh": "%s"}}' % clip.as_posix())
+                    design.write_text(json.dumps({"name": "bench", "motion": {"bvh": clip.as_posix()}}))
                 else:
                     design = write_variant(clip, v, Path(tmp))
+                design.write_text(json.dumps({**json.loads(design.read_text()), "fit": {"codesign": "auto"}}))
                 t0 = time.perf_counter()
                 try:
                     sol = solve(design, fit_workers=1)
