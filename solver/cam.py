@@ -34,6 +34,8 @@ from typing import Any
 
 import numpy as np
 
+from solver.geometry import capsule_distance
+
 TWO_PI = 2.0 * math.pi
 
 
@@ -491,13 +493,11 @@ def plan_cam_module(target: np.ndarray, cam_angle: np.ndarray, link_mm: float, m
     # The search samples the turn coarsely; the chosen layout is measured finely, so keep a margin.
     mu_max = s.max_pressure_deg - 1.0
     if child_mm is not None:
-        # The child plate as circles along it (its hub at J tapering to its width, as the plate's hull is cut;
-        # 24 gaps: the hull lies under 0.3 mm outside them), swept over the knee's swing and 3 deg beyond each
-        # way (the swing as built strays that far from its smoothed target at sharp turns).
-        s_along = np.linspace(0.0, child_mm, 25)
-        sweep_r = (rm.joint_mm + (rm.plate_mm - rm.joint_mm) * s_along / child_mm + 0.3 * (s_along > 0))[:, None]
-        flex = np.concatenate([knee, knee - math.radians(3.0), knee + math.radians(3.0)])[None, :]
-        sweep_x, sweep_y = s_along[:, None] * np.cos(flex), s_along[:, None] * np.sin(flex)
+        # The child plate as it is cut (the hull of its hub at J and its far end), swept over the knee's swing
+        # and 3 deg beyond each way (the swing as built strays that far from its smoothed target at sharp turns).
+        flex = np.concatenate([knee, knee - math.radians(3.0), knee + math.radians(3.0)])
+        plate_end = child_mm * np.stack([np.cos(flex), np.sin(flex)], axis=1)
+        plate_hub = np.zeros_like(plate_end)
     for z_k, z_f in pairs:
         mesh = module_mm * (z_k + z_f) / 2
         tip_k, tip_f = module_mm * (z_k / 2 + 1), module_mm * (z_f / 2 + 1)
@@ -529,7 +529,9 @@ def plan_cam_module(target: np.ndarray, cam_angle: np.ndarray, link_mm: float, m
             # joint flexes back towards A (a run's knee: seen 2 mm into the ring on longer thighs).
             room_a = g_aj - rm.joint_mm - c
             if child_mm is not None:
-                room_a = min(room_a, float(np.min(np.hypot(g_aj + sweep_x, sweep_y) - sweep_r)) - c)
+                a_at = np.broadcast_to(np.array([-g_aj, 0.0]), plate_end.shape)  # A seen from J
+                room_a = min(room_a, float(np.min(capsule_distance(a_at, plate_hub, plate_end, rm.joint_mm,
+                                                                   rm.plate_mm))) - c)
             for gf, (outer, fg) in figs.items():
                 # F where it meshes with K and lies gf from A: two mirror places.
                 cosb = (gf * gf + g_aj * g_aj - mesh * mesh) / (2 * gf * g_aj)
