@@ -27,11 +27,6 @@ sys.path.insert(0, str(ROOT / "tests"))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 
-def _clip(name: str) -> Path:
-    p = Path(name)
-    return p.resolve() if p.suffix == ".bvh" else ROOT / "examples" / "clips" / f"{name}.bvh"
-
-
 def _measure(bvh: Path, cams: str, folder: Path) -> dict:
     from cadgen.api import solve
 
@@ -53,6 +48,8 @@ def _measure(bvh: Path, cams: str, folder: Path) -> dict:
 def main(argv: list[str] | None = None) -> int:
     from variants import write_variant
 
+    from bench_generalisation import cases as variant_cases, clip_path
+
     from cadgen_base.errors import CadgenError
 
     ap = argparse.ArgumentParser()
@@ -67,10 +64,9 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         for name in args.clips:
-            clip = _clip(name)
+            clip = clip_path(name)
             cases = [("clip as shipped", clip)]
             if args.variants:
-                from bench_generalisation import cases as variant_cases
 
                 cases += [(v.name, write_variant(clip, v, folder).with_suffix(".bvh")) for v in variant_cases(clip)]
             for label, bvh in cases:

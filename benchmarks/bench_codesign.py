@@ -27,7 +27,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 
 def main(argv: list[str] | None = None) -> int:
-    from bench_generalisation import cases
+    from bench_generalisation import cases, clip_path
     from variants import write_variant
 
     from cadgen.api import solve
@@ -44,15 +44,15 @@ def main(argv: list[str] | None = None) -> int:
     counts: dict[str, int] = {}
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.clips:
-            clip = Path(name).resolve() if name.endswith(".bvh") else ROOT / "examples" / "clips" / f"{name}.bvh"
+            clip = clip_path(name)
             todo = [(clip.stem, None)] + ([(f"{clip.stem} {v.name}", v) for v in cases(clip)] if args.variants else [])
             for label, v in todo:
                 if v is None:
                     design = Path(tmp) / f"{clip.stem}.json"
-                    design.write_text(json.dumps({"name": "bench", "motion": {"bvh": clip.as_posix()}}))
+                    design.write_text(json.dumps({"name": "bench", "motion": {"bvh": clip.as_posix()},
+                                                  "fit": {"codesign": "auto"}}))
                 else:
-                    design = write_variant(clip, v, Path(tmp))
-                design.write_text(json.dumps({**json.loads(design.read_text()), "fit": {"codesign": "auto"}}))
+                    design = write_variant(clip, v, Path(tmp), {"codesign": "auto"})
                 t0 = time.perf_counter()
                 try:
                     sol = solve(design, fit_workers=1)

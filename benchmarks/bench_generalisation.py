@@ -20,7 +20,6 @@ traceback: a bug). Prints one row per case and the totals.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import statistics
@@ -32,6 +31,12 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests"))
+
+
+def clip_path(name: str) -> Path:
+    """A shipped clip's name (``examples/clips/NAME.bvh``) or a path to any BVH file."""
+    p = Path(name)
+    return p.resolve() if p.suffix == ".bvh" else ROOT / "examples" / "clips" / f"{name}.bvh"
 
 
 def cases(clip: Path) -> list:  # noqa: ANN001
@@ -74,16 +79,14 @@ def main(argv: list[str] | None = None) -> int:
     totals: dict[str, int] = {}
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.clips:
-            clip = Path(name) if name.endswith(".bvh") else ROOT / "examples" / "clips" / f"{name}.bvh"
+            clip = clip_path(name)
             name = clip.stem
             for v in (v for v in cases(clip) if args.only in v.name):
                 t0 = time.perf_counter()
                 rms = clear = ""
                 reason = ""
                 try:
-                    design = write_variant(clip, v, Path(tmp) / name)
-                    if args.codesign:
-                        design.write_text(json.dumps({**json.loads(design.read_text()), "fit": {"codesign": "auto"}}))
+                    design = write_variant(clip, v, Path(tmp) / name, {"codesign": "auto"} if args.codesign else None)
                     sol = solve(load_design(design))
                     # The machine as built: frame, stand and brackets planned, then turned.
                     rep = check(sol, samples=args.samples, out=Path(tmp) / "checks" / str(sum(totals.values()))).report

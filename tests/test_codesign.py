@@ -5,7 +5,6 @@ and nothing changed where there is nothing to try (the walker)."""
 from __future__ import annotations
 
 import dataclasses
-import json
 
 import pytest
 from conftest import ROOT
@@ -31,9 +30,7 @@ def small_arms(tmp_path_factory):
 
     clip = ROOT / "examples" / "clips" / "23_15.bvh"
     arm = next(c.joints[0] for c in analyze(read_bvh(clip)).chains if c.name == "left_arm")
-    design = write_variant(clip, amplitude(arm, 0.5), tmp_path_factory.mktemp("small_arms"))
-    doc = json.loads(design.read_text())
-    design.write_text(json.dumps({**doc, "fit": {"codesign": "auto"}}))
+    design = write_variant(clip, amplitude(arm, 0.5), tmp_path_factory.mktemp("small_arms"), {"codesign": "auto"})
     return solve(design, fit_workers=1)
 
 
@@ -132,8 +129,7 @@ def test_a_cam_is_mounted_where_its_swing_matches_on_average(tmp_path):
     from solver.kinematics import simulate
     from solver.mechanism import Mount
 
-    design = write_variant(ROOT / "examples" / "clips" / "09_01.bvh", idle_start(1.0), tmp_path)
-    design.write_text(json.dumps({**json.loads(design.read_text()), "fit": {"codesign": "auto"}}))
+    design = write_variant(ROOT / "examples" / "clips" / "09_01.bvh", idle_start(1.0), tmp_path, {"codesign": "auto"})
     sol = solve(design, fit_workers=1)
     assert "right_leg/shin" in sol.codesign.chosen.cams
     bone = sol.fit.chain("right_leg").bones[1]

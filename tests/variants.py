@@ -184,8 +184,9 @@ def bvh_text(source: Path, variant: Variant) -> str:
     return f"{head}MOTION\nFrames: {motion.shape[0]}\nFrame Time: {frame_time:.7f}\n{rows}\n"
 
 
-def write_variant(source: Path, variant: Variant, folder: Path) -> Path:
-    """Write the variant's BVH and a design.json naming it into ``folder``; return the design's path."""
+def write_variant(source: Path, variant: Variant, folder: Path, fit: dict | None = None) -> Path:
+    """Write the variant's BVH and a design.json naming it into ``folder``; return the design's path. ``fit``:
+    the design's fit settings (e.g. ``{"codesign": "auto"}``), none by default."""
     import json
     import re
 
@@ -193,5 +194,5 @@ def write_variant(source: Path, variant: Variant, folder: Path) -> Path:
     stem = re.sub(r"[^A-Za-z0-9_-]+", "_", f"{source.stem}_{variant.name}").strip("_")
     (folder / f"{stem}.bvh").write_text(bvh_text(source, variant))
     design = folder / f"{stem}.json"
-    design.write_text(json.dumps({"name": stem, "motion": {"bvh": f"{stem}.bvh"}}))
+    design.write_text(json.dumps({"name": stem, "motion": {"bvh": f"{stem}.bvh"}, **({"fit": fit} if fit else {})}))
     return design

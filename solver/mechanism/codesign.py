@@ -150,7 +150,8 @@ class _Design:
     final: dict[str, dict[str, float]]
     rms: tuple[float, ...]
     parts: int
-    energy: float
+    energy: float  # E_layout
+    objective: float  # E
 
 
 def objective(layout_energy: float, rms_sum_deg: float, parts_added: int, motion_weight: float,
@@ -206,12 +207,13 @@ def codesign(name: str, analysis: MotionAnalysis, fit: MotionFit, settings: Layo
         # The moving bones (a fixed bone's error is its range, whatever is built).
         rms = tuple(float(final[cf.name][b.name]) for cf in fit.chains for b in cf.bones if b.module is not None)
         parts = PARTS_ADDED * sum(c.chosen for c in chosen.values())
-        return _Design(built, lay, chosen, mech, final, rms, parts, float(lay.objective))
+        energy = float(lay.objective)
+        return _Design(built, lay, chosen, mech, final, rms, parts, energy,
+                       objective(energy, sum(rms), parts, motion_weight, parts_per_degree))
 
     def record(i: int, floors: Mapping[str, float], d: _Design, kept: bool, note: str) -> CodesignRound:
-        return CodesignRound(i, tuple(sorted(floors.items())),
-                             objective(d.energy, sum(d.rms), d.parts, motion_weight, parts_per_degree), d.energy,
-                             float(sum(d.rms)), float(np.median(d.rms)) if d.rms else 0.0,
+        return CodesignRound(i, tuple(sorted(floors.items())), d.objective, d.energy, float(sum(d.rms)),
+                             float(np.median(d.rms)) if d.rms else 0.0,
                              float(max(d.rms, default=0.0)), d.parts,
                              float(d.layout.scale_mm), tuple(f"{k[0]}/{k[1]}" for k, c in d.cams.items() if c.chosen),
                              kept, note)
@@ -243,8 +245,7 @@ def codesign(name: str, analysis: MotionAnalysis, fit: MotionFit, settings: Layo
             out.append(CodesignRound(i, tuple(sorted(trial.items())), math.inf, math.inf, math.inf, math.inf,
                                      math.inf, 0, 0.0, (), False, f"{what}: no design ({exc.message})"))
             break
-        e_best = min(r.objective for r in out if r.kept)
-        e_cand = objective(cand.energy, sum(cand.rms), cand.parts, motion_weight, parts_per_degree)
+        e_best, e_cand = best.objective, cand.objective
         kept = e_cand < e_best - 1e-9
         out.append(record(i, trial, cand, kept, f"{what}: E {e_best:.1f} -> {e_cand:.1f}, "
                                                + ("kept" if kept else "not kept")))
