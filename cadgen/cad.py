@@ -30,6 +30,7 @@ from parts_catalog import Bearing, load_catalog
 from solver.kinematics import Poses, frame_angle, frame_origin, plane_crank_trace, simulate, to_frame
 from solver.mechanism.build import CAP_MM
 from solver.cam import track_pitch_curve
+from solver.geometry import convex_hull
 from solver.mechanism import (
     Axle, BasePlate, BearingPlate, Belt, BevelPair, Cam, CamPlate, Collar, CouplerBar, CrankBar, CrankHandle, Follower,
     LaserPart, Limb, LinkPlate, Idler, Mechanism, Mesh, Nut, Part, Pin, Pulley, Rigid, RockerBar, RodFitting, Roller,
@@ -425,7 +426,7 @@ def _link_plate(mech: Mechanism, p: LinkPlate, fab: Fabrication, bond: list[Hole
     """A link plate along +x from its joint: holes for every axle fixed in it, a boss for the bond pins, a hole
     for each of its rocker's pins that reaches into it."""
     L = float(p.length_mm)
-    half = fab.plate_width_mm / 2
+    half = float(p.width_mm) / 2  # the mechanism's width (Fabrication.plate_width_mm): what its clearances assume
     # Bond pins at its joint (to its rocker, or to the plate it is fixed on) share one boss there; pins at its
     # far end (a fixed forearm's plate bonded on it) each get wood round them.
     near = [h for h in bond or [] if math.hypot(h.x, h.y) < L / 2]
@@ -582,7 +583,6 @@ def _standing_plate(name: str, limb: Limb, centers: list[tuple[float, float]], m
     the radius its inner corners are rounded to; :class:`Fabrication`'s ``strut_mm`` and ``strut_fillet_mm``)
     rather than on the hull of both, so the limbs beside it are seen and the figure reads as one.
     """
-    from cadgen.profiles import _convex_hull
 
     corner = np.asarray(base.corner_mm, dtype=float)
     ea = np.asarray(base.x_dir, dtype=float) if along is None else along
@@ -601,7 +601,7 @@ def _standing_plate(name: str, limb: Limb, centers: list[tuple[float, float]], m
     hull = _strut_outline(np.array(pts), np.array(foot), (at((f0 + f1) / 2, 0.0), at((f0 + f1) / 2, 1.0),
                                                           at((f0 + f1) / 2 + 1.0, 0.0)), *strut)
     if hull is None:  # no strut fits under the plate (it lies beside its foot): the hull of both
-        hull = [tuple(v) for v in _convex_hull(np.array(pts + foot))]
+        hull = [tuple(v) for v in convex_hull(np.array(pts + foot))]
     k = next(i for i, v in enumerate(hull) if np.hypot(*(np.asarray(v) - bottom[0])) < 1e-6)
     n = len(hull)
     # The bottom edge runs from one foot corner to the other; the tabs hang below it, in the order met.
@@ -627,19 +627,18 @@ def _strut_outline(pts: np.ndarray, foot: np.ndarray, frame: tuple[np.ndarray, n
     """
     import manifold3d
 
-    from cadgen.profiles import _convex_hull
 
     o, up, side = frame
     u, a = (up - o) / np.linalg.norm(up - o), (side - o) / np.linalg.norm(side - o)
     nz = manifold3d.FillRule.NonZero  # the band's corners may run either way round in the plate's coordinates
-    plate = manifold3d.CrossSection([_convex_hull(pts)], nz)
+    plate = manifold3d.CrossSection([convex_hull(pts)], nz)
     top = float(max((p - o) @ u for p in pts)) + 1.0
     band = manifold3d.CrossSection([np.array([o + s * width / 2 * a + h * u for s, h in
                                               ((-1, 0.0), (1, 0.0), (1, top), (-1, top))])], nz)
     under = (plate ^ band).to_polygons()
     if not under or sum(len(q) for q in under) < 3:
         return None
-    strut = manifold3d.CrossSection([_convex_hull(np.concatenate([foot] + [np.asarray(q) for q in under]))], nz)
+    strut = manifold3d.CrossSection([convex_hull(np.concatenate([foot] + [np.asarray(q) for q in under]))], nz)
     # Closing (out, then in) rounds the inner corners where the strut meets the plate; the outer ones stay.
     whole = (plate + strut).offset(fillet, manifold3d.JoinType.Round, circular_segments=32).offset(
         -fillet, manifold3d.JoinType.Round, circular_segments=32).simplify(0.01)
@@ -825,9 +824,8 @@ def _belt_solid(c1: tuple[float, float], r1: float, c2: tuple[float, float], r2:
         for (cx, cy), r in ((c1, r1 + d), (c2, r2 + d)) + tuple(((x, y), r + d) for x, y, r in extra):
             for a in np.linspace(0, 2 * np.pi, 48, endpoint=False):
                 pts.append((cx + r * math.cos(a), cy + r * math.sin(a)))
-        from cadgen.profiles import _convex_hull
 
-        h = _convex_hull(np.array(pts))
+        h = convex_hull(np.array(pts))
         return bd.Face(bd.Wire.make_polygon([bd.Vector(x, y, 0) for x, y in h], close=True))
 
     ring = hull(0.63) - hull(-land + 0.03)  # GT2: the belt's back is 0.63 mm outside the pitch line

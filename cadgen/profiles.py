@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from solver.geometry import circles_hull, convex_hull
+
 Contour = list[tuple[float, float, float]]
 
 # A D-shaft's flat and a keyed hole's flat are this fraction of their radius from the centre.
@@ -252,7 +254,7 @@ def hull_plate(name: str, centers: list[tuple[float, float]], margin: float, hol
     for cx, cy in centers:
         for a in np.linspace(0, 2 * np.pi, 24, endpoint=False):
             pts.append((cx + margin * math.cos(a), cy + margin * math.sin(a)))
-    hull = _convex_hull(np.array(pts))
+    hull = convex_hull(np.array(pts))
     return Profile(name, [(float(x), float(y), 0.0) for x, y in hull], tuple(holes), "plate", True, label or name)
 
 
@@ -260,16 +262,10 @@ def hull_of_circles(name: str, circles: list[tuple[float, float, float]], holes:
                     label: str = "") -> Profile:
     """A part shaped as the convex hull of circles ``(x, y, r)`` (a lever with a boss, a plate round holes).
 
-    The hull is a polygon on the circles (48 sides each), drawn round them (circumscribed), so no point of a
+    The hull is a polygon on the circles (:data:`~solver.geometry.HULL_SIDES` sides each), drawn round them (circumscribed), so no point of a
     circle is outside the part.
     """
-    pts = []
-    sides = 48
-    for cx, cy, r in circles:
-        rr = r / math.cos(math.pi / sides)
-        for a in np.linspace(0, 2 * np.pi, sides, endpoint=False):
-            pts.append((cx + rr * math.cos(a), cy + rr * math.sin(a)))
-    hull = _convex_hull(np.array(pts))
+    hull = circles_hull(circles)
     return Profile(name, [(float(x), float(y), 0.0) for x, y in hull], tuple(holes), kind, True, label or name)
 
 
@@ -296,28 +292,6 @@ def union_of_hulls(name: str, groups: list[list[tuple[float, float, float]]], ho
     if contour_area([(float(x), float(y), 0.0) for x, y in out]) < 0:
         out = out[::-1]
     return Profile(name, [(float(x), float(y), 0.0) for x, y in out], tuple(holes), kind, True, label or name)
-
-
-def _convex_hull(p: np.ndarray) -> np.ndarray:
-    """Counter-clockwise convex hull (monotone chain)."""
-    pts = sorted(map(tuple, p))
-    if len(pts) <= 2:
-        return np.array(pts)
-
-    def cross(o, a, b):  # noqa: ANN001
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-    lower: list = []
-    for q in pts:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], q) <= 0:
-            lower.pop()
-        lower.append(q)
-    upper: list = []
-    for q in reversed(pts):
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], q) <= 0:
-            upper.pop()
-        upper.append(q)
-    return np.array(lower[:-1] + upper[:-1])
 
 
 MARK_WIDTH_MM = 0.4  # an engraved timing mark's line width

@@ -19,3 +19,52 @@ def capsule_distance(c: np.ndarray, a: np.ndarray, b: np.ndarray, r1: float, r2:
     t = -k * x + w * y
     side = w * x + k * y - r1
     return np.where(t < 0, np.hypot(x, y) - r1, np.where(t > w * h, np.hypot(x, y - h) - r2, side))
+
+
+def convex_hull(p: np.ndarray) -> np.ndarray:
+    """Counter-clockwise convex hull of points ``p`` (n, 2) (monotone chain)."""
+    pts = sorted(map(tuple, np.asarray(p, dtype=float)))
+    if len(pts) <= 2:
+        return np.array(pts)
+
+    def cross(o, a, b):  # noqa: ANN001
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower: list = []
+    for q in pts:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], q) <= 0:
+            lower.pop()
+        lower.append(q)
+    upper: list = []
+    for q in reversed(pts):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], q) <= 0:
+            upper.pop()
+        upper.append(q)
+    return np.array(lower[:-1] + upper[:-1])
+
+
+HULL_SIDES = 48  # sides of each circle's polygon in a hull of circles
+
+
+def circles_hull(circles: list[tuple[float, float, float]], sides: int = HULL_SIDES) -> np.ndarray:
+    """The convex hull of circles ``(x, y, r)`` as a counter-clockwise polygon (m, 2), each circle drawn as a
+    polygon round it (circumscribed), so no point of a circle is outside: the outline cadgen cuts a lever or
+    plate to, and the one the mechanism's clearances are measured from."""
+    pts = []
+    for cx, cy, r in circles:
+        rr = r / np.cos(np.pi / sides)
+        a = np.linspace(0, 2 * np.pi, sides, endpoint=False)
+        pts.append(np.stack([cx + rr * np.cos(a), cy + rr * np.sin(a)], axis=1))
+    return convex_hull(np.concatenate(pts))
+
+
+def polygon_distance(c: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    """Signed distance from points ``c`` (n, 2) to a convex counter-clockwise polygon ``poly`` (m, 2): the
+    distance to its nearest edge outside, minus the distance to it inside."""
+    a = poly[None, :, :]
+    ab = np.roll(poly, -1, axis=0)[None, :, :] - a
+    q = c[:, None, :] - a
+    t = np.clip(np.einsum("nmk,nmk->nm", q, ab) / np.maximum(np.einsum("nmk,nmk->nm", ab, ab), 1e-18), 0.0, 1.0)
+    edge = np.linalg.norm(q - t[..., None] * ab, axis=2).min(axis=1)
+    inside = ((ab[..., 0] * q[..., 1] - ab[..., 1] * q[..., 0]) >= 0).all(axis=1)
+    return np.where(inside, -edge, edge)

@@ -137,3 +137,43 @@ def test_a_catalogue_without_idlers_leaves_the_belts_exact(tmp_path):
     assert cat.idlers == ()
     mech = _without_tensioner(load_mechanism(DATA / "walker.json"), "left_arm/m1/Q")
     assert tension_belts(mech, cat) == mech
+
+
+def _plate_outside(mech, cat, poses) -> dict[str, float]:
+    """How far the link plates as cut stand outside the model the tensioners keep their studs clear of (mm,
+    the worst outline point of each plate over the sampled angles; negative: inside)."""
+    from cadgen.cad import laser_profiles
+    from cadgen.fabrication import Fabrication
+    from solver.mechanism import LinkPlate
+    from solver.mechanism.build import _distance
+
+    out = {}
+    profiles = laser_profiles(mech, Fabrication(), only={p.id for p in mech.parts_of(LinkPlate)})
+    for p in mech.parts_of(LinkPlate):
+        o, a = poses.link_origin[p.link], poses.link_angle[p.link]
+        ca, sa = np.cos(a), np.sin(a)
+        out[p.id] = max(float(_distance(mech, cat, poses, p, o + np.stack([ca * x - sa * y, sa * x + ca * y], 1)).max())
+                        for x, y, _ in profiles[p.id].outer)
+    return out
+
+
+@pytest.mark.parametrize("name", ["walker", "runner"])
+def test_the_tensioners_model_of_a_link_plate_holds_the_plate_as_cut(name, monkeypatch):
+    """An idler's stud is kept clear of a link plate by a model of it: that model must hold the plate as cadgen
+    cuts it, its width and every boss (an axle it carries, a pin through it or reaching into it). It was a 14 mm
+    bar from hub to end: a longer thigh's cam follower axle (off the plate's axis) stood 18-26 mm out of it, and
+    a co-designed 23_15 put a drive belt's idler stud 3 mm into a plate. Planted: the carried axles and pins
+    left out of the model."""
+    from solver.kinematics import simulate
+    from solver.mechanism import build
+
+    mech = load_mechanism(DATA / f"{name}.json")
+    cat = load_catalog()
+    poses = simulate(mech, np.linspace(0, 2 * np.pi, 6, endpoint=False))
+    outside = _plate_outside(mech, cat, poses)
+    assert max(outside.values()) < 0.0, outside
+
+    real = build.circles_hull
+    monkeypatch.setattr(build, "circles_hull", lambda circles: real(circles[:2]))  # hub and far end only
+    planted = _plate_outside(mech, cat, poses)
+    assert max(planted.values()) > 5.0, planted

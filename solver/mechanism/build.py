@@ -25,7 +25,7 @@ import numpy as np
 from cadgen_base.errors import DesignError
 from parts_catalog import Bearing, Catalog, load_catalog
 from solver.analysis import _PLANE_BASIS, MotionAnalysis
-from solver.geometry import capsule_distance as _capsule_distance
+from solver.geometry import capsule_distance as _capsule_distance, circles_hull, polygon_distance
 from solver.kinematics import frame_angle, frame_origin, simulate, to_frame
 from solver.cam import (PARTS_ADDED, CamChoice, CamModule, CamModuleSettings, CamRoom, choose_cam, eval_series,
                         track_figures)
@@ -97,6 +97,7 @@ def build_mechanism(
     catalog: Catalog = load_catalog(s.catalog)
     sheet = catalog.sheet(sheet_id)
     T = sheet.thickness_mm
+    W = float(s.plate_width_mm)  # a link plate's width as cut (the tensioners and the cams keep clear of it)
     g = layer_gap(catalog)  # room for a spacer washer between layers that turn against each other
     if g > 0 and s.clearance_mm > g + 1e-9:
         raise DesignError(clearance_error(s.clearance_mm, g), field="layout.clearance_mm")
@@ -208,7 +209,7 @@ def build_mechanism(
             lname = "l1" if k == 0 else "l2"
             if cam is not None and cam.chosen and cam.module is not None:
                 cam_parts, cam_joints, cam_fit = _cam_module(
-                    cam, catalog, pid, mname, lname, carrier, cf.name, s.gear_module_mm, T, g, base,
+                    cam, catalog, pid, mname, lname, carrier, cf.name, s.gear_module_mm, T, W, g, base,
                     (ax_a, ax_j, ax_d), pos_j, limb["links"][lname])
                 # Gears D and A of the cam module (its own tooth count) and A's axle where the plan puts it.
                 for q in parts:
@@ -235,7 +236,7 @@ def build_mechanism(
                 parts.append({**bar, "id": pid(mname, "H"), "kind": "coupler_bar", "length_mm": coupler_l,
                               "axle": None, "z_mm": [_r(coupler_z[0]), _r(coupler_z[1])]})
                 parts.append({**bar, "id": pid(lname, "plate"), "kind": "link_plate", "link": pid(lname),
-                              "length_mm": limb["links"][lname], "width_mm": 14.0, "axle": ax_j, "carrier": pid(lname),
+                              "length_mm": limb["links"][lname], "width_mm": W, "axle": ax_j, "carrier": pid(lname),
                               "position_mm": [0.0, 0.0], "z_mm": [_r(link_z[0]), _r(link_z[1])]})
                 # Pins: the four-bar's two pivots (in crank B and rocker C, the coupler turning on them), and two
                 # pins bonding rocker C to the link plate (both turn free on the pivot, which is the next
@@ -352,7 +353,7 @@ def build_mechanism(
                 on_body = root_fixed and k == 0  # the fixed root plate: on the layer its module sits on
                 at = T if on_body else z
                 parts.append({"id": pid(lname, "plate"), "kind": "link_plate", "link": pid(lname), "source": "laser",
-                              "thickness_mm": T, "width_mm": 14.0, "length_mm": _r(limb["links"][lname]),
+                              "thickness_mm": T, "width_mm": W, "length_mm": _r(limb["links"][lname]),
                               "limb": cf.name, "module": None, "carrier": pid(lname), "axle": None,
                               "position_mm": [0.0, 0.0], "z_mm": [_r(at), _r(at + T)]})
                 joints.append({"kind": "fixed", "parent": pid(lname), "child": pid(lname, "plate"),
@@ -958,9 +959,20 @@ def _distance(mech: Mechanism, catalog: Catalog, poses, p: Part, c: np.ndarray) 
     if isinstance(p, CouplerBar):
         ends = poses.coupler_ends[p.id]
         return seg(ends[:, 0], ends[:, 1], max(float(p.width_mm) / 2, pin_boss))
-    if isinstance(p, LinkPlate):  # the hull of its hub and its far end (its axles lie on the way)
+    if isinstance(p, LinkPlate):  # as cut: the hull of its hub, its far end and every axle it carries
         o, a = poses.link_origin[p.link], poses.link_angle[p.link]
-        return seg(o, along(o, a, float(p.length_mm)), hub, float(p.width_mm) / 2 + 1.0)
+        half = float(p.width_mm) / 2 + 1.0
+        circles = [(0.0, 0.0, hub), (float(p.length_mm), 0.0, half)]
+        circles += [(float(q.position_mm[0]), float(q.position_mm[1]), half) for q in mech.parts_of(Axle)
+                    if q.carrier == p.link and q.position_mm is not None]
+        # The pins through it (bonds) or reaching into it (a rocker's pivot), each with its boss.
+        for pin in mech.parts_of(Pin, p.limb):
+            if (pin.fit == "bond" and p.id in pin.joins) or pin.reaches == p.id:
+                pts = to_frame(poses, mech.part(pin.joins[0]), p, [tuple(q) for q in pin.at_mm])
+                circles += [(x, y, pin_boss + 0.5) for x, y in pts]
+        d, ca, sa = c - o, np.cos(a), np.sin(a)  # the points in the plate's frame
+        local = np.stack([ca * d[:, 0] + sa * d[:, 1], -sa * d[:, 0] + ca * d[:, 1]], axis=1)
+        return polygon_distance(local, circles_hull(circles))
     if isinstance(p, (CrankBar, RockerBar)):
         o, a = poses.part_center[p.id], poses.part_angle[p.id]
         r1 = hub if isinstance(p, RockerBar) else max(float(p.width_mm) / 2, 2.7 + WOOD_MM) + 0.5
@@ -1230,8 +1242,8 @@ def _cam_plan(s: LayoutSettings) -> tuple[CamRoom, CamModuleSettings]:
 
 
 def _cam_module(cam: CamChoice, catalog: Catalog, pid: Callable[..., str], mname: str, lname: str, carrier: str,
-                limb: str, gear_module: float, T: float, g: float, base: float, axles: tuple[str, str, str],
-                pos_j: tuple[float, float], plate_length: float
+                limb: str, gear_module: float, T: float, W: float, g: float, base: float,
+                axles: tuple[str, str, str], pos_j: tuple[float, float], plate_length: float
                 ) -> tuple[list[dict[str, Any]], list[dict[str, Any]], dict[str, Any]]:
     """The document entries of a cam module on its parent link (:mod:`solver.cam`): gears D and A, the track
     (inner cam and ring glued on a back disc, all turning with A), the follower on its own axle F, the knee gear
@@ -1320,7 +1332,7 @@ def _cam_module(cam: CamChoice, catalog: Catalog, pid: Callable[..., str], mname
                   "catalog_id": bond_pin, "at_mm": ring_pins, "fit": "bond", "quantity": 2,
                   "z_mm": [_r(track_z[0] - proud), _r(back_z[1] + proud)]})
     parts.append({"id": pid(lname, "plate"), "kind": "link_plate", "source": "laser", "thickness_mm": T,
-                  "width_mm": 14.0, "length_mm": plate_length, "link": pid(lname), **common, "carrier": pid(lname),
+                  "width_mm": W, "length_mm": plate_length, "link": pid(lname), **common, "carrier": pid(lname),
                   "axle": ax_j, "position_mm": [0.0, 0.0], "z_mm": [_r(plate_z[0]), _r(plate_z[1])]})
     ratio = -m.teeth_f / m.teeth_k
     joints = [
