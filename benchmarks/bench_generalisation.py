@@ -72,7 +72,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="shipped clip names (examples/clips) or paths to BVH files")
     ap.add_argument("--samples", type=int, default=24)
     ap.add_argument("--only", default="", help="run only the variants whose name contains this text")
-    ap.add_argument("--codesign", action="store_true", help="with fit.codesign auto (the joint optimisation)")
+    ap.add_argument("--sequential", action="store_true",
+                    help="with fit.codesign off (no joint optimisation; the default is auto)")
     args = ap.parse_args(argv)
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, CPython {platform.python_version()}")
     print(f"{'clip':<11} {'variant':<28} {'outcome':<9} {'RMS med/worst':>13} {'clear mm':>8} {'s':>5}  reason")
@@ -86,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
                 rms = clear = ""
                 reason = ""
                 try:
-                    design = write_variant(clip, v, Path(tmp) / name, {"codesign": "auto"} if args.codesign else None)
+                    design = write_variant(clip, v, Path(tmp) / name, {"codesign": "off"} if args.sequential else None)
                     sol = solve(load_design(design))
                     # The machine as built: frame, stand and brackets planned, then turned.
                     rep = check(sol, samples=args.samples, out=Path(tmp) / "checks" / str(sum(totals.values()))).report

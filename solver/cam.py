@@ -425,6 +425,7 @@ class CamRoom:
         clearance_mm: Least room between parts in relative motion.
         plate_mm: Half the width of the child link's plate, which shares the track's layer and sweeps past it
             as the joint flexes.
+        stop_mm: Outside diameter of the larger stop on an axle's end (a collar or a push-on retainer).
     """
 
     axle_mm: float = 5.0
@@ -436,11 +437,14 @@ class CamRoom:
     bar_mm: float = 8.0
     clearance_mm: float = 1.0
     plate_mm: float = 9.0
+    stop_mm: float = 11.0
 
 
 def plan_cam_module(target: np.ndarray, cam_angle: np.ndarray, link_mm: float, module_mm: float,
                     room: CamRoom | None = None, settings: CamModuleSettings | None = None,
-                    memo: dict | None = None, child_mm: float | None = None) -> CamModule:
+                    memo: dict | None = None, child_mm: float | None = None,
+                    carried: tuple[tuple[float, float, float, float, float, float], ...] = (),
+                    under: tuple[tuple[float, float, float], ...] = ()) -> CamModule:
     """The smallest cam module that replays ``target`` on a parent link of length ``link_mm``.
 
     Layers along the axles (DESIGN.md's module, crank, coupler and rocker replaced): gears D and A; the follower
@@ -461,6 +465,12 @@ def plan_cam_module(target: np.ndarray, cam_angle: np.ndarray, link_mm: float, m
             other lengths (they do not depend on the link): the search for the shortest link that takes a cam.
         child_mm: The child link's length: its plate, in the track's layer, must clear the track however far
             the joint flexes (None: not checked).
+        carried: What the child link carries in the back disc's layer, as bars ``(x0, y0, r0, x1, y1, r1)``
+            in its frame (J at the origin, the link along +x): on a root cam, the next module's gears D and A
+            and its axles. The track and the back disc keep clear of them however far the joint flexes.
+        under: What stands under the child link's plate in the follower's layer, as circles ``(x, y, r)`` in the
+            child's frame: on a root cam, the stops on the ends of the next module's axles. The follower (its
+            gear, and its arm out to the roller's pin as a disc round F) keeps clear of them over the swing.
 
     Returns:
         The module; its status says why not when no layout met the limits.
@@ -498,11 +508,20 @@ def plan_cam_module(target: np.ndarray, cam_angle: np.ndarray, link_mm: float, m
         flex = np.concatenate([knee, knee - math.radians(3.0), knee + math.radians(3.0)])
         plate_end = child_mm * np.stack([np.cos(flex), np.sin(flex)], axis=1)
         plate_hub = np.zeros_like(plate_end)
+        cf, sf = np.cos(flex), np.sin(flex)
+        # (the stops under the child's plate, in this frame, J at (link_mm, 0))
+        stops = [(link_mm + cf * x - sf * y, sf * x + cf * y, r) for x, y, r in under]
+        bars = [(np.stack([cf * x0 - sf * y0, sf * x0 + cf * y0], axis=1), r0,
+                 np.stack([cf * x1 - sf * y1, sf * x1 + cf * y1], axis=1), r1) for x0, y0, r0, x1, y1, r1 in carried]
     for z_k, z_f in pairs:
         mesh = module_mm * (z_k + z_f) / 2
         tip_k, tip_f = module_mm * (z_k / 2 + 1), module_mm * (z_f / 2 + 1)
         # The follower swings the other way from the bone, z_K / z_F as far (an external mesh).
         psi = -(knee - float(np.mean(knee))) * z_k / z_f
+        # The roller's pin goes through the follower: in its gear's body or out past its teeth, with wood round
+        # its hole either way (not among the teeth).
+        root_f = module_mm * (z_f / 2 - 1.25)
+        arm_ok = ((arms >= tip_f + rm.pin_room_mm / 2) | (arms <= root_f - rm.pin_room_mm / 2))[:, None]
         figs = {}
         for gf in gfs:
             key = (z_k, z_f, float(gf))
@@ -512,7 +531,7 @@ def plan_cam_module(target: np.ndarray, cam_angle: np.ndarray, link_mm: float, m
                 if memo is not None:
                     memo[key] = fg
             outer = fg["rmax"] + off + s.wall_mm
-            ok = ((fg["mu"] <= mu_max) & (fg["rho"] >= off + s.curvature_margin_mm)
+            ok = (arm_ok & (fg["mu"] <= mu_max) & (fg["rho"] >= off + s.curvature_margin_mm)
                   & (fg["rmin"] - off >= rm.axle_mm / 2 + s.wall_mm)
                   & (fg["arm_gap"] >= rm.spacer_mm / 2 + rm.bar_mm / 2 + c))
             near = min(near, float(fg["mu"].min()))
@@ -532,6 +551,8 @@ def plan_cam_module(target: np.ndarray, cam_angle: np.ndarray, link_mm: float, m
                 a_at = np.broadcast_to(np.array([-g_aj, 0.0]), plate_end.shape)  # A seen from J
                 room_a = min(room_a, float(np.min(capsule_distance(a_at, plate_hub, plate_end, rm.joint_mm,
                                                                    rm.plate_mm))) - c)
+                for p0, r0, p1, r1 in bars:
+                    room_a = min(room_a, float(np.min(capsule_distance(a_at, p0, p1, r0, r1))) - c)
             for gf, (outer, fg) in figs.items():
                 # F where it meshes with K and lies gf from A: two mirror places.
                 cosb = (gf * gf + g_aj * g_aj - mesh * mesh) / (2 * gf * g_aj)
@@ -543,6 +564,13 @@ def plan_cam_module(target: np.ndarray, cam_angle: np.ndarray, link_mm: float, m
                             or gf < tip_a + rm.axle_mm / 2 + c or math.hypot(fx, fy) < xa / 2 + rm.axle_mm / 2 + c):
                         continue
                     fit = np.where(outer <= room_a, outer, np.inf)
+                    if child_mm is not None and stops:
+                        # The follower turns in their layer: its gear, and its arm (a disc round F as far as the
+                        # roller's pin and its boss), clear of each stop wherever the joint has it.
+                        gap_u = min(float(np.min(np.hypot(fx - px, fy - py))) - r for px, py, r in stops) - c
+                        if gap_u < tip_f:
+                            continue
+                        fit = np.where((arms + rm.pin_room_mm / 2 <= gap_u)[:, None], fit, np.inf)
                     if not np.isfinite(fit).any():
                         continue
                     i, k = np.unravel_index(int(np.argmin(fit)), fit.shape)
@@ -636,10 +664,21 @@ def cam_angle(turns: int, parent_turn: np.ndarray) -> np.ndarray:
     return TWO_PI * turns * np.linspace(0.0, 1.0, n + 1) + (parent_turn - parent_turn[0])
 
 
+def cam_motion(m: CamModule, turns: int, parent_turn: np.ndarray) -> np.ndarray:
+    """The child link's angle relative to the parent that cam module ``m`` makes at the phases of
+    ``parent_turn`` (the planner's frame): where it is mounted, turned ``z_F / z_K`` as far as the follower, the
+    other way."""
+    theta = cam_angle(1 if turns > 0 else -1, parent_turn)
+    fol = eval_series(m.series, theta)
+    return m.link0_rad - m.teeth_f / m.teeth_k * (fol - fol[0])
+
+
 def choose_cam(limb: str, bone: str, target: np.ndarray, fourbar_rms_deg: float, turns: int,
                parent_turn: np.ndarray, link_mm: float, module_mm: float, parts_per_degree: float,
                room: CamRoom | None = None, settings: CamModuleSettings | None = None,
-               memo: dict | None = None, child_mm: float | None = None) -> CamChoice:
+               memo: dict | None = None, child_mm: float | None = None,
+               carried: tuple[tuple[float, float, float, float, float, float], ...] = (),
+               under: tuple[tuple[float, float, float], ...] = ()) -> CamChoice:
     """A cam module for a bone where the error it saves is worth the parts it adds.
 
     Args:
@@ -651,12 +690,12 @@ def choose_cam(limb: str, bone: str, target: np.ndarray, fourbar_rms_deg: float,
         link_mm: The parent link's length.
         module_mm: Gear module.
         parts_per_degree: Parts one degree of RMS error saved is worth.
-        room, settings, memo, child_mm: See :func:`plan_cam_module`.
+        room, settings, memo, child_mm, carried, under: See :func:`plan_cam_module`.
     """
     # A cam turns once per cycle: a module the four-bar fit turns faster is retimed (its belt's pulleys chosen
     # again by the layout, :func:`solver.mechanism.build.with_cams`), in the same sense.
     m = plan_cam_module(target, cam_angle(1 if turns > 0 else -1, parent_turn), link_mm, module_mm, room, settings,
-                        memo, child_mm)
+                        memo, child_mm, carried, under)
     if m.status is not CamStatus.OK:
         return CamChoice(limb, bone, False, fourbar_rms_deg, m, m.message)
     gain = fourbar_rms_deg - m.rms_deg

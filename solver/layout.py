@@ -92,6 +92,9 @@ class LayoutSettings:
         link_floor_mm: Shortest link 1 of a limb, ``((limb, mm), ...)``: where the joint motion and layout
             optimisation (:mod:`solver.mechanism.codesign`) found that a cam module needs a longer parent link.
             Applies to a limb whose second bone moves (its link 1 is the second module's length).
+        root_floor_mm: Shortest distance from a limb's root gear D_1 to its joint J_1, ``((limb, mm), ...)``:
+            where that optimisation found that a cam module on the body plate needs more room. Applies to a
+            limb whose two bones move (D_1 to J_1 is the span of belt Q_1).
         catalog: Catalogue folder (None: the shipped one).
         time_limit_s: Solver time limit.
         solver: ``cbc`` (PuLP's bundled CBC) or ``highs`` (needs highspy).
@@ -114,6 +117,7 @@ class LayoutSettings:
     axle_radius_mm: float = 2.5
     pivot_radius_mm: float = 3.0
     link_floor_mm: tuple[tuple[str, float], ...] = ()
+    root_floor_mm: tuple[tuple[str, float], ...] = ()
     catalog: str | None = None
     time_limit_s: float = 20.0
     solver: Literal["cbc", "highs"] = "cbc"
@@ -493,6 +497,9 @@ def solve_layout(analysis: MotionAnalysis, fit: MotionFit, settings: LayoutSetti
             ratio = abs(moving[1][1].module.turns / moving[0][1].module.turns)
             g1 = moving[0][1].module.g
             d1_min = m * s.min_teeth + rec["w"][0].lowBound * g1
+            root_floor = dict(s.root_floor_mm).get(cf.name)
+            if root_floor is not None:
+                d1_min = max(d1_min, root_floor)
             # P_1 shares D_1's axle with the drive's pulley; a sagittal limb's 1:1 drive has the crank
             # shaft's bore at both ends, so P_1 must have it too (a pulley fits only a rod of its bore).
             same_bore = ca.plane == "sagittal" and abs(abs(moving[0][1].module.turns) - 1) < 1e-9
@@ -509,6 +516,8 @@ def solve_layout(analysis: MotionAnalysis, fit: MotionFit, settings: LayoutSetti
             d1 = m * rec["k"][0] + rec["w"][0] * g1
             center, slack, combos, nb = _disjunction(prob, f"{cf.name}_q", window, s)
             prob += center == d1
+            if root_floor is not None:
+                prob += d1 >= root_floor
             obj_belt.append(slack)
             rec["combos"]["chain"] = combos
             n_bin += nb

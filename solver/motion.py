@@ -80,10 +80,9 @@ class FitSettings:
             it saves are worth its parts, :func:`solver.mechanism.build.choose_cams`) or ``off`` (every moving
             bone a four-bar).
         parts_per_degree: What a degree of RMS error is worth in parts added (the cam's choice).
-        codesign: ``auto`` (the joint motion and layout optimisation, :mod:`solver.mechanism.codesign`,
-            iterates the layout and the cam modules while its objective falls) or ``off`` (the default for now:
-            the fit, then the layout, once; on some runs' variants the longer thighs it asks for carry cams whose
-            tracks the check finds too close to the shin's plate, README).
+        codesign: ``auto`` (the default: the joint motion and layout optimisation,
+            :mod:`solver.mechanism.codesign`, iterates the layout and the cam modules while its objective falls)
+            or ``off`` (the fit, then the layout, once).
         motion_weight: What one degree of one bone's RMS error as built is worth in the layout's energy, in the
             joint optimisation's objective.
     """
@@ -98,7 +97,7 @@ class FitSettings:
     seed: int = 0
     cams: str = "auto"
     parts_per_degree: float = 2.0
-    codesign: str = "off"
+    codesign: str = "auto"
     motion_weight: float = 5.0
 
 

@@ -1,5 +1,5 @@
 """Joint motion and layout optimisation (solver/mechanism/codesign.py): the layout's link floors, the shortest
-link a cam needs, the rounds on a clip where a cam had no room (a jumping-jacks variant), the objective deciding,
+link a cam needs, the rounds on a clip where a cam had no room (a walker variant), the objective deciding,
 and nothing changed where there is nothing to try (the walker)."""
 
 from __future__ import annotations
@@ -16,29 +16,28 @@ from solver.mechanism.codesign import CodesignStatus, codesign, objective
 
 
 @pytest.fixture(scope="module")
-def small_arms(tmp_path_factory):
-    """23_15 (the jumping jacks) with the left upper arm's swing halved: the layout's right thigh is too short for
-    a cam on its shin."""
+def big_stride(tmp_path_factory):
+    """07_01 (the walker) with the left hip's swing 1.5 times as wide: the layout's left thigh is too short for a
+    cam on its shin."""
     import sys
 
     sys.path.insert(0, str(ROOT / "tests"))
     from variants import amplitude, write_variant
 
     from cadgen.api import solve
-    from solver.analysis import analyze
-    from solver.bvh import read_bvh
 
-    clip = ROOT / "examples" / "clips" / "23_15.bvh"
-    arm = next(c.joints[0] for c in analyze(read_bvh(clip)).chains if c.name == "left_arm")
-    design = write_variant(clip, amplitude(arm, 0.5), tmp_path_factory.mktemp("small_arms"), {"codesign": "auto"})
+    clip = ROOT / "examples" / "clips" / "07_01.bvh"
+    design = write_variant(clip, amplitude("LeftUpLeg", 1.5), tmp_path_factory.mktemp("big_stride"),
+                           {"codesign": "auto"})
     return solve(design, fit_workers=1)
 
 
 def test_the_walker_is_the_sequential_design_and_its_objective_is_the_sum_of_its_terms(walker_solution):
-    # fit.codesign is off by default: one round, the sequential design (with auto, nothing to try: its shins'
-    # cams have room).
+    # fit.codesign is auto by default. Its shins' cams have room; its left thigh's four-bar leaves 4.1 deg, so
+    # a cam on the body plate is tried with gear D_1 further out, and not kept: the sequential design is built.
     co = walker_solution.codesign
-    assert co.status is CodesignStatus.OFF and len(co.rounds) == 1 and co.chosen is co.rounds[0]
+    assert co.status is CodesignStatus.UNCHANGED and co.chosen is co.rounds[0]
+    assert all(not r.kept and r.objective >= co.rounds[0].objective for r in co.rounds[1:])
     r = co.rounds[0]
     moving = [walker_solution.final[c.name][b.name] for c in walker_solution.fit.chains for b in c.bones
               if b.module is not None]
@@ -65,48 +64,48 @@ def test_a_link_floor_makes_the_layout_lengthen_that_link(walker_solution):
     assert floored.objective > base.objective
 
 
-def test_the_shortest_link_for_a_cam_takes_one_and_the_layouts_link_did_not(small_arms):
-    sol = small_arms
+def test_the_shortest_link_for_a_cam_takes_one_and_the_layouts_link_did_not(big_stride):
+    sol = big_stride
     first = sol.codesign.rounds[0]
-    assert "right_leg/shin" not in first.cams
+    assert "left_leg/shin" not in first.cams
     base = solve_layout(sol.analysis, sol.fit, sol.design.layout)
     chosen = choose_cams(sol.fit, base, sol.design.layout, "auto")
-    assert not chosen[("right_leg", "shin")].chosen and "no cam module fits" in chosen[("right_leg", "shin")].reason
-    floor = cam_link_floor(sol.fit, base, "right_leg", sol.design.layout)
-    assert floor is not None and floor > base.limb("right_leg").link_mm[0]
+    assert not chosen[("left_leg", "shin")].chosen and "no cam module fits" in chosen[("left_leg", "shin")].reason
+    floor = cam_link_floor(sol.fit, base, "left_leg", sol.design.layout)
+    assert floor is not None and floor > base.limb("left_leg").link_mm[0]
     again = choose_cams(sol.fit, solve_layout(sol.analysis, sol.fit, dataclasses.replace(
-        sol.design.layout, link_floor_mm=(("right_leg", floor + 0.05),))), sol.design.layout, "auto")
-    assert again[("right_leg", "shin")].chosen
+        sol.design.layout, link_floor_mm=(("left_leg", floor + 0.05),))), sol.design.layout, "auto")
+    assert again[("left_leg", "shin")].chosen
 
 
-def test_a_round_that_lowers_the_objective_is_built(small_arms):
-    sol = small_arms
+def test_a_round_that_lowers_the_objective_is_built(big_stride):
+    sol = big_stride
     co = sol.codesign
     assert co.status is CodesignStatus.IMPROVED and co.gain > 0
     first, kept = co.rounds[0], co.chosen
-    assert kept.index >= 1 and "right_leg/shin" in kept.cams and kept.objective < first.objective
+    assert kept.index >= 1 and "left_leg/shin" in kept.cams and kept.objective < first.objective
     assert kept.rms_sum_deg < first.rms_sum_deg and kept.median_deg <= first.median_deg
     # What is built is the kept round's design: its floor met, its cams in the mechanism, its fidelity reported.
-    floor = dict(kept.link_floor_mm)["right_leg"]
-    assert sol.layout.limb("right_leg").link_mm[0] >= floor - 0.01
-    assert "shin" in (sol.mechanism.limb("right_leg").cams or {})
+    floor = dict(kept.link_floor_mm)["left_leg"]
+    assert sol.layout.limb("left_leg").link_mm[0] >= floor - 0.01
+    assert "shin" in (sol.mechanism.limb("left_leg").cams or {})
     assert sol.summary["summary"]["final_median_rms_deg"] == pytest.approx(kept.median_deg)
     assert sol.summary["codesign"]["rounds"][kept.index]["kept"] is True
 
 
-def test_a_round_the_objective_does_not_favour_is_not_built(small_arms):
+def test_a_round_the_objective_does_not_favour_is_not_built(big_stride):
     """Planted: with a degree worth almost nothing, the same longer link is tried and refused."""
-    sol = small_arms
+    sol = big_stride
     co = codesign(sol.design.name, sol.analysis, sol.fit, sol.design.layout, sol.design.fabrication.sheet,
                   motion_weight=0.01)
     assert co.status is CodesignStatus.UNCHANGED and len(co.rounds) == 2
     assert not co.rounds[1].kept and co.rounds[1].objective >= co.rounds[0].objective
-    assert co.chosen is co.rounds[0] and "right_leg/shin" not in co.rounds[0].cams
-    assert co.layout.limb("right_leg").link_mm[0] < dict(co.rounds[1].link_floor_mm)["right_leg"]
+    assert co.chosen is co.rounds[0] and "left_leg/shin" not in co.rounds[0].cams
+    assert co.layout.limb("left_leg").link_mm[0] < dict(co.rounds[1].link_floor_mm)["left_leg"]
 
 
-def test_codesign_off_runs_the_sequential_design_only(small_arms):
-    sol = small_arms
+def test_codesign_off_runs_the_sequential_design_only(big_stride):
+    sol = big_stride
     co = codesign(sol.design.name, sol.analysis, sol.fit, sol.design.layout, sol.design.fabrication.sheet, rounds=0)
     assert co.status is CodesignStatus.OFF and len(co.rounds) == 1
     assert co.rounds[0].objective == pytest.approx(sol.codesign.rounds[0].objective)

@@ -64,7 +64,8 @@ def report_markdown(mech: Mechanism, fig: dict[str, Any], bom: list[dict[str, An
                       "symmetry, belt slack, size) + "
                       f"{co['motion_weight']:g} (`fit.motion_weight`) x (the moving bones' RMS errors as built, "
                       "summed, deg + the cams' parts / `fit.parts_per_degree`). Round 0 is the sequential design; "
-                      "a later round gives the layout a longer link where a cam module had no room, and is kept "
+                      "a later round gives the layout a longer link (or a root gear further from its joint) where a cam "
+                      "module had no room, and is kept "
                       "when E falls.", "",
                       "| round | links floored | scale mm/unit | cams | RMS median / worst / sum deg | layout energy "
                       "| E | kept |", "|---|---|---|---|---|---|---|---|"]
@@ -74,7 +75,7 @@ def report_markdown(mech: Mechanism, fig: dict[str, Any], bom: list[dict[str, An
                              f"{r['median_deg']:.2f} / {r['worst_deg']:.2f} / {r['rms_sum_deg']:.1f} | "
                              f"{r['layout_energy']:.1f} | {r['objective']:.1f} | {'yes' if r['kept'] else 'no'} |")
             lines += ["", f"Gain: E fell by {co['gain']:.1f} ({co['time_s']:.1f} s)." if co["gain"] > 0 else
-                      ("Nothing to try: no cam module lacked room on its link." if len(co["rounds"]) == 1 else
+                      ("Nothing to try: no cam module that lacked room found it on a link up to twice as long." if len(co["rounds"]) == 1 else
                        "No later round lowered E: the sequential design is built."), ""]
         for v in fig.get("visuals", []):
             if v.startswith("fidelity/"):

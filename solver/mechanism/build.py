@@ -27,8 +27,8 @@ from parts_catalog import Bearing, Catalog, load_catalog
 from solver.analysis import _PLANE_BASIS, MotionAnalysis
 from solver.geometry import capsule_distance as _capsule_distance, circles_hull, polygon_distance
 from solver.kinematics import frame_angle, frame_origin, simulate, to_frame
-from solver.cam import (PARTS_ADDED, CamChoice, CamModule, CamModuleSettings, CamRoom, choose_cam, eval_series,
-                        track_figures)
+from solver.cam import (PARTS_ADDED, CamChoice, CamModule, CamModuleSettings, CamRoom, cam_motion, choose_cam,
+                        eval_series, track_figures)
 from solver.layout import CRANK_SHAFT_MM, Layout, LayoutSettings
 from solver.mechanism.model import (
     Axle,
@@ -210,11 +210,13 @@ def build_mechanism(
             if cam is not None and cam.chosen and cam.module is not None:
                 cam_parts, cam_joints, cam_fit = _cam_module(
                     cam, catalog, pid, mname, lname, carrier, cf.name, s.gear_module_mm, T, W, g, base,
-                    (ax_a, ax_j, ax_d), pos_j, limb["links"][lname])
+                    (ax_a, ax_j, ax_d), pos_j, limb["links"][lname], (pos_d, ground_dir))
                 # Gears D and A of the cam module (its own tooth count) and A's axle where the plan puts it.
+                a_at = next(q for q in cam_parts if q["id"] == pid(mname, "A"))["position_mm"]
                 for q in parts:
                     if q["id"] == ax_a:
-                        q["position_mm"] = [_r(s.gear_module_mm * cam.module.teeth_a), 0.0]
+                        q["position_mm"] = list(a_at)
+                link_z = next(q for q in cam_parts if q["id"] == pid(lname, "plate"))["z_mm"]
                 parts += cam_parts
                 joints += cam_joints
                 limb.setdefault("cams", {})[bone.name] = cam_fit
@@ -1160,68 +1162,174 @@ def _module_of(fit: MotionFit, limb: str, bone: str):  # noqa: ANN202
 
 def choose_cams(fit: MotionFit, layout: Layout, settings: LayoutSettings | None = None, cams: str = "off",
                 parts_per_degree: float = 2.0) -> dict[tuple[str, str], CamChoice]:
-    """Per (limb, bone) whether it gets a cam module (``cams="auto"``) instead of its four-bar: the last moving
-    bone of a limb whose module is built on a moving link (a shin, a forearm), where the error saved is worth
-    the parts added (:func:`solver.cam.choose_cam`). Empty when ``cams`` is ``off``."""
+    """Per (limb, bone) whether it gets a cam module (``cams="auto"``) instead of its four-bar, where the error
+    saved is worth the parts added (:func:`solver.cam.choose_cam`): the last moving bone of a limb whose module
+    is built on a moving link (a shin, a forearm), and the root bone of a limb whose next bone moves too (a
+    thigh, an upper arm: its cam on the body plate). Empty when ``cams`` is ``off``.
+
+    The two depend on each other: the root cam's track keeps clear of what the next module puts in its back
+    disc's layer (:func:`_carried`), and the next bone's cam turns with its parent as the root cam moves it. So
+    the next bone is planned on its parent's four-bar, the root on that, the next again on the root's cam, until
+    neither changes (three passes at most; else the root keeps its four-bar)."""
     if cams == "off":
         return {}
     s = settings or LayoutSettings()
     room, plan = _cam_plan(s)
     out: dict[tuple[str, str], CamChoice] = {}
     for cf in fit.chains:
-        args = _cam_args(cf, layout)
-        if args is None:
-            continue
-        bone, turn, link, child = args
-        out[(cf.name, bone.name)] = choose_cam(cf.name, bone.name, bone.target, bone.rms_deg, bone.module.turns,
-                                               turn, link, s.gear_module_mm, parts_per_degree, room, plan,
-                                               child_mm=child)
+        knee_args, root_args = _cam_args(cf, layout), _cam_args(cf, layout, root=True)
+
+        def knee_cam(parent_turn: np.ndarray | None) -> CamChoice | None:
+            if knee_args is None:
+                return None
+            bone, turn, link, child, _ = knee_args
+            return choose_cam(cf.name, bone.name, bone.target, bone.rms_deg, bone.module.turns,
+                              turn if parent_turn is None else parent_turn, link, s.gear_module_mm,
+                              parts_per_degree, room, plan, child_mm=child)
+
+        knee = knee_cam(None)
+        root = None
+        if root_args is not None:
+            bone, turn, link, child, gd = root_args
+            seen: list[tuple] = []
+            carried = None
+            for _ in range(3):
+                again = _carried(cf, layout, knee, s.gear_module_mm, room)
+                if again == carried:  # the same room: the root's cam as before, the next bone planned on it
+                    break
+                carried = again
+                root = choose_cam(cf.name, bone.name, bone.target - gd, bone.rms_deg, bone.module.turns, turn, link,
+                                  s.gear_module_mm, parts_per_degree, room, plan, child_mm=child, carried=carried[0],
+                                  under=carried[1])
+                if not root.chosen:
+                    break
+                key = _plan_key(root.module)
+                if key in seen:  # the next bone was planned on this very motion
+                    break
+                seen.append(key)
+                knee = knee_cam(cam_motion(root.module, bone.module.turns, turn) + gd)
+            else:
+                root = replace(root, chosen=False, reason="its cam and the next bone's would not settle on one "
+                                                          "another (three passes): it keeps its four-bar")
+                knee = knee_cam(None)
+        for c in (root, knee):
+            if c is not None:
+                out[(cf.name, c.bone)] = c
     return out
 
 
-def cam_link_floor(fit: MotionFit, layout: Layout, limb: str, settings: LayoutSettings | None = None,
-                   parts_per_degree: float = 2.0, longest: float = 1.6, tolerance_mm: float = 2.0) -> float | None:
-    """The shortest parent link (D to J, mm) on which the limb's last bone would get a cam module it is worth
-    (:func:`choose_cams`), up to ``longest`` times the link the layout made; None when none is.
+def _plan_key(m: CamModule) -> tuple:
+    return (m.teeth_a, m.teeth_k, m.teeth_f, m.follower_mm, m.arm_mm, m.series)
 
-    The cam's room grows with its link (more length for gear A, the follower and the track before J), so the
-    shortest is found by bisection to ``tolerance_mm``.
+
+def _carried(cf: Any, layout: Layout, knee: CamChoice | None, m: float, room: CamRoom
+             ) -> tuple[tuple[tuple[float, float, float, float, float, float], ...],
+                        tuple[tuple[float, float, float], ...]]:
+    """What a limb's first link carries where a root cam turns, in its frame (:func:`solver.cam.plan_cam_module`):
+    in the back disc's layer, the next module's gears D (on J) and A (gear module ``m``; the hull of the two) and
+    a cam's follower axle F with its sleeve, as bars; under the link's plate, in the follower's layer, the stops
+    on the ends of that module's axles A and F, as circles."""
+    stop = float(room.stop_mm) / 2
+    if knee is not None and knee.chosen and knee.module is not None:
+        k = knee.module
+        a, tip = m * k.teeth_a, m * (k.teeth_a / 2 + 1)
+        fx, fy = k.follower_mm
+        sleeve = float(room.spacer_mm) / 2
+        return (((0.0, 0.0, tip, a, 0.0, tip), (fx, fy, sleeve, fx + 1e-3, fy, sleeve)),
+                ((a, 0.0, stop), (fx, fy, stop)))
+    ml = next(q for q in layout.limb(cf.name).modules if q.bone == cf.bones[1].name)
+    tip = ml.gear_center_mm / 2 + m
+    return ((0.0, 0.0, tip, ml.gear_center_mm, 0.0, tip),), ((ml.gear_center_mm, 0.0, stop),)
+
+
+def cam_link_floor(fit: MotionFit, layout: Layout, limb: str, settings: LayoutSettings | None = None,
+                   parts_per_degree: float = 2.0, longest: float = 1.6, tolerance_mm: float = 2.0,
+                   root: bool = False, knee: CamChoice | None = None,
+                   relayout: Callable[[float], Layout | None] | None = None,
+                   budget: float = math.inf) -> float | None:
+    """The shortest parent link (D to J, mm) on which the limb's last bone (``root``: its first, D on the body
+    plate) would get a cam module it is worth (:func:`choose_cams`), up to ``longest`` times the link the layout
+    made; None when none is.
+
+    On a link the cam's room grows with its length (more length for gear A, the follower and the track before
+    J), so the shortest is found by bisection to ``tolerance_mm``. A root gear D_1 further out also turns: it
+    stays at its drive belt's span from the crank (the belt itself chosen again), so the thigh swings past it at
+    another angle, and room is not monotonic in the length. With ``relayout`` (the layout with D_1 at least
+    that far out; None when there is none) the lengths are scanned upwards in steps of twice ``tolerance_mm``
+    on the layout each gives, and the first is kept where :func:`choose_cams` picks the root cam without taking
+    the next bone's cam (``knee``, the choice so far; also what the back disc must clear) away. The scan stops
+    once the layout's energy has risen ``budget`` above its own at the current length (a longer floor only
+    constrains the layout more, so it can only cost more: no cam found further out could pay for it).
     """
     s = settings or LayoutSettings()
-    args = _cam_args(fit.chain(limb), layout)
-    if args is None:
+    cf = fit.chain(limb)
+    first = _cam_args(cf, layout, root)
+    if first is None:
         return None
-    bone, turn, link, child = args
     room, plan = _cam_plan(s)
-    memo: dict = {}  # the track's figures per follower place, the same on every length tried
+    memo: dict = {}  # the track's figures per follower place, the same on every length tried (and direction)
 
-    def works(length: float) -> bool:
-        # (the child link keeps its length: the floor lengthens only the parent)
-        return choose_cam(limb, bone.name, bone.target, bone.rms_deg, bone.module.turns, turn, length,
-                          s.gear_module_mm, parts_per_degree, room, plan, memo, child).chosen
+    def works(length: float, lay: Layout) -> bool:
+        bone, turn, link, child, gd = _cam_args(cf, lay, root)
+        if not root or relayout is None:
+            link = length  # (the child link keeps its length: the floor lengthens only the parent)
+        bars, under = _carried(cf, lay, knee, s.gear_module_mm, room) if root else ((), ())
+        return choose_cam(limb, bone.name, bone.target - gd, bone.rms_deg, bone.module.turns, turn, link,
+                          s.gear_module_mm, parts_per_degree, room, plan, memo, child, bars, under).chosen
 
+    link = first[2]
+    if root and relayout is not None:
+        bone, nxt = first[0].name, cf.bones[1].name
+        # The longest first: where even it takes no cam, the scan is not run (room is not monotonic in the
+        # length, so this may miss a shorter one; it saves a scan of 20-30 layouts where the joint's swing
+        # leaves no room at any length, as the jumping jacks' upper arms).
+        far = relayout(link * longest)
+        if far is None or not works(link * longest, far):
+            return None
+        here = relayout(link)
+        for length in np.arange(link + 2 * tolerance_mm, link * longest + 1e-9, 2 * tolerance_mm):
+            lay = relayout(float(length))
+            if lay is None:
+                continue
+            if here is not None and lay.objective - here.objective > budget:
+                return None
+            if not works(float(length), lay):
+                continue
+            both = choose_cams(fit, lay, s, "auto", parts_per_degree)  # the next bone planned on the root cam
+            if both[(limb, bone)].chosen and (knee is None or not knee.chosen or both[(limb, nxt)].chosen):
+                return float(length)
+        return None
     lo, hi = link, link * longest
-    if works(lo):
+    if works(lo, layout):
         return lo
-    if not works(hi):
+    if not works(hi, layout):
         return None
     while hi - lo > tolerance_mm:
         mid = (lo + hi) / 2
-        lo, hi = (lo, mid) if works(mid) else (mid, hi)
+        lo, hi = (lo, mid) if works(mid, layout) else (mid, hi)
     return hi
 
 
-def _cam_args(cf: Any, layout: Layout) -> tuple[Any, np.ndarray, float, float] | None:
-    """The bone a cam may drive in this limb (its last, when its module is on a moving link), its parent's turn
-    over the cycle, the parent link's length and its own; None when the limb has no such bone."""
+def _cam_args(cf: Any, layout: Layout, root: bool = False) -> tuple[Any, np.ndarray, float, float, float] | None:
+    """The bone a cam may drive in this limb, its parent's turn over the cycle, the parent link's length (D to
+    J), the child's and the angle of D to J in the parent's frame (the cam planner's x axis); None when the limb
+    has no such bone.
+
+    Without ``root``: its last bone, when its module is on a moving link (D on the parent's joint, J along the
+    link). With ``root``: its first, when it moves and so does the next (D on the body plate, J at the origin,
+    as the layout put them)."""
     bones = list(cf.bones)
-    if len(bones) < 2 or bones[1].module is None:
+    if len(bones) < 2 or bones[1].module is None or (root and bones[0].module is None):
         return None
-    parent, bone = bones[0], bones[1]
-    ml = next(m for m in layout.limb(cf.name).modules if m.bone == bone.name)
+    parent, bone = (None, bones[0]) if root else (bones[0], bones[1])
+    lay = layout.limb(cf.name)
+    ml = next(m for m in lay.modules if m.bone == bone.name)
     link = ml.gear_center_mm + round(ml.bars_mm[2], 2)  # J where the four-bar's layout put it
+    if root:
+        return (bone, np.zeros(bone.target.size), link, float(lay.link_mm[0]),
+                math.radians(lay.root_direction_deg) + math.pi)
     turn = parent.fitted if parent.module is not None else np.full(bone.target.size, float(parent.target[0]))
-    return bone, np.asarray(turn, dtype=float), link, float(layout.limb(cf.name).link_mm[1])
+    return bone, np.asarray(turn, dtype=float), link, float(lay.link_mm[1]), 0.0
 
 
 def _cam_plan(s: LayoutSettings) -> tuple[CamRoom, CamModuleSettings]:
@@ -1237,13 +1345,36 @@ def _cam_plan(s: LayoutSettings) -> tuple[CamRoom, CamModuleSettings]:
                    joint_mm=BOND_PIN_RADIUS_MM + pin_boss + 0.5, bond_mm=BOND_PIN_RADIUS_MM + pin_boss,
                    pin_room_mm=2 * pin_boss,
                    bar_mm=float(s.bar_width_mm),
-                   clearance_mm=float(s.clearance_mm), plate_mm=float(s.plate_width_mm) / 2)
+                   clearance_mm=float(s.clearance_mm), plate_mm=float(s.plate_width_mm) / 2,
+                   stop_mm=max([float(c.outer_diameter_mm) for c in (collar,) if c is not None]
+                               + [float(f.head_diameter_mm) for f in (fastener(catalog, "push_on_retainer", 5.0),)
+                                  if f is not None] + [10.0]))
     return room, plan
+
+
+def _in_frame(m: CamModule, origin: tuple[float, float], rot: float) -> CamModule:
+    """A cam module planned in its own frame (D at the origin, J along +x) seen from its carrier's, where D is
+    at ``origin`` and J at angle ``rot`` from it: F placed, angles turned (the follower's series is a function of
+    the cam's angle, itself turned), the child mounted ``rot`` further. The ring's pins are in the cam's own
+    frame and stay."""
+    if origin == (0.0, 0.0) and rot == 0.0:
+        return m
+    c, s_ = math.cos(rot), math.sin(rot)
+    fx, fy = m.follower_mm
+    ser = list(m.series)
+    ser[0] += rot
+    for k in range(1, (len(ser) - 1) // 2 + 1):  # f(theta - rot) + rot, term by term
+        a, b = ser[2 * k - 1], ser[2 * k]
+        ck, sk = math.cos(k * rot), math.sin(k * rot)
+        ser[2 * k - 1], ser[2 * k] = a * ck - b * sk, a * sk + b * ck
+    return replace(m, follower_mm=(origin[0] + c * fx - s_ * fy, origin[1] + s_ * fx + c * fy), series=tuple(ser),
+                   link0_rad=m.link0_rad + rot)
 
 
 def _cam_module(cam: CamChoice, catalog: Catalog, pid: Callable[..., str], mname: str, lname: str, carrier: str,
                 limb: str, gear_module: float, T: float, W: float, g: float, base: float,
-                axles: tuple[str, str, str], pos_j: tuple[float, float], plate_length: float
+                axles: tuple[str, str, str], pos_j: tuple[float, float], plate_length: float,
+                frame: tuple[tuple[float, float], float] = ((0.0, 0.0), 0.0)
                 ) -> tuple[list[dict[str, Any]], list[dict[str, Any]], dict[str, Any]]:
     """The document entries of a cam module on its parent link (:mod:`solver.cam`): gears D and A, the track
     (inner cam and ring glued on a back disc, all turning with A), the follower on its own axle F, the knee gear
@@ -1251,18 +1382,24 @@ def _cam_module(cam: CamChoice, catalog: Catalog, pid: Callable[..., str], mname
 
     Layers from the carrier plate: gears D and A; the follower and K; the track beside the link plate (bonded
     on K); the back disc on the track.
+
+    ``frame`` is where the planner's frame (D at its origin, J along +x) lies in the carrier's: D's place and
+    the angle of D to J (a root module's, on the body plate; on a link, D is at its origin and J along it).
     """
-    m: CamModule = cam.module
+    (ox, oy), rot = frame
+    m: CamModule = _in_frame(cam.module, (ox, oy), rot)
     ax_a, ax_j, ax_d = axles
     ax_f = pid(mname, "axle_F")
-    pos_a = (gear_module * m.teeth_a, 0.0)
+    xa = gear_module * m.teeth_a
+    pos_a = (ox + xa * math.cos(rot), oy + xa * math.sin(rot))
+    pos_dd = (ox, oy)
     gear_z = [base + T + g, base + 2 * T + g]
     fol_z = [base + 2 * T + 2 * g, base + 3 * T + 2 * g]
     plate_z = [fol_z[1], fol_z[1] + T]
     track_z = [base + 3 * T + 3 * g, base + 4 * T + 3 * g]
     back_z = [track_z[1], track_z[1] + T]
     common = {"limb": limb, "module": mname, "carrier": carrier}
-    f_rel = np.array([m.follower_mm[0] - pos_a[0], m.follower_mm[1]])
+    f_rel = np.array([m.follower_mm[0] - pos_a[0], m.follower_mm[1] - pos_a[1]])
     ring_r = m.outer_radius_mm  # the ring's (and back disc's) outside radius
     _mu, _rho, _rmin, rmax = track_figures(m.series, f_rel, m.arm_mm)
     roller = cam_roller(catalog)
@@ -1276,11 +1413,12 @@ def _cam_module(cam: CamChoice, catalog: Catalog, pid: Callable[..., str], mname
     gear = {"kind": "spur_gear", "source": "laser", "teeth": m.teeth_a, "module_mm": gear_module,
             "pitch_radius_mm": _r(gear_module * m.teeth_a / 2), "thickness_mm": T, **common,
             "z_mm": [_r(gear_z[0]), _r(gear_z[1])], "fixed_to_axle": True}
-    parts.append({**gear, "id": pid(mname, "D"), "axle": ax_d, "position_mm": [0.0, 0.0]})
-    parts.append({**gear, "id": pid(mname, "A"), "axle": ax_a, "position_mm": [_r(pos_a[0]), 0.0], "angle0_rad": 0.0})
+    parts.append({**gear, "id": pid(mname, "D"), "axle": ax_d, "position_mm": [_r(pos_dd[0]), _r(pos_dd[1])]})
+    parts.append({**gear, "id": pid(mname, "A"), "axle": ax_a, "position_mm": [_r(pos_a[0]), _r(pos_a[1])],
+                  "angle0_rad": _r(rot)})
     inner = pid(mname, "cam_inner")
     plate = {"kind": "cam_plate", "source": "laser", "thickness_mm": T, **common, "track": inner,
-             "position_mm": [_r(pos_a[0]), 0.0], "angle0_rad": 0.0}
+             "position_mm": [_r(pos_a[0]), _r(pos_a[1])], "angle0_rad": _r(rot)}
     parts.append({**plate, "id": inner, "role": "inner", "axle": ax_a, "radius_mm": _r(inner_max),
                   "z_mm": [_r(track_z[0]), _r(track_z[1])]})
     parts.append({**plate, "id": pid(mname, "cam_ring"), "role": "ring", "axle": None,
@@ -1295,7 +1433,7 @@ def _cam_module(cam: CamChoice, catalog: Catalog, pid: Callable[..., str], mname
                   "position_mm": [_r(m.follower_mm[0]), _r(m.follower_mm[1])], "z_mm": [_r(fol_z[0]), _r(fol_z[1])],
                   "teeth": m.teeth_f, "module_mm": gear_module, "pitch_radius_mm": _r(gear_module * m.teeth_f / 2),
                   "arm_mm": _r(m.arm_mm), "width_mm": 8.0, "thickness_mm": T,
-                  "angle0_rad": _r(float(eval_series(m.series, np.zeros(1))[0]))})
+                  "angle0_rad": _r(float(eval_series(m.series, np.full(1, rot))[0]))})
     knee = pid(mname, "K")
     parts.append({"id": knee, "kind": "spur_gear", "source": "laser", "teeth": m.teeth_k, "module_mm": gear_module,
                   "pitch_radius_mm": _r(gear_module * m.teeth_k / 2), "thickness_mm": T, **common, "axle": ax_j,

@@ -16,8 +16,9 @@ where ``E_layout`` is the layout's own energy (proportions, symmetry, belt slack
 ``w`` (``fit.motion_weight``) says what one degree of one bone's RMS error is worth in it (the default 5: a
 degree is worth 5 cm of the figure's size measure, or 1 mm of a link's proportion error). Round 0 is the
 sequential design. Each later round asks, for every bone whose cam had no room on its link, how long that link
-must be for a cam worth its parts (:func:`solver.mechanism.build.cam_link_floor`), gives the layout those floors
-and designs again; a round is kept when it lowers E, and the rounds stop when one does not, or nothing is left
+must be for a cam worth its parts (:func:`solver.mechanism.build.cam_link_floor`; for a root bone, whose cam
+sits on the body plate, how far its gear D_1 must be from its joint), gives the layout those floors and designs
+again; a round is kept when it lowers E, and the rounds stop when one does not, or nothing is left
 to try.
 """
 
@@ -42,6 +43,7 @@ from solver.mechanism.model import Mechanism
 from solver.motion import MotionFit
 
 FLOOR_MARGIN_MM = 0.05  # the layout's link is read back to 0.01 mm: a floor just met must not round below it
+ROOT = "/root"  # a floor's key: ``limb`` floors its link 1, ``limb/root`` its gear D_1's distance from J_1
 
 
 class CodesignStatus(str, Enum):
@@ -61,7 +63,8 @@ class CodesignRound:
 
     Attributes:
         index: 0 for the sequential design, then 1, 2 ...
-        link_floor_mm: The floors the layout was given, ``((limb, mm), ...)``.
+        link_floor_mm: The floors the layout was given, ``((key, mm), ...)``: ``limb`` for its link 1,
+            ``limb/root`` for its root gear D_1's distance from J_1 (:data:`ROOT`).
         objective: E (see the module's text).
         layout_energy: The layout's energy E_layout.
         rms_sum_deg: The moving bones' RMS errors as built, summed.
@@ -191,8 +194,21 @@ def codesign(name: str, analysis: MotionAnalysis, fit: MotionFit, settings: Layo
     def timed(key: str, t: float) -> None:
         times[key] += time.perf_counter() - t
 
+    def floored(floors: Mapping[str, float]) -> LayoutSettings:
+        return replace(s, link_floor_mm=tuple(sorted((k, v) for k, v in floors.items() if not k.endswith(ROOT))),
+                       root_floor_mm=tuple(sorted((k[:-len(ROOT)], v) for k, v in floors.items()
+                                                  if k.endswith(ROOT))))
+
+    def relayout(floors: Mapping[str, float], key: str) -> Callable[[float], Layout | None]:
+        def at(mm: float) -> Layout | None:  # the layout with one more floor
+            try:
+                return solve_layout(analysis, fit, floored({**floors, key: mm}))
+            except CadgenError:
+                return None
+        return at
+
     def design(floors: Mapping[str, float]) -> _Design:
-        lay_s = replace(s, link_floor_mm=tuple(sorted(floors.items())))
+        lay_s = floored(floors)
         t = time.perf_counter()
         lay = solve_layout(analysis, fit, lay_s)
         timed("layout_s", t)
@@ -225,19 +241,28 @@ def codesign(name: str, analysis: MotionAnalysis, fit: MotionFit, settings: Layo
         new: dict[str, float] = {}
         for (limb, bone), c in best.cams.items():
             # A bone whose cam had no room, where even a perfect cam would be worth its parts.
-            if (c.chosen or limb in floors or c.module is None or c.module.status is not CamStatus.NO_GEOMETRY
+            root = bone == fit.chain(limb).bones[0].name
+            key = limb + ROOT if root else limb
+            if (c.chosen or key in floors or c.module is None or c.module.status is not CamStatus.NO_GEOMETRY
                     or c.fourbar_rms_deg * parts_per_degree <= PARTS_ADDED):
                 continue
-            say(f"joint optimisation: how long {limb}'s link must be for a cam on its {bone} ...")
+            say(f"joint optimisation: how far {limb}'s gear D_1 must be from J_1 for a cam on its {bone} ..." if root
+                else f"joint optimisation: how long {limb}'s link must be for a cam on its {bone} ...")
             t = time.perf_counter()
-            f = cam_link_floor(fit, best.layout, limb, s, parts_per_degree, longest)
+            knee = best.cams.get((limb, fit.chain(limb).bones[1].name)) if root else None
+            # The most the layout's energy may rise and still leave E lower: what the cam would save at best
+            # (the four-bar's error down to its target's smoothing), less what its parts cost.
+            budget = motion_weight * (c.fourbar_rms_deg - c.module.rms_deg - PARTS_ADDED / parts_per_degree)
+            f = cam_link_floor(fit, best.layout, limb, s, parts_per_degree, longest, root=root, knee=knee,
+                               relayout=relayout(floors, key), budget=budget)
             timed("cams_s", t)
             if f is not None:
-                new[limb] = f + FLOOR_MARGIN_MM
+                new[key] = f + FLOOR_MARGIN_MM
         if not new:
             break
         trial = {**floors, **new}
-        what = ", ".join(f"{k}'s link 1 at least {v:.0f} mm" for k, v in sorted(new.items()))
+        what = ", ".join(f"{k[:-len(ROOT)]}'s gear D_1 at least {v:.0f} mm from J_1" if k.endswith(ROOT) else
+                         f"{k}'s link 1 at least {v:.0f} mm" for k, v in sorted(new.items()))
         say(f"joint optimisation, round {i}: {what} ...")
         try:
             cand = design(trial)
