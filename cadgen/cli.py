@@ -388,7 +388,7 @@ def codesign_line(co: dict) -> str:
     if kept is first:
         tried = rounds[1:]
         if not tried:
-            return "nothing to try: no cam module that lacked room found it on a link up to twice as long"
+            return "nothing to try: no cam module that lacked room found it on a link up to twice as long (or a root gear D_1 twice as far out)"
         return f"round {tried[0]['round']} not kept ({tried[0]['note']})"
     return (f"round {kept['round']} kept: {kept['note']}; scale {first['scale_mm']:.2f} -> {kept['scale_mm']:.2f} mm "
             f"per unit, cams on {', '.join(kept['cams']) or 'none'}, bone RMS summed {first['rms_sum_deg']:.1f} -> "

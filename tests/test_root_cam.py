@@ -125,6 +125,28 @@ def test_a_root_cam_keeps_clear_of_what_its_link_carries_in_the_back_discs_layer
     assert held.status.value != "ok" or _ring_clearance(held, link, child, target, big) >= s.clearance_mm - 1e-6
 
 
+def test_a_root_cams_ring_keeps_clear_of_the_link_plate_grown_round_a_knee_cams_axle(jacks):
+    """A knee cam's follower axle F_2 stands in the thigh's plate off its axis, and the plate is cut round it: in
+    the track's layer the ring must clear that bulge too (walker_cc at 0.6x speed, co-designed, once put its hip
+    cam's ring 2 mm into the thigh's plate there). Planted: a knee cam whose F_2 lies towards the ring the
+    planner would make without the bulge; given what the thigh then carries, the ring keeps clear."""
+    h = _left_hip(jacks)
+    link, child, target, s, room = h.link, h.child, h.target, h.s, h.room
+    free = h.plan()
+    g_aj = link - s.gear_module_mm * free.teeth_a
+    m = float(np.mean(target))
+    ax, ay = np.cos(-m) * -g_aj, np.sin(-m) * -g_aj  # A seen from J, in the thigh's frame at its mean angle
+    d = g_aj - free.outer_radius_mm - room.plate_mm + 3.0  # F_2 there: the plate round it 3 mm into the ring
+    knee = jacks.codesign.cams[("left_leg", "shin")]
+    moved = dataclasses.replace(knee, module=dataclasses.replace(knee.module, follower_mm=(ax / g_aj * d,
+                                                                                           ay / g_aj * d)))
+    bars, stops = B._carried(jacks.codesign.fit.chain("left_leg"), jacks.codesign.layout, moved,
+                             s.gear_module_mm, room)
+    assert _ring_clearance(free, link, child, target, bars) < 0.0
+    held = h.plan(bars)
+    assert held.status.value != "ok" or _ring_clearance(held, link, child, target, bars) >= s.clearance_mm - 1e-6
+
+
 def _follower_clearance(module, link: float, knee: np.ndarray, stops, pin_boss: float) -> float:  # noqa: ANN001
     """Least room between a cam's follower (its gear's tip circle, or its arm out to the roller's pin and the
     boss round it, as a disc round F) and stops carried by the child link, over its swing and 3 deg beyond."""

@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Any
 
 from solver.mechanism import Bar, Belt, Mechanism, Mesh, SpurGear
+from solver.mechanism.codesign import ROOT
 
 
 def write_report_md(path: Path, mech: Mechanism, fig: dict[str, Any], bom: list[dict[str, Any]], sheets: list,
@@ -70,12 +71,14 @@ def report_markdown(mech: Mechanism, fig: dict[str, Any], bom: list[dict[str, An
                       "| round | links floored | scale mm/unit | cams | RMS median / worst / sum deg | layout energy "
                       "| E | kept |", "|---|---|---|---|---|---|---|---|"]
             for r in co["rounds"]:
-                floors = ", ".join(f"{k} >= {v:.0f} mm" for k, v in r["link_floor_mm"].items()) or "-"
+                floors = ", ".join(f"{k[:-len(ROOT)]} D_1 to J_1 >= {v:.0f} mm" if k.endswith(ROOT) else
+                                   f"{k} link 1 >= {v:.0f} mm" for k, v in r["link_floor_mm"].items()) or "-"
                 lines.append(f"| {r['round']} | {floors} | {r['scale_mm']:.2f} | {', '.join(r['cams']) or '-'} | "
                              f"{r['median_deg']:.2f} / {r['worst_deg']:.2f} / {r['rms_sum_deg']:.1f} | "
                              f"{r['layout_energy']:.1f} | {r['objective']:.1f} | {'yes' if r['kept'] else 'no'} |")
             lines += ["", f"Gain: E fell by {co['gain']:.1f} ({co['time_s']:.1f} s)." if co["gain"] > 0 else
-                      ("Nothing to try: no cam module that lacked room found it on a link up to twice as long." if len(co["rounds"]) == 1 else
+                      ("Nothing to try: no cam module that lacked room found it on a link up to twice as long "
+                       "(or a root gear D_1 twice as far out)." if len(co["rounds"]) == 1 else
                        "No later round lowered E: the sequential design is built."), ""]
         for v in fig.get("visuals", []):
             if v.startswith("fidelity/"):

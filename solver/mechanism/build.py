@@ -1227,15 +1227,19 @@ def _carried(cf: Any, layout: Layout, knee: CamChoice | None, m: float, room: Ca
                         tuple[tuple[float, float, float], ...]]:
     """What a limb's first link carries where a root cam turns, in its frame (:func:`solver.cam.plan_cam_module`):
     in the back disc's layer, the next module's gears D (on J) and A (gear module ``m``; the hull of the two) and
-    a cam's follower axle F with its sleeve, as bars; under the link's plate, in the follower's layer, the stops
-    on the ends of that module's axles A and F, as circles."""
+    a cam's follower axle F with its sleeve, and in the track's layer the link's plate grown round that F (its
+    plate along its axis the planner keeps clear of itself), as bars; under the plate, in the follower's layer,
+    the stops on the ends of that module's axles A and F, as circles."""
     stop = float(room.stop_mm) / 2
     if knee is not None and knee.chosen and knee.module is not None:
         k = knee.module
         a, tip = m * k.teeth_a, m * (k.teeth_a / 2 + 1)
         fx, fy = k.follower_mm
-        sleeve = float(room.spacer_mm) / 2
-        return (((0.0, 0.0, tip, a, 0.0, tip), (fx, fy, sleeve, fx + 1e-3, fy, sleeve)),
+        sleeve, half = float(room.spacer_mm) / 2, float(room.plate_mm)
+        length = float(layout.limb(cf.name).link_mm[0])
+        # The link's plate, in the track's layer, is cut round F too (off its axis): its hull's two edges to F.
+        plate = ((0.0, 0.0, float(room.joint_mm), fx, fy, half), (fx, fy, half, length, 0.0, half))
+        return (((0.0, 0.0, tip, a, 0.0, tip), (fx, fy, sleeve, fx + 1e-3, fy, sleeve)) + plate,
                 ((a, 0.0, stop), (fx, fy, stop)))
     ml = next(q for q in layout.limb(cf.name).modules if q.bone == cf.bones[1].name)
     tip = ml.gear_center_mm / 2 + m
