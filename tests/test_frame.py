@@ -78,7 +78,8 @@ def test_a_standing_plate_stands_on_a_strut_not_on_the_hull_of_plate_and_foot(fr
     where it meets the plate at least ``fabrication.strut_mm``; the plate round its holes is all there, its tabs
     in the base. A narrower strut set is narrower."""
     from cadgen.frame import FOOT_HEIGHT_MM, FOOT_WIDTH_MM
-    from cadgen.profiles import _convex_hull, contour_area, contour_points
+    from cadgen.profiles import contour_area, contour_points
+    from solver.geometry import convex_hull
 
     mech, inst, mans, _ = framed_walker
     base = next(mech.parts_of(BasePlate))
@@ -90,7 +91,7 @@ def test_a_standing_plate_stands_on_a_strut_not_on_the_hull_of_plate_and_foot(fr
         profiles = frame_profiles(mech, Fabrication(strut_mm=strut))
         pid = f"{limb}/body_plate"
         outline = contour_points(profiles[pid].outer, 1.0)
-        hull = _convex_hull(outline)
+        hull = convex_hull(outline)
         assert abs(contour_area(profiles[pid].outer)) < 0.75 * abs(contour_area([(x, y, 0.0) for x, y in hull]))
         # Widths along the base's x, read off the outline as placed (a point every 0.25 mm) in horizontal slices.
         ring = np.vstack([outline, outline[:1]])
@@ -120,7 +121,7 @@ def test_a_standing_plate_stands_on_a_strut_not_on_the_hull_of_plate_and_foot(fr
     hulled = frame_profiles(mech, Fabrication())
     for limb in base.feet:
         outer = hulled[f"{limb}/body_plate"].outer
-        hull = _convex_hull(contour_points(outer, 1.0))
+        hull = convex_hull(contour_points(outer, 1.0))
         assert abs(contour_area(outer)) > 0.95 * abs(contour_area([(x, y, 0.0) for x, y in hull]))
 
 
