@@ -1396,7 +1396,6 @@ def _cam_module(cam: CamChoice, catalog: Catalog, pid: Callable[..., str], mname
     ax_f = pid(mname, "axle_F")
     xa = gear_module * m.teeth_a
     pos_a = (ox + xa * math.cos(rot), oy + xa * math.sin(rot))
-    pos_dd = (ox, oy)
     gear_z = [base + T + g, base + 2 * T + g]
     fol_z = [base + 2 * T + 2 * g, base + 3 * T + 2 * g]
     plate_z = [fol_z[1], fol_z[1] + T]
@@ -1417,7 +1416,7 @@ def _cam_module(cam: CamChoice, catalog: Catalog, pid: Callable[..., str], mname
     gear = {"kind": "spur_gear", "source": "laser", "teeth": m.teeth_a, "module_mm": gear_module,
             "pitch_radius_mm": _r(gear_module * m.teeth_a / 2), "thickness_mm": T, **common,
             "z_mm": [_r(gear_z[0]), _r(gear_z[1])], "fixed_to_axle": True}
-    parts.append({**gear, "id": pid(mname, "D"), "axle": ax_d, "position_mm": [_r(pos_dd[0]), _r(pos_dd[1])]})
+    parts.append({**gear, "id": pid(mname, "D"), "axle": ax_d, "position_mm": [_r(ox), _r(oy)]})
     parts.append({**gear, "id": pid(mname, "A"), "axle": ax_a, "position_mm": [_r(pos_a[0]), _r(pos_a[1])],
                   "angle0_rad": _r(rot)})
     inner = pid(mname, "cam_inner")
