@@ -27,6 +27,7 @@ What makes it buildable (checked, and chosen for, by :func:`design_cam`):
 
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import dataclass
 from enum import Enum
@@ -392,6 +393,28 @@ def _curve_figures(qx: np.ndarray, qy: np.ndarray, arm: np.ndarray, theta: np.nd
     return mu, rho, radius.min(axis=-1), radius.max(axis=-1)
 
 
+# The track figures of each follower place, by what they are a function of (the swing, the cam's angle, the
+# arms, the mean angles, the axle's distance): one joint is planned on many links and layouts while the cam
+# module is chosen and co-designed, and these figures do not depend on either. Bounded: cleared when full.
+_FIGURES: dict[tuple[bytes, float], dict[str, np.ndarray]] = {}
+_FIGURES_MAX = 20000
+
+
+def _figures_cached(psi: np.ndarray, theta: np.ndarray, gf: float, arms: np.ndarray, a0: np.ndarray
+                    ) -> dict[str, np.ndarray]:
+    """:func:`_figures_batch`, computed once per process for each input."""
+    h = hashlib.blake2b(digest_size=16)
+    for arr in (psi, theta, arms, a0):
+        h.update(np.ascontiguousarray(arr, dtype=float).tobytes())
+    key = (h.digest(), float(gf))
+    fg = _FIGURES.get(key)
+    if fg is None:
+        if len(_FIGURES) >= _FIGURES_MAX:
+            _FIGURES.clear()
+        fg = _FIGURES[key] = _figures_batch(psi, theta, gf, arms, a0)
+    return fg
+
+
 def _figures_batch(psi: np.ndarray, theta: np.ndarray, gf: float, arms: np.ndarray, a0: np.ndarray
                    ) -> dict[str, np.ndarray]:
     """:func:`track_figures` for a follower axle ``gf`` from the cam's (on its +x axis), on the sampled follower
@@ -442,7 +465,7 @@ class CamRoom:
 
 def plan_cam_module(target: np.ndarray, cam_angle: np.ndarray, link_mm: float, module_mm: float,
                     room: CamRoom | None = None, settings: CamModuleSettings | None = None,
-                    memo: dict | None = None, child_mm: float | None = None,
+                    child_mm: float | None = None,
                     carried: tuple[tuple[float, float, float, float, float, float], ...] = (),
                     under: tuple[tuple[float, float, float], ...] = ()) -> CamModule:
     """The smallest cam module that replays ``target`` on a parent link of length ``link_mm``.
@@ -461,8 +484,6 @@ def plan_cam_module(target: np.ndarray, cam_angle: np.ndarray, link_mm: float, m
         module_mm: Gear module.
         room: What the parts round it take.
         settings: Limits and search ranges.
-        memo: Where the track figures of each follower place are kept between calls for one joint on links of
-            other lengths (they do not depend on the link): the search for the shortest link that takes a cam.
         child_mm: The child link's length: its plate, in the track's layer, must clear the track however far
             the joint flexes (None: not checked).
         carried: What the child link carries in the back disc's layer, as bars ``(x0, y0, r0, x1, y1, r1)``
@@ -511,6 +532,9 @@ def plan_cam_module(target: np.ndarray, cam_angle: np.ndarray, link_mm: float, m
         cf, sf = np.cos(flex), np.sin(flex)
         # (the stops under the child's plate, in this frame, J at (link_mm, 0))
         stops = [(link_mm + cf * x - sf * y, sf * x + cf * y, r) for x, y, r in under]
+        if stops:  # as arrays (stop, sample), for the follower's gap to them at each place tried
+            stop_x, stop_y = np.stack([x for x, _, _ in stops]), np.stack([y for _, y, _ in stops])
+            stop_r = np.array([r for _, _, r in stops])[:, None]
         bars = [(np.stack([cf * x0 - sf * y0, sf * x0 + cf * y0], axis=1), r0,
                  np.stack([cf * x1 - sf * y1, sf * x1 + cf * y1], axis=1), r1) for x0, y0, r0, x1, y1, r1 in carried]
     for z_k, z_f in pairs:
@@ -524,12 +548,7 @@ def plan_cam_module(target: np.ndarray, cam_angle: np.ndarray, link_mm: float, m
         arm_ok = ((arms >= tip_f + rm.pin_room_mm / 2) | (arms <= root_f - rm.pin_room_mm / 2))[:, None]
         figs = {}
         for gf in gfs:
-            key = (z_k, z_f, float(gf))
-            fg = memo.get(key) if memo is not None else None
-            if fg is None:
-                fg = _figures_batch(psi, theta, float(gf), arms, a0s)
-                if memo is not None:
-                    memo[key] = fg
+            fg = _figures_cached(psi, theta, float(gf), arms, a0s)
             outer = fg["rmax"] + off + s.wall_mm
             ok = (arm_ok & (fg["mu"] <= mu_max) & (fg["rho"] >= off + s.curvature_margin_mm)
                   & (fg["rmin"] - off >= rm.axle_mm / 2 + s.wall_mm)
@@ -567,7 +586,7 @@ def plan_cam_module(target: np.ndarray, cam_angle: np.ndarray, link_mm: float, m
                     if child_mm is not None and stops:
                         # The follower turns in their layer: its gear, and its arm (a disc round F as far as the
                         # roller's pin and its boss), clear of each stop wherever the joint has it.
-                        gap_u = min(float(np.min(np.hypot(fx - px, fy - py))) - r for px, py, r in stops) - c
+                        gap_u = float(np.min(np.hypot(fx - stop_x, fy - stop_y) - stop_r)) - c
                         if gap_u < tip_f:
                             continue
                         fit = np.where((arms + rm.pin_room_mm / 2 <= gap_u)[:, None], fit, np.inf)
@@ -676,7 +695,7 @@ def cam_motion(m: CamModule, turns: int, parent_turn: np.ndarray) -> np.ndarray:
 def choose_cam(limb: str, bone: str, target: np.ndarray, fourbar_rms_deg: float, turns: int,
                parent_turn: np.ndarray, link_mm: float, module_mm: float, parts_per_degree: float,
                room: CamRoom | None = None, settings: CamModuleSettings | None = None,
-               memo: dict | None = None, child_mm: float | None = None,
+               child_mm: float | None = None,
                carried: tuple[tuple[float, float, float, float, float, float], ...] = (),
                under: tuple[tuple[float, float, float], ...] = ()) -> CamChoice:
     """A cam module for a bone where the error it saves is worth the parts it adds.
@@ -690,12 +709,12 @@ def choose_cam(limb: str, bone: str, target: np.ndarray, fourbar_rms_deg: float,
         link_mm: The parent link's length.
         module_mm: Gear module.
         parts_per_degree: Parts one degree of RMS error saved is worth.
-        room, settings, memo, child_mm, carried, under: See :func:`plan_cam_module`.
+        room, settings, child_mm, carried, under: See :func:`plan_cam_module`.
     """
     # A cam turns once per cycle: a module the four-bar fit turns faster is retimed (its belt's pulleys chosen
     # again by the layout, :func:`solver.mechanism.build.with_cams`), in the same sense.
     m = plan_cam_module(target, cam_angle(1 if turns > 0 else -1, parent_turn), link_mm, module_mm, room, settings,
-                        memo, child_mm, carried, under)
+                        child_mm, carried, under)
     if m.status is not CamStatus.OK:
         return CamChoice(limb, bone, False, fourbar_rms_deg, m, m.message)
     gain = fourbar_rms_deg - m.rms_deg

@@ -73,6 +73,14 @@ def one_limb(mech, limb: str = "left_leg"):
                         joints=joints)
 
 
+def own_extent(mech, lb):
+    """A limb's stack along its normal without its mitre pair and output axle (which reach to the crank)."""
+    bevel = mech.part(f"{lb.name}/drive/bevel_pair")
+    own = [float(z) for p in mech.parts if p.limb == lb.name and p.z_mm is not None
+           and p.id not in (bevel.id, bevel.axle) for z in p.z_mm]
+    return min(own), max(own)
+
+
 def clip_path(name: str) -> Path:
     return CLIPS / f"{name}.bvh"
 

@@ -6,7 +6,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from conftest import ROOT
+from conftest import ROOT, own_extent
 
 from cadgen.collide import check_collisions
 from cadgen.design import load_design
@@ -273,3 +273,33 @@ def test_each_arm_root_axle_turns_in_two_plates_and_one_left_out_tilts(framed):
                                                                    if a != "left_arm/m1/axle_D")))
     assert [u["axle"] for u in unsupported_axles(off, fits(off, inst))] == ["left_arm/m1/axle_D"]
 
+
+
+def test_arms_whose_hands_cross_overhead_are_stacked_and_collide_in_one_plane(tmp_path):
+    """The jumping jacks with both arms raised a further 90 deg sideways: overhead each hand passes the other's
+    shoulder, so the forearms sweep over each other's ground and the second arm's stack goes in front of the
+    first's. Planted back in the first's plane (with its mitre pair and output axle), the check finds the two
+    arms colliding (seen: the forearms' plates 3 mm into each other at 255-300 deg of the crank)."""
+    from variants import raised, write_variant
+
+    from cadgen.api import solve
+    from solver.mechanism.build import _plan_overlap, _stack_extent
+
+    design = write_variant(ROOT / "examples" / "clips" / "23_15.bvh", raised("LeftArm", "RightArm", 90.0), tmp_path)
+    mech = solve(design).mechanism
+    a, b = sorted((lb for lb in mech.limbs if lb.name.endswith("arm")), key=lambda lb: lb.origin_mm[0])
+    assert (a.plane, b.plane) == ("coronal", "coronal")
+    assert _plan_overlap(mech, CAT, a, b, 2.0)
+    assert b.origin_mm[0] + own_extent(mech, b)[0] >= a.origin_mm[0] + _stack_extent(mech, a.name)[1]
+    samples = 8  # every 45 deg: the hands cross at 270
+    rep = check_collisions(mech, Fabrication(), samples)
+    assert not rep.collisions, rep.collisions[:3]
+    back = b.origin_mm[0] - a.origin_mm[0]
+    planted = mech.replace_limb(dataclasses.replace(b, origin_mm=(a.origin_mm[0], *b.origin_mm[1:])))
+    bevel = planted.part(f"{b.name}/drive/bevel_pair")
+    axle = planted.part(bevel.axle)
+    planted = planted.replace_part(dataclasses.replace(bevel, shaft_z_mm=bevel.shaft_z_mm + back,
+                                                       z_mm=tuple(z + back for z in bevel.z_mm)))
+    planted = planted.replace_part(dataclasses.replace(axle, z_mm=(axle.z_mm[0] + back, axle.z_mm[1])))
+    bad = check_collisions(planted, Fabrication(), samples)
+    assert any({c.a.split("/")[0], c.b.split("/")[0]} == {"left_arm", "right_arm"} for c in bad.collisions)

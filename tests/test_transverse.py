@@ -8,7 +8,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from conftest import ROOT
+from conftest import ROOT, own_extent
 
 from cadgen.collide import check_collisions
 from cadgen.design import load_design
@@ -65,16 +65,8 @@ def test_the_arm_stacks_are_above_everything_the_legs_sweep(solved):
     legs = [lb for lb in solved.limbs if lb.plane == "sagittal"]
     assert legs and top > max(lb.origin_mm[2] for lb in legs)  # the legs' plates reach above the hips
     for lb in _arms(solved):
-        assert lb.origin_mm[2] + _own_extent(solved, lb)[0] >= top  # + the 2 mm gap
+        assert lb.origin_mm[2] + own_extent(solved, lb)[0] >= top  # + the 2 mm gap
         assert abs(lb.origin_mm[1]) > outer  # the output axle passes outside the leg stacks
-
-
-def _own_extent(mech, lb):
-    """A limb's stack along its normal without its mitre pair and output axle (which reach to the crank)."""
-    bevel = mech.part(f"{lb.name}/drive/bevel_pair")
-    own = [float(z) for p in mech.parts if p.limb == lb.name and p.z_mm is not None
-           and p.id not in (bevel.id, bevel.axle) for z in p.z_mm]
-    return min(own), max(own)
 
 
 def test_the_mitre_pair_turns_the_arm_the_way_the_model_says(solved):
@@ -117,7 +109,7 @@ def test_arms_held_across_the_chest_are_stacked_and_collide_at_one_height(tmp_pa
     a, b = sorted(_arms(mech), key=lambda lb: lb.origin_mm[2])
     assert (a.plane, b.plane) == ("transverse", "transverse")
     assert _plan_overlap(mech, CAT, a, b, 2.0)
-    assert b.origin_mm[2] + _own_extent(mech, b)[0] >= a.origin_mm[2] + _stack_extent(mech, a.name)[1]
+    assert b.origin_mm[2] + own_extent(mech, b)[0] >= a.origin_mm[2] + _stack_extent(mech, a.name)[1]
     rep = check_collisions(mech, Fabrication(), SAMPLES)
     assert not rep.collisions and {u["axle"] for u in rep.unheld} <= {"left_arm/drive/axle", "right_arm/drive/axle"}
     # Planted: the upper arm put back at the lower one's height (with its mitre pair and axle along).

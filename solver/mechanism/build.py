@@ -525,13 +525,14 @@ def _sagittal_sweep(mech: Mechanism, catalog: Catalog, poses: Any = None) -> tup
 
 
 def _plan_overlap(mech: Mechanism, catalog: Catalog, a: Limb, b: Limb, margin: float, poses: Any = None) -> bool:
-    """True when two limbs in parallel planes sweep over each other's ground (their planes' common axes)."""
+    """True when two limbs in parallel planes sweep over each other's ground (their planes' common axes: the
+    body axes other than the one along ``a``'s normal)."""
     poses = _sweep_poses(mech) if poses is None else poses
+    keep = [k for k in range(3) if k != int(np.argmax(np.abs(np.asarray(a.normal, dtype=float))))]
 
     def swept(lb: Limb) -> list[tuple[np.ndarray, float]]:
-        o, e1, e2 = (np.asarray(v, dtype=float) for v in (lb.origin_mm, lb.e1, lb.e2))
-        return [(o[:2] + uv[:, :1] * e1[:2] + uv[:, 1:2] * e2[:2], r)
-                for uv, r in _swept_discs(mech, catalog, lb, poses)]
+        o, e1, e2 = (np.asarray(v, dtype=float)[keep] for v in (lb.origin_mm, lb.e1, lb.e2))
+        return [(o + uv[:, :1] * e1 + uv[:, 1:2] * e2, r) for uv, r in _swept_discs(mech, catalog, lb, poses)]
 
     for pa, ra in swept(a):
         for pb, rb in swept(b):
@@ -545,7 +546,8 @@ def _place_bevel_limbs(mech: Mechanism, catalog: Catalog, gap: float) -> Mechani
 
     A coronal limb swings across the body's width, so its stack goes in front of everything the sagittal
     limbs sweep; a transverse limb swings round the vertical, so its stack goes above everything they
-    sweep (an arm raised sideways at the shoulder is there already). Its joint then moves out sideways
+    sweep (an arm raised sideways at the shoulder is there already); two limbs in one plane that sweep over
+    each other's ground are stacked the same way, the second beyond the first. Its joint then moves out sideways
     until the output axle, which runs from the crank shaft to the plane (forward, or up) past the legs,
     and its mitre pair clear the sagittal stacks. Moving a plane (or a joint within its plane) changes no
     motion and no belt: the crank's trace moves with the joint.
@@ -575,13 +577,14 @@ def _place_bevel_limbs(mech: Mechanism, catalog: Catalog, gap: float) -> Mechani
             changes["lateral_spread_mm"] = _r((lb.lateral_spread_mm or 0.0) + need - abs(o[1]))
             o[1] = _r(side * need)
         axis, bound = (0, reach) if lb.plane == "coronal" else (2, top)  # along the plane's normal (+x, +z)
+        # Two arms swinging round the vertical at one height meet in front of the chest, and two swinging across
+        # the body meet overhead where their hands cross: a limb whose ground one placed before in its plane
+        # sweeps goes beyond that one's stack (above it, or in front).
+        here = replace(lb, origin_mm=tuple(o))
+        for other in placed:
+            if other.plane == lb.plane and _plan_overlap(mech, catalog, here, other, gap, poses):
+                bound = max(bound, float(other.origin_mm[axis]) + _stack_extent(mech, other.name)[1])
         if lb.plane == "transverse":
-            # Two arms swinging round the vertical at one height meet in front of the chest: a transverse
-            # limb whose ground the one placed before sweeps goes above that one's stack.
-            here = replace(lb, origin_mm=tuple(o))
-            for other in placed:
-                if _plan_overlap(mech, catalog, here, other, gap, poses):
-                    bound = max(bound, float(other.origin_mm[2]) + _stack_extent(mech, other.name)[1])
             # Room between the mitre pair's output gear and the stack for the bracket that holds the output
             # axle just above the gear (a plate on the limb's posts, cadgen.frame): a sheet and a gap each side.
             # The collar on the bracket's far face holds the output axle along its length (with the gear's hub
@@ -595,8 +598,7 @@ def _place_bevel_limbs(mech: Mechanism, catalog: Catalog, gap: float) -> Mechani
             o[axis] = _r(bound + gap - lo)
         lb = replace(lb, origin_mm=tuple(o), **changes)
         mech = mech.replace_limb(lb)
-        if lb.plane == "transverse":
-            placed.append(lb)
+        placed.append(lb)
         if bevel is None:
             continue
         # The mitre pair's output gear faces the plane; its partner on the shaft is a pitch radius behind.
@@ -1161,7 +1163,7 @@ def _module_of(fit: MotionFit, limb: str, bone: str):  # noqa: ANN202
 
 
 def choose_cams(fit: MotionFit, layout: Layout, settings: LayoutSettings | None = None, cams: str = "off",
-                parts_per_degree: float = 2.0) -> dict[tuple[str, str], CamChoice]:
+                parts_per_degree: float = 2.0, limb: str | None = None) -> dict[tuple[str, str], CamChoice]:
     """Per (limb, bone) whether it gets a cam module (``cams="auto"``) instead of its four-bar, where the error
     saved is worth the parts added (:func:`solver.cam.choose_cam`): the last moving bone of a limb whose module
     is built on a moving link (a shin, a forearm), and the root bone of a limb whose next bone moves too (a
@@ -1170,13 +1172,13 @@ def choose_cams(fit: MotionFit, layout: Layout, settings: LayoutSettings | None 
     The two depend on each other: the root cam's track keeps clear of what the next module puts in its back
     disc's layer (:func:`_carried`), and the next bone's cam turns with its parent as the root cam moves it. So
     the next bone is planned on its parent's four-bar, the root on that, the next again on the root's cam, until
-    neither changes (three passes at most; else the root keeps its four-bar)."""
+    neither changes (three passes at most; else the root keeps its four-bar). With ``limb``, that limb's only."""
     if cams == "off":
         return {}
     s = settings or LayoutSettings()
     room, plan = _cam_plan(s)
     out: dict[tuple[str, str], CamChoice] = {}
-    for cf in fit.chains:
+    for cf in fit.chains if limb is None else (fit.chain(limb),):
         knee_args, root_args = _cam_args(cf, layout), _cam_args(cf, layout, root=True)
 
         def knee_cam(parent_turn: np.ndarray | None) -> CamChoice | None:
@@ -1271,7 +1273,6 @@ def cam_link_floor(fit: MotionFit, layout: Layout, limb: str, settings: LayoutSe
     if first is None:
         return None
     room, plan = _cam_plan(s)
-    memo: dict = {}  # the track's figures per follower place, the same on every length tried (and direction)
 
     def works(length: float, lay: Layout) -> bool:
         bone, turn, link, child, gd = _cam_args(cf, lay, root)
@@ -1279,7 +1280,7 @@ def cam_link_floor(fit: MotionFit, layout: Layout, limb: str, settings: LayoutSe
             link = length  # (the child link keeps its length: the floor lengthens only the parent)
         bars, under = _carried(cf, lay, knee, s.gear_module_mm, room) if root else ((), ())
         return choose_cam(limb, bone.name, bone.target - gd, bone.rms_deg, bone.module.turns, turn, link,
-                          s.gear_module_mm, parts_per_degree, room, plan, memo, child, bars, under).chosen
+                          s.gear_module_mm, parts_per_degree, room, plan, child, bars, under).chosen
 
     link = first[2]
     if root and relayout is not None:
@@ -1299,7 +1300,7 @@ def cam_link_floor(fit: MotionFit, layout: Layout, limb: str, settings: LayoutSe
                 return None
             if not works(float(length), lay):
                 continue
-            both = choose_cams(fit, lay, s, "auto", parts_per_degree)  # the next bone planned on the root cam
+            both = choose_cams(fit, lay, s, "auto", parts_per_degree, limb)  # the next bone planned on the root cam
             if both[(limb, bone)].chosen and (knee is None or not knee.chosen or both[(limb, nxt)].chosen):
                 return float(length)
         return None
