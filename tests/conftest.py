@@ -81,6 +81,25 @@ def own_extent(mech, lb):
     return min(own), max(own)
 
 
+def put_back(mech, lb, onto):
+    """``mech`` with bevel limb ``lb`` moved back along its normal into ``onto``'s plane, its mitre pair and
+    output axle along (the axle keeps its far end on the crank shaft): two stacked limbs planted in one."""
+    import dataclasses
+
+    import numpy as np
+
+    k = int(np.argmax(np.abs(np.asarray(lb.normal, dtype=float))))
+    back = lb.origin_mm[k] - onto.origin_mm[k]
+    o = list(lb.origin_mm)
+    o[k] = onto.origin_mm[k]
+    out = mech.replace_limb(dataclasses.replace(lb, origin_mm=tuple(o)))
+    bevel = out.part(f"{lb.name}/drive/bevel_pair")
+    axle = out.part(bevel.axle)
+    out = out.replace_part(dataclasses.replace(bevel, shaft_z_mm=bevel.shaft_z_mm + back,
+                                               z_mm=tuple(z + back for z in bevel.z_mm)))
+    return out.replace_part(dataclasses.replace(axle, z_mm=(axle.z_mm[0] + back, axle.z_mm[1])))
+
+
 def clip_path(name: str) -> Path:
     return CLIPS / f"{name}.bvh"
 

@@ -6,7 +6,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from conftest import ROOT, own_extent
+from conftest import ROOT, own_extent, put_back
 
 from cadgen.collide import check_collisions
 from cadgen.design import load_design
@@ -294,12 +294,6 @@ def test_arms_whose_hands_cross_overhead_are_stacked_and_collide_in_one_plane(tm
     samples = 8  # every 45 deg: the hands cross at 270
     rep = check_collisions(mech, Fabrication(), samples)
     assert not rep.collisions, rep.collisions[:3]
-    back = b.origin_mm[0] - a.origin_mm[0]
-    planted = mech.replace_limb(dataclasses.replace(b, origin_mm=(a.origin_mm[0], *b.origin_mm[1:])))
-    bevel = planted.part(f"{b.name}/drive/bevel_pair")
-    axle = planted.part(bevel.axle)
-    planted = planted.replace_part(dataclasses.replace(bevel, shaft_z_mm=bevel.shaft_z_mm + back,
-                                                       z_mm=tuple(z + back for z in bevel.z_mm)))
-    planted = planted.replace_part(dataclasses.replace(axle, z_mm=(axle.z_mm[0] + back, axle.z_mm[1])))
+    planted = put_back(mech, b, a)
     bad = check_collisions(planted, Fabrication(), samples)
     assert any({c.a.split("/")[0], c.b.split("/")[0]} == {"left_arm", "right_arm"} for c in bad.collisions)

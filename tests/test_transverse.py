@@ -8,7 +8,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from conftest import ROOT, own_extent
+from conftest import ROOT, own_extent, put_back
 
 from cadgen.collide import check_collisions
 from cadgen.design import load_design
@@ -113,13 +113,7 @@ def test_arms_held_across_the_chest_are_stacked_and_collide_at_one_height(tmp_pa
     rep = check_collisions(mech, Fabrication(), SAMPLES)
     assert not rep.collisions and {u["axle"] for u in rep.unheld} <= {"left_arm/drive/axle", "right_arm/drive/axle"}
     # Planted: the upper arm put back at the lower one's height (with its mitre pair and axle along).
-    drop = b.origin_mm[2] - a.origin_mm[2]
-    planted = mech.replace_limb(dataclasses.replace(b, origin_mm=(*b.origin_mm[:2], a.origin_mm[2])))
-    bevel = planted.part(f"{b.name}/drive/bevel_pair")
-    axle = planted.part(bevel.axle)
-    planted = planted.replace_part(dataclasses.replace(bevel, shaft_z_mm=bevel.shaft_z_mm + drop,
-                                                       z_mm=tuple(z + drop for z in bevel.z_mm)))
-    planted = planted.replace_part(dataclasses.replace(axle, z_mm=(axle.z_mm[0] + drop, axle.z_mm[1])))
+    planted = put_back(mech, b, a)
     bad = check_collisions(planted, Fabrication(), SAMPLES)
     assert any({c.a.split("/")[0], c.b.split("/")[0]} == {"left_arm", "right_arm"} for c in bad.collisions)
 
