@@ -7,7 +7,7 @@ import subprocess
 import sys
 
 import pytest
-from conftest import ROOT, synthetic_walker
+from conftest import ROOT, one_limb, synthetic_walker
 
 import cadgen
 from cadgen_base.errors import CadgenError
@@ -42,24 +42,24 @@ def test_an_invalid_solid_fails_the_build_and_keeps_the_old_output(tmp_path, mon
 
     import cadgen.cad
 
-    clip = tmp_path / "walk.bvh"
-    clip.write_text(synthetic_walker(fps=30.0, cycles=3.0))
-    (tmp_path / "design.json").write_text(json.dumps({"name": "broken", "motion": {"bvh": "walk.bvh"}}))
-    sol = cadgen.solve(tmp_path / "design.json")
+    from cadgen.mechfile import load_mechanism
+
+    # A whole machine, small (the stored walker's left leg and the crank): the build's plumbing is what is tested.
+    mech = one_limb(load_mechanism(ROOT / "tests" / "data" / "mechanisms" / "walker.json"))
     out = tmp_path / "out"
-    res = cadgen.build(sol, out=out, check_samples=0)
+    res = cadgen.build(mech, out=out, check_samples=0)
     before = (out / "assembly.step").read_bytes()
     open_face = bd.Solid(BRepBuilderAPI_MakeSolid(TopoDS.Shell_s(bd.Shell([bd.Face.make_rect(9, 9)]).wrapped)).Solid())
     assert not open_face.is_valid
     real = cadgen.cad.part_instances
-    victim = next(p.id for p in sol.mechanism.parts if p.id.endswith("/m1/B"))
+    victim = next(p.id for p in mech.parts if p.id.endswith("/m1/B"))
 
     def planted(*args, **kwargs):
         return [dataclasses.replace(i, solid=open_face) if i.id == victim else i for i in real(*args, **kwargs)]
 
     monkeypatch.setattr(cadgen.cad, "part_instances", planted)
     with pytest.raises(CadgenError, match=f"invalid solids: {victim}"):
-        cadgen.build(sol, out=out, check_samples=0)
+        cadgen.build(mech, out=out, check_samples=0)
     assert (out / "assembly.step").read_bytes() == before and res.ok
 
 

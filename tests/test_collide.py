@@ -296,5 +296,5 @@ def test_parts_in_relative_motion_closer_than_the_clearance_fail(mech, report):
     # (the knees have cams: of the four-bars' rockers, some never pass over their pin B at these 24 angles)
     assert len(close) >= 1 and all(t["min_gap_mm"] == pytest.approx(0.2, abs=0.02) for t in close)
     assert not rep.ok and "closer than 1 mm" in rep.state and not rep.collisions
-    strict = check_collisions(mech, Fabrication(), SAMPLES, min_clearance_mm=3.0)
+    strict = check_collisions(mech, Fabrication(), 4, min_clearance_mm=3.0)  # (any 4 angles have such pairs)
     assert not strict.ok and strict.too_close and all(t["min_gap_mm"] < 3.0 - 0.02 for t in strict.too_close)

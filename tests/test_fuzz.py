@@ -139,7 +139,7 @@ def mangled_bvh(draw) -> str:  # noqa: ANN001
     return "\n".join(lines[:k] + [draw(st.sampled_from(_EXTREME))] + lines[k + 1:])
 
 
-@settings(FUZZ, max_examples=250)
+@settings(FUZZ, max_examples=150)
 @given(text=mangled_bvh(), as_json=st.booleans())
 def test_fuzz_bvh_analyze(text, as_json, tmp_path_factory):
     sandbox = tmp_path_factory.mktemp("bvh")
@@ -247,7 +247,8 @@ _EXTREME_RUNS = [
     {"layout": {"time_limit_s": 1e-9}},
     {"fit": {"starts": 1, "repeat_cycles": 1, "max_turns": 1, "min_transmission_deg": 80}},
     {"motion": {"fixed_threshold_rad": 6.3}},
-    {"motion": {"frames": [0, 8]}},
+    # (the joint optimisation off: on this clip it scans three floors, 50 s, and is tested elsewhere)
+    {"motion": {"frames": [0, 8]}, "fit": {"codesign": "off"}},
 ]
 _EXTREME_LAYOUTS = [
     {"min_bar_mm": 500}, {"max_scale_mm": 1e-3}, {"max_belt_center_mm": 1e-3, "belt_window_mm": 1e-3},

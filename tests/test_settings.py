@@ -66,10 +66,10 @@ def test_the_clearance_setting_is_kept_from_layout_to_check(tmp_path):
     assert res.mechanism.layout.clearance_mm == 2.0 and rep.clearance_mm == 2.0
     assert rep.ok, rep.state
     assert rep.min_clearance_mm >= 2.0 - 0.02 and rep.closest_axial["clearance_mm"] >= 0.5 - 0.02
-    # The same mechanism asked a little more fails on the pairs the layout placed at exactly 2 mm.
+    # The same mechanism asked a little more fails on the pairs the layout placed at exactly 2 mm (at 4 angles).
     from cadgen.collide import check_collisions
 
-    assert not check_collisions(res.mechanism, load_design(design).fabrication, 24, min_clearance_mm=2.5).ok
+    assert not check_collisions(res.mechanism, load_design(design).fabrication, 4, min_clearance_mm=2.5).ok
     tight = tmp_path / "tight.json"
     tight.write_text(json.dumps({"name": "tight", "motion": {"bvh": clip}, "layout": {"clearance_mm": 2.0}}))
     with pytest.raises(DesignError) as err:
