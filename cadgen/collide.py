@@ -911,10 +911,17 @@ def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: i
     axial_need = min(clearance, AXIAL_CLEARANCE_MM)
     axial: set[int] = set()  # pairs of one limb in parallel layers that lie closer than the clearance
     margin = clearance
+    all_boxes = np.stack(boxes) if boxes else np.zeros((0, samples, 2, 3))  # (part, angle, lo/hi, xyz)
     for a in range(len(inst)):
-        for b in range(a + 1, len(inst)):
+        # The boxes first, against every later part at once (a pair per call was most of a check's time).
+        later = all_boxes[a + 1:]
+        ba = all_boxes[a]
+        hit_all = np.all((ba[None, :, 0] <= later[:, :, 1] + margin) & (later[:, :, 0] <= ba[None, :, 1] + margin),
+                         axis=2)
+        pairs_checked += len(later)
+        for off in np.nonzero(hit_all.any(axis=1))[0]:
+            b = a + 1 + int(off)
             ia, ib = inst[a], inst[b]
-            pairs_checked += 1
             if ia.limb and ia.limb == ib.limb and ia.z_range and ib.z_range:
                 apart = max(ib.z_range[0] - ia.z_range[1], ia.z_range[0] - ib.z_range[1])
                 # Parallel layers that do not overlap cannot meet; they keep the clearance along the normal
@@ -923,10 +930,7 @@ def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: i
                     if not LAYER_CONTACT_MM < apart < clearance - CLEARANCE_SLACK_MM:
                         continue
                     axial.add(len(candidates))  # told apart below: they keep AXIAL_CLEARANCE_MM
-            ba, bb = boxes[a], boxes[b]
-            hit = np.all((ba[:, 0] <= bb[:, 1] + margin) & (bb[:, 0] <= ba[:, 1] + margin), axis=1)
-            if hit.any():
-                candidates.append((a, b, np.nonzero(hit)[0]))
+            candidates.append((a, b, np.nonzero(hit_all[off])[0]))
     collisions = []
     near = []
     clearance_by_angle = np.full(samples, np.inf)

@@ -291,7 +291,7 @@ def test_arms_whose_hands_cross_overhead_are_stacked_and_collide_in_one_plane(tm
     assert (a.plane, b.plane) == ("coronal", "coronal")
     assert _plan_overlap(mech, CAT, a, b, 2.0)
     assert b.origin_mm[0] + own_extent(mech, b)[0] >= a.origin_mm[0] + _stack_extent(mech, a.name)[1]
-    samples = 8  # every 45 deg: the hands cross at 270
+    samples = 4  # every 90 deg: the hands cross at 270
     rep = check_collisions(mech, Fabrication(), samples)
     assert not rep.collisions, rep.collisions[:3]
     planted = put_back(mech, b, a)

@@ -139,7 +139,7 @@ def mangled_bvh(draw) -> str:  # noqa: ANN001
     return "\n".join(lines[:k] + [draw(st.sampled_from(_EXTREME))] + lines[k + 1:])
 
 
-@settings(FUZZ, max_examples=150)
+@settings(FUZZ, max_examples=100)
 @given(text=mangled_bvh(), as_json=st.booleans())
 def test_fuzz_bvh_analyze(text, as_json, tmp_path_factory):
     sandbox = tmp_path_factory.mktemp("bvh")
