@@ -397,7 +397,7 @@ def _curve_figures(qx: np.ndarray, qy: np.ndarray, arm: np.ndarray, theta: np.nd
 # arms, the mean angles, the axle's distance): one joint is planned on many links and layouts while the cam
 # module is chosen and co-designed, and these figures do not depend on either. Bounded: cleared when full.
 _FIGURES: dict[tuple[bytes, float], dict[str, np.ndarray]] = {}
-_FIGURES_MAX = 20000
+_FIGURES_MAX = 8000  # about 11 kB each
 
 
 def _figures_cached(psi: np.ndarray, theta: np.ndarray, gf: float, arms: np.ndarray, a0: np.ndarray
