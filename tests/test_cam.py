@@ -101,3 +101,26 @@ def test_the_walker_knees_need_the_gear_pair_and_then_come_within_a_degree():
         geared = design_cam(shin.target, parent, sense, ratio=3.0)
         assert geared.status is CamStatus.OK, geared
         assert geared.rms_deg < 1.5 < shin.rms_deg and geared.outer_radius_mm < 30.0
+
+
+def test_the_track_figures_cache_changes_no_plan():
+    """The planner keeps each follower place's track figures per process, keyed by what they are computed
+    from: a knee planned after another (the same cam angle, another swing) is the knee planned afresh. (Keyed
+    without the swing, the second plan reuses the first's figures and differs.)"""
+    import dataclasses
+
+    from solver import cam
+
+    t = np.linspace(0.0, 1.0, 121)
+    turn = 2 * math.pi * t
+    first = 0.9 + 0.45 * np.sin(2 * math.pi * t) + 0.2 * np.sin(4 * math.pi * t + 1.0)
+    second = 0.8 + 0.3 * np.sin(2 * math.pi * t + 0.5) + 0.25 * np.sin(4 * math.pi * t)
+    cam._FIGURES.clear()
+    fresh = cam.plan_cam_module(second, turn, 100.0, 1.75)
+    cam._FIGURES.clear()
+    cam.plan_cam_module(first, turn, 100.0, 1.75)
+    filled = len(cam._FIGURES)
+    after = cam.plan_cam_module(second, turn, 100.0, 1.75)
+    assert fresh.status is CamStatus.OK and filled > 0
+    assert dataclasses.astuple(after) == dataclasses.astuple(fresh)
+    assert len(cam._FIGURES) > filled
