@@ -400,13 +400,19 @@ _FIGURES: dict[tuple[bytes, float], dict[str, np.ndarray]] = {}
 _FIGURES_MAX = 8000  # about 11 kB each
 
 
-def _figures_cached(psi: np.ndarray, theta: np.ndarray, gf: float, arms: np.ndarray, a0: np.ndarray
-                    ) -> dict[str, np.ndarray]:
-    """:func:`_figures_batch`, computed once per process for each input."""
+def _figures_digest(psi: np.ndarray, theta: np.ndarray, arms: np.ndarray, a0: np.ndarray) -> bytes:
+    """What :func:`_figures_batch`'s figures depend on besides the follower axle's distance, as a key."""
     h = hashlib.blake2b(digest_size=16)
     for arr in (psi, theta, arms, a0):
         h.update(np.ascontiguousarray(arr, dtype=float).tobytes())
-    key = (h.digest(), float(gf))
+    return h.digest()
+
+
+def _figures_cached(digest: bytes, psi: np.ndarray, theta: np.ndarray, gf: float, arms: np.ndarray,
+                    a0: np.ndarray) -> dict[str, np.ndarray]:
+    """:func:`_figures_batch`, computed once per process for each input (``digest``: of the others than
+    ``gf``, :func:`_figures_digest`)."""
+    key = (digest, float(gf))
     fg = _FIGURES.get(key)
     if fg is None:
         if len(_FIGURES) >= _FIGURES_MAX:
@@ -547,8 +553,9 @@ def plan_cam_module(target: np.ndarray, cam_angle: np.ndarray, link_mm: float, m
         root_f = module_mm * (z_f / 2 - 1.25)
         arm_ok = ((arms >= tip_f + rm.pin_room_mm / 2) | (arms <= root_f - rm.pin_room_mm / 2))[:, None]
         figs = {}
+        digest = _figures_digest(psi, theta, arms, a0s)  # (the same for every follower axle tried)
         for gf in gfs:
-            fg = _figures_cached(psi, theta, float(gf), arms, a0s)
+            fg = _figures_cached(digest, psi, theta, float(gf), arms, a0s)
             outer = fg["rmax"] + off + s.wall_mm
             ok = (arm_ok & (fg["mu"] <= mu_max) & (fg["rho"] >= off + s.curvature_margin_mm)
                   & (fg["rmin"] - off >= rm.axle_mm / 2 + s.wall_mm)

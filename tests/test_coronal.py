@@ -274,7 +274,6 @@ def test_each_arm_root_axle_turns_in_two_plates_and_one_left_out_tilts(framed):
     assert [u["axle"] for u in unsupported_axles(off, fits(off, inst))] == ["left_arm/m1/axle_D"]
 
 
-
 def test_arms_whose_hands_cross_overhead_are_stacked_and_collide_in_one_plane(tmp_path):
     """The jumping jacks with both arms raised a further 90 deg sideways: overhead each hand passes the other's
     shoulder, so the forearms sweep over each other's ground and the second arm's stack goes in front of the
