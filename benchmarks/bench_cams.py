@@ -46,9 +46,7 @@ def _measure(bvh: Path, cams: str, folder: Path) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from variants import write_variant
-
-    from bench_generalisation import cases as variant_cases, clip_path
+    from bench_generalisation import clip_cases
 
     from cadgen_base.errors import CadgenError
 
@@ -64,11 +62,7 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         for name in args.clips:
-            clip = clip_path(name)
-            cases = [("clip as shipped", clip)]
-            if args.variants:
-
-                cases += [(v.name, write_variant(clip, v, folder).with_suffix(".bvh")) for v in variant_cases(clip)]
+            clip, cases = clip_cases(name, folder, args.variants)
             for label, bvh in cases:
                 try:
                     off, on = _measure(bvh, "off", folder), _measure(bvh, "auto", folder)

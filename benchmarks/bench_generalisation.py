@@ -39,6 +39,18 @@ def clip_path(name: str) -> Path:
     return p.resolve() if p.suffix == ".bvh" else ROOT / "examples" / "clips" / f"{name}.bvh"
 
 
+def clip_cases(name: str, folder: Path, variants: bool) -> tuple[Path, list[tuple[str, Path]]]:
+    """A clip's path and its cases to measure, ``(label, bvh)``: the clip as shipped and, with ``variants``, each
+    generated variant of it written into ``folder``."""
+    from variants import write_variant
+
+    clip = clip_path(name)
+    out = [("clip as shipped", clip)]
+    if variants:
+        out += [(v.name, write_variant(clip, v, folder).with_suffix(".bvh")) for v in cases(clip)]
+    return clip, out
+
+
 def cases(clip: Path) -> list:  # noqa: ANN001
     from variants import amplitude, frozen, idle_start, raised, resampled, scaled, speed, tilted, walk_in_out
 

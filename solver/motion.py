@@ -65,8 +65,10 @@ class FitSettings:
 
     Attributes:
         bar_ratio_weight: Weight of ``sum ln(x / g)^2`` over the bars, against
-            the mean of ``sin^2(error / 2)`` (1e-4 costs about what 1 degree
-            RMS error does per unit of log-ratio squared).
+            the mean of ``sin^2(error / 2)`` (3e-5 makes a unit of log-ratio squared
+            cost what 0.63 deg RMS error does; 1e-4, the first default, 1.15 deg,
+            left the run's arms 0.2 deg worse for bars no harder to build:
+            ``benchmarks/bench_bar_weight.py``).
         min_transmission_deg: Smallest transmission angle allowed (a linkage
             near 0 or 180 degrees jams).
         grashof_margin: Margin on the crank-rocker inequalities, in ground
@@ -87,7 +89,7 @@ class FitSettings:
             joint optimisation's objective.
     """
 
-    bar_ratio_weight: float = 1e-4
+    bar_ratio_weight: float = 3e-5
     min_transmission_deg: float = 20.0
     grashof_margin: float = 0.02
     max_turns: int = 3

@@ -17,8 +17,9 @@ from solver.mechanism.codesign import CodesignStatus, codesign, objective
 
 @pytest.fixture(scope="module")
 def big_stride(tmp_path_factory):
-    """07_01 (the walker) with the left hip's swing 1.5 times as wide: the layout's left thigh is too short for a
-    cam on its shin."""
+    """07_01 (the walker) with the left hip's swing 1.5 times as wide, fitted with the first bar-ratio weight
+    (1e-4): the layout's left thigh is too short for a cam on its shin (at the default 3e-5 the fit's proportions
+    make it long enough at once, and the joint optimisation has nothing to do)."""
     import sys
 
     sys.path.insert(0, str(ROOT / "tests"))
@@ -28,7 +29,7 @@ def big_stride(tmp_path_factory):
 
     clip = ROOT / "examples" / "clips" / "07_01.bvh"
     design = write_variant(clip, amplitude("LeftUpLeg", 1.5), tmp_path_factory.mktemp("big_stride"),
-                           {"codesign": "auto"})
+                           {"codesign": "auto", "bar_ratio_weight": 1e-4})
     return solve(design, fit_workers=1)
 
 
