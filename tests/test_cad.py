@@ -336,7 +336,8 @@ def test_the_tensioners_are_in_the_step_where_the_model_puts_them(built):
     leaves = _step_leaves(out / "assembly.step")
     bought, cuts = _bought_and_cut(out)
     idlers = list(mech.parts_of(Idler))
-    assert len(idlers) == 8 and bought[idlers[0].catalog_id] == 8
+    kinds = Counter(q.catalog_id for q in idlers)  # (a narrow loop takes a smaller idler)
+    assert len(idlers) == 8 and all(bought[cid] == n for cid, n in kinds.items()), (kinds, bought)
     for q in idlers:
         shape, _ = leaves[q.id.replace("/", "_")]
         lb = mech.limb(q.limb)

@@ -175,7 +175,12 @@ def _tensioner(mech: Mechanism, catalog: Catalog, poses, belt: Belt, row) -> tup
     top = T + g + tw + tn  # the stud's upper end, flush with its nut
     low = zi[0] - 2 * g - tw - tn  # and its lower end
     r_clamp = max(washer.head_diameter_mm, nut.head_diameter_mm) / 2
-    regions = [(zi, row.flange_diameter_mm / 2), ((zi[1], 0.0), r_clamp), ((low, zi[0]), r_clamp), ((T, top), r_clamp)]
+    # The stud's two ends keep the axial clearance from a part turning over (or under) them, as the check asks
+    # (seen: a nut 0.25 mm under a fixed upper arm's gear D, which stands above the body plate).
+    from solver.mechanism.build import AXIAL_CLEARANCE_MM as gap
+
+    regions = [(zi, row.flange_diameter_mm / 2), ((zi[1], 0.0), r_clamp), ((low - gap, zi[0]), r_clamp),
+               ((T, top + gap), r_clamp)]
     holes = _plate_holes(mech, catalog, belt.limb)
     teeth_a, teeth_b = (catalog.get(q.catalog_id).teeth for q in (qa, qb))
     belts = sorted((b.pitch_length_mm, b.id) for b in catalog.belts
