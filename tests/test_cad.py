@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import functools
 import json
 import math
 import os
@@ -154,7 +155,14 @@ def test_a_meshing_pair_never_overlaps_over_one_pitch(z):
 
 
 def _step_leaves(path) -> dict[str, tuple[object, list[str]]]:
-    """The STEP file's leaf shapes by name, each with the names of the assemblies above it."""
+    """The STEP file's leaf shapes by name, each with the names of the assemblies above it: read once per file as
+    written (the walker's, 47 MB, takes 20 s; three tests read it)."""
+    st = os.stat(path)
+    return _read_step_leaves(str(path), st.st_mtime_ns, st.st_size)
+
+
+@functools.lru_cache(maxsize=2)
+def _read_step_leaves(path: str, mtime_ns: int, size: int) -> dict[str, tuple[object, list[str]]]:
     from OCP.STEPCAFControl import STEPCAFControl_Reader
     from OCP.TCollection import TCollection_ExtendedString
     from OCP.TDataStd import TDataStd_Name

@@ -32,14 +32,10 @@ T = np.linspace(0.0, 1.0, N + 1)
 
 
 @pytest.fixture(scope="module")
-def cam_walker(tmp_path_factory):
-    """The walker solved with ``fit.cams`` ``auto``."""
-    from cadgen.api import solve
-
-    d = tmp_path_factory.mktemp("cam") / "design.json"
-    d.write_text(json.dumps({"name": "walker_cam", "motion": {"bvh": str(ROOT / "examples" / "clips" / "07_01.bvh")},
-                             "fit": {"cams": "auto"}}))
-    return solve(d, fit_workers=1)
+def cam_walker(walker_solution):
+    """The shipped walker as solved (``fit.cams`` is ``auto`` by default; shared with the other tests)."""
+    assert walker_solution.design.fit.cams == "auto"
+    return walker_solution
 
 
 def test_fit_series_recovers_a_known_function_from_uneven_samples():
