@@ -67,7 +67,7 @@ class FitSettings:
         bar_ratio_weight: Weight of ``sum ln(x / g)^2`` over the bars, against
             the mean of ``sin^2(error / 2)`` (3e-5 makes a unit of log-ratio squared
             cost what 0.63 deg RMS error does; 1e-4, the first default, 1.15 deg,
-            left the run's arms 0.2 deg worse, for figures up to 10 % smaller:
+            left the run's arms 0.2 deg worse, for figures 1-7 % smaller (median):
             ``benchmarks/bench_bar_weight.py``).
         min_transmission_deg: Smallest transmission angle allowed (a linkage
             near 0 or 180 degrees jams).
