@@ -7,7 +7,7 @@ to the mean of ``sin^2(error / 2)``, to keep the modules' proportions buildable.
 BVH paths) and, with ``--variants``, each generated variant of it (``tests/variants.py``), the design is solved at
 each weight with every other setting at its default (cams and the joint optimisation on), and the mechanism **as
 built** is measured: bone RMS median and worst over the moving bones, the figure's scale (mm per unit of the
-fit's normalised bars), the parts and which joints got a cam. No solids are made.
+fit's normalised bars), the parts and the number of cam modules. No solids are made.
 """
 
 from __future__ import annotations
@@ -19,7 +19,6 @@ import platform
 import statistics
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -32,15 +31,13 @@ def _measure(bvh: Path, weight: float, folder: Path) -> dict:
 
     d = folder / f"design_{weight:g}.json"
     d.write_text(json.dumps({"name": "bench", "motion": {"bvh": str(bvh)}, "fit": {"bar_ratio_weight": weight}}))
-    t0 = time.perf_counter()
     sol = solve(d, fit_workers=1)
-    total = time.perf_counter() - t0
     rms = sorted(v for limb, bones in sol.final.items() for bone, v in bones.items()
                  if not next(b for b in sol.fit.chain(limb).bones if b.name == bone).fixed)
     cams = sum(len(lb.cams or {}) for lb in sol.mechanism.limbs)
     return {"median": statistics.median(rms) if rms else float("nan"), "worst": rms[-1] if rms else float("nan"),
             "scale": sol.layout.scale_mm, "parts": len(sol.mechanism.parts), "cams": cams,
-            "fit_s": sol.timings["fit_s"] / len(sol.fit.chains), "total_s": total}
+            "fit_s": sol.timings["fit_s"] / len(sol.fit.chains)}
 
 
 def main(argv: list[str] | None = None) -> int:
