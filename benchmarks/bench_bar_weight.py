@@ -32,11 +32,10 @@ def _measure(bvh: Path, weight: float, folder: Path) -> dict:
     d = folder / f"design_{weight:g}.json"
     d.write_text(json.dumps({"name": "bench", "motion": {"bvh": str(bvh)}, "fit": {"bar_ratio_weight": weight}}))
     sol = solve(d, fit_workers=1)
-    rms = sorted(v for limb, bones in sol.final.items() for bone, v in bones.items()
-                 if not next(b for b in sol.fit.chain(limb).bones if b.name == bone).fixed)
+    summary = sol.summary["summary"]  # (median and worst as built, over the moving bones)
     cams = sum(len(lb.cams or {}) for lb in sol.mechanism.limbs)
-    return {"median": statistics.median(rms) if rms else float("nan"), "worst": rms[-1] if rms else float("nan"),
-            "scale": sol.layout.scale_mm, "parts": len(sol.mechanism.parts), "cams": cams,
+    return {"median": summary.get("final_median_rms_deg", float("nan")),
+            "worst": summary.get("final_worst_rms_deg", float("nan")), "scale": sol.layout.scale_mm, "parts": len(sol.mechanism.parts), "cams": cams,
             "fit_s": sol.timings["fit_s"] / len(sol.fit.chains)}
 
 

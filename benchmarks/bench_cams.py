@@ -16,7 +16,6 @@ import argparse
 import json
 import os
 import platform
-import statistics
 import sys
 import tempfile
 import time
@@ -36,12 +35,12 @@ def _measure(bvh: Path, cams: str, folder: Path) -> dict:
     t0 = time.perf_counter()
     sol = solve(d, fit_workers=1)
     total = time.perf_counter() - t0
-    rms = sorted((v, f"{limb} {bone}") for limb, bones in sol.final.items() for bone, v in bones.items()
-                 if not sol.fit.chain(limb).bones[[b.name for b in sol.fit.chain(limb).bones].index(bone)].fixed)
+    summary = sol.summary["summary"]  # (median and worst as built, over the moving bones)
     chosen = [f"{lb.name} {b}" for lb in sol.mechanism.limbs for b in (lb.cams or {})]
     limbs = len(sol.fit.chains)
-    return {"median": statistics.median(v for v, _ in rms) if rms else float("nan"),
-            "worst": rms[-1] if rms else (float("nan"), ""), "parts": len(sol.mechanism.parts), "cams": chosen,
+    return {"median": summary.get("final_median_rms_deg", float("nan")),
+            "worst": (summary.get("final_worst_rms_deg", float("nan")), summary.get("final_worst_bone", "")),
+            "parts": len(sol.mechanism.parts), "cams": chosen,
             "fit_s": sol.timings["fit_s"] / limbs, "mech_s": sol.timings["cams_s"] / limbs, "total_s": total}
 
 
