@@ -844,6 +844,27 @@ def _bears_on(mech: Mechanism, inst: list[Instance], mans: list[Any], by_id: dic
     return float((part ^ disc).volume()) >= 0.9 * float(disc.volume())
 
 
+def _box_gaps(box_a: np.ndarray, box_b: np.ndarray, ma: np.ndarray, mb: np.ndarray) -> np.ndarray:
+    """A lower bound on the distance between two parts at each of their placements ``ma``, ``mb`` (k, 4, 4).
+
+    The gap between their local bounding boxes so placed, along the best of the 15 axes that can part two
+    boxes (the separating-axis test): along any unit axis the gap between two shapes' projections is at most
+    their distance, and each part lies in its box.
+    """
+    ra, rb = ma[:, :3, :3], mb[:, :3, :3]
+    ca = ra @ box_a.mean(axis=0) + ma[:, :3, 3]
+    cb = rb @ box_b.mean(axis=0) + mb[:, :3, 3]
+    ea, eb = np.swapaxes(ra, 1, 2), np.swapaxes(rb, 1, 2)  # (k, box axis, xyz)
+    axes = np.concatenate([ea, eb, np.cross(ea[:, :, None, :], eb[:, None, :, :]).reshape(-1, 9, 3)], axis=1)
+    norm = np.linalg.norm(axes, axis=2)
+    real = norm > 1e-6  # the cross product of two parallel box axes is no axis
+    axes = axes / np.where(real, norm, 1.0)[..., None]
+    apart = np.abs(np.matmul(axes, (cb - ca)[:, :, None])[..., 0])
+    reach_a = np.abs(np.matmul(axes, ra)) @ ((box_a[1] - box_a[0]) / 2)
+    reach_b = np.abs(np.matmul(axes, rb)) @ ((box_b[1] - box_b[0]) / 2)
+    return np.where(real, apart - reach_a - reach_b, -np.inf).max(axis=1)
+
+
 def _boxes(inst: Instance, local_box: np.ndarray) -> np.ndarray:
     """World AABBs (n, 2, 3) of a part at every angle from its local box corners."""
     lo, hi = local_box
@@ -893,8 +914,8 @@ def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: i
         use_sections: Measure two prisms with parallel axes by their sections (2-D); False: every pair by
             its meshes (3-D), as a test does to show both give one report.
         every_angle: Measure every pair at every angle it may meet at (no pair measured once or at a few
-            angles because its shape to the other never changes), as a test does to show the shortcut changes
-            nothing.
+            angles because its shape to the other never changes, none passed over where its bounding boxes
+            lie apart), as a test does to show the shortcuts change nothing.
     """
     t0 = time.perf_counter()
     fab = fab or Fabrication()
@@ -980,6 +1001,12 @@ def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: i
         elif turning and ci in fitted:
             spin.add(ci)
     few = {int(k) for k in np.linspace(0, samples - 1, min(samples, SPIN_SAMPLES)).round()}
+    # Angles at which a pair's bounding boxes, each in its own frame, lie farther apart than the search: the
+    # parts do too, and their gap is the search (as the meshes' gap is reported), with no mesh to measure.
+    far = np.zeros((len(candidates), samples), dtype=bool)
+    if search > 0:
+        for ci, (a, b, idx) in enumerate(candidates):
+            far[ci, idx] = _box_gaps(local[a], local[b], inst[a].matrices[idx], inst[b].matrices[idx]) > search
     done: dict[int, tuple[float, float, float]] = {}
     for k, cis in sorted(by_angle.items()):
         moved: dict[int, Any] = {}
@@ -996,6 +1023,8 @@ def check_collisions(mech: Mechanism, fab: Fabrication | None = None, samples: i
             if ci in done:
                 v, d, gap = done[ci]
                 measured = None
+            elif far[ci, k] and not every_angle:
+                measured = (0.0, 0.0, math.inf if ci in fitted else search)
             else:
                 pa, pb = prism(a), prism(b)
                 measured = None
@@ -1215,14 +1244,18 @@ def _prism_pair(pa: _Prism, pb: _Prism, rel: np.ndarray, fitted: bool, search: f
                 ) -> tuple[float, float, float] | None:
     """``(volume, depth, gap)`` of two prisms as the 3-D branch measures them, or None for that branch.
 
-    ``rel`` places b's frame in a's. None when the axes are not parallel, or for a gap under ``search``
-    between two parts that are no fit (the exact gap is the meshes').
+    ``rel`` places b's frame in a's. None when the axes are not parallel. The gap of two parallel prisms is
+    exact: across the layers' gap where their sections overlap, else the sections' distance and the layers'
+    gap added as two legs of a right angle.
     """
     if abs(abs(rel[2, 2]) - 1.0) > 1e-9:
         return None
     zb = np.sort(rel[2, 3] + rel[2, 2] * np.asarray(pb.z))
     along = min(pa.z[1], zb[1]) - max(pa.z[0], zb[0])  # overlap along the axes; below 0: the gap between
+    if along <= -search and not fitted:
+        return 0.0, 0.0, search
     sb = pb.section.transform([[rel[0, 0], rel[0, 1], rel[0, 3]], [rel[1, 0], rel[1, 1], rel[1, 3]]])
+    inter = None
     if along > 0:
         inter = pa.section ^ sb
         v = inter.area() * along
@@ -1233,7 +1266,40 @@ def _prism_pair(pa: _Prism, pb: _Prism, rel: np.ndarray, fitted: bool, search: f
         return 0.0, 0.0, math.inf  # a fit's gap is its clearance by design, not a near miss
     if along <= -search or (pa.grown ^ sb).is_empty():
         return 0.0, 0.0, search
-    return None
+    across = max(0.0, -along)
+    if not (inter if inter is not None else pa.section ^ sb).is_empty():
+        return 0.0, 0.0, min(across, search)  # overlapping sections (or touching ones in one layer)
+    flat = _section_distance(pa.section, sb, search)
+    return 0.0, 0.0, min(math.hypot(across, flat), search)
+
+
+def _section_distance(a: Any, b: Any, search: float) -> float:
+    """Distance between two disjoint cross sections, at most ``search``.
+
+    Their nearest points are a vertex of one on an edge of the other; only vertices within ``search`` of the
+    other's bounds and edges within ``search`` of the vertices' bounds can be nearer than ``search``.
+    """
+    contours = ([np.asarray(c, dtype=float) for c in a.to_polygons()],
+                [np.asarray(c, dtype=float) for c in b.to_polygons()])
+    bounds = (np.array(a.bounds()).reshape(2, 2), np.array(b.bounds()).reshape(2, 2))
+    best = search
+    for e in (0, 1):  # the edges of one, the vertices of the other
+        q = np.concatenate(contours[1 - e])
+        q = q[np.all((q >= bounds[e][0] - search) & (q <= bounds[e][1] + search), axis=1)]
+        if not len(q):
+            continue
+        lo, hi = bounds[1 - e][0] - search, bounds[1 - e][1] + search
+        for c in contours[e]:
+            p1 = np.roll(c, -1, axis=0)
+            near = np.all((np.minimum(c, p1) <= hi) & (np.maximum(c, p1) >= lo), axis=1)
+            if not near.any():
+                continue
+            p0, d = c[near], (p1 - c)[near]
+            w = q[None, :, :] - p0[:, None, :]
+            t = np.clip(np.einsum("evk,ek->ev", w, d) / np.maximum(np.einsum("ek,ek->e", d, d), 1e-300)[:, None],
+                        0.0, 1.0)
+            best = min(best, float(np.sqrt(np.min(np.sum((w - t[..., None] * d[:, None, :]) ** 2, axis=2)))))
+    return best
 
 
 def _rings(sections: tuple[tuple[float, float, float], ...], length: float):  # noqa: ANN202

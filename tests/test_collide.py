@@ -184,6 +184,34 @@ def test_sections_and_meshes_give_the_same_report(mech, solids, report):
     assert slow.min_clearance_mm == pytest.approx(report.min_clearance_mm, abs=0.01)
 
 
+def test_the_bounding_box_gap_is_never_more_than_the_parts_gap():
+    """The check passes over a pair where its boxes, each in its own frame, lie farther apart than the search:
+    sound only if the boxes' gap is a lower bound of the parts' gap at every pose (random boxes, turned and
+    moved at random, seeded), and tight for two boxes side by side."""
+    import manifold3d
+    import numpy as np
+    from scipy.spatial.transform import Rotation
+
+    from cadgen.collide import _box_gaps
+
+    rng = np.random.default_rng(7)
+    n = 200
+    size_a, size_b = rng.uniform(1, 30, (n, 3)), rng.uniform(1, 30, (n, 3))
+    ma, mb = np.tile(np.eye(4), (n, 1, 1)), np.tile(np.eye(4), (n, 1, 1))
+    ma[:, :3, :3], mb[:, :3, :3] = Rotation.random(n, rng).as_matrix(), Rotation.random(n, rng).as_matrix()
+    ma[:, :3, 3], mb[:, :3, 3] = rng.uniform(-30, 30, (n, 3)), rng.uniform(-30, 30, (n, 3))
+    bound = np.array([_box_gaps(np.array([[0, 0, 0], sa]), np.array([[0, 0, 0], sb]), ma[k:k + 1], mb[k:k + 1])[0]
+                      for k, (sa, sb) in enumerate(zip(size_a, size_b))])
+    exact = np.array([manifold3d.Manifold.cube(tuple(sa)).transform(ma[k, :3, :]).min_gap(
+        manifold3d.Manifold.cube(tuple(sb)).transform(mb[k, :3, :]), 200.0) for k, (sa, sb) in enumerate(zip(size_a, size_b))])
+    assert np.all(bound <= exact + 1e-9)
+    assert (exact > 0).sum() > n / 4 and (bound > 0).sum() > n / 8  # apart often, and often seen to be
+    side = np.tile(np.eye(4), (1, 1, 1))
+    side[0, :3, 3] = (13.0, 0.0, 0.0)
+    box = np.array([[0, 0, 0], [10, 10, 3.0]])
+    assert _box_gaps(box, box, np.eye(4)[None], side)[0] == pytest.approx(3.0)
+
+
 def test_prisms_and_round_parts_are_read_off_the_meshes():
     from cadgen.collide import _prism, _round_about
 
@@ -220,9 +248,20 @@ def test_a_prism_pair_overlap_is_its_sections_times_its_depth():
     far = np.eye(4)
     far[:3, 3] = (13.0, 0.0, 0.0)
     assert _prism_pair(a, b, far, False, 2.0) == (0.0, 0.0, 2.0)  # 3 mm apart: past the search
-    near = np.eye(4)
-    near[:3, 3] = (11.0, 0.0, 0.0)
-    assert _prism_pair(a, b, near, False, 2.0) is None  # 1 mm: the meshes give the exact gap
+    # Nearer than the search: the exact gap, as the meshes give it: beside (1 mm), across the layers' gap
+    # over an overlap of the sections (1 mm), and both (0.5 mm along z, 1 mm aside, turned 30 deg).
+    box = _manifold(bd.Box(10, 10, 3))
+    turn = np.array([[np.cos(0.5236), -np.sin(0.5236), 0.0], [np.sin(0.5236), np.cos(0.5236), 0.0], [0, 0, 1]])
+    for rot, move, want in ((np.eye(3), (11.0, 0.0, 0.0), 1.0), (np.eye(3), (5.0, 2.0, 4.0), 1.0),
+                            (turn, (11.0 + 5 * (np.cos(0.5236) + np.sin(0.5236)) - 5, 0.0, 3.5), None)):
+        near = np.eye(4)
+        near[:3, :3], near[:3, 3] = rot, move
+        v, depth, gap = _prism_pair(a, b, near, False, 2.0)
+        meshes = box.min_gap(box.transform(near[:3, :]), 2.0)
+        assert v == 0.0 and depth == 0.0 and gap == pytest.approx(meshes, abs=1e-6)
+        if want is not None:
+            assert gap == pytest.approx(want, abs=1e-6)
+    assert 0.5 < gap < 2.0
     tilted = np.eye(4)
     tilted[:3, :3] = [[1, 0, 0], [0, 0, -1], [0, 1, 0]]
     assert _prism_pair(a, b, tilted, False, 2.0) is None  # axes not parallel: the meshes
