@@ -43,7 +43,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from solver.analysis import ChainAnalysis, MotionAnalysis
-from cadgen_base.errors import AnalysisError
+from cadgen_base.errors import AnalysisError, InputError
 from solver.fourbar import (
     FourBar,
     assembly_margins,
@@ -625,6 +625,27 @@ def _fixed_max(a: np.ndarray) -> float:
     return float(np.degrees(np.max(np.abs(a - np.mean(a[:-1])))))
 
 
+WORKERS_ENV = "CADGEN_FIT_WORKERS"
+
+
+def default_workers() -> int:
+    """Processes the fit uses unless told: ``CADGEN_FIT_WORKERS`` when it is set, else one per core.
+
+    On a machine whose cores are busy already (two test processes on two cores), a pool only adds its start:
+    3 s of CPU per solve of the walker, measured, for no gain in time.
+
+    Raises:
+        InputError: The variable is set to anything but a whole number of at least 1.
+    """
+    raw = os.environ.get(WORKERS_ENV, "").strip()
+    if not raw:
+        return os.cpu_count() or 1
+    n = int(raw) if raw.isdigit() else 0
+    if n < 1:
+        raise InputError(f"{WORKERS_ENV} must be a whole number of processes, at least 1 (it is {raw[:40]!r})")
+    return n
+
+
 def fit_motion(
     analysis: MotionAnalysis,
     settings: FitSettings | None = None,
@@ -637,7 +658,8 @@ def fit_motion(
         analysis: The analysis (one cycle of bone angles per limb).
         settings: Fit settings.
         progress: Called with a short message as each limb starts and ends.
-        workers: Processes to fit limbs in parallel (default: the CPU count; 1 fits in this process).
+        workers: Processes to fit limbs in parallel (default: :func:`default_workers`; 1 fits in this
+            process).
 
     Raises:
         AnalysisError: The cycle is too short (fewer than 8 samples), or no
@@ -648,7 +670,7 @@ def fit_motion(
         raise AnalysisError(f"the cycle has only {n} frames; at least 8 are needed to fit a mechanism")
     if all(b.fixed for c in analysis.chains for b in c.bones):
         raise AnalysisError("no bone moves more than the fixed threshold: there is no motion to build")
-    workers = max(1, min(workers if workers is not None else (os.cpu_count() or 1), len(analysis.chains)))
+    workers = max(1, min(workers if workers is not None else default_workers(), len(analysis.chains)))
     if workers == 1:
         chains = []
         for c in analysis.chains:

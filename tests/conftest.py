@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
 import pytest
+
+# The tests run two at a time on two cores (pytest-xdist), so a pool of fit processes per solve would only add
+# its start (3 s of CPU per solve of the walker). The tests of the pool itself ask for it.
+os.environ.setdefault("CADGEN_FIT_WORKERS", "1")
 
 ROOT = Path(__file__).resolve().parent.parent
 CLIPS = ROOT / "examples" / "clips"

@@ -72,7 +72,10 @@ def test_fit_is_deterministic():
 
 def test_whole_turns_and_reported_errors_match_the_curves():
     a = analyze(read_bvh(clip_path("07_01")))
-    fit = fit_motion(a)
+    fit = fit_motion(a, workers=2)  # the limbs in two processes, as a user's solve fits them on two cores
+    here = fit_motion(a, workers=1)  # the same fit in this process
+    assert [(c.name, [(b.module, b.rms_deg) for b in c.bones]) for c in fit.chains] == [
+        (c.name, [(b.module, b.rms_deg) for b in c.bones]) for c in here.chains]
     assert fit.ok and fit.samples == a.cycle.period_frames
     rms = []
     for chain in fit.chains:
@@ -122,3 +125,21 @@ def test_chain_cost_gradient_matches_finite_differences(speeds):
     value, grad = _chain_cost(z, branches, speeds, targets, t, 0.01)
     assert value == pytest.approx(cost(z), abs=1e-12)
     assert grad == pytest.approx(approx_fprime(z, cost, 1e-7), abs=1e-5)
+
+
+def test_the_fit_s_processes_are_one_per_core_or_as_the_variable_says(monkeypatch):
+    import os
+
+    from cadgen.cli import main
+    from cadgen_base.errors import InputError
+    from solver.motion import default_workers
+
+    monkeypatch.delenv("CADGEN_FIT_WORKERS", raising=False)
+    assert default_workers() == (os.cpu_count() or 1)
+    monkeypatch.setenv("CADGEN_FIT_WORKERS", "3")
+    assert default_workers() == 3
+    for bad in ("0", "-2", "two", "1.5"):
+        monkeypatch.setenv("CADGEN_FIT_WORKERS", bad)
+        with pytest.raises(InputError, match="CADGEN_FIT_WORKERS must be a whole number"):
+            default_workers()
+    assert main(["solve", str(clip_path("07_01")), "--quiet"]) == 2  # one line, no traceback

@@ -212,7 +212,7 @@ def test_killed_build_leaves_old_output_whole_and_nothing_else(tmp_path):
     design = tmp_path / "design.json"
     design.write_text(json.dumps({"name": "k", "motion": {"bvh": "walk.bvh"}}))
     out = tmp_path / "out"
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "CADGEN_FIT_WORKERS": "2"}  # (the tests' default is 1)
     cmd = [sys.executable, "-m", "cadgen", "build", str(design), "--out", str(out), "--quiet", "--check-samples", "0"]
     subprocess.run(cmd, check=True, env=env, capture_output=True, cwd=tmp_path)
     first = _tree(out)
