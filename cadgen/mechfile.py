@@ -57,8 +57,35 @@ def schema() -> dict[str, Any]:
 
 
 @lru_cache(maxsize=1)
-def _validator() -> jsonschema.Draft202012Validator:
-    return strict_validator(schema())
+def _validators() -> tuple[jsonschema.Draft202012Validator, dict[str, jsonschema.Draft202012Validator]]:
+    """The document's validator with each part checked for its kind alone, and one validator per kind.
+
+    The schema gives each kind's part its own schema by an if/then on ``kind``; tried in turn, the 25 of them
+    were most of a mechanism's validation (1-2 s for the walker's 349 parts). A part is checked against its own
+    kind's schema instead, read from those if/then: the same rules.
+    """
+    s = schema()
+    items = s["properties"]["parts"]["items"]
+    by_kind = {b["if"]["properties"]["kind"]["const"]: strict_validator({**b["then"], "$defs": s["$defs"]})
+               for b in items["allOf"]}
+    top = {**s, "properties": {**s["properties"], "parts": {
+        **s["properties"]["parts"], "items": {k: v for k, v in items.items() if k != "allOf"}}}}
+    return strict_validator(top), by_kind
+
+
+def _schema_errors(doc: dict[str, Any], most: int = 200) -> list[Any]:
+    """Up to ``most`` of the document's schema errors: the document's, then each part's against its kind's."""
+    top, by_kind = _validators()
+    errors = list(itertools.islice(top.iter_errors(doc), most))
+    parts = doc.get("parts")
+    for i, part in enumerate(parts if isinstance(parts, list) else ()):
+        kind = part.get("kind") if isinstance(part, dict) else None
+        if len(errors) >= most or not isinstance(kind, str) or kind not in by_kind:
+            continue
+        for err in itertools.islice(by_kind[kind].iter_errors(part), most - len(errors)):
+            err.path.extendleft((i, "parts"))  # (the part's place in the document: parts[i])
+            errors.append(err)
+    return errors
 
 
 def validate_mechanism(doc: Any, source: str | Path | None = None) -> Mechanism:
@@ -76,8 +103,7 @@ def validate_mechanism(doc: Any, source: str | Path | None = None) -> Mechanism:
         raise MechanismError(f"mechanism version {snippet(str(v))} is not supported (1)", file=source,
                              field="version")
     check_name(doc.get("name"), file=source, field="name", error=MechanismError)
-    errors = sorted(itertools.islice(_validator().iter_errors(doc), 200),
-                    key=lambda e: (len(e.absolute_path), list(map(str, e.absolute_path))))
+    errors = sorted(_schema_errors(doc), key=lambda e: (len(e.absolute_path), list(map(str, e.absolute_path))))
     if errors:
         # "if/then" per kind reports the inner error; prefer the deepest, most specific one of the first path.
         err = errors[0]

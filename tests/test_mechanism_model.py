@@ -119,3 +119,41 @@ def test_every_part_kind_has_one_class():
 def test_solving_the_walker_gives_the_stored_bytes(walker_solution):
     """cadgen.solve of the shipped walker writes exactly the stored mechanism.json (the solve is deterministic)."""
     assert walker_solution.mechanism.dumps() == (DATA / "walker.json").read_text()
+
+
+def test_each_part_checked_by_its_kind_finds_what_the_published_schema_finds():
+    """Validation checks a part against its own kind's schema (read from the published schema's if/then on
+    ``kind``) instead of trying every kind's: on mutated parts (seeded) it finds the same errors, at the same
+    places. (Only a part with no kind at all differs: the published schema's if/then all match it and list
+    every kind's missing fields; checked by kind it is just "'kind' is a required property".)"""
+    import copy
+    import itertools
+    import random
+
+    from cadgen.inputs import strict_validator
+    from cadgen.mechfile import _schema_errors
+
+    doc = json.loads((DATA / "walker.json").read_text())
+    one_of_each = {}
+    for p in doc["parts"]:
+        one_of_each.setdefault(p["kind"], p)
+    doc["parts"] = list(one_of_each.values())
+    published = strict_validator(schema())
+    rng = random.Random(14)
+    found = 0
+    for _ in range(100):
+        d = copy.deepcopy(doc)
+        part = rng.choice(d["parts"])
+        key = rng.choice([k for k in part if k != "kind"])
+        if rng.random() < 0.25:
+            del part[key]
+        else:
+            part[key] = rng.choice([None, -1, "x", 1e9, [], {}, 0.5, True, "../x"])
+        if rng.random() < 0.2:
+            part["stray"] = 1
+        want = sorted((tuple(map(str, e.absolute_path)), e.message) for e in
+                      itertools.islice(published.iter_errors(d), 200))
+        got = sorted((tuple(map(str, e.absolute_path)), e.message) for e in _schema_errors(d))
+        assert got == want, (key, want[:3], got[:3])
+        found += bool(want)
+    assert found > 60  # most mutations are errors: the comparison is not of empty lists
