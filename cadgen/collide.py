@@ -1264,7 +1264,7 @@ def _prism_pair(pa: _Prism, pb: _Prism, rel: np.ndarray, fitted: bool, search: f
             return v, float(min(x1 - x0, y1 - y0, along)), -math.inf
     if fitted:
         return 0.0, 0.0, math.inf  # a fit's gap is its clearance by design, not a near miss
-    if along <= -search or (pa.grown ^ sb).is_empty():
+    if (pa.grown ^ sb).is_empty():
         return 0.0, 0.0, search
     across = max(0.0, -along)
     if not (inter if inter is not None else pa.section ^ sb).is_empty():
