@@ -35,8 +35,8 @@ def _measure(bvh: Path, weight: float, folder: Path) -> dict:
     summary = sol.summary["summary"]  # (median and worst as built, over the moving bones)
     cams = sum(len(lb.cams or {}) for lb in sol.mechanism.limbs)
     return {"median": summary.get("final_median_rms_deg", float("nan")),
-            "worst": summary.get("final_worst_rms_deg", float("nan")), "scale": sol.layout.scale_mm, "parts": len(sol.mechanism.parts), "cams": cams,
-            "fit_s": sol.timings["fit_s"] / len(sol.fit.chains)}
+            "worst": summary.get("final_worst_rms_deg", float("nan")), "scale": sol.layout.scale_mm,
+            "parts": len(sol.mechanism.parts), "cams": cams, "fit_s": sol.timings["fit_s"] / len(sol.fit.chains)}
 
 
 def main(argv: list[str] | None = None) -> int:

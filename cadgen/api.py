@@ -126,12 +126,15 @@ def solve(design: Any, *, progress: Progress = None, layout: bool = True, fit_wo
         design: A design file's path or a loaded :class:`~cadgen.design.Design`.
         progress: Called with short progress messages.
         layout: Also solve the layout and make the mechanism.
-        fit_workers: Processes for the motion fit (default: one per core; 1 fits here).
+        fit_workers: Processes for the motion fit (default: `CADGEN_FIT_WORKERS`, else one per core; 1 fits
+            here).
         analysis: The design clip's analysis if the caller already made it (it is not made again).
     """
-    from solver.motion import fit_motion
+    from solver.motion import default_workers, fit_motion
 
     d = _design(design)
+    # Read here, not in the fit: an error in the environment is no error of the design's motion.
+    workers = fit_workers if fit_workers is not None else default_workers()
     say = progress or (lambda _m: None)
     timings: dict[str, float] = {}
     if analysis is None:
@@ -139,7 +142,7 @@ def solve(design: Any, *, progress: Progress = None, layout: bool = True, fit_wo
     _refuse_unusable(analysis, d)
     t0 = time.perf_counter()
     try:
-        fit = fit_motion(analysis, d.fit, progress, workers=fit_workers)
+        fit = fit_motion(analysis, d.fit, progress, workers=workers)
     except CadgenError as exc:
         raise type(exc)(f"{exc.message} in {d.bvh.name}", file=d.path, field="motion") from None
     timings["fit_s"] = time.perf_counter() - t0

@@ -30,7 +30,7 @@ from parts_catalog import Bearing, load_catalog
 from solver.kinematics import Poses, frame_angle, frame_origin, plane_crank_trace, simulate, to_frame
 from solver.mechanism.build import CAP_MM
 from solver.cam import track_pitch_curve
-from solver.geometry import convex_hull
+from solver.geometry import convex_hull, edge_distance
 from solver.mechanism import (
     Axle, BasePlate, BearingPlate, Belt, BevelPair, Cam, CamPlate, Collar, CouplerBar, CrankBar, CrankHandle, Follower,
     LaserPart, Limb, LinkPlate, Idler, Mechanism, Mesh, Nut, Part, Pin, Pulley, Rigid, RockerBar, RodFitting, Roller,
@@ -529,7 +529,8 @@ def _index_marks(mech: Mechanism, limb: Limb, prof: Profile) -> tuple[tuple[tupl
     for ends in _index_ends(mech, limb):
         x0, y0 = ends[0]
         mark = tuple((x0 + x, y0 + y) for x, y in timing_mark(up, 0.0, INDEX_LENGTH_MM))
-        inside = all(point_in_polygon(outline, x, y) and _edge_distance(outline, x, y) >= 1.0 for x, y in ends)
+        inside = all(point_in_polygon(outline, x, y) for x, y in ends) and bool(
+            np.all(edge_distance(np.asarray(ends, dtype=float), outline[:, :2]) >= 1.0))
         clear = all(math.hypot(x - h.x, y - h.y) >= h.d / 2 + 1.0 for h in prof.holes for x, y in ends)
         if inside and clear:
             out.append(mark)
@@ -562,14 +563,6 @@ def _index_ends(mech: Mechanism, limb: Limb) -> list[tuple[tuple[float, float], 
         r0 = float(gear.module_mm) * (gear.teeth / 2 + 1) + INDEX_GAP_MM
         out.append(tuple((cx + r * math.cos(up), cy + r * math.sin(up)) for r in (r0, r0 + INDEX_LENGTH_MM)))
     return out
-
-
-def _edge_distance(poly: np.ndarray, x: float, y: float) -> float:
-    """Distance from a point to a closed polygon's edges."""
-    a, b = poly[:, :2], np.roll(poly[:, :2], -1, axis=0)
-    ab = b - a
-    t = np.clip(((np.array([x, y]) - a) * ab).sum(axis=1) / np.maximum((ab * ab).sum(axis=1), 1e-12), 0, 1)
-    return float(np.min(np.hypot(*(a + t[:, None] * ab - np.array([x, y])).T)))
 
 
 def _standing_plate(name: str, limb: Limb, centers: list[tuple[float, float]], margin: float, holes: list[Hole],

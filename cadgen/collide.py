@@ -42,6 +42,7 @@ import numpy as np
 
 from cadgen.cad import Fabrication, Instance, part_instances
 from parts_catalog import load_catalog
+from solver.geometry import segments_distance
 from solver.kinematics import simulate
 from solver.mechanism import (
     Axle,
@@ -1277,7 +1278,8 @@ def _section_distance(a: Any, b: Any, search: float) -> float:
     """Distance between two disjoint cross sections, at most ``search``.
 
     Their nearest points are a vertex of one on an edge of the other; only vertices within ``search`` of the
-    other's bounds and edges within ``search`` of the vertices' bounds can be nearer than ``search``.
+    other's bounds and edges within ``search`` of the vertices' bounds can be nearer than ``search`` (the
+    follower's and gears' contours have 1 000-2 400 edges, most far off).
     """
     contours = ([np.asarray(c, dtype=float) for c in a.to_polygons()],
                 [np.asarray(c, dtype=float) for c in b.to_polygons()])
@@ -1290,15 +1292,10 @@ def _section_distance(a: Any, b: Any, search: float) -> float:
             continue
         lo, hi = bounds[1 - e][0] - search, bounds[1 - e][1] + search
         for c in contours[e]:
-            p1 = np.roll(c, -1, axis=0)
-            near = np.all((np.minimum(c, p1) <= hi) & (np.maximum(c, p1) >= lo), axis=1)
-            if not near.any():
-                continue
-            p0, d = c[near], (p1 - c)[near]
-            w = q[None, :, :] - p0[:, None, :]
-            t = np.clip(np.einsum("evk,ek->ev", w, d) / np.maximum(np.einsum("ek,ek->e", d, d), 1e-300)[:, None],
-                        0.0, 1.0)
-            best = min(best, float(np.sqrt(np.min(np.sum((w - t[..., None] * d[:, None, :]) ** 2, axis=2)))))
+            ends = np.roll(c, -1, axis=0)
+            near = np.all((np.minimum(c, ends) <= hi) & (np.maximum(c, ends) >= lo), axis=1)
+            if near.any():
+                best = min(best, float(segments_distance(q, c[near], ends[near]).min()))
     return best
 
 

@@ -15,6 +15,7 @@ import numpy as np
 
 from cadgen.fabrication import Fabrication
 from cadgen.profiles import Profile, contour_points
+from solver.geometry import edge_distance
 
 
 @dataclass(frozen=True)
@@ -26,17 +27,6 @@ class PartStrength:
     tip_mm: float | None
 
 
-def _segments_distance(a: np.ndarray, b: np.ndarray) -> float:
-    """Smallest distance from the points of polygon ``a`` to the edges of closed polygon ``b``."""
-    p0, p1 = b, np.roll(b, -1, axis=0)
-    d = p1 - p0
-    L2 = np.maximum(np.einsum("ij,ij->i", d, d), 1e-18)
-    ap = a[:, None, :] - p0[None, :, :]
-    t = np.clip(np.einsum("kij,ij->ki", ap, d) / L2, 0.0, 1.0)
-    proj = p0[None, :, :] + t[..., None] * d[None, :, :]
-    return float(np.sqrt(((a[:, None, :] - proj) ** 2).sum(-1)).min())
-
-
 def thinnest_wall(profile: Profile, kerf: float, clearance: float) -> float | None:
     """Least wood between any hole and the outline or another hole, mm (None: no holes)."""
     cs = profile.contours(kerf, clearance)
@@ -46,9 +36,9 @@ def thinnest_wall(profile: Profile, kerf: float, clearance: float) -> float | No
     outer, holes = polys[0], polys[1:]
     best = math.inf
     for k, h in enumerate(holes):
-        best = min(best, _segments_distance(h, outer))
+        best = min(best, float(edge_distance(h, outer).min()))
         for h2 in holes[k + 1:]:
-            best = min(best, _segments_distance(h, h2), _segments_distance(h2, h))
+            best = min(best, float(edge_distance(h, h2).min()), float(edge_distance(h2, h).min()))
     return best
 
 

@@ -105,7 +105,7 @@ def validate_mechanism(doc: Any, source: str | Path | None = None) -> Mechanism:
     check_name(doc.get("name"), file=source, field="name", error=MechanismError)
     errors = sorted(_schema_errors(doc), key=lambda e: (len(e.absolute_path), list(map(str, e.absolute_path))))
     if errors:
-        # "if/then" per kind reports the inner error; prefer the deepest, most specific one of the first path.
+        # A part's errors come from its kind's schema; prefer the deepest, most specific one of the first path.
         err = errors[0]
         best = jsonschema.exceptions.best_match(errors)
         if best is not None and list(best.absolute_path)[: len(err.absolute_path)] == list(err.absolute_path):

@@ -58,13 +58,30 @@ def circles_hull(circles: list[tuple[float, float, float]], sides: int = HULL_SI
     return convex_hull(np.concatenate(pts))
 
 
+def _to_segments(c: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Distance from points ``c`` (n, 2) to the nearest of the segments from ``a`` to ``b`` (m, 2 each), and
+    the points from each segment's start (n, m, 2) and the segments (1, m, 2)."""
+    a = a[None, :, :]
+    ab = b[None, :, :] - a
+    q = c[:, None, :] - a
+    t = np.clip(np.einsum("nmk,nmk->nm", q, ab) / np.maximum(np.einsum("nmk,nmk->nm", ab, ab), 1e-18), 0.0, 1.0)
+    return np.linalg.norm(q - t[..., None] * ab, axis=2).min(axis=1), q, ab
+
+
+def segments_distance(c: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance from points ``c`` (n, 2) to the nearest of the segments from ``a`` to ``b`` (m, 2 each)."""
+    return _to_segments(c, a, b)[0]
+
+
+def edge_distance(c: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    """Distance from points ``c`` (n, 2) to the nearest edge of the closed polygon ``poly`` (m, 2), of any
+    shape (unsigned: inside or out)."""
+    return segments_distance(c, poly, np.roll(poly, -1, axis=0))
+
+
 def polygon_distance(c: np.ndarray, poly: np.ndarray) -> np.ndarray:
     """Signed distance from points ``c`` (n, 2) to a convex counter-clockwise polygon ``poly`` (m, 2): the
     distance to its nearest edge outside, minus the distance to it inside."""
-    a = poly[None, :, :]
-    ab = np.roll(poly, -1, axis=0)[None, :, :] - a
-    q = c[:, None, :] - a
-    t = np.clip(np.einsum("nmk,nmk->nm", q, ab) / np.maximum(np.einsum("nmk,nmk->nm", ab, ab), 1e-18), 0.0, 1.0)
-    edge = np.linalg.norm(q - t[..., None] * ab, axis=2).min(axis=1)
+    edge, q, ab = _to_segments(c, poly, np.roll(poly, -1, axis=0))
     inside = ((ab[..., 0] * q[..., 1] - ab[..., 1] * q[..., 0]) >= 0).all(axis=1)
     return np.where(inside, -edge, edge)

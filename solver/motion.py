@@ -640,7 +640,7 @@ def default_workers() -> int:
     raw = os.environ.get(WORKERS_ENV, "").strip()
     if not raw:
         return os.cpu_count() or 1
-    n = int(raw) if raw.isdigit() else 0
+    n = int(raw) if raw.isdecimal() else 0  # (isdigit would pass "²", which int() refuses)
     if n < 1:
         raise InputError(f"{WORKERS_ENV} must be a whole number of processes, at least 1 (it is {raw[:40]!r})")
     return n

@@ -203,7 +203,8 @@ def test_the_bounding_box_gap_is_never_more_than_the_parts_gap():
     bound = np.array([_box_gaps(np.array([[0, 0, 0], sa]), np.array([[0, 0, 0], sb]), ma[k:k + 1], mb[k:k + 1])[0]
                       for k, (sa, sb) in enumerate(zip(size_a, size_b))])
     exact = np.array([manifold3d.Manifold.cube(tuple(sa)).transform(ma[k, :3, :]).min_gap(
-        manifold3d.Manifold.cube(tuple(sb)).transform(mb[k, :3, :]), 200.0) for k, (sa, sb) in enumerate(zip(size_a, size_b))])
+        manifold3d.Manifold.cube(tuple(sb)).transform(mb[k, :3, :]), 200.0)
+        for k, (sa, sb) in enumerate(zip(size_a, size_b))])
     assert np.all(bound <= exact + 1e-9)
     assert (exact > 0).sum() > n / 4 and (bound > 0).sum() > n / 8  # apart often, and often seen to be
     side = np.tile(np.eye(4), (1, 1, 1))

@@ -127,7 +127,8 @@ def test_chain_cost_gradient_matches_finite_differences(speeds):
     assert grad == pytest.approx(approx_fprime(z, cost, 1e-7), abs=1e-5)
 
 
-def test_the_fit_s_processes_are_one_per_core_or_as_the_variable_says(monkeypatch):
+def test_the_fit_s_processes_are_one_per_core_or_as_the_variable_says(monkeypatch, capsys, tmp_path):
+    import json
     import os
 
     from cadgen.cli import main
@@ -138,8 +139,12 @@ def test_the_fit_s_processes_are_one_per_core_or_as_the_variable_says(monkeypatc
     assert default_workers() == (os.cpu_count() or 1)
     monkeypatch.setenv("CADGEN_FIT_WORKERS", "3")
     assert default_workers() == 3
-    for bad in ("0", "-2", "two", "1.5"):
+    for bad in ("0", "-2", "two", "1.5", "\u00b2"):
         monkeypatch.setenv("CADGEN_FIT_WORKERS", bad)
         with pytest.raises(InputError, match="CADGEN_FIT_WORKERS must be a whole number"):
             default_workers()
-    assert main(["solve", str(clip_path("07_01")), "--quiet"]) == 2  # one line, no traceback
+    design = tmp_path / "design.json"
+    design.write_text(json.dumps({"name": "w", "motion": {"bvh": str(clip_path("07_01"))}}))
+    assert main(["solve", str(design), "--quiet"]) == 2  # one line, no traceback
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("cadgen: error: CADGEN_FIT_WORKERS must be"), err
