@@ -812,16 +812,21 @@ def _belt_solid(c1: tuple[float, float], r1: float, c2: tuple[float, float], r2:
     the ring's inside is the belt's land, ``land`` inside the pitch line, where it rests on the pulleys'
     outer diameter (GT2: pitch diameter minus 0.508 mm), with a hair of room so the fit is not an overlap.
     """
-    def hull(d: float) -> bd.Face:
+    n = 48
+
+    def hull(d: float, outside: bool = False) -> bd.Face:
+        # ``outside``: the polygon round each circle, not in it (its chords' sag, r (1 - cos(pi / n)), is 0.03
+        # mm on a 48-tooth pulley: as much as the hair of room, and the belt's land cut into its pulley).
+        grow = 1.0 / math.cos(math.pi / n) if outside else 1.0
         pts = []
         for (cx, cy), r in ((c1, r1 + d), (c2, r2 + d)) + tuple(((x, y), r + d) for x, y, r in extra):
-            for a in np.linspace(0, 2 * np.pi, 48, endpoint=False):
-                pts.append((cx + r * math.cos(a), cy + r * math.sin(a)))
+            for a in np.linspace(0, 2 * np.pi, n, endpoint=False):
+                pts.append((cx + grow * r * math.cos(a), cy + grow * r * math.sin(a)))
 
         h = convex_hull(np.array(pts))
         return bd.Face(bd.Wire.make_polygon([bd.Vector(x, y, 0) for x, y in h], close=True))
 
-    ring = hull(0.63) - hull(-land + 0.03)  # GT2: the belt's back is 0.63 mm outside the pitch line
+    ring = hull(0.63) - hull(-land + 0.03, outside=True)  # GT2: the belt's back is 0.63 mm outside the pitch line
     return bd.extrude(ring, width)
 
 
@@ -1016,20 +1021,22 @@ def part_instances(mech: Mechanism, fab: Fabrication, poses: Poses, only: set[st
             uv, z0 = poses.part_center[pid], zlo
             ang = frame_angle(poses, full.part(ref)) if ref is not None else zero
         elif isinstance(p, (Collar, Spacer)) and p.z_mm is not None and (
-                p.axle in poses.part_center or p.axle == CRANK_SHAFT or isinstance(mech.get_part(p.axle), Stud)):
-            # Round about their axle: drawn still, at the axle's place, along the normal from z_mm[0].
-            outer, bore = _ring_size(cat, p, _axle_diameter(mech, p))
+                p.axle in poses.part_center or p.axle == CRANK_SHAFT or isinstance(full.get_part(p.axle), Stud)):
+            # Round about their axle: drawn still, at the axle's place, along the normal from z_mm[0]. (Its axle
+            # read off the whole mechanism: with ``only`` it is seldom among the parts made; a mitre bracket's
+            # collar on an 8 mm output axle was drawn with the 5 mm default's bore, 1.5 mm into the axle.)
+            outer, bore = _ring_size(cat, p, _axle_diameter(full, p))
             key = ("ring", outer, bore, zr[1] - zr[0])
             if key not in cache:
                 cache[key] = _ring_solid(outer, bore, zr[1] - zr[0])
             solid = cache[key]
             uv = (poses.part_center[p.axle] if p.axle in poses.part_center else fixed_uv(crank_trace(mech, limb))
-                  if p.axle == CRANK_SHAFT else fixed_uv(mech.part(p.axle).position_mm))
+                  if p.axle == CRANK_SHAFT else fixed_uv(full.part(p.axle).position_mm))
             ang = zero
-        elif isinstance(p, Collar) and isinstance(mech.get_part(p.axle), Pin) and p.z_mm is not None:
+        elif isinstance(p, Collar) and isinstance(full.get_part(p.axle), Pin) and p.z_mm is not None:
             # A retaining washer on a pin's end: it rides in the frame of the part the pin is set in.
-            pin = mech.part(p.axle)
-            src = mech.part(pin.joins[0])
+            pin = full.part(p.axle)
+            src = full.part(pin.joins[0])
             outer, bore = _ring_size(cat, p, float(pin.diameter_mm))
             x, y = (float(v) for v in pin.at_mm[0])
             key = ("pin_ring", outer, bore, zr[1] - zr[0], x, y)

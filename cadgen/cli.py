@@ -462,7 +462,8 @@ def format_layout(lay: dict) -> list[str]:
                              f"slack {bt['slack_teeth']:.2f} teeth)")
         for c in lay.get("cams", []):
             if c["limb"] == lb["name"]:
-                extra.append(f"{c['bone']}: cam module instead (gears {c['teeth_a']}, knee {c['teeth_k']} : follower "
+                extra.append(f"{c['bone']}: cam module instead (gears D {c['teeth_a'] // c.get('reduction', 1)} : A "
+                             f"{c['teeth_a']}, knee {c['teeth_k']} : follower "
                              f"{c['teeth_f']}, arm {c['arm_mm']:.0f} mm, track radius {c['radius_mm']:.1f} mm, pressure "
                              f"angle {c['max_pressure_deg']:.0f} deg): {c['rms_deg']:.2f} deg RMS, the four-bar "
                              f"{c['fourbar_rms_deg']:.2f}, {c['parts_added']} parts more")

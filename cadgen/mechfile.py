@@ -227,6 +227,11 @@ def _check_references(mech: Mechanism, source: str | Path | None) -> None:
             for end in ("parent", "child"):
                 if not isinstance(parts.get(getattr(j, end)), (SpurGear, Follower)):
                     fail(f"{getattr(j, end)!r} is not a spur gear", f"{f}.{end}")
+            # Two gears in mesh turn inversely as their teeth: the model must turn them as they are cut.
+            zp, zc = parts[j.parent].teeth, parts[j.child].teeth
+            if abs(float(j.ratio) + zp / zc) > 1e-6 * max(1.0, zp / zc):
+                fail(f"the ratio {float(j.ratio):g} is not that of the gears' teeth ({zp} and {zc}: "
+                     f"{-zp / zc:g})", f + ".ratio")
         if isinstance(j, Cam):
             for end, kind, what in (("parent", CamPlate, "a cam plate"), ("child", Follower, "a follower"),
                                     ("roller", Roller, "a roller")):

@@ -282,7 +282,7 @@ class CamModule:
 
     Attributes:
         status: See :class:`CamStatus`.
-        teeth_a: Gears D and A.
+        teeth_a: Gear A (the cam's: the track turns with it).
         teeth_k: The knee gear on J (bonded to the child link).
         teeth_f: The follower's gear.
         follower_mm: The follower's axle F in the link's frame.
@@ -298,6 +298,10 @@ class CamModule:
         rms_deg, max_deg: What it leaves of the target (the truncation of its spectrum), degrees.
         message: Why not, when the status is not ok.
         ring_pins_mm: The two pins fixing the ring to the back disc, in the cam's frame.
+        reduction: Turns of gear D for one of gear A (A has ``reduction`` times D's teeth). A module's input D
+            turns ``reduction`` times per cycle relative to its link, so that its link's own swing, which gear A
+            turns by as D rolls round it (:func:`cam_angle`), is divided by ``reduction``: a parent that swings
+            nearly as fast as the cam turns would all but stop it (a cusp in the track) at one turn.
     """
 
     status: CamStatus
@@ -316,6 +320,12 @@ class CamModule:
     max_deg: float
     message: str = ""
     ring_pins_mm: tuple[tuple[float, float], ...] = ()
+    reduction: int = 1
+
+    @property
+    def teeth_d(self) -> int:
+        """Gear D's teeth (on the parent's joint, meshing with A)."""
+        return self.teeth_a // self.reduction
 
 
 def eval_series(series: tuple[float, ...] | np.ndarray, theta: np.ndarray) -> np.ndarray:
@@ -473,7 +483,7 @@ def plan_cam_module(target: np.ndarray, cam_angle: np.ndarray, link_mm: float, m
                     room: CamRoom | None = None, settings: CamModuleSettings | None = None,
                     child_mm: float | None = None,
                     carried: tuple[tuple[float, float, float, float, float, float], ...] = (),
-                    under: tuple[tuple[float, float, float], ...] = ()) -> CamModule:
+                    under: tuple[tuple[float, float, float], ...] = (), reduction: int = 1) -> CamModule:
     """The smallest cam module that replays ``target`` on a parent link of length ``link_mm``.
 
     Layers along the axles (DESIGN.md's module, crank, coupler and rocker replaced): gears D and A; the follower
@@ -498,6 +508,7 @@ def plan_cam_module(target: np.ndarray, cam_angle: np.ndarray, link_mm: float, m
         under: What stands under the child link's plate in the follower's layer, as circles ``(x, y, r)`` in the
             child's frame: on a root cam, the stops on the ends of the next module's axles. The follower (its
             gear, and its arm out to the roller's pin as a disc round F) keeps clear of them over the swing.
+        reduction: Gear A has this many times gear D's teeth (``cam_angle`` made with the same).
 
     Returns:
         The module; its status says why not when no layout met the limits.
@@ -526,7 +537,8 @@ def plan_cam_module(target: np.ndarray, cam_angle: np.ndarray, link_mm: float, m
     gfs = np.arange(14.0, link_mm, 3.0)
     z_k = max(s.min_teeth, math.ceil(2 * (rm.bond_mm + 1.25 * module_mm) / module_mm))
     pairs = [(z_k, max(s.min_teeth, round(r * z_k))) for r in s.ratios]
-    teeth_a = [z for z in range(s.min_teeth, int(link_mm / module_mm) + 1)]
+    # Gear D as small as the smallest gear allows, gear A ``reduction`` times its size, A at their centre distance.
+    teeth_a = [reduction * z for z in range(s.min_teeth, int(2 * link_mm / (module_mm * (1 + reduction))) + 1)]
     # The search samples the turn coarsely; the chosen layout is measured finely, so keep a margin.
     mu_max = s.max_pressure_deg - 1.0
     if child_mm is not None:
@@ -564,10 +576,12 @@ def plan_cam_module(target: np.ndarray, cam_angle: np.ndarray, link_mm: float, m
             if ok.any():
                 figs[float(gf)] = (np.where(ok, outer, np.inf), fg)
         for z_a in teeth_a:
-            xa = module_mm * z_a
+            z_d = z_a // reduction
+            xa = module_mm * (z_d + z_a) / 2
             g_aj = link_mm - xa
             tip_a = module_mm * (z_a / 2 + 1)
-            # Gear A's tip clears J's axle (the gears' layer), K's tip A's spacer (the follower's).
+            # Gear A's tip clears J's axle (the gears' layer), K's tip A's spacer (the follower's). (Axle F, below,
+            # passes the gears' layer too: gear D's and A's tips keep clear of it.)
             if g_aj < max(tip_a + rm.axle_mm / 2, tip_k + rm.spacer_mm / 2) + c:
                 continue
             # The track's room round A: clear of the child plate's hub at J, and of the plate itself as the
@@ -587,7 +601,8 @@ def plan_cam_module(target: np.ndarray, cam_angle: np.ndarray, link_mm: float, m
                 for beta in (math.acos(cosb), -math.acos(cosb)):
                     fx, fy = xa + gf * math.cos(beta), gf * math.sin(beta)
                     if (math.hypot(fx, fy) < tip_f + rm.hub_mm / 2 + c or gf < tip_f + rm.spacer_mm / 2 + c
-                            or gf < tip_a + rm.axle_mm / 2 + c or math.hypot(fx, fy) < xa / 2 + rm.axle_mm / 2 + c):
+                            or gf < tip_a + rm.axle_mm / 2 + c
+                            or math.hypot(fx, fy) < module_mm * (z_d / 2 + 1) + rm.axle_mm / 2 + c):
                         continue
                     fit = np.where(outer <= room_a, outer, np.inf)
                     if child_mm is not None and stops:
@@ -601,7 +616,7 @@ def plan_cam_module(target: np.ndarray, cam_angle: np.ndarray, link_mm: float, m
                         continue
                     i, k = np.unravel_index(int(np.argmin(fit)), fit.shape)
                     score = float(fit[i, k]) + 0.01 * float(fg["mu"][i, k])
-                    found.append((score, {"z_k": z_k, "z_f": z_f, "z_a": z_a, "f": (fx, fy), "beta": beta,
+                    found.append((score, {"z_k": z_k, "z_f": z_f, "z_a": z_a, "xa": xa, "f": (fx, fy), "beta": beta,
                                           "arm": float(arms[i]), "a0": float(a0s[k]), "psi": psi,
                                           "room": room_a}))
     # The smallest that also has room for the ring's two pins (the ring may grow for them).
@@ -609,7 +624,7 @@ def plan_cam_module(target: np.ndarray, cam_angle: np.ndarray, link_mm: float, m
         # The follower's angle (in the link's frame) as a function of the cam's, known at each phase, as a series.
         follow = b["beta"] + b["a0"] + b["psi"]
         series = fit_series(np.append(theta, theta[0] + span), np.append(follow, follow[0]), s.series_terms)
-        f_rel = np.array([b["f"][0] - module_mm * b["z_a"], b["f"][1]])
+        f_rel = np.array([b["f"][0] - b["xa"], b["f"][1]])
         mu, rho, rmin, rmax = track_figures(series, f_rel, b["arm"])
         path = track_pitch_curve(series, f_rel, b["arm"], np.linspace(0.0, TWO_PI, 720, endpoint=False))
         pins, outer = ring_pin_spots(path, off, rmax + off + s.wall_mm, rm.pin_room_mm)
@@ -621,7 +636,7 @@ def plan_cam_module(target: np.ndarray, cam_angle: np.ndarray, link_mm: float, m
         fol = eval_series(series, theta)
         link0 = float(np.mean(knee + b["z_f"] / b["z_k"] * (fol - fol[0])))
         return CamModule(CamStatus.OK, b["z_a"], b["z_k"], b["z_f"], (float(b["f"][0]), float(b["f"][1])), b["arm"],
-                         series, link0, mu, rho, rmin - off, outer, rms, worst, ring_pins_mm=pins)
+                         series, link0, mu, rho, rmin - off, outer, rms, worst, ring_pins_mm=pins, reduction=reduction)
     return CamModule(CamStatus.NO_GEOMETRY, 0, 0, 0, (0.0, 0.0), 0.0, (), 0.0, near, 0.0, 0.0, 0.0, rms, worst,
                      f"no cam module fits a {link_mm:.0f} mm link with the pressure angle under "
                      f"{s.max_pressure_deg:g} deg, a track its roller can follow and room round its axles")
@@ -683,18 +698,19 @@ class CamChoice:
     reason: str
 
 
-def cam_angle(turns: int, parent_turn: np.ndarray) -> np.ndarray:
+def cam_angle(turns: int, parent_turn: np.ndarray, reduction: int = 1) -> np.ndarray:
     """The cam's angle relative to its link over the cycle (eq. 2 without its start): ``turns`` whole turns plus
-    the parent link's own turn since phase 0."""
+    the parent link's own turn since phase 0, divided by ``reduction`` (gear A ``reduction`` times gear D's size:
+    D turns ``reduction`` times as fast, and A, rolling round it, takes that much less of the link's swing)."""
     n = parent_turn.size - 1
-    return TWO_PI * turns * np.linspace(0.0, 1.0, n + 1) + (parent_turn - parent_turn[0])
+    return TWO_PI * turns * np.linspace(0.0, 1.0, n + 1) + (parent_turn - parent_turn[0]) / reduction
 
 
 def cam_motion(m: CamModule, turns: int, parent_turn: np.ndarray) -> np.ndarray:
     """The child link's angle relative to the parent that cam module ``m`` makes at the phases of
     ``parent_turn`` (the planner's frame): where it is mounted, turned ``z_F / z_K`` as far as the follower, the
     other way."""
-    theta = cam_angle(1 if turns > 0 else -1, parent_turn)
+    theta = cam_angle(1 if turns > 0 else -1, parent_turn, m.reduction)
     fol = eval_series(m.series, theta)
     return m.link0_rad - m.teeth_f / m.teeth_k * (fol - fol[0])
 
@@ -704,7 +720,8 @@ def choose_cam(limb: str, bone: str, target: np.ndarray, fourbar_rms_deg: float,
                room: CamRoom | None = None, settings: CamModuleSettings | None = None,
                child_mm: float | None = None,
                carried: tuple[tuple[float, float, float, float, float, float], ...] = (),
-               under: tuple[tuple[float, float, float], ...] = ()) -> CamChoice:
+               under: tuple[tuple[float, float, float], ...] = (), reductions: tuple[int, ...] = (1,)
+               ) -> CamChoice:
     """A cam module for a bone where the error it saves is worth the parts it adds.
 
     Args:
@@ -717,13 +734,30 @@ def choose_cam(limb: str, bone: str, target: np.ndarray, fourbar_rms_deg: float,
         module_mm: Gear module.
         parts_per_degree: Parts one degree of RMS error saved is worth.
         room, settings, child_mm, carried, under: See :func:`plan_cam_module`.
+        reductions: Gear A to gear D ratios to try, in order, the first that fits kept (:attr:`CamModule.reduction`;
+            a module's input then turns that many times per cycle: its belt is chosen again). Empty: none (the
+            module's turns are fixed at a speed no cam is planned for).
     """
-    # A cam turns once per cycle: a module the four-bar fit turns faster is retimed (its belt's pulleys chosen
+    # A cam turns once per cycle: a module the four-bar fit turns otherwise is retimed (its belt's pulleys chosen
     # again by the layout, :func:`solver.mechanism.build.with_cams`), in the same sense.
-    m = plan_cam_module(target, cam_angle(1 if turns > 0 else -1, parent_turn), link_mm, module_mm, room, settings,
-                        child_mm, carried, under)
+    sign = 1 if turns > 0 else -1
+    tried: list[CamModule] = []
+    for r in reductions:
+        m = plan_cam_module(target, cam_angle(sign, parent_turn, r), link_mm, module_mm, room, settings, child_mm,
+                            carried, under, reduction=r)
+        tried.append(m)
+        if m.status is CamStatus.OK:
+            break
+    if not tried:
+        return CamChoice(limb, bone, False, fourbar_rms_deg, None,
+                         f"its module turns {abs(turns)} times per cycle, and no cam is planned for that speed here")
     if m.status is not CamStatus.OK:
-        return CamChoice(limb, bone, False, fourbar_rms_deg, m, m.message)
+        # Where one ratio found no room (a longer link may give it some) say that; else the first's reason.
+        m = next((q for q in tried if q.status is CamStatus.NO_GEOMETRY), tried[0])
+        why = m.message if len(tried) == 1 else \
+            f"{m.message} (gear A {' and '.join(str(r) for r in reductions)} times gear D's size tried)"
+        return CamChoice(limb, bone, False, fourbar_rms_deg, m, why)
+    through = f", through gears D {m.teeth_d} : A {m.teeth_a}" if m.reduction > 1 else ""
     gain = fourbar_rms_deg - m.rms_deg
     worth = gain * parts_per_degree
     if worth <= PARTS_ADDED:
@@ -731,5 +765,5 @@ def choose_cam(limb: str, bone: str, target: np.ndarray, fourbar_rms_deg: float,
                          f"a cam would save {gain:.2f} deg RMS, worth {worth:.1f} parts at {parts_per_degree:g} a "
                          f"degree: less than the {PARTS_ADDED} it adds")
     return CamChoice(limb, bone, True, fourbar_rms_deg, m,
-                     f"a cam saves {gain:.2f} deg RMS ({fourbar_rms_deg:.2f} -> {m.rms_deg:.2f}), worth "
+                     f"a cam saves {gain:.2f} deg RMS ({fourbar_rms_deg:.2f} -> {m.rms_deg:.2f}){through}, worth "
                      f"{worth:.1f} parts at {parts_per_degree:g} a degree, for the {PARTS_ADDED} it adds")

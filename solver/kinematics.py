@@ -154,6 +154,11 @@ def simulate(mech: Mechanism, crank: np.ndarray | float) -> Poses:
                 b, cr, g, h = (float(v) for v in j.bars_mm)
                 gd = float(j.ground_dir_rad)
                 phi = output_angle(rel[parent] - gd, b / g, cr / g, 1.0, h / g, int(j.branch))
+                # A rocker swings less than half a turn from where it starts (index 0, the reference state):
+                # keep its angle continuous there, not wrapped by the arctangent. A jump of 2 pi changes no pose,
+                # but a gear on the link it moves, meshing at a ratio other than -1, would turn by a fraction of
+                # it (a cam's gear A twice gear D's size was seen half a turn out).
+                phi = phi[0] + np.angle(np.exp(1j * (phi - phi[0])))
                 rel[child] = gd + phi
             elif isinstance(j, Cam):
                 rel[child] = eval_series(j.series, rel[parent])

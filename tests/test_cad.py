@@ -650,3 +650,52 @@ def test_viewer_draws_in_headless_chromium(built, tmp_path):
         assert len(colours) > 8  # gears, bars, plates, belts: not one flat colour
         shots.append(body)
     assert np.abs(shots[0] - shots[1]).sum(axis=2).astype(bool).mean() > 0.005  # the crank turned: it moved
+
+
+def test_a_ring_made_alone_takes_its_bore_from_its_axle():
+    """A collar or spacer drawn again on its own (``axle_instances``, as the frame does for a mitre bracket's)
+    gets the bore of the axle it sits on, read off the whole mechanism. (It used the 5 mm default when the
+    axle was not among the parts made: a COLLAR-8 on an 8 mm output axle, 1.5 mm into it, failed the jumping
+    jacks' check once an arm's belt needed 8 mm bores.)"""
+    import dataclasses
+
+    from cadgen.cad import axle_instances
+    from cadgen.collide import part_manifolds
+    from solver.kinematics import simulate
+    from solver.mechanism.model import Axle, Collar
+
+    mech = load_mechanism(ROOT / "tests" / "data" / "mechanisms" / "walker.json")
+    collar = next(p for p in mech.parts_of(Collar) if isinstance(mech.get_part(p.axle), Axle) and p.limb)
+    axle = mech.part(collar.axle)
+    wide = mech.replace(parts=tuple(dataclasses.replace(p, diameter_mm=8.0, catalog_id="ROD-8-300") if p is axle else
+                                    dataclasses.replace(p, catalog_id="COLLAR-8") if p is collar else p
+                                    for p in mech.parts))
+    poses = simulate(wide, np.zeros(1))
+    inst = axle_instances(wide, Fabrication(), poses, {collar.id})
+    assert [i.id for i in inst] == [collar.id]
+    verts = np.asarray(part_manifolds(inst)[0].to_mesh().vert_properties)[:, :2]
+    assert float(np.hypot(verts[:, 0], verts[:, 1]).min()) >= 4.0 - 1e-6  # the 8 mm axle passes
+
+
+@pytest.mark.parametrize("teeth", [16, 48, 60])
+def test_a_belt_rests_on_its_pulleys_without_cutting_into_them(teeth):
+    """The belt's land lies on its pulleys' outside, a hair off, however large they are: its inside polygon
+    is drawn round each circle, not in it (in it, the chords' sag reached the hair's 0.03 mm on a 48-tooth
+    pulley and the belt cut into it: 'left_arm/m1/P' against its belt in the jumping jacks' check)."""
+    import manifold3d
+
+    from cadgen.cad import GT2_LAND_MM, _belt_solid, _pulley_solid
+    from cadgen.collide import _manifold
+    from parts_catalog import load_catalog
+
+    cat = load_catalog()
+    rec = next(p for p in cat.pulleys if p.teeth == teeth)
+    r = float(rec.pitch_radius_mm)
+    belt = _belt_solid((0.0, 0.0), r, (3 * r + 20.0, 0.0), r, 6.0, min(r - rec.outer_diameter_mm / 2, GT2_LAND_MM))
+    pulley = _pulley_solid(rec)
+    mb, mp = (_manifold(s) for s in (belt, pulley))
+    # The pulley's toothed body spans the belt's width (z from its flange); the belt sits on it.
+    lifted = mb.translate((0.0, 0.0, 1.5))
+    overlap = (lifted ^ mp).volume()
+    assert overlap < 1e-3, overlap
+    assert isinstance(lifted, manifold3d.Manifold)

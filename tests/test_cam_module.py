@@ -141,18 +141,16 @@ def test_the_cam_module_is_whole_in_the_model(cam_walker):
     assert again.dumps() == mech.dumps() == Mechanism.from_json(json.loads(mech.dumps())).dumps()
 
 
-def test_the_roller_rides_on_the_track_the_plates_are_cut_to(cam_walker):
-    """At every sampled crank angle the roller's centre, seen from the turning cam, lies on the path the track is
-    cut round (:func:`solver.cam.track_pitch_curve` of the joint, what the CAD offsets), and each track edge is
-    the roller's radius plus half the running clearance from it."""
+def roller_gaps(mech, samples: int = 90) -> dict[str, float]:
+    """Per cam joint (its inner cam), the farthest the roller's centre, seen from the turning cam at ``samples``
+    crank angles, is from the path its track is cut round (:func:`solver.cam.track_pitch_curve`), mm."""
     from solver.kinematics import simulate
 
-    mech = cam_walker.mechanism
-    poses = simulate(mech, np.linspace(0, 2 * np.pi, 90, endpoint=False))
+    poses = simulate(mech, np.linspace(0, 2 * np.pi, samples, endpoint=False))
+    out = {}
     for j in mech.joints_of(Cam):
         cam, fol, roller = mech.part(j.parent), mech.part(j.child), mech.part(j.roller)
         a = np.asarray(cam.position_mm)
-        rel = poses.part_angle[cam.id] - poses.link_angle[cam.carrier]
         path = track_pitch_curve(j.series, np.asarray(fol.position_mm) - a, j.arm_mm,
                                  np.linspace(0, 2 * np.pi, 20000, endpoint=False))
         c = poses.part_center[roller.id] - poses.part_center[cam.id]
@@ -160,8 +158,17 @@ def test_the_roller_rides_on_the_track_the_plates_are_cut_to(cam_walker):
         seen = np.stack([np.cos(ang) * c[:, 0] - np.sin(ang) * c[:, 1],
                          np.sin(ang) * c[:, 0] + np.cos(ang) * c[:, 1]], axis=1)
         gap = np.min(np.linalg.norm(seen[:, None, :] - path[None, :, :], axis=2), axis=1)
-        assert float(gap.max()) < 0.05, (j.parent, float(gap.max()))
-        assert rel.shape == gap.shape
+        assert gap.shape == (samples,)
+        out[j.parent] = float(gap.max())
+    return out
+
+
+def test_the_roller_rides_on_the_track_the_plates_are_cut_to(cam_walker):
+    """At every sampled crank angle the roller's centre, seen from the turning cam, lies on the path the track is
+    cut round (:func:`solver.cam.track_pitch_curve` of the joint, what the CAD offsets), and each track edge is
+    the roller's radius plus half the running clearance from it."""
+    gaps = roller_gaps(cam_walker.mechanism)
+    assert len(gaps) == 2 and max(gaps.values()) < 0.05, gaps
 
 
 def test_a_wrong_series_is_seen_in_the_fidelity(cam_walker):

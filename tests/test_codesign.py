@@ -113,10 +113,11 @@ def test_codesign_off_runs_the_sequential_design_only(big_stride):
 
 
 def test_a_cam_is_mounted_where_its_swing_matches_on_average(tmp_path):
-    """09_01 with a still second first, floored for cams: its right shin's cam once ran 2.9 deg (mean) off its
-    plan as built, because the shin was mounted at the target's start angle and the series' error there shifted
-    the whole swing. Mounted where the swing matches on average, the mean error as built is nil; the old mount,
-    planted, is seen."""
+    """09_01 with a still second first: its right shin's cam once ran 2.9 deg (mean) off its plan as built (then
+    floored for room), because the shin was mounted at the target's start angle and the series' error there
+    shifted the whole swing. Mounted where the swing matches on average, the mean error as built is nil. (Its
+    cam is now planned through a gear A twice D's size without a floor, and there the old mount is 0.01 deg off
+    the new: so a mount 2 deg off is what is planted, and seen.)"""
     import sys
 
     import numpy as np
@@ -125,7 +126,6 @@ def test_a_cam_is_mounted_where_its_swing_matches_on_average(tmp_path):
     from variants import idle_start, write_variant
 
     from cadgen.api import solve
-    from solver.cam import _smoothed
     from solver.kinematics import simulate
     from solver.mechanism import Mount
 
@@ -142,7 +142,6 @@ def test_a_cam_is_mounted_where_its_swing_matches_on_average(tmp_path):
 
     assert abs(mean_error_deg(sol.mechanism)) < 0.2
     mount = next(j for j in sol.mechanism.joints_of(Mount) if j.child == "right_leg/l2")
-    start = float(_smoothed(bone.target, 8)[0][0])
-    planted = sol.mechanism.replace(joints=tuple(dataclasses.replace(j, offset_rad=start) if j is mount else j
-                                                 for j in sol.mechanism.joints))
-    assert abs(mean_error_deg(planted)) > 1.0
+    planted = sol.mechanism.replace(joints=tuple(dataclasses.replace(j, offset_rad=j.offset_rad + np.radians(2.0))
+                                                 if j is mount else j for j in sol.mechanism.joints))
+    assert abs(mean_error_deg(planted)) == pytest.approx(2.0, abs=0.2)

@@ -199,8 +199,9 @@ def jacks_built(jacks, tmp_path_factory):
 
 def test_the_root_cam_is_in_every_output(jacks_built):
     """The root cams' plates, follower, knee gear and roller are solids in the STEP, the laser parts have
-    DXFs, the roller is in the BOM, and the check verifies each roller in its track (4 cams: the hips' and the
-    knees') and finds the assembly clear."""
+    DXFs, the roller is in the BOM, and the check verifies each roller in its track (5 cams: the hips', the
+    knees' and the left elbow's, whose gear A is twice its gear D: the upper arm swings too fast for one to one)
+    and finds the assembly clear."""
     from test_cad import _step_leaves
 
     res, out = jacks_built
@@ -215,4 +216,12 @@ def test_the_root_cam_is_in_every_output(jacks_built):
     assert roller in (out / "bom.csv").read_text()
     report = json.loads((out / "collision.json").read_text())
     assert report["ok"], {k: report[k] for k in ("collisions", "cams") if k in report}
-    assert sum(f["kind"] == "cam" for f in report["fits"]) == 8 and report["cams"] == []  # two fits a cam
+    cams = list(res.mechanism.joints_of(Cam))
+    assert sorted(j.parent for j in cams) == ["left_arm/m2/cam_inner", "left_leg/m1/cam_inner",
+                                              "left_leg/m2/cam_inner", "right_leg/m1/cam_inner",
+                                              "right_leg/m2/cam_inner"]
+    assert sum(f["kind"] == "cam" for f in report["fits"]) == 2 * len(cams) and report["cams"] == []  # two a cam
+    d, a = (res.mechanism.part(f"left_arm/m2/{x}") for x in ("D", "A"))
+    assert a.teeth == 2 * d.teeth and res.mechanism.limb("left_arm").cams["forearm"].reduction == 2
+    for x in ("cam_inner", "cam_ring", "cam_back", "follower", "K", "roller", "D", "A"):
+        assert f"left_arm_m2_{x}" in leaves, x

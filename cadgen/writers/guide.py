@@ -28,7 +28,7 @@ import numpy as np
 from cadgen.writers.dxf import short_label
 from cadgen_base.errors import CadgenError
 from parts_catalog import GT2_PITCH_MM, load_catalog
-from solver.mechanism import Belt, Idler, Mechanism, StockPart, TieRod
+from solver.mechanism import Belt, Idler, Mechanism, SpurGear, StockPart, TieRod
 
 # Fit kinds (cadgen.collide.Fit) in a maker's words.
 _FIT_WORDS = {
@@ -256,8 +256,13 @@ def _cam_note(mech: Mechanism, limb: str, module: str) -> str:
     if cam is None:
         return ""
     back, ring = (short_label(f"{limb}/{module}/{x}") for x in ("cam_back", "cam_ring"))
-    return (f" This module is a cam. Press the roller's pin into {short_label(cam.child)} from below and slide the "
-            f"ball bearing {short_label(cam.roller)} on it; fit {short_label(cam.child)} on its axle with its mesh "
+    gd, ga = (mech.get_part(f"{limb}/{module}/{x}") for x in ("D", "A"))
+    reduced = ""
+    if isinstance(gd, SpurGear) and isinstance(ga, SpurGear) and gd.teeth != ga.teeth:
+        reduced = (f" Its gear A ({ga.teeth} teeth) is larger than gear D ({gd.teeth}): D turns "
+                   f"{ga.teeth / gd.teeth:g} times for one turn of the track; mind which is which.")
+    return (f" This module is a cam.{reduced} Press the roller's pin into {short_label(cam.child)} from below and "
+            f"slide the ball bearing {short_label(cam.roller)} on it; fit {short_label(cam.child)} on its axle with its mesh "
             f"marks on the knee gear's. Then the track, from the gears up: {short_label(cam.parent)} (the inner "
             f"cam) on gear A's axle with its D-hole on the flat, so that the roller sits against its edge; "
             f"{ring} round it, the roller in the groove between them; {back} on top, its D-hole on the flat, "

@@ -51,10 +51,11 @@ def report_markdown(mech: Mechanism, fig: dict[str, Any], bom: list[dict[str, An
             lines += ["### Cam modules", "", "Where one four-bar left much error and a cam's saving is worth its "
                       "parts (`fit.parts_per_degree`), the joint has a cam module instead: a closed track turning "
                       "with gear A, a follower on its own axle with the roller, its gear driving the knee gear.", "",
-                      "| limb | bone | RMS four-bar | RMS cam (built above) | gears A, knee : follower | arm mm | "
+                      "| limb | bone | RMS four-bar | RMS cam (built above) | gears D : A, knee : follower | arm mm | "
                       "track radius mm | pressure angle deg | parts added |", "|---|---|---|---|---|---|---|---|---|"]
             for limb, bone, c in cams:
-                lines.append(f"| {limb} | {bone} | {c.fourbar_rms_deg:.2f} | {c.rms_deg:.2f} | {c.teeth_a}, "
+                lines.append(f"| {limb} | {bone} | {c.fourbar_rms_deg:.2f} | {c.rms_deg:.2f} | "
+                             f"{c.teeth_d} : {c.teeth_a}, "
                              f"{c.teeth_k} : {c.teeth_f} | {c.arm_mm:.0f} | {c.radius_mm:.1f} | "
                              f"{c.max_pressure_deg:.0f} | {c.parts_added} |")
             lines.append("")

@@ -1115,28 +1115,32 @@ def with_cams(analysis: MotionAnalysis, fit: MotionFit, layout: Layout, settings
               ) -> tuple[MotionFit, Layout, dict[tuple[str, str], CamChoice]]:
     """The fit and layout to build, and the cam choices (:func:`choose_cams`).
 
-    A cam turns once per cycle. Where one is chosen for a module the four-bar fit turned faster, that module is
-    retimed to one turn (same sense) and the layout solved again (it picks the belt pulleys for the new ratio);
-    the cams are then chosen on that layout. Should a retimed joint then get no cam (its four-bar was fitted at
-    the faster speed), nothing is retimed and those joints keep their four-bars.
+    A cam turns once per cycle relative to its link, its input gear D ``reduction`` times (1, or 2 where its
+    parent swings too fast for one: :attr:`solver.cam.CamModule.reduction`). Where one is chosen for a module the
+    four-bar fit turned at another speed, that module is retimed to ``reduction`` turns (same sense) and the
+    layout solved again (it picks the belt pulleys for the new ratio); the cams are then chosen on that layout,
+    each at the speed its module now turns. Should a retimed joint then get no cam (its four-bar was fitted at
+    the other speed), nothing is retimed and those joints keep their four-bars.
     """
     from cadgen_base.errors import CadgenError
     from solver.layout import solve_layout
 
     chosen = choose_cams(fit, layout, settings, cams, parts_per_degree)
-    retime = {k for k, c in chosen.items() if c.chosen and abs(_module_of(fit, *k).turns) != 1}
+    retime = {k: c.module.reduction for k, c in chosen.items()
+              if c.chosen and c.module is not None and abs(_module_of(fit, *k).turns) != c.module.reduction}
     if not retime:
         return fit, layout, chosen
 
     def keep_fourbars() -> tuple[MotionFit, Layout, dict[tuple[str, str], CamChoice]]:
         return fit, layout, {k: (replace(c, chosen=False, reason=f"{c.reason}; but its module turns "
-                                          f"{abs(_module_of(fit, *k).turns)} times per cycle, and retimed to one "
-                                          "the layout found no cam") if k in retime else c)
+                                          f"{abs(_module_of(fit, *k).turns)} times per cycle, and retimed to "
+                                          f"{retime[k]} the layout found no cam") if k in retime else c)
                              for k, c in chosen.items()}
 
     chains = []
     for cf in fit.chains:
-        bones = tuple(replace(b, module=replace(b.module, turns=1 if b.module.turns > 0 else -1))
+        bones = tuple(replace(b, module=replace(b.module, turns=int(math.copysign(retime[(cf.name, b.name)],
+                                                                                    b.module.turns))))
                       if (cf.name, b.name) in retime else b for b in cf.bones)
         chains.append(replace(cf, bones=bones))
     retimed = replace(fit, chains=tuple(chains))
@@ -1144,11 +1148,12 @@ def with_cams(analysis: MotionAnalysis, fit: MotionFit, layout: Layout, settings
         lay = solve_layout(analysis, retimed, settings)
     except CadgenError:
         return keep_fourbars()
-    again = choose_cams(retimed, lay, settings, cams, parts_per_degree)
+    again = choose_cams(retimed, lay, settings, cams, parts_per_degree, retime=False)
     if any(not again[k].chosen for k in retime):
         return keep_fourbars()
     return retimed, lay, {k: (replace(c, reason=c.reason + f" (its module retimed from {_module_of(fit, *k).turns:+d} "
-                                                             "to one turn per cycle)") if k in retime else c)
+                                                             f"to {retime[k]} turn{'s' if retime[k] > 1 else ''} "
+                                                             "per cycle)") if k in retime else c)
                           for k, c in again.items()}
 
 
@@ -1163,7 +1168,8 @@ def _module_of(fit: MotionFit, limb: str, bone: str):  # noqa: ANN202
 
 
 def choose_cams(fit: MotionFit, layout: Layout, settings: LayoutSettings | None = None, cams: str = "off",
-                parts_per_degree: float = 2.0, limb: str | None = None) -> dict[tuple[str, str], CamChoice]:
+                parts_per_degree: float = 2.0, limb: str | None = None, retime: bool = True
+                ) -> dict[tuple[str, str], CamChoice]:
     """Per (limb, bone) whether it gets a cam module (``cams="auto"``) instead of its four-bar, where the error
     saved is worth the parts added (:func:`solver.cam.choose_cam`): the last moving bone of a limb whose module
     is built on a moving link (a shin, a forearm), and the root bone of a limb whose next bone moves too (a
@@ -1172,7 +1178,12 @@ def choose_cams(fit: MotionFit, layout: Layout, settings: LayoutSettings | None 
     The two depend on each other: the root cam's track keeps clear of what the next module puts in its back
     disc's layer (:func:`_carried`), and the next bone's cam turns with its parent as the root cam moves it. So
     the next bone is planned on its parent's four-bar, the root on that, the next again on the root's cam, until
-    neither changes (three passes at most; else the root keeps its four-bar). With ``limb``, that limb's only."""
+    neither changes (three passes at most; else the root keeps its four-bar). With ``limb``, that limb's only.
+
+    A cam turns once per cycle relative to its link; a knee's may be driven through a gear A twice gear D's size
+    (its input D then turns twice per cycle), tried where one to one finds none: its parent's swing takes half as
+    much off the cam's turn. With ``retime`` (the caller retimes the modules, :func:`with_cams`) any module may
+    get a cam; without, only one whose module already turns at the speed that cam needs."""
     if cams == "off":
         return {}
     s = settings or LayoutSettings()
@@ -1187,7 +1198,8 @@ def choose_cams(fit: MotionFit, layout: Layout, settings: LayoutSettings | None 
             bone, turn, link, child, _ = knee_args
             return choose_cam(cf.name, bone.name, bone.target, bone.rms_deg, bone.module.turns,
                               turn if parent_turn is None else parent_turn, link, s.gear_module_mm,
-                              parts_per_degree, room, plan, child_mm=child)
+                              parts_per_degree, room, plan, child_mm=child,
+                              reductions=_reductions(bone.module.turns, KNEE_REDUCTIONS, retime))
 
         knee = knee_cam(None)
         root = None
@@ -1202,7 +1214,7 @@ def choose_cams(fit: MotionFit, layout: Layout, settings: LayoutSettings | None 
                 carried = again
                 root = choose_cam(cf.name, bone.name, bone.target - gd, bone.rms_deg, bone.module.turns, turn, link,
                                   s.gear_module_mm, parts_per_degree, room, plan, child_mm=child, carried=carried[0],
-                                  under=carried[1])
+                                  under=carried[1], reductions=_reductions(bone.module.turns, (1,), retime))
                 if not root.chosen:
                     break
                 key = _plan_key(root.module)
@@ -1220,8 +1232,18 @@ def choose_cams(fit: MotionFit, layout: Layout, settings: LayoutSettings | None 
     return out
 
 
+# A knee's cam through gear A one and two times gear D's size; a root's parent is the body, which does not turn.
+KNEE_REDUCTIONS = (1, 2)
+
+
+def _reductions(turns: int, allowed: tuple[int, ...], retime: bool) -> tuple[int, ...]:
+    """The reductions a cam may be planned at for a module turning ``turns`` per cycle: any allowed when the
+    module will be retimed, else only the one its speed already gives."""
+    return allowed if retime else tuple(r for r in allowed if r == abs(turns))
+
+
 def _plan_key(m: CamModule) -> tuple:
-    return (m.teeth_a, m.teeth_k, m.teeth_f, m.follower_mm, m.arm_mm, m.series)
+    return (m.teeth_a, m.teeth_k, m.teeth_f, m.follower_mm, m.arm_mm, m.series, m.reduction)
 
 
 def _carried(cf: Any, layout: Layout, knee: CamChoice | None, m: float, room: CamRoom
@@ -1235,13 +1257,13 @@ def _carried(cf: Any, layout: Layout, knee: CamChoice | None, m: float, room: Ca
     stop = float(room.stop_mm) / 2
     if knee is not None and knee.chosen and knee.module is not None:
         k = knee.module
-        a, tip = m * k.teeth_a, m * (k.teeth_a / 2 + 1)
+        a, tip_d, tip = m * (k.teeth_d + k.teeth_a) / 2, m * (k.teeth_d / 2 + 1), m * (k.teeth_a / 2 + 1)
         fx, fy = k.follower_mm
         sleeve, half = float(room.spacer_mm) / 2, float(room.plate_mm)
         length = float(layout.limb(cf.name).link_mm[0])
         # The link's plate, in the track's layer, is cut round F too (off its axis): its hull's two edges to F.
         plate = ((0.0, 0.0, float(room.joint_mm), fx, fy, half), (fx, fy, half, length, 0.0, half))
-        return (((0.0, 0.0, tip, a, 0.0, tip), (fx, fy, sleeve, fx + 1e-3, fy, sleeve)) + plate,
+        return (((0.0, 0.0, tip_d, a, 0.0, tip), (fx, fy, sleeve, fx + 1e-3, fy, sleeve)) + plate,
                 ((a, 0.0, stop), (fx, fy, stop)))
     ml = next(q for q in layout.limb(cf.name).modules if q.bone == cf.bones[1].name)
     tip = ml.gear_center_mm / 2 + m
@@ -1280,7 +1302,8 @@ def cam_link_floor(fit: MotionFit, layout: Layout, limb: str, settings: LayoutSe
             link = length  # (the child link keeps its length: the floor lengthens only the parent)
         bars, under = _carried(cf, lay, knee, s.gear_module_mm, room) if root else ((), ())
         return choose_cam(limb, bone.name, bone.target - gd, bone.rms_deg, bone.module.turns, turn, link,
-                          s.gear_module_mm, parts_per_degree, room, plan, child, bars, under).chosen
+                          s.gear_module_mm, parts_per_degree, room, plan, child, bars, under,
+                          reductions=(1,) if root else KNEE_REDUCTIONS).chosen
 
     link = first[2]
     if root and relayout is not None:
@@ -1395,7 +1418,7 @@ def _cam_module(cam: CamChoice, catalog: Catalog, pid: Callable[..., str], mname
     m: CamModule = _in_frame(cam.module, (ox, oy), rot)
     ax_a, ax_j, ax_d = axles
     ax_f = pid(mname, "axle_F")
-    xa = gear_module * m.teeth_a
+    xa = gear_module * (m.teeth_d + m.teeth_a) / 2
     pos_a = (ox + xa * math.cos(rot), oy + xa * math.sin(rot))
     gear_z = [base + T + g, base + 2 * T + g]
     fol_z = [base + 2 * T + 2 * g, base + 3 * T + 2 * g]
@@ -1417,7 +1440,8 @@ def _cam_module(cam: CamChoice, catalog: Catalog, pid: Callable[..., str], mname
     gear = {"kind": "spur_gear", "source": "laser", "teeth": m.teeth_a, "module_mm": gear_module,
             "pitch_radius_mm": _r(gear_module * m.teeth_a / 2), "thickness_mm": T, **common,
             "z_mm": [_r(gear_z[0]), _r(gear_z[1])], "fixed_to_axle": True}
-    parts.append({**gear, "id": pid(mname, "D"), "axle": ax_d, "position_mm": [_r(ox), _r(oy)]})
+    parts.append({**gear, "id": pid(mname, "D"), "axle": ax_d, "position_mm": [_r(ox), _r(oy)],
+                  "teeth": m.teeth_d, "pitch_radius_mm": _r(gear_module * m.teeth_d / 2)})
     parts.append({**gear, "id": pid(mname, "A"), "axle": ax_a, "position_mm": [_r(pos_a[0]), _r(pos_a[1])],
                   "angle0_rad": _r(rot)})
     inner = pid(mname, "cam_inner")
@@ -1478,7 +1502,8 @@ def _cam_module(cam: CamChoice, catalog: Catalog, pid: Callable[..., str], mname
                   "axle": ax_j, "position_mm": [0.0, 0.0], "z_mm": [_r(plate_z[0]), _r(plate_z[1])]})
     ratio = -m.teeth_f / m.teeth_k
     joints = [
-        {"kind": "mesh", "parent": pid(mname, "D"), "child": pid(mname, "A"), "carrier": carrier, "ratio": -1.0},
+        {"kind": "mesh", "parent": pid(mname, "D"), "child": pid(mname, "A"), "carrier": carrier,
+         "ratio": _r(-m.teeth_d / m.teeth_a)},
         {"kind": "fixed", "parent": pid(mname, "A"), "child": inner, "offset_rad": 0.0},
         {"kind": "fixed", "parent": inner, "child": pid(mname, "cam_back"), "offset_rad": 0.0},
         {"kind": "fixed", "parent": pid(mname, "cam_back"), "child": pid(mname, "cam_ring"), "offset_rad": 0.0},
@@ -1487,7 +1512,8 @@ def _cam_module(cam: CamChoice, catalog: Catalog, pid: Callable[..., str], mname
         {"kind": "mesh", "parent": follower, "child": knee, "carrier": carrier, "ratio": _r(ratio)},
         {"kind": "mount", "parent": knee, "child": pid(lname), "offset_rad": _r(m.link0_rad)},
     ]
-    record = {"teeth_a": m.teeth_a, "teeth_k": m.teeth_k, "teeth_f": m.teeth_f, "arm_mm": _r(m.arm_mm),
+    record = {"teeth_a": m.teeth_a, "reduction": m.reduction, "teeth_k": m.teeth_k, "teeth_f": m.teeth_f,
+              "arm_mm": _r(m.arm_mm),
               "max_pressure_deg": _r(m.max_pressure_deg), "min_curvature_mm": _r(m.min_curvature_mm),
               "radius_mm": _r(m.outer_radius_mm), "rms_deg": _r(m.rms_deg),
               "fourbar_rms_deg": _r(cam.fourbar_rms_deg), "parts_added": PARTS_ADDED}

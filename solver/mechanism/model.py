@@ -736,13 +736,14 @@ class CamFit:
     """A bone's cam module, chosen over its four-bar (:func:`solver.cam.choose_cams`).
 
     Attributes:
-        teeth_a, teeth_k, teeth_f: Gears A (and D), the knee gear, the follower's gear.
+        teeth_a, teeth_k, teeth_f: Gear A, the knee gear, the follower's gear.
         arm_mm: The follower's arm.
         max_pressure_deg: Largest pressure angle over the turn.
         min_curvature_mm: Smallest radius of curvature of the roller's path.
         radius_mm: The track's outside radius.
         rms_deg: What the cam leaves (its spectrum's truncation); ``fourbar_rms_deg``: what the four-bar left.
         parts_added: Parts it adds over the four-bar.
+        reduction: Gear A has this many times gear D's teeth (its module's input turns that many times per cycle).
     """
 
     teeth_a: int
@@ -755,6 +756,12 @@ class CamFit:
     rms_deg: float
     fourbar_rms_deg: float
     parts_added: int
+    reduction: int = 1
+
+    @property
+    def teeth_d(self) -> int:
+        """Gear D's teeth."""
+        return self.teeth_a // self.reduction
 
 
 @dataclass(frozen=True, kw_only=True)
