@@ -78,7 +78,8 @@ def main(argv: list[str] | None = None) -> int:
         if ms:
             print(f"weight {w:g}: {len(ms)} cases; median of medians {statistics.median(m['median'] for m in ms):.2f}, "
                   f"of worsts {statistics.median(m['worst'] for m in ms):.2f}; median <= 1.5 in "
-                  f"{sum(m['median'] <= 1.5 for m in ms)}, worst <= 6 in {sum(m['worst'] <= 6 for m in ms)}; "
+                  f"{sum(m['median'] <= 1.5 for m in ms)}, worst <= 6 in {sum(m['worst'] <= 6 for m in ms)}, both in "
+                  f"{sum(m['median'] <= 1.5 and m['worst'] <= 6 for m in ms)}; "
                   f"scale median {statistics.median(m['scale'] for m in ms):.1f} mm; fit "
                   f"{statistics.median(m['fit_s'] for m in ms):.2f} s per limb (median)")
     print("RMS: degrees, as built (the mechanism simulated from the crank), over the moving bones; scale: mm per unit "

@@ -28,7 +28,7 @@ from solver.cam import (
     plan_cam_module,
     track_figures,
 )
-from solver.mechanism.model import Belt, Cam, Mesh, SpurGear
+from solver.mechanism.model import Belt, Mesh, SpurGear
 
 N = 360
 T = np.linspace(0.0, 1.0, N + 1)
@@ -126,14 +126,5 @@ def test_gears_modelled_at_the_wrong_ratio_are_refused_and_would_leave_the_track
     validate_mechanism(json.loads(mech.dumps()))  # the real one passes
 
 
-def test_the_slow_run_turns_clear_with_its_reduced_cam(slow_run, tmp_path):
-    """The machine as built (framed) turned through 24 angles: clear, gear D and A a verified mesh, the roller
-    in its track on the solids."""
-    from cadgen.api import check
-
-    rep = check(slow_run, samples=24, out=tmp_path / "check").report
-    assert rep.ok, ([(c.a, c.b) for c in rep.collisions], rep.unheld, rep.unsupported, rep.unrealised)
-    fits = {frozenset((f["a"], f["b"])): f["kind"] for f in rep.fits}
-    assert fits[frozenset(("right_leg/m2/D", "right_leg/m2/A"))] == "mesh"
-    assert not rep.cams  # every roller within its running clearance of both track edges
-    assert any(isinstance(j, Cam) and j.parent == "right_leg/m2/cam_inner" for j in slow_run.mechanism.joints)
+# The reduced cam's solids (gears D and A, the track, the follower) in the STEP and the check, clear with the
+# roller verified in its track: tests/test_root_cam.py's build of the jumping jacks, whose left elbow has one.
