@@ -386,10 +386,13 @@ def test_fuzz_mechanism_files_cli(raw, tmp_path_factory):
 
 def _edited() -> Mechanism:
     """The walker's mechanism edited by hand three ways, each still valid: a gear that no longer matches its
-    mate's centre distance, a crank bar 5% longer (the four-bar still closes), an axle moved 3 mm."""
+    mate's centre distance (its mesh's ratio edited with it, as validation asks), a crank bar 5% longer (the
+    four-bar still closes), an axle moved 3 mm."""
     doc = json.loads(json.dumps(_MECH))
     parts = {p["id"]: p for p in doc["parts"]}
     parts["left_leg/m1/D"]["teeth"] += 3
+    mesh = next(j for j in doc["joints"] if j["kind"] == "mesh" and j["parent"] == "left_leg/m1/D")
+    mesh["ratio"] = -parts["left_leg/m1/D"]["teeth"] / parts[mesh["child"]]["teeth"]
     j = next(j for j in doc["joints"] if j["kind"] == "fourbar" and j["parent"] == "right_arm/m1/B")
     j["bars_mm"][0] *= 1.05
     parts["right_arm/m1/B"]["length_mm"] = j["bars_mm"][0]
