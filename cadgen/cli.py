@@ -426,7 +426,8 @@ def layout_document(layout, mech, final) -> dict:  # noqa: ANN001
         "constraints": layout.constraints, "time_s": layout.time_s,
         "gears": gears, "bars": bars, "pulleys": pulleys, "belts": belts, "limbs": limbs,
         "fidelity_final": {limb: {bone: {"rms_deg": v} for bone, v in bones.items()} for limb, bones in final.items()},
-        "cams": [{"limb": lb.name, "bone": bone, **vars(cf)} for lb in mech.limbs for bone, cf in (lb.cams or {}).items()],
+        "cams": [{"limb": lb.name, "bone": bone, **vars(cf), "teeth_d": cf.teeth_d} for lb in mech.limbs
+                 for bone, cf in (lb.cams or {}).items()],
     }
 
 
@@ -462,7 +463,7 @@ def format_layout(lay: dict) -> list[str]:
                              f"slack {bt['slack_teeth']:.2f} teeth)")
         for c in lay.get("cams", []):
             if c["limb"] == lb["name"]:
-                extra.append(f"{c['bone']}: cam module instead (gears D {c['teeth_a'] // c.get('reduction', 1)} : A "
+                extra.append(f"{c['bone']}: cam module instead (gears D {c['teeth_d']} : A "
                              f"{c['teeth_a']}, knee {c['teeth_k']} : follower "
                              f"{c['teeth_f']}, arm {c['arm_mm']:.0f} mm, track radius {c['radius_mm']:.1f} mm, pressure "
                              f"angle {c['max_pressure_deg']:.0f} deg): {c['rms_deg']:.2f} deg RMS, the four-bar "

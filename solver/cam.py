@@ -327,6 +327,10 @@ class CamModule:
         """Gear D's teeth (on the parent's joint, meshing with A)."""
         return self.teeth_a // self.reduction
 
+    def gear_a_mm(self, module_mm: float) -> float:
+        """Gear A's distance from gear D (on the link, towards J): the two gears' centre distance."""
+        return module_mm * (self.teeth_d + self.teeth_a) / 2
+
 
 def eval_series(series: tuple[float, ...] | np.ndarray, theta: np.ndarray) -> np.ndarray:
     """``a0 + sum a_k cos k theta + b_k sin k theta`` at ``theta``."""
@@ -577,7 +581,7 @@ def plan_cam_module(target: np.ndarray, cam_angle: np.ndarray, link_mm: float, m
                 figs[float(gf)] = (np.where(ok, outer, np.inf), fg)
         for z_a in teeth_a:
             z_d = z_a // reduction
-            xa = module_mm * (z_d + z_a) / 2
+            xa = module_mm * (z_d + z_a) / 2  # (the module's CamModule.gear_a_mm)
             g_aj = link_mm - xa
             tip_a = module_mm * (z_a / 2 + 1)
             # Gear A's tip clears J's axle (the gears' layer), K's tip A's spacer (the follower's). (Axle F, below,

@@ -1257,7 +1257,7 @@ def _carried(cf: Any, layout: Layout, knee: CamChoice | None, m: float, room: Ca
     stop = float(room.stop_mm) / 2
     if knee is not None and knee.chosen and knee.module is not None:
         k = knee.module
-        a, tip_d, tip = m * (k.teeth_d + k.teeth_a) / 2, m * (k.teeth_d / 2 + 1), m * (k.teeth_a / 2 + 1)
+        a, tip_d, tip = k.gear_a_mm(m), m * (k.teeth_d / 2 + 1), m * (k.teeth_a / 2 + 1)
         fx, fy = k.follower_mm
         sleeve, half = float(room.spacer_mm) / 2, float(room.plate_mm)
         length = float(layout.limb(cf.name).link_mm[0])
@@ -1418,7 +1418,7 @@ def _cam_module(cam: CamChoice, catalog: Catalog, pid: Callable[..., str], mname
     m: CamModule = _in_frame(cam.module, (ox, oy), rot)
     ax_a, ax_j, ax_d = axles
     ax_f = pid(mname, "axle_F")
-    xa = gear_module * (m.teeth_d + m.teeth_a) / 2
+    xa = m.gear_a_mm(gear_module)
     pos_a = (ox + xa * math.cos(rot), oy + xa * math.sin(rot))
     gear_z = [base + T + g, base + 2 * T + g]
     fol_z = [base + 2 * T + 2 * g, base + 3 * T + 2 * g]
