@@ -1,6 +1,6 @@
 """The fit's bar-ratio weight against what the mechanism replays as built, side by side in one run.
 
-    python benchmarks/bench_bar_weight.py [CLIP ...] [--variants] [--weights 1e-4 3e-5 1e-5]
+    python benchmarks/bench_bar_weight.py [CLIP ...] [--variants] [--weights 1e-4 3e-5 1e-5] [--parts-per-degree P]
 
 The four-bar fit (:mod:`solver.motion`) adds ``fit.bar_ratio_weight * sum ln(x / g)^2`` over each module's bars
 to the mean of ``sin^2(error / 2)``, to keep the modules' proportions buildable. For each clip (shipped names or
@@ -26,11 +26,12 @@ sys.path.insert(0, str(ROOT / "tests"))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 
-def _measure(bvh: Path, weight: float, folder: Path) -> dict:
+def _measure(bvh: Path, weight: float, folder: Path, parts_per_degree: float | None = None) -> dict:
     from cadgen.api import solve
 
     d = folder / f"design_{weight:g}.json"
-    d.write_text(json.dumps({"name": "bench", "motion": {"bvh": str(bvh)}, "fit": {"bar_ratio_weight": weight}}))
+    fit = {"bar_ratio_weight": weight} | ({} if parts_per_degree is None else {"parts_per_degree": parts_per_degree})
+    d.write_text(json.dumps({"name": "bench", "motion": {"bvh": str(bvh)}, "fit": fit}))
     sol = solve(d, fit_workers=1)
     summary = sol.summary["summary"]  # (median and worst as built, over the moving bones)
     cams = sum(len(lb.cams or {}) for lb in sol.mechanism.limbs)
@@ -49,8 +50,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--variants", action="store_true", help="also every generated variant of each clip")
     ap.add_argument("--weights", nargs="+", type=float, default=[1e-4, 3e-5, 1e-5])
     ap.add_argument("--only", default="", help="run only the cases whose name contains this text")
+    ap.add_argument("--parts-per-degree", type=float, default=None,
+                    help="fit.parts_per_degree for every case (default: the design's default)")
     args = ap.parse_args(argv)
-    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, CPython {platform.python_version()}")
+    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, CPython {platform.python_version()}"
+          + ("" if args.parts_per_degree is None else f"; fit.parts_per_degree {args.parts_per_degree:g}"))
     cols = "".join(f" | {w:<8g} median  worst scale parts cams" for w in args.weights)
     head = f"{'clip':<10} {'case':<26}{cols}"
     print(head)
@@ -66,7 +70,7 @@ def main(argv: list[str] | None = None) -> int:
                 row = f"{clip.stem:<10} {label:<26}"
                 for w in args.weights:
                     try:
-                        m = _measure(bvh, w, folder)
+                        m = _measure(bvh, w, folder, args.parts_per_degree)
                     except CadgenError as exc:
                         row += f" | refused: {exc.message[:40]}"
                         continue

@@ -60,6 +60,13 @@ CRANK_SHAFT_MM = 5.0  # the crank shaft's diameter (solver.mechanism.build makes
 # plate are bonded by pins 7 mm from its axis (solver.mechanism.build.BOND_PIN_RADIUS_MM); an 8 mm hole there
 # leaves 1.3 mm of wood to a pin's hole.
 MAX_HUB_BORE_MM = 5.0
+MIN_TEETH_IN_MESH = 6  # GT2 teeth a belt must keep on each pulley (with its tensioner's idler pushed in)
+# What the idler's push takes off a short belt's wrap on its smaller pulley, in teeth: a chained belt Q_1 (40-60 mm
+# spans) whose pair leaves fewer than MIN_TEETH_IN_MESH + this before the push finds no place for its idler (seen:
+# 32 : 16 teeth on 42.7 mm, 7.4 teeth in mesh, none of 60 places tried kept 6).
+IDLER_PUSH_TEETH = 2.0
+UNTENSIONED_TEETH = 10.0  # what such a pair costs in the layout's objective, in teeth of belt slack
+
 
 @dataclass(frozen=True)
 class LayoutSettings:
@@ -299,19 +306,33 @@ class _Combo:
     hi: float  # centre distance at zero slack
 
 
-def _combos(catalog: Catalog, ratio: float, settings: LayoutSettings, max_center: float = 600.0) -> list[_Combo]:
-    """All (driver, driven, belt) with driver/driven teeth = ``ratio`` exactly, and their centre ranges."""
+def _combos(catalog: Catalog, ratio: float, settings: LayoutSettings, max_center: float = 600.0,
+            driver_bore: float | None = None, driven_bore: float | None = None,
+            max_driven_bore: float | None = None) -> list[_Combo]:
+    """All (driver, driven, belt) with driver/driven teeth = ``ratio`` exactly, and their centre ranges.
+
+    ``driver_bore``, ``driven_bore``: the pulleys' bores must be these (None: any); ``max_driven_bore``: the
+    driven pulley's is at most this. They filter before the pruning (:func:`_prune`), which would otherwise keep
+    one of two pulleys that differ only in bore and then lose both to the filter.
+    """
     return list(_combos_cached(catalog, round(ratio, 9), settings.max_slack_teeth, settings.pulley_clearance_mm,
-                               max_center))
+                               max_center, driver_bore, driven_bore, max_driven_bore))
+
+
+def _bore_fits(p: Pulley, bore: float | None, most: float | None = None) -> bool:
+    return (bore is None or abs(p.bore_mm - bore) < 1e-9) and (most is None or p.bore_mm <= most + 1e-9)
 
 
 @lru_cache(maxsize=64)
-def _combos_cached(catalog: Catalog, ratio: float, max_slack: float, clearance: float,
-                   max_center: float) -> tuple[_Combo, ...]:
+def _combos_cached(catalog: Catalog, ratio: float, max_slack: float, clearance: float, max_center: float,
+                   driver_bore: float | None, driven_bore: float | None,
+                   max_driven_bore: float | None) -> tuple[_Combo, ...]:
     out = []
     for p in catalog.pulleys:
+        if not _bore_fits(p, driver_bore):
+            continue
         for r in catalog.pulleys:
-            if abs(p.teeth / r.teeth - ratio) > 1e-9:
+            if abs(p.teeth / r.teeth - ratio) > 1e-9 or not _bore_fits(r, driven_bore, max_driven_bore):
                 continue
             min_center = 0.5 * (p.flange_diameter_mm + r.flange_diameter_mm) + clearance
             for b in catalog.belts:
@@ -327,6 +348,21 @@ def _combos_cached(catalog: Catalog, ratio: float, max_slack: float, clearance: 
 def _combo_cost(c: _Combo) -> float:
     """Size of a combination's pulleys (cm of pitch diameter): smaller is more compact."""
     return (c.driver.pitch_diameter_mm + c.driven.pitch_diameter_mm) / 10.0
+
+
+def teeth_in_mesh(teeth: int, pitch_r: float, other_r: float, center: float) -> float:
+    """Teeth of a pulley of pitch radius ``pitch_r`` in mesh with an open belt to one of ``other_r`` at ``center``."""
+    wrap = math.pi + 2 * math.asin(max(-1.0, min(1.0, (pitch_r - other_r) / center)))
+    return teeth * wrap / (2 * math.pi)
+
+
+def tension_margin_teeth(c: _Combo) -> float:
+    """Teeth in mesh on a combination's smaller pulley at its shortest centre distance, less the minimum and the
+    idler's push (:data:`IDLER_PUSH_TEETH`): below 0 its tensioner would leave too few."""
+    p, r = c.driver, c.driven
+    least = min(teeth_in_mesh(p.teeth, p.pitch_radius_mm, r.pitch_radius_mm, c.lo),
+                teeth_in_mesh(r.teeth, r.pitch_radius_mm, p.pitch_radius_mm, c.lo))
+    return least - MIN_TEETH_IN_MESH - IDLER_PUSH_TEETH
 
 
 def _prune(combos: list[_Combo]) -> list[_Combo]:
@@ -505,16 +541,15 @@ def solve_layout(analysis: MotionAnalysis, fit: MotionFit, settings: LayoutSetti
             same_bore = ca.plane == "sagittal" and abs(abs(moving[0][1].module.turns) - 1) < 1e-9
             # R_1 is keyed to J_1, the hub its rocker and link plate turn on, bonded by pins 7 mm from its axis:
             # wood enough round a hub of at most MAX_HUB_BORE_MM.
-            window = [c for c in _combos(catalog, ratio, s, s.max_belt_center_mm)
-                      if c.hi >= d1_min and c.lo <= d1_min + s.belt_window_mm
-                      and (not same_bore or abs(c.driver.bore_mm - CRANK_SHAFT_MM) < 1e-9)
-                      and c.driven.bore_mm <= MAX_HUB_BORE_MM + 1e-9]
+            window = [c for c in _combos(catalog, ratio, s, s.max_belt_center_mm,
+                                         CRANK_SHAFT_MM if same_bore else None, max_driven_bore=MAX_HUB_BORE_MM)
+                      if c.hi >= d1_min and c.lo <= d1_min + s.belt_window_mm]
             if not window:
                 raise InfeasibleDesignError(
                     f"{cf.name}: no stock belt with the {ratio:g}:1 pulleys spans {d1_min:.0f}.."
                     f"{d1_min + s.belt_window_mm:.0f} mm, the length of its root module")
             d1 = m * rec["k"][0] + rec["w"][0] * g1
-            center, slack, combos, nb = _disjunction(prob, f"{cf.name}_q", window, s)
+            center, slack, combos, nb = _disjunction(prob, f"{cf.name}_q", window, s, tensioned=True)
             prob += center == d1
             if root_floor is not None:
                 prob += d1 >= root_floor
@@ -529,8 +564,8 @@ def solve_layout(analysis: MotionAnalysis, fit: MotionFit, settings: LayoutSetti
         rec["dist"] = float(np.linalg.norm(trace - ca.root_position))
         rec["drive_ratio"] = float(abs(moving[0][1].module.turns))
         if moving[0][0] == 1:
-            drives = [c for c in _combos(catalog, rec["drive_ratio"], s, s.max_belt_center_mm)
-                      if ca.plane != "sagittal" or abs(c.driver.bore_mm - CRANK_SHAFT_MM) < 1e-9]
+            drives = _combos(catalog, rec["drive_ratio"], s, s.max_belt_center_mm,
+                             CRANK_SHAFT_MM if ca.plane == "sagittal" else None)
             center, slack, combos, nb = _disjunction(prob, f"{cf.name}_drive", drives, s)
             prob += center == rec["dist"] * lam
             obj_belt.append(slack)
@@ -615,11 +650,13 @@ def _solver(s: LayoutSettings) -> pulp.LpSolver:
     return pulp.PULP_CBC_CMD(msg=False, timeLimit=s.time_limit_s)
 
 
-def _disjunction(prob: pulp.LpProblem, name: str, combos: list[_Combo], s: LayoutSettings):
+def _disjunction(prob: pulp.LpProblem, name: str, combos: list[_Combo], s: LayoutSettings, tensioned: bool = False):
     """One-hot choice of a belt combination; returns (centre, slack teeth + pulley size, [(combo, y, u)], binaries).
 
     The returned cost adds the pulleys' size (cm of pitch diameter, a small
-    compactness term) to the slack, so ties go to the smaller pulleys.
+    compactness term) to the slack, so ties go to the smaller pulleys. ``tensioned``: a combination that leaves
+    its idler too few teeth in mesh (:func:`tension_margin_teeth`) costs :data:`UNTENSIONED_TEETH` teeth of slack
+    more, so it is taken only where no other fits.
     """
     ys, us = [], []
     for i, c in enumerate(combos):
@@ -631,7 +668,8 @@ def _disjunction(prob: pulp.LpProblem, name: str, combos: list[_Combo], s: Layou
     prob += pulp.lpSum(ys) == 1
     center = pulp.lpSum(c.lo * y + u for c, y, u in zip(combos, ys, us))
     # Slack falls linearly from max_slack at lo to 0 at hi (the belt length is nearly linear in the centre).
-    slack = pulp.lpSum((s.max_slack_teeth + 0.1 * _combo_cost(c)) * y
+    slack = pulp.lpSum((s.max_slack_teeth + 0.1 * _combo_cost(c)
+                        + (UNTENSIONED_TEETH if tensioned and tension_margin_teeth(c) < -1e-9 else 0.0)) * y
                        - u * (s.max_slack_teeth / max(c.hi - c.lo, 1e-9)) for c, y, u in zip(combos, ys, us))
     return center, slack, list(zip(combos, ys, us)), len(ys)
 
@@ -644,11 +682,8 @@ def _drive_belt(catalog: Catalog, ratio: float, s: LayoutSettings, lo: float, hi
     bore of the pulley already on the root gear's axle), or a pulley would not fit its shaft.
     """
     best = None
-    for c in _combos(catalog, ratio, s, max(s.max_belt_center_mm, hi)):
+    for c in _combos(catalog, ratio, s, max(s.max_belt_center_mm, hi), driver_bore, driven_bore):
         if c.hi < lo or c.hi > hi:
-            continue
-        if (driver_bore is not None and abs(c.driver.bore_mm - driver_bore) > 1e-9) or \
-                (driven_bore is not None and abs(c.driven.bore_mm - driven_bore) > 1e-9):
             continue
         key = (_combo_cost(c), c.belt.pitch_length_mm)
         if best is None or key < best[0]:

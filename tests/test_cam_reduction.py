@@ -128,3 +128,50 @@ def test_gears_modelled_at_the_wrong_ratio_are_refused_and_would_leave_the_track
 
 # The reduced cam's solids (gears D and A, the track, the follower) in the STEP and the check, clear with the
 # roller verified in its track: tests/test_root_cam.py's build of the jumping jacks, whose left elbow has one.
+
+
+def _without_5mm_bore_large_pulleys(folder):  # noqa: ANN001, ANN202
+    """A copy of the catalogue without the 40- and 60-tooth pulleys of 5 mm bore (the catalogue before them)."""
+    import shutil
+    from pathlib import Path
+
+    src = Path(__file__).resolve().parent.parent / "parts_catalog"
+    for f in src.glob("*.csv"):
+        shutil.copy(f, folder / f.name)
+    rows = (folder / "pulleys_gt2.csv").read_text().splitlines(keepends=True)
+    (folder / "pulleys_gt2.csv").write_text("".join(r for r in rows if not r.startswith(("GT2-40T-6-B5",
+                                                                                          "GT2-60T-6-B5"))))
+    return folder
+
+
+def test_the_belt_up_the_reduced_knees_thigh_keeps_room_for_its_tensioner(slow_run, tmp_path):
+    """Belt Q_1 up the thigh runs 2 : 1 for a knee through gears D : A 1 : 2. On its 42.7 mm span 32 : 16 teeth
+    (the only 2 : 1 pair with the crank shaft's 5 mm bore on P_1 before the 40-tooth 5 mm pulley) keep 7.4 teeth
+    on the small pulley, and an idler pushed in left fewer than 6 at every place tried: the belt had no
+    tensioner. The layout now prefers a pair that leaves the push its teeth (40 : 20), and the idler is in.
+    Planted: the catalogue without the 5 mm 40- and 60-tooth pulleys solves as before (32 : 16, no tensioner),
+    not as an infeasible layout."""
+    from cadgen.api import solve
+    from solver.layout import MIN_TEETH_IN_MESH
+    from solver.mechanism.model import Idler
+    from solver.mechanism.tension import tension_summary
+
+    def q1(mech):  # noqa: ANN001, ANN202
+        belt = mech.part("right_leg/m1/Q")
+        teeth = [mech.part(q).teeth for q in belt.pulleys]
+        idler = next((q for q in mech.parts_of(Idler) if q.belt == belt.id), None)
+        return teeth, idler
+
+    teeth, idler = q1(slow_run.mechanism)
+    assert teeth[0] == 2 * teeth[1] >= 40 and idler is not None
+    assert idler.wrap_deg * min(teeth) / 360.0 >= MIN_TEETH_IN_MESH - 1e-6  # on the smaller pulley, pushed in
+    assert "right_leg/m1/Q" not in tension_summary(slow_run.mechanism)["untensioned"]
+
+    folder = tmp_path / "catalog"
+    folder.mkdir()
+    src = write_variant(clip_path("09_01"), speed(0.6), tmp_path)
+    doc = json.loads(src.read_text())
+    doc["layout"] = {"catalog": str(_without_5mm_bore_large_pulleys(folder))}
+    src.write_text(json.dumps(doc))
+    teeth, idler = q1(solve(src, fit_workers=1).mechanism)
+    assert teeth == [32, 16] and idler is None

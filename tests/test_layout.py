@@ -175,3 +175,37 @@ def test_every_module_keeps_1mm_round_its_pivot_as_cut(name):
         assert g - tip - sleeve >= 1.0 - 0.02, (j.child, g - tip - sleeve)  # bars cut to 0.01 mm
         assert (g - b) - end - sleeve >= 1.0 - 0.02, j.child
         assert coupler_pivot_clearance(b, c, g, h, j.branch) - end - s.pivot_radius_mm >= 1.0 - 0.02, j.child
+
+
+def test_a_reduction_belts_smaller_pulley_keeps_teeth_for_its_idler():
+    """Teeth in mesh on a belt's smaller pulley, and the margin the layout keeps for the tensioner's push: 16
+    teeth wrap 8 at 1 : 1, 32 : 16 on 42.7 mm leave 7.4 (too few for an idler to push in and keep 6), 40 : 20 on
+    the same span 9.1."""
+    from solver.layout import IDLER_PUSH_TEETH, MIN_TEETH_IN_MESH, _combos, teeth_in_mesh, tension_margin_teeth
+
+    r16, r20, r32, r40 = (t * 2.0 / (2 * math.pi) for t in (16, 20, 32, 40))
+    assert teeth_in_mesh(16, r16, r16, 50.0) == pytest.approx(8.0)
+    assert teeth_in_mesh(16, r16, r32, 42.7) == pytest.approx(7.40, abs=0.01)
+    assert teeth_in_mesh(32, r32, r16, 42.7) + 2 * teeth_in_mesh(16, r16, r32, 42.7) == pytest.approx(32.0)
+    assert teeth_in_mesh(20, r20, r40, 42.7) == pytest.approx(9.05, abs=0.01)
+    s = LayoutSettings()
+    two = _combos(CAT, 2.0, s, 300.0, driver_bore=5.0)
+    small = {c.driven.teeth: tension_margin_teeth(c) for c in two if 40 < c.lo < 46}
+    assert small[16] < 0 <= small[20]
+    assert small[20] == pytest.approx(9.05 - MIN_TEETH_IN_MESH - IDLER_PUSH_TEETH, abs=0.1)
+    # A 16-tooth pair at 1 : 1 (the walker's belts up its thighs and upper arms) keeps its room.
+    assert all(tension_margin_teeth(c) >= -1e-9 for c in _combos(CAT, 1.0, s, 300.0) if c.driven.teeth == 16)
+
+
+def test_pulleys_that_differ_only_in_bore_are_both_kept_for_a_bore_that_must_match():
+    """The 40-tooth pulley comes with 5 and 8 mm bores. Pruned before the bore is asked for, one of the two
+    twins stands for both, and a P_1 that must have the crank shaft's 5 mm bore lost the 40 : 20 pair; filtered
+    first, it has it."""
+    from solver.layout import _combos
+
+    s = LayoutSettings()
+    pruned = [c for c in _combos(CAT, 2.0, s, 300.0) if c.driver.teeth == 40]
+    assert pruned and {c.driver.bore_mm for c in pruned} == {8.0}  # the twin listed first stands for both
+    kept = [c for c in _combos(CAT, 2.0, s, 300.0, driver_bore=5.0) if c.driver.teeth == 40]
+    assert kept and {c.driver.bore_mm for c in kept} == {5.0}
+    assert {c.driven.bore_mm for c in _combos(CAT, 2.0, s, 300.0, max_driven_bore=5.0)} == {5.0}

@@ -26,6 +26,7 @@ import numpy as np
 
 from parts_catalog import GT2_PITCH_MM, Catalog
 from solver.kinematics import plane_crank_trace, simulate
+from solver.layout import MIN_TEETH_IN_MESH
 from solver.mechanism.model import (
     Axle,
     Belt,
@@ -49,7 +50,6 @@ TAKE_UP_MM = 1.5  # pushed out to the tight end, the path is this much longer th
 MIN_EXTRA_MM = 2.0  # the belt is at least this much longer than the path round its two pulleys alone
 BELT_CHOICES = 3  # the next longer belts tried when the shortest finds no room
 FRACTIONS = (0.5, 0.35, 0.65, 0.2, 0.8)  # where along a span the idler is tried, from the middle out
-MIN_TEETH_IN_MESH = 6  # GT2 teeth the belt must keep on each pulley
 FIT_GAP_MM = 0.05  # washers, sleeve and nuts drawn a hair apart along the stud: a clamp, not an overlap
 WOOD_MM = 2.5  # between the slot and the plate's other holes
 SLOT_CLEARANCE_MM = 0.3  # the slot is this much wider than the stud
