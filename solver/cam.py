@@ -329,7 +329,13 @@ class CamModule:
 
     def gear_a_mm(self, module_mm: float) -> float:
         """Gear A's distance from gear D (on the link, towards J): the two gears' centre distance."""
-        return module_mm * (self.teeth_d + self.teeth_a) / 2
+        return gear_a_distance_mm(module_mm, self.teeth_a, self.reduction)
+
+
+def gear_a_distance_mm(module_mm: float, teeth_a: int, reduction: int) -> float:
+    """The centre distance of gear A and gear D (``reduction`` times fewer teeth): where the planner puts A, and
+    the build (:meth:`CamModule.gear_a_mm`)."""
+    return module_mm * (teeth_a // reduction + teeth_a) / 2
 
 
 def eval_series(series: tuple[float, ...] | np.ndarray, theta: np.ndarray) -> np.ndarray:
@@ -581,7 +587,7 @@ def plan_cam_module(target: np.ndarray, cam_angle: np.ndarray, link_mm: float, m
                 figs[float(gf)] = (np.where(ok, outer, np.inf), fg)
         for z_a in teeth_a:
             z_d = z_a // reduction
-            xa = module_mm * (z_d + z_a) / 2  # (the module's CamModule.gear_a_mm)
+            xa = gear_a_distance_mm(module_mm, z_a, reduction)
             g_aj = link_mm - xa
             tip_a = module_mm * (z_a / 2 + 1)
             # Gear A's tip clears J's axle (the gears' layer), K's tip A's spacer (the follower's). (Axle F, below,
